@@ -1,0 +1,69 @@
+"""FuelCell.fmu: the HyPM HD12 PEM stack (detailed model, parameters from Table IV-2).
+
+Input ``i_fc_a`` is the stack current drawn by the boost converter; a negative value is clamped
+to zero (the stack's diode) and logged.
+"""
+
+from fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+from components.fuel_cell import DATA_FILE, FuelCellDatasheet, FuelCellState
+from components.fuel_cell import FuelCell as FuelCellModel
+
+
+class FuelCell(ComponentSlave):
+    description = "PEM fuel cell stack, MathWorks detailed model, Hydrogenics HyPM HD12 (65 cells)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = self.register_datasheet(FuelCellDatasheet, DATA_FILE)
+        self.register_input("i_fc_a", 0.0, "Stack current drawn (A, >= 0)")
+        self.model = FuelCellModel(defaults)
+        self.register_state("state", FuelCellState())
+        self.h2_used_g = 0.0
+        self._clamping = False
+        self.publish(self.model.outputs(self.model.initial_state(), 0.0))
+        for name, text in (
+            ("v_fc_v", "Stack terminal voltage (V)"),
+            ("p_fc_w", "Stack electric power (W)"),
+            ("h2_flow_lpm", "H2 supplied to the stack (l/min at stack temperature and fuel pressure)"),
+            ("h2_used_g", "Cumulative H2 supplied (g)"),
+            ("efficiency", "Stack efficiency: electric power / LHV power of the H2 supplied (1)"),
+            ("u_h2", "H2 utilisation (1)"),
+            ("u_o2", "O2 utilisation (1)"),
+            ("fuel_flow_lpm", "Fuel flow from the regulator (l/min)"),
+            ("air_flow_lpm", "Air flow from the regulator (l/min)"),
+        ):
+            self.register_output(name, text)
+
+    def exit_initialization_mode(self):
+        self.model = FuelCellModel(self.datasheet_values(FuelCellDatasheet))
+        self.check_inputs(0.0)
+        i = self._current(0.0)
+        settled = self.model.initial_state(i)
+        for name in ("v_act_v", "fuel_flow_lpm", "air_flow_lpm", "h2_used_g"):
+            setattr(self.state, name, getattr(settled, name))
+        self._update_outputs(i)
+
+    def _current(self, time_s: float) -> float:
+        if self.i_fc_a < 0:
+            if not self._clamping:
+                self.log(f"{self.instance_name}: negative stack current {self.i_fc_a:.6g} A at "
+                         f"t = {time_s:.6g} s clamped to 0 (the stack's diode)", Fmi2Status.warning)
+            self._clamping = True
+            return 0.0
+        self._clamping = False
+        return self.i_fc_a
+
+    def _update_outputs(self, i_fc_a: float):
+        self.publish(self.model.outputs(self.state, i_fc_a))
+        self.h2_used_g = self.state.h2_used_g
+
+    def do_step(self, current_time, step_size):
+        self.check_inputs(current_time)
+        i = self._current(current_time)
+        self.model.step(self.state, i, step_size)
+        self._update_outputs(i)
+        return True

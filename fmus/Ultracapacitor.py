@@ -1,0 +1,51 @@
+"""Ultracapacitor.fmu: 120 x BCAP1200 on the DC bus (Stern model, Table IV-4).
+
+The module closes the bus node: its current is ``i_uc_a = i_load_a - i_fc_bus_a - i_bat_bus_a``
+and its terminal voltage is the bus voltage ``v_bus_v``.
+"""
+
+from fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment
+
+from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet, UltracapacitorState
+from components.ultracapacitor import Ultracapacitor as UltracapacitorModel
+
+
+class Ultracapacitor(ComponentSlave):
+    description = "Ultracapacitor module on the DC bus, MathWorks Supercapacitor block (Stern), 10 F 300 V"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = self.register_datasheet(UltracapacitorDatasheet, DATA_FILE)
+        self.register_input("i_load_a", 0.0, "Current drawn from the bus by the load (A)")
+        self.register_input("i_fc_bus_a", 0.0, "Current into the bus from the FC converter (A)")
+        self.register_input("i_bat_bus_a", 0.0, "Current into the bus from the BAT converter (A)")
+        self.model = UltracapacitorModel(defaults)
+        self.register_state("state", self.model.initial_state())
+        self.publish(self.model.outputs(self.state, 0.0))
+        for name, text in (
+            ("v_bus_v", "Terminal voltage of the module = DC bus voltage (V)"),
+            ("i_uc_a", "Module current, positive when discharging (A)"),
+            ("soc", "State of charge, Q_T / (C * V_max) (1)"),
+            ("v_oc_v", "Open-circuit voltage of the module (V)"),
+            ("p_uc_w", "Module terminal power, positive when discharging (W)"),
+        ):
+            self.register_output(name, text)
+
+    def _node_current(self) -> float:
+        return self.model.node_current(self.i_load_a, self.i_fc_bus_a, self.i_bat_bus_a)
+
+    def exit_initialization_mode(self):
+        self.model = UltracapacitorModel(self.datasheet_values(UltracapacitorDatasheet))
+        self.check_inputs(0.0)
+        initial = self.model.initial_state()
+        self.state.q_c, self.state.rest_time_s, self.state.i_leak_a = initial.q_c, 0.0, 0.0
+        self.publish(self.model.outputs(self.state, self._node_current()))
+
+    def do_step(self, current_time, step_size):
+        self.check_inputs(current_time)
+        i_uc = self._node_current()
+        self.model.step(self.state, i_uc, step_size)
+        self.publish(self.model.outputs(self.state, i_uc))
+        return True

@@ -1,0 +1,98 @@
+"""What every component FMU of this project shares: parameters registered from the component's
+data file, inputs checked for finiteness, outputs published from the physics' output record.
+
+The wrapper classes stay thin: declare variables, build the physics model at the end of
+initialisation from the parameter values the importer set, and call ``step``/``outputs``.
+
+Errors: an invalid parameter raises :class:`components.parameters.ParameterError` in
+``exit_initialization_mode`` and a NaN or infinite input raises ``ValueError`` in ``do_step``.
+pythonfmu turns an exception into an error status of the FMI call with the exception text as the
+log message; the host process is not affected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+
+from components.parameters import load_table
+
+
+class ComponentSlave(Fmi2Slave):
+    """Base class of the component FMUs."""
+
+    author = "fchev-cosim contributors"
+    license = "Apache-2.0"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._parameter_names: list[str] = []
+        self._input_names: list[str] = []
+        self._output_names: list[str] = []
+
+    # -- declaration ------------------------------------------------------------------------
+    def register_datasheet(self, datasheet_cls, data_file: str):
+        """One fixed parameter per field of the datasheet, default and metadata from the table.
+
+        The table is read from this FMU's own resources: the interpreter is shared by every
+        pythonfmu FMU of the process, so the ``components`` package may have been imported from
+        another FMU's (possibly deleted) folder. Returns the datasheet with the defaults."""
+        table = load_table(data_file, Path(self.resources) / "components" / "data")
+        for field in dataclasses.fields(datasheet_cls):
+            p = table.parameters[field.name]
+            setattr(self, p.name, p.value)
+            description = f"{p.description} [{p.unit}] (source: {p.source})"
+            kind = Integer if isinstance(p.value, int) and not isinstance(p.value, bool) else Real
+            self.register_variable(kind(p.name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed,
+                                        description=description))
+            self._parameter_names.append(p.name)
+        return self.datasheet_values(datasheet_cls)
+
+    def register_input(self, name: str, start: float, description: str) -> None:
+        setattr(self, name, start)
+        self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                    variability=Fmi2Variability.continuous,
+                                    description=description))
+        self._input_names.append(name)
+
+    def register_output(self, name: str, description: str, boolean: bool = False) -> None:
+        if not hasattr(self, name):
+            setattr(self, name, False if boolean else 0.0)
+        kind = Boolean if boolean else Real
+        variability = Fmi2Variability.discrete if boolean else Fmi2Variability.continuous
+        self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
+                                    initial=Fmi2Initial.exact, description=description))
+        self._output_names.append(name)
+
+    def register_state(self, state_attr: str, state) -> None:
+        """Expose the fields of a mutable state record as local variables, so that
+        getFMUstate/setFMUstate save and restore them."""
+        setattr(self, state_attr, state)
+        for field in dataclasses.fields(state):
+            self.register_variable(Real(f"{state_attr}.{field.name}", causality=Fmi2Causality.local,
+                                        variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact,
+                                        description=f"internal state {field.name}"))
+
+    # -- run time helpers -------------------------------------------------------------------
+    def datasheet_values(self, datasheet_cls):
+        return datasheet_cls(**{f.name: getattr(self, f.name)
+                                for f in dataclasses.fields(datasheet_cls)})
+
+    def check_inputs(self, time_s: float) -> None:
+        for name in self._input_names:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"{self.instance_name}: input '{name}' is {value!r} at "
+                                 f"t = {time_s:.6g} s; inputs must be finite")
+
+    def publish(self, outputs) -> None:
+        """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""
+        for name in self._output_names:
+            if hasattr(outputs, name):
+                setattr(self, name, getattr(outputs, name))

@@ -1,0 +1,92 @@
+"""Build the project's FMUs with pythonfmu.
+
+Every ``fmus/<Name>.py`` whose name starts with a capital letter is one FMU. Each FMU embeds,
+in its ``resources/`` folder, the shared wrapper support (``fmus/fmu_support.py``), a copy of the
+physics package ``components`` with its parameter data files, and a ``requirements.txt`` listing
+the third-party packages the FMU imports from the host's Python (pythonfmu FMUs run in the host's
+interpreter and bring no interpreter of their own).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+FMU_SOURCES = REPO_ROOT / "fmus"
+COMPONENTS_SOURCE = REPO_ROOT / "src" / "components"
+DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
+FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+
+
+class FmuBuildError(RuntimeError):
+    """Building one FMU failed; the message names it."""
+
+
+def available_fmus() -> list[str]:
+    return sorted(p.stem for p in FMU_SOURCES.glob("*.py") if p.stem[:1].isupper())
+
+
+def _stage_resources(staging: Path) -> list[Path]:
+    components = staging / "components"
+    shutil.copytree(COMPONENTS_SOURCE, components,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    support = staging / "fmu_support.py"
+    shutil.copy2(FMU_SOURCES / "fmu_support.py", support)
+    requirements = staging / "requirements.txt"
+    requirements.write_text(FMU_REQUIREMENTS)
+    return [components, support, requirements]
+
+
+def build_fmu(name: str, out_dir: Path, project_files: list[Path]) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    script = FMU_SOURCES / f"{name}.py"
+    if not script.is_file():
+        raise FmuBuildError(f"no FMU source {script}; known FMUs: {', '.join(available_fmus())}")
+    try:
+        path = FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
+                                    **FMU_OPTIONS)
+    except Exception as exc:  # report which FMU failed, with the builder's reason
+        raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
+    return Path(path)
+
+
+def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
+    """Build the named FMUs (default: all) into ``out_dir`` and return their paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = names or available_fmus()
+    with tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
+        project_files = _stage_resources(Path(tmp))
+        # pythonfmu imports each script in this process to read its variables: make the staged
+        # copy of the physics importable for that.
+        sys.path.insert(0, tmp)
+        try:
+            return [build_fmu(name, out_dir, project_files) for name in names]
+        finally:
+            sys.path.remove(tmp)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: {DEFAULT_OUT.relative_to(REPO_ROOT)})")
+    parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of "
+                                                 f"{', '.join(available_fmus())})")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    try:
+        paths = build_all(args.out, args.names or None)
+    except FmuBuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    for path in paths:
+        print(f"built {path}")
+    print(f"{len(paths)} FMUs in {time.perf_counter() - start:.2f} s")
+    return 0

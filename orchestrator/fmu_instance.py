@@ -1,0 +1,158 @@
+"""One FMI 2.0 co-simulation FMU instance under fmpy, with its log captured.
+
+:class:`FmuInstance` extracts an FMU, instantiates it with a logger that keeps every message,
+sets parameters by name with the right FMI type, and turns a failing FMI call into an
+:class:`FmuError` that names the instance, the call, the simulation time and the FMU's own
+log message. Hot-path getters and setters take preallocated value-reference arrays.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.fmi2 import calloc as _calloc
+from fmpy.fmi2 import free as _free
+from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+
+STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    status: str
+    category: str
+    message: str
+
+
+class FmuError(RuntimeError):
+    """An FMI call of one instance failed."""
+
+    def __init__(self, instance: str, call: str, time_s: float | None, status: str,
+                 log: list[LogMessage]):
+        errors = [m.message for m in log if m.status in ("ERROR", "FATAL", "DISCARD")]
+        detail = errors[-1] if errors else (log[-1].message if log else "no log message")
+        when = f" at t = {time_s:.6g} s" if time_s is not None else ""
+        super().__init__(f"FMU '{instance}': {call} failed{when} with status {status}: {detail}")
+        self.instance = instance
+        self.call = call
+        self.time_s = time_s
+        self.status = status
+        self.log = list(log)
+
+
+class FmuInstance:
+    """An instantiated co-simulation FMU."""
+
+    def __init__(self, fmu_path: str | Path, instance_name: str, logging_on: bool = True):
+        self.path = Path(fmu_path)
+        self.instance_name = instance_name
+        self.model_description = read_model_description(str(self.path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._unzip_dir = tempfile.mkdtemp(prefix=f"{instance_name}_")
+        extract(str(self.path), self._unzip_dir)
+        self.log: list[LogMessage] = []
+        self._callbacks = self._make_callbacks()
+        cs = self.model_description.coSimulation
+        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
+                               modelIdentifier=cs.modelIdentifier, instanceName=instance_name)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        self._freed = False
+
+    # -- logging ------------------------------------------------------------------------------
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        def logger(_env, _name, status, category, message):
+            self.log.append(LogMessage(STATUS_NAMES[status] if 0 <= status < 6 else str(status),
+                                       (category or b"").decode("utf-8", "replace"),
+                                       (message or b"").decode("utf-8", "replace")))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_free)
+        self._logger_ref = callbacks.logger  # keep the ctypes callback alive
+        return callbacks
+
+    def _call(self, call: str, func, *args, time_s: float | None = None):
+        try:
+            return func(*args)
+        except Exception as exc:
+            status = getattr(exc, "status", None)
+            name = STATUS_NAMES[status] if isinstance(status, int) and 0 <= status < 6 else "ERROR"
+            raise FmuError(self.instance_name, call, time_s, name, self.log) from exc
+
+    # -- variables ----------------------------------------------------------------------------
+    def vr(self, name: str) -> int:
+        try:
+            return self.variables[name].valueReference
+        except KeyError:
+            raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable "
+                           f"'{name}'") from None
+
+    def set_values(self, values: dict[str, Any]) -> None:
+        """Set variables by name, each with its declared FMI type."""
+        for name, value in values.items():
+            var = self.variables.get(name)
+            if var is None:
+                raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable "
+                               f"'{name}'")
+            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[var.type]
+            if var.type == "String":
+                value = str(value)
+            elif var.type == "Integer":
+                value = int(value)
+            self._call(f"set {name}", setter, [var.valueReference], [value])
+
+    def get_real(self, names: list[str]) -> list[float]:
+        return self.slave.getReal([self.vr(n) for n in names])
+
+    def get(self, name: str) -> Any:
+        var = self.variables[name]
+        getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                  "Boolean": self.slave.getBoolean, "String": self.slave.getString}[var.type]
+        return getter([var.valueReference])[0]
+
+    # -- life cycle ---------------------------------------------------------------------------
+    def initialize(self, parameters: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
+                   start_time: float = 0.0, stop_time: float | None = None) -> None:
+        self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time,
+                   time_s=start_time)
+        self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode,
+                   time_s=start_time)
+        self.set_values(parameters or {})
+        self.set_values(inputs or {})
+        self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode,
+                   time_s=start_time)
+
+    def do_step(self, time_s: float, step_s: float) -> None:
+        self._call("fmi2DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)
+
+    def free(self) -> None:
+        if self._freed:
+            return
+        self._freed = True
+        try:
+            self.slave.terminate()
+        except Exception:  # an instance that failed may refuse to terminate; free it anyway
+            pass
+        try:
+            self.slave.freeInstance()
+        finally:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.free()
+

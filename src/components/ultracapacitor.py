@@ -1,0 +1,186 @@
+"""Ultracapacitor module: the MathWorks "Supercapacitor" block, Stern model (Appendix A-2).
+
+With the stored charge Q_T (C) and the terminal current i (A, positive when discharging):
+
+    V = alpha*Q_T + beta*asinh(lambda*Q_T) - R*i
+    alpha  = Ns*r / (Np*Nc*eps*Ai)                 (Helmholtz layer)
+    beta   = 2*Ns*Nc*R*T / (F*Np)                  (Gouy-Chapman diffuse layer)
+    lambda = 1 / (Nc^2 * Ai * sqrt(8*R*T*eps*c)),  c = 1 / (8*N_A*r^3)
+
+The interfacial area Ai is set so that the Helmholtz capacitance of the module equals its rated
+capacitance, ``Ai = Ns*r*C / (Np*Nc*eps)``. The initial charge is found by inverting V(Q_T) at the
+initial open-circuit voltage (not C*V, which would overstate it by the diffuse-layer voltage).
+
+Self-discharge acts only while the module is at rest (``|i| <= rest_current_a``): the charge
+then leaks at ``C*rate_k`` through a first-order lag of time constant R*C, where the voltage
+rate rate_k depends on the time since the current stopped (three stages, eq. A.11).
+
+The module sits directly on the DC bus and closes its node: ``i = i_load - i_fc_bus - i_bat_bus``.
+SOC is reported as Q_T / (C * V_max).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scipy.optimize import brentq
+
+from components.constants import (
+    AVOGADRO_PER_MOL,
+    FARADAY_C_PER_MOL,
+    GAS_CONSTANT_J_PER_MOL_K,
+    ZERO_CELSIUS_K,
+)
+from components.parameters import (
+    ParameterError,
+    dataclass_from_table,
+    load_table,
+    require_count,
+    require_non_negative,
+    require_positive,
+)
+
+DATA_FILE = "ultracapacitor_bcap1200.toml"
+
+
+@dataclass(frozen=True)
+class UltracapacitorDatasheet:
+    c_rated_f: float
+    esr_ohm: float
+    v_rated_v: float
+    v_max_v: float
+    n_series: int
+    n_parallel: int
+    temperature_c: float
+    n_layers: int
+    molecular_radius_m: float
+    permittivity_f_per_m: float
+    leakage_rate_1_v_per_s: float
+    leakage_rate_2_v_per_s: float
+    leakage_rate_3_v_per_s: float
+    leakage_stage_1_end_s: float
+    leakage_stage_2_end_s: float
+    rest_current_a: float
+    v_init_v: float
+
+    @classmethod
+    def default(cls, **overrides) -> UltracapacitorDatasheet:
+        return dataclass_from_table(cls, load_table(DATA_FILE), **overrides)
+
+
+@dataclass(frozen=True)
+class UltracapacitorConstants:
+    area_m2: float
+    alpha_v_per_c: float
+    beta_v: float
+    lambda_per_c: float
+    q_init_c: float
+
+
+def _validate(ds: UltracapacitorDatasheet) -> None:
+    for name in ("c_rated_f", "v_rated_v", "v_max_v", "molecular_radius_m",
+                 "permittivity_f_per_m"):
+        require_positive(name, getattr(ds, name))
+    for name in ("n_series", "n_parallel", "n_layers"):
+        require_count(name, getattr(ds, name))
+    for name in ("esr_ohm", "leakage_rate_1_v_per_s", "leakage_rate_2_v_per_s",
+                 "leakage_rate_3_v_per_s", "leakage_stage_1_end_s", "rest_current_a", "v_init_v"):
+        require_non_negative(name, getattr(ds, name))
+    if ds.leakage_stage_2_end_s < ds.leakage_stage_1_end_s:
+        raise ParameterError("leakage_stage_2_end_s", "must not be before leakage_stage_1_end_s")
+    if ds.temperature_c + ZERO_CELSIUS_K <= 0:
+        raise ParameterError("temperature_c", f"below absolute zero: {ds.temperature_c}")
+    if ds.v_init_v > ds.v_max_v:
+        raise ParameterError("v_init_v", f"{ds.v_init_v} V exceeds v_max_v {ds.v_max_v} V")
+
+
+def extract_constants(ds: UltracapacitorDatasheet) -> UltracapacitorConstants:
+    _validate(ds)
+    r, f = GAS_CONSTANT_J_PER_MOL_K, FARADAY_C_PER_MOL
+    t_k = ds.temperature_c + ZERO_CELSIUS_K
+    eps, rad = ds.permittivity_f_per_m, ds.molecular_radius_m
+    area = ds.n_series * rad * ds.c_rated_f / (ds.n_parallel * ds.n_layers * eps)
+    alpha = ds.n_series * rad / (ds.n_parallel * ds.n_layers * eps * area)
+    beta = 2 * ds.n_series * ds.n_layers * r * t_k / (f * ds.n_parallel)
+    concentration = 1.0 / (8 * AVOGADRO_PER_MOL * rad**3)
+    lam = 1.0 / (ds.n_layers**2 * area * math.sqrt(8 * r * t_k * eps * concentration))
+    constants = UltracapacitorConstants(area, alpha, beta, lam, 0.0)
+    q_init = charge_at_voltage(constants, ds.v_init_v)
+    return UltracapacitorConstants(area, alpha, beta, lam, q_init)
+
+
+def open_circuit_voltage(c: UltracapacitorConstants, q_c: float) -> float:
+    return c.alpha_v_per_c * q_c + c.beta_v * math.asinh(c.lambda_per_c * q_c)
+
+
+def charge_at_voltage(c: UltracapacitorConstants, v_oc_v: float) -> float:
+    """Invert the (strictly increasing) open-circuit voltage V(Q_T)."""
+    if v_oc_v <= 0:
+        return 0.0
+    upper = v_oc_v / c.alpha_v_per_c
+    return brentq(lambda q: open_circuit_voltage(c, q) - v_oc_v, 0.0, upper, xtol=1e-10)
+
+
+@dataclass(slots=True)
+class UltracapacitorState:
+    q_c: float = 0.0
+    rest_time_s: float = 0.0
+    """Time since the current stopped (0 while current flows)."""
+    i_leak_a: float = 0.0
+    """Self-discharge current after its R*C lag."""
+
+
+@dataclass(frozen=True, slots=True)
+class UltracapacitorOutputs:
+    v_bus_v: float
+    i_uc_a: float
+    soc: float
+    v_oc_v: float
+    p_uc_w: float
+
+
+class Ultracapacitor:
+    def __init__(self, datasheet: UltracapacitorDatasheet | None = None):
+        self.datasheet = datasheet or UltracapacitorDatasheet.default()
+        self.constants = extract_constants(self.datasheet)
+        self._tau_leak_s = max(self.datasheet.esr_ohm * self.datasheet.c_rated_f, 1e-12)
+        self._q_full_c = self.datasheet.c_rated_f * self.datasheet.v_max_v
+
+    def initial_state(self, v_init_v: float | None = None) -> UltracapacitorState:
+        if v_init_v is None:
+            return UltracapacitorState(q_c=self.constants.q_init_c)
+        require_non_negative("v_init_v", v_init_v)
+        return UltracapacitorState(q_c=charge_at_voltage(self.constants, v_init_v))
+
+    @staticmethod
+    def node_current(i_load_a: float, i_fc_bus_a: float, i_bat_bus_a: float) -> float:
+        """Kirchhoff's current law at the bus: what the converters do not supply, the UC does."""
+        return i_load_a - i_fc_bus_a - i_bat_bus_a
+
+    def _leak_rate_v_per_s(self, rest_time_s: float) -> float:
+        ds = self.datasheet
+        if rest_time_s <= ds.leakage_stage_1_end_s:
+            return ds.leakage_rate_1_v_per_s
+        if rest_time_s <= ds.leakage_stage_2_end_s:
+            return ds.leakage_rate_2_v_per_s
+        return ds.leakage_rate_3_v_per_s
+
+    def step(self, state: UltracapacitorState, i_uc_a: float, dt_s: float) -> None:
+        """Advance over ``dt_s`` with the terminal current (positive discharging) held."""
+        if abs(i_uc_a) <= self.datasheet.rest_current_a:
+            target = self.datasheet.c_rated_f * self._leak_rate_v_per_s(state.rest_time_s)
+            state.i_leak_a += (target - state.i_leak_a) * -math.expm1(-dt_s / self._tau_leak_s)
+            state.rest_time_s += dt_s
+            drain = i_uc_a + state.i_leak_a
+        else:
+            state.rest_time_s = 0.0
+            state.i_leak_a = 0.0
+            drain = i_uc_a
+        state.q_c = max(state.q_c - drain * dt_s, 0.0)
+
+    def outputs(self, state: UltracapacitorState, i_uc_a: float) -> UltracapacitorOutputs:
+        v_oc = open_circuit_voltage(self.constants, state.q_c)
+        v = v_oc - self.datasheet.esr_ohm * i_uc_a
+        return UltracapacitorOutputs(v_bus_v=v, i_uc_a=i_uc_a, soc=state.q_c / self._q_full_c,
+                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a)
