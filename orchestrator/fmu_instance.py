@@ -67,6 +67,8 @@ class FmuInstance:
                                modelIdentifier=cs.modelIdentifier, instanceName=instance_name)
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self._freed = False
+        self.failed = False
+        """Set once an FMI call has failed: the instance then takes no further calls."""
 
     # -- logging ------------------------------------------------------------------------------
     def _make_callbacks(self) -> fmi2CallbackFunctions:
@@ -86,6 +88,7 @@ class FmuInstance:
         try:
             return func(*args)
         except Exception as exc:
+            self.failed = True
             status = getattr(exc, "status", None)
             name = STATUS_NAMES[status] if isinstance(status, int) and 0 <= status < 6 else "ERROR"
             raise FmuError(self.instance_name, call, time_s, name, self.log) from exc
@@ -138,15 +141,19 @@ class FmuInstance:
         self._call("fmi2DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)
 
     def free(self) -> None:
+        """Terminate and free the instance.
+
+        After a failed call the instance is left alone: pythonfmu reports a model exception as
+        fmi2Fatal, after which FMI 2.0 allows no further call on it (and freeing it was seen to
+        corrupt the shared interpreter). The shared library stays loaded: a pythonfmu binary runs
+        inside this process's Python interpreter, and unloading it while that lives is not safe."""
         if self._freed:
             return
         self._freed = True
         try:
-            self.slave.terminate()
-        except Exception:  # an instance that failed may refuse to terminate; free it anyway
-            pass
-        try:
-            self.slave.freeInstance()
+            if not self.failed:
+                self.slave.fmi2Terminate(self.slave.component)
+                self.slave.fmi2FreeInstance(self.slave.component)
         finally:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
 

@@ -1,0 +1,70 @@
+"""Bad input: an FMI error status with a message that names the culprit; the host survives."""
+
+import math
+
+import pytest
+
+from orchestrator.fmu_instance import FmuError, FmuInstance
+
+# pythonfmu 0.7 reports an exception raised in the model as fmi2Fatal; both mean "failed".
+FAILED = {"ERROR", "FATAL"}
+
+
+@pytest.mark.parametrize("name, params, culprit", [
+    ("FuelCell", {"n_cells": 0}, "n_cells"),
+    ("FuelCell", {"v_nom_v": 60.0}, "v_nom_v"),
+    ("FuelCell", {"v_at_i_max_v": 20.0}, "v_at_i_max_v"),
+    ("Battery", {"soc_init": 1.5}, "soc_init"),
+    ("Battery", {"q_nom_ah": 39.99, "v_nom_v": 52.29}, "q_rated_ah"),
+    ("Ultracapacitor", {"c_rated_f": -10.0}, "c_rated_f"),
+    ("Ultracapacitor", {"n_series": 0}, "n_series"),
+])
+def test_impossible_parameter_fails_initialisation_naming_it(fmu_dir, name, params, culprit):
+    with FmuInstance(fmu_dir / f"{name}.fmu", "bad") as fmu:
+        with pytest.raises(FmuError) as err:
+            fmu.initialize(params)
+    assert err.value.status in FAILED
+    assert err.value.call == "fmi2ExitInitializationMode"
+    assert f"parameter '{culprit}'" in str(err.value)
+
+
+@pytest.mark.parametrize("name, input_name", [
+    ("FuelCell", "i_fc_a"), ("Battery", "i_bat_a"), ("Ultracapacitor", "i_load_a"),
+    ("Ultracapacitor", "i_bat_bus_a")])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_input_fails_the_step_naming_it(fmu_dir, name, input_name, value):
+    with FmuInstance(fmu_dir / f"{name}.fmu", "bad_input") as fmu:
+        fmu.initialize()
+        fmu.do_step(0.0, 0.1)
+        fmu.set_values({input_name: value})
+        with pytest.raises(FmuError) as err:
+            fmu.do_step(0.1, 0.1)
+    assert err.value.status in FAILED and err.value.time_s == pytest.approx(0.1)
+    assert f"input '{input_name}'" in str(err.value)
+
+
+def test_negative_fuel_cell_current_is_clamped_and_logged(fmu_dir):
+    with FmuInstance(fmu_dir / "FuelCell.fmu", "fuel_cell") as fmu:
+        fmu.initialize()
+        fmu.set_values({"i_fc_a": -12.0})
+        fmu.do_step(0.0, 0.1)
+        fmu.do_step(0.1, 0.1)
+        v, p, h2 = fmu.get_real(["v_fc_v", "p_fc_w", "h2_used_g"])
+        warnings = [m for m in fmu.log if m.status == "WARNING"]
+    assert v == pytest.approx(52.5) and p == 0.0 and h2 == 0.0
+    assert len(warnings) == 1 and "clamped to 0" in warnings[0].message
+
+
+def test_host_keeps_working_after_failures(fmu_dir):
+    with FmuInstance(fmu_dir / "Battery.fmu", "bad") as fmu, pytest.raises(FmuError):
+        fmu.initialize({"soc_init": -1.0})
+    with FmuInstance(fmu_dir / "Battery.fmu", "good") as fmu:
+        fmu.initialize({"soc_init": 0.5})
+        fmu.do_step(0.0, 1.0)
+        assert fmu.get("soc") == pytest.approx(0.5)
+
+
+def test_unknown_variable_is_named(fmu_dir):
+    with FmuInstance(fmu_dir / "Battery.fmu", "battery") as fmu:
+        with pytest.raises(KeyError, match="no variable 'capacity'"):
+            fmu.set_values({"capacity": 3.0})

@@ -1,0 +1,49 @@
+"""getFMUstate / setFMUstate and serialisation roll an FMU back exactly."""
+
+import pytest
+
+from orchestrator.fmu_instance import FmuInstance
+
+CASES = {
+    "FuelCell": ({"flow_regulator_time_constant_s": 0.5}, {"i_fc_a": 180.0},
+                 ["v_fc_v", "h2_used_g", "h2_flow_lpm", "u_o2"]),
+    "Battery": ({}, {"i_bat_a": 35.0}, ["v_bat_v", "soc", "i_filtered_a"]),
+    "Ultracapacitor": ({}, {"i_load_a": 60.0, "i_fc_bus_a": 10.0, "i_bat_bus_a": 5.0},
+                       ["v_bus_v", "soc", "i_uc_a"]),
+}
+
+
+def _run(fmu: FmuInstance, t0: float, steps: int, dt: float, outputs: list[str]):
+    rows = []
+    for k in range(steps):
+        fmu.do_step(t0 + k * dt, dt)
+        rows.append(fmu.get_real(outputs))
+    return rows
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_state_restored_gives_identical_steps(fmu_dir, name):
+    params, inputs, outputs = CASES[name]
+    with FmuInstance(fmu_dir / f"{name}.fmu", name.lower()) as fmu:
+        fmu.initialize(params, inputs)
+        _run(fmu, 0.0, 20, 0.05, outputs)
+        state = fmu.slave.getFMUstate()
+        first = _run(fmu, 1.0, 30, 0.05, outputs)
+        fmu.slave.setFMUstate(state)
+        second = _run(fmu, 1.0, 30, 0.05, outputs)
+        assert second == first
+        fmu.slave.freeFMUstate(state)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
+    params, inputs, outputs = CASES[name]
+    with FmuInstance(fmu_dir / f"{name}.fmu", "original") as fmu:
+        fmu.initialize(params, inputs)
+        _run(fmu, 0.0, 20, 0.05, outputs)
+        blob = fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())
+        expected = _run(fmu, 1.0, 10, 0.05, outputs)
+    with FmuInstance(fmu_dir / f"{name}.fmu", "copy") as copy:
+        copy.initialize(params, inputs)
+        copy.slave.setFMUstate(copy.slave.deSerializeFMUstate(blob))
+        assert _run(copy, 1.0, 10, 0.05, outputs) == expected

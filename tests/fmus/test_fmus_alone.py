@@ -1,0 +1,75 @@
+"""Each FMU built, validated by fmpy and simulated alone."""
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+
+from orchestrator.fmu_build import available_fmus
+
+SOURCES = ["FuelCell", "Battery", "Ultracapacitor"]
+
+
+def test_every_fmu_source_is_built(fmu_dir):
+    assert set(SOURCES) <= set(available_fmus())
+    for name in available_fmus():
+        assert (fmu_dir / f"{name}.fmu").is_file()
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_fmu_passes_fmpy_validation(fmu_dir, name):
+    assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+
+
+def _inputs(**columns):
+    names = list(columns)
+    rows = list(zip(*columns.values()))
+    return np.array(rows, dtype=[(n, float) for n in names])
+
+
+def test_fuel_cell_current_ramp_follows_the_polarisation_curve(fmu_dir):
+    ramp = _inputs(time=[0.0, 20.0, 30.0], i_fc_a=[0.0, 250.0, 250.0])
+    result = simulate_fmu(str(fmu_dir / "FuelCell.fmu"), stop_time=30.0, step_size=0.01,
+                          output_interval=0.01, input=ramp,
+                          output=["v_fc_v", "h2_flow_lpm", "h2_used_g", "efficiency"])
+    assert result["v_fc_v"][0] == pytest.approx(52.5)
+    assert result["v_fc_v"][-1] == pytest.approx(41.15, rel=5e-3)
+    assert result["h2_flow_lpm"][-1] == pytest.approx(114.9, rel=5e-3)
+    assert result["efficiency"][-1] == pytest.approx(0.5, rel=5e-3)
+    assert np.all(np.diff(result["v_fc_v"]) <= 1e-9)
+    assert np.all(np.diff(result["h2_used_g"]) >= 0)
+    # H2 mass: 10 s ramp-average plus 10 s at 250 A, 0.4598 lpm/A * x_h2 at 318.15 K, 1.16 atm
+    g_per_lpm_s = 0.9995 * 1.16 * 101325 / (60000 * 8.3145 * 318.15) * 2.01588
+    expected = g_per_lpm_s * 0.45978 * (250 * 20 / 2 + 250 * 10)
+    assert result["h2_used_g"][-1] == pytest.approx(expected, rel=2e-3)
+
+
+def test_battery_constant_current_discharge_to_cut_off(fmu_dir):
+    current = 40.0
+    result = simulate_fmu(str(fmu_dir / "Battery.fmu"), stop_time=3800.0, step_size=1.0,
+                          output_interval=1.0, start_values={"soc_init": 1.0},
+                          input=_inputs(time=[0.0, 3800.0], i_bat_a=[current, current]),
+                          output=["v_bat_v", "soc", "it_ah"])
+    below = np.flatnonzero(result["v_bat_v"] < 36.0)
+    assert below.size > 0, "the pack never reached its cut-off voltage"
+    delivered_ah = result["it_ah"][below[0]]
+    assert 37.0 < delivered_ah < 41.56
+    assert result["soc"][0] == pytest.approx(1.0)
+    assert np.all(np.diff(result["soc"]) <= 0)
+
+
+def test_ultracapacitor_charge_then_discharge(fmu_dir):
+    # 10 s charged at 40 A by the FC converter, 10 s resting, 20 s discharged at 40 A by the load
+    t = [0.0, 9.999, 10.0, 19.999, 20.0, 40.0]
+    inputs = _inputs(time=t, i_load_a=[0, 0, 0, 0, 40, 40], i_fc_bus_a=[40, 40, 0, 0, 0, 0],
+                     i_bat_bus_a=[0] * 6)
+    result = simulate_fmu(str(fmu_dir / "Ultracapacitor.fmu"), stop_time=40.0, step_size=0.01,
+                          output_interval=0.01, input=inputs,
+                          output=["v_bus_v", "i_uc_a", "soc"])
+    time = result["time"]
+    at = {s: np.argmin(np.abs(time - s)) for s in (5.0, 15.0, 30.0, 40.0)}
+    assert result["i_uc_a"][at[5.0]] == pytest.approx(-40.0)
+    assert result["i_uc_a"][at[30.0]] == pytest.approx(40.0)
+    assert result["v_bus_v"][at[15.0]] > 330.0 > 300.0
+    # back at the starting charge after 20 s at 40 A out, 10 s at 40 A in: 10 s of net discharge
+    assert result["v_bus_v"][at[40.0]] == pytest.approx(256.3, abs=0.5)

@@ -1,0 +1,84 @@
+"""The Li-ion pack model against the reference values of the design (SYSTEM.md 3.2)."""
+
+import pytest
+
+from components.battery import Battery, BatteryDatasheet
+from components.parameters import ParameterError
+
+
+@pytest.fixture(scope="module")
+def pack() -> Battery:
+    return Battery()
+
+
+@pytest.mark.parametrize("name, expected", [
+    ("e0_v", 52.546), ("k_ohm", 0.010500), ("a_v", 3.5431), ("b_per_ah", 1.5306),
+    ("capacity_factor", 1.039), ("q_max_ah", 41.56), ("v_cutoff_v", 36.0),
+])
+def test_extracted_constants_match_the_reference(pack, name, expected):
+    assert getattr(pack.constants, name) == pytest.approx(expected, rel=1e-3)
+
+
+@pytest.mark.parametrize("it_ah, voltage_v", [(0, 55.70), (1.96, 52.30), (36.17, 48.00), (40, 36.28)])
+def test_discharge_curve_at_nominal_current(pack, it_ah, voltage_v):
+    assert pack.steady_state_voltage(it_ah, 17.4) == pytest.approx(voltage_v, rel=5e-3)
+
+
+def test_constant_current_discharge_delivers_the_rated_capacity_before_cut_off(pack):
+    state = pack.initial_state(soc=1.0)
+    dt, t = 1.0, 0.0
+    while pack.outputs(state, 17.4).v_bat_v > pack.constants.v_cutoff_v:
+        pack.step(state, 17.4, dt)
+        t += dt
+    assert 17.4 * t / 3600 == pytest.approx(40.0, rel=1e-2)
+
+
+def test_soc_follows_the_extracted_charge(pack):
+    state = pack.initial_state(soc=0.7)
+    pack.step(state, 41.56, 360.0)  # 4.156 Ah = 10 % of Q_max
+    assert pack.outputs(state, 41.56).soc == pytest.approx(0.6, abs=1e-9)
+
+
+def test_filter_settles_95_percent_within_the_response_time(pack):
+    state = pack.initial_state()
+    for _ in range(1000):
+        pack.step(state, 40.0, pack.datasheet.response_time_s / 1000)
+    assert state.i_filtered_a == pytest.approx(0.95 * 40.0, rel=2e-3)
+
+
+def test_voltage_is_continuous_between_charge_and_discharge(pack):
+    it = 10.0
+    assert pack.voltage(it, -1e-9, 0.0) == pytest.approx(pack.voltage(it, 1e-9, 0.0), abs=1e-6)
+
+
+def test_charging_raises_the_voltage_above_open_circuit(pack):
+    it = 15.0
+    rest = pack.voltage(it, 0.0, 0.0)
+    assert pack.steady_state_voltage(it, -20.0) > rest > pack.steady_state_voltage(it, 20.0)
+
+
+def test_current_limits(pack):
+    state = pack.initial_state()
+    assert pack.within_limits(state, 80.0) and not pack.within_limits(state, -25.0)
+    assert not pack.within_limits(state, 130.0)
+    for _ in range(31):
+        pack.step(state, 100.0, 1.0)
+    assert not pack.within_limits(state, 100.0)
+    pack.step(state, 50.0, 1.0)
+    assert pack.within_limits(state, 50.0)
+
+
+@pytest.mark.parametrize("override, name", [
+    ({"soc_init": 1.2}, "soc_init"),
+    ({"soc_init": -0.1}, "soc_init"),
+    ({"q_rated_ah": 0.0}, "q_rated_ah"),
+    ({"q_nom_ah": 45.0}, "q_nom_ah"),
+    ({"v_exp_v": 57.0}, "v_exp_v"),
+    ({"r_internal_ohm": -0.01}, "r_internal_ohm"),
+    ({"v_nom_v": 52.29, "q_nom_ah": 39.99}, "q_rated_ah"),
+    ({"i_discharge_peak_a": 50.0}, "i_discharge_peak_a"),
+])
+def test_impossible_datasheets_are_rejected_by_name(override, name):
+    with pytest.raises(ParameterError) as err:
+        Battery(BatteryDatasheet.default(**override))
+    assert err.value.name == name
