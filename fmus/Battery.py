@@ -9,7 +9,7 @@ from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from components.battery import DATA_FILE, BatteryDatasheet, BatteryState
+from components.battery import DATA_FILE, BatteryDatasheet
 from components.battery import Battery as BatteryModel
 
 

@@ -7,7 +7,7 @@ and its terminal voltage is the bus voltage ``v_bus_v``.
 from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment
 
-from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet, UltracapacitorState
+from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet
 from components.ultracapacitor import Ultracapacitor as UltracapacitorModel
 
 

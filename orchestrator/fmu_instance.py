@@ -17,12 +17,13 @@ from typing import Any
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.fmi2 import calloc as _calloc
 from fmpy.fmi2 import free as _free
-from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 

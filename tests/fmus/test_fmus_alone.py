@@ -23,7 +23,7 @@ def test_fmu_passes_fmpy_validation(fmu_dir, name):
 
 def _inputs(**columns):
     names = list(columns)
-    rows = list(zip(*columns.values()))
+    rows = list(zip(*columns.values(), strict=True))
     return np.array(rows, dtype=[(n, float) for n in names])
 
 

@@ -1,0 +1,110 @@
+"""Cost of the component FMUs: build time, and one communication step under fmpy beside a
+direct call of the same physics (ratio measured in the same run).
+
+    python benchmarks/bench_components.py [--steps N] [--repeats R]
+
+An FMU step is ``setReal(inputs) + doStep + getReal(outputs)`` through fmpy's ``FMU2Slave``;
+the direct call is ``model.step(state, ...)`` plus ``model.outputs(state, ...)`` on the same
+component class the FMU wraps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from components.battery import Battery  # noqa: E402
+from components.fuel_cell import FuelCell  # noqa: E402
+from components.ultracapacitor import Ultracapacitor  # noqa: E402
+from orchestrator.fmu_build import build_all  # noqa: E402
+from orchestrator.fmu_instance import FmuInstance  # noqa: E402
+
+DT = 0.01
+CASES = {
+    "FuelCell": ({"i_fc_a": 150.0}, ["v_fc_v", "p_fc_w", "h2_flow_lpm", "h2_used_g", "efficiency"]),
+    "Battery": ({"i_bat_a": 20.0}, ["v_bat_v", "soc", "p_bat_w"]),
+    "Ultracapacitor": ({"i_load_a": 30.0, "i_fc_bus_a": 20.0, "i_bat_bus_a": 5.0},
+                       ["v_bus_v", "i_uc_a", "soc"]),
+}
+
+
+def fmu_step_us(fmu_path: Path, name: str, steps: int) -> float:
+    inputs, outputs = CASES[name]
+    with FmuInstance(fmu_path, name.lower(), logging_on=False) as fmu:
+        fmu.initialize()
+        slave = fmu.slave
+        in_vrs = [fmu.vr(n) for n in inputs]
+        in_vals = list(inputs.values())
+        out_vrs = [fmu.vr(n) for n in outputs]
+        t = 0.0
+        start = time.perf_counter()
+        for _ in range(steps):
+            slave.setReal(in_vrs, in_vals)
+            slave.doStep(t, DT)
+            slave.getReal(out_vrs)
+            t += DT
+        return (time.perf_counter() - start) / steps * 1e6
+
+
+def direct_step_us(name: str, steps: int) -> float:
+    if name == "FuelCell":
+        model = FuelCell()
+        state = model.initial_state()
+
+        def one():
+            model.step(state, 150.0, DT)
+            model.outputs(state, 150.0)
+    elif name == "Battery":
+        model = Battery()
+        state = model.initial_state()
+
+        def one():
+            model.step(state, 20.0, DT)
+            model.outputs(state, 20.0)
+    else:
+        model = Ultracapacitor()
+        state = model.initial_state()
+
+        def one():
+            i = model.node_current(30.0, 20.0, 5.0)
+            model.step(state, i, DT)
+            model.outputs(state, i)
+    start = time.perf_counter()
+    for _ in range(steps):
+        one()
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        build_times = []
+        for k in range(args.repeats):
+            start = time.perf_counter()
+            build_all(Path(tmp) / f"b{k}")
+            build_times.append(time.perf_counter() - start)
+        fmu_dir = Path(tmp) / "b0"
+        print(f"build of all FMUs ({len(CASES)}): first (cold, with imports) "
+              f"{build_times[0]:.3f} s; median {statistics.median(build_times):.3f} s over "
+              f"{args.repeats} builds")
+        print(f"{'FMU':16s} {'FMU step us':>12s} {'direct us':>10s} {'ratio':>7s}")
+        for name in CASES:
+            fmu_us = statistics.median(fmu_step_us(fmu_dir / f"{name}.fmu", name, args.steps)
+                                       for _ in range(args.repeats))
+            direct_us = statistics.median(direct_step_us(name, args.steps)
+                                          for _ in range(args.repeats))
+            print(f"{name:16s} {fmu_us:12.2f} {direct_us:10.2f} {fmu_us / direct_us:7.2f}")
+
+
+if __name__ == "__main__":
+    main()

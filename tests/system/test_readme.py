@@ -1,0 +1,44 @@
+"""The README's commands and example run as written."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+README = (REPO / "README.md").read_text()
+
+
+def test_readme_names_the_two_commands():
+    blocks = re.findall(r"```\n(.*?)```", README, flags=re.S)
+    assert any("orchestrator standalone" in b for b in blocks)
+    assert any("python3 -m pytest" in b for b in blocks)
+    ci = (REPO / ".ci" / "run").read_text()
+    assert "python3 -m pytest" in ci and "pip install" in ci
+
+
+def test_main_job_command_runs(tmp_path):
+    out = tmp_path / "standalone"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "standalone", "--out", str(out),
+                           "--fmu-dir", str(tmp_path / "fmus")], cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "cut-off 36 V reached" in proc.stdout
+    for name in ("FuelCell", "Battery", "Ultracapacitor"):
+        assert (out / f"{name}.csv").is_file()
+
+
+def test_python_example_runs(fmu_dir):
+    example = re.search(r"```python\n(.*?)```", README, flags=re.S).group(1)
+    example = example.replace('"build/fmus/FuelCell.fmu"', repr(str(fmu_dir / "FuelCell.fmu")))
+    namespace: dict = {}
+    exec(compile(example, "README example", "exec"), namespace)
+    assert namespace["result"]["v_fc_v"][-1] == pytest.approx(39.5, abs=0.1)
+
+
+def test_build_script_fails_loudly_on_an_unknown_fmu(tmp_path):
+    proc = subprocess.run([sys.executable, "build_fmus.py", "--out", str(tmp_path), "Nope"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and "known FMUs" in proc.stderr
