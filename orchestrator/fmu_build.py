@@ -2,7 +2,8 @@
 
 Every ``fmus/<Name>.py`` whose name starts with a capital letter is one FMU. Each FMU embeds,
 in its ``resources/`` folder, the shared wrapper support (``fmus/fmu_support.py``), a copy of the
-physics package ``components`` with its parameter data files, and a ``requirements.txt`` listing
+physics package ``components`` with its parameter data files, the shipped drive cycles
+(``cycles/``), and a ``requirements.txt`` listing
 the third-party packages the FMU imports from the host's Python (pythonfmu FMUs run in the host's
 interpreter and bring no interpreter of their own).
 """
@@ -19,6 +20,7 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 FMU_SOURCES = REPO_ROOT / "fmus"
 COMPONENTS_SOURCE = REPO_ROOT / "src" / "components"
+CYCLES_SOURCE = REPO_ROOT / "cycles"
 DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
 FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
@@ -36,11 +38,13 @@ def _stage_resources(staging: Path) -> list[Path]:
     components = staging / "components"
     shutil.copytree(COMPONENTS_SOURCE, components,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    cycles = staging / "cycles"
+    shutil.copytree(CYCLES_SOURCE, cycles)
     support = staging / "fmu_support.py"
     shutil.copy2(FMU_SOURCES / "fmu_support.py", support)
     requirements = staging / "requirements.txt"
     requirements.write_text(FMU_REQUIREMENTS)
-    return [components, support, requirements]
+    return [components, cycles, support, requirements]
 
 
 def build_fmu(name: str, out_dir: Path, project_files: list[Path]) -> Path:

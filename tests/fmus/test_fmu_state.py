@@ -10,6 +10,7 @@ CASES = {
     "Battery": ({}, {"i_bat_a": 35.0}, ["v_bat_v", "soc", "i_filtered_a"]),
     "Ultracapacitor": ({}, {"i_load_a": 60.0, "i_fc_bus_a": 10.0, "i_bat_bus_a": 5.0},
                        ["v_bus_v", "soc", "i_uc_a"]),
+    "DriveCycle": ({}, {"v_bus_v": 290.0}, ["p_load_w", "i_load_a", "speed_mps"]),
 }
 
 
@@ -26,7 +27,7 @@ def test_state_restored_gives_identical_steps(fmu_dir, name):
     params, inputs, outputs = CASES[name]
     with FmuInstance(fmu_dir / f"{name}.fmu", name.lower()) as fmu:
         fmu.initialize(params, inputs)
-        _run(fmu, 0.0, 20, 0.05, outputs)
+        _run(fmu, 0.0, 200, 0.5, outputs)
         state = fmu.slave.getFMUstate()
         first = _run(fmu, 1.0, 30, 0.05, outputs)
         fmu.slave.setFMUstate(state)

@@ -1,0 +1,91 @@
+"""DriveCycle.fmu: the vehicle's load on the DC bus while it drives a speed trace.
+
+Parameters: ``cycle`` (``udds``, ``ftp``, ``occ`` or the path of a cycle file), ``after_end``
+(``stop``: stand still with the auxiliary load after the trace ends; ``repeat``: drive it again)
+and the vehicle's road-load constants (default: the thesis' small car).
+
+Outputs: ``p_load_w`` is the exact mean load power over the coming communication step (the trace's
+power is constant per 1 s interval, and the FMU assumes the next step is as long as the last one),
+so the load energy does not depend on the step size; ``i_load_a = p_load_w / v_bus_v`` follows
+the bus-voltage input at once (direct feedthrough, no step needed); ``speed_mps`` is the trace
+interpolated linearly.
+"""
+
+from pathlib import Path
+
+from fmu_support import ComponentSlave
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Real, String
+
+from components.drive_cycle import load_cycle
+from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle
+
+
+class DriveCycle(ComponentSlave):
+    description = "Drive-cycle load: road-load power and bus current of a vehicle on a speed trace"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1369.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.cycle = "udds"
+        self.after_end = "stop"
+        self.register_variable(String("cycle", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="Drive cycle: udds, ftp, occ, or a cycle file "
+                                                  "(.csv with time_s and speed_mps|speed_kmh|"
+                                                  "speed_mph, ADVISOR .mat, EPA .txt)"))
+        self.register_variable(String("after_end", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="After the trace ends: stop (stand, auxiliary "
+                                                  "load only) or repeat"))
+        self.vehicle = self.register_datasheet(Vehicle, "vehicle_thesis.toml")
+        self.register_input("v_bus_v", 300.0, "DC bus voltage (V, > 0)")
+        self.profile = None
+        self.t_s = 0.0
+        self.window_s = 0.0
+        for name in ("t_s", "window_s"):
+            self.register_variable(Real(name, causality=Fmi2Causality.local,
+                                        variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact,
+                                        description="internal state (time, last step size)"))
+        self.p_load_w = 0.0
+        self.speed_mps = 0.0
+        self.cycle_finished = False
+        self.register_output("p_load_w", "Load power drawn from the bus, mean over the coming "
+                                         "step (W, negative when braking)")
+        self.register_variable(Real("i_load_a", causality=Fmi2Causality.output,
+                                    variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.exact, getter=self._load_current,
+                                    description="Load current drawn from the bus, p_load_w / v_bus_v (A)"))
+        self.register_output("speed_mps", "Vehicle speed (m/s)")
+        self.register_variable(Boolean("cycle_finished", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
+                                       initial=Fmi2Initial.exact,
+                                       description="The speed trace has ended"))
+
+    def _load_current(self) -> float:
+        if not self.v_bus_v > 0:
+            raise ValueError(f"{self.instance_name}: input 'v_bus_v' = {self.v_bus_v!r} V; the bus "
+                             "voltage must be positive to draw a load current")
+        return self.p_load_w / self.v_bus_v
+
+    def exit_initialization_mode(self):
+        if self.after_end not in AFTER_END_MODES:
+            raise ValueError(f"{self.instance_name}: parameter 'after_end' = {self.after_end!r}; "
+                             f"valid: {', '.join(AFTER_END_MODES)}")
+        vehicle = self.datasheet_values(Vehicle)
+        cycle = load_cycle(self.cycle, search=[Path(self.resources) / "cycles"])
+        self.profile = LoadProfile(cycle, vehicle, self.after_end)
+        self.check_inputs(self.t_s)
+        self._update(self.t_s, 0.0)
+
+    def _update(self, t_s: float, window_s: float) -> None:
+        self.t_s, self.window_s = t_s, window_s
+        self.p_load_w = self.profile.mean_power_w(t_s, t_s + window_s)
+        self.speed_mps = self.profile.speed_mps(t_s)
+        self.cycle_finished = self.profile.finished(t_s)
+
+    def do_step(self, current_time, step_size):
+        self.check_inputs(current_time)
+        self._load_current()
+        self._update(current_time + step_size, step_size)
+        return True

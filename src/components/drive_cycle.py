@@ -1,0 +1,274 @@
+"""Drive cycles: the speed trace type, its readers and its statistics (thesis Table IV-1).
+
+A :class:`DriveCycle` is a speed trace sampled at increasing times, with a key-on flag per sample
+(a key-off soak is standing time that does not count as idle). Readers:
+
+* CSV with a time column ``time_s`` and one speed column whose name carries the unit:
+  ``speed_mps``, ``speed_kmh`` or ``speed_mph``;
+* ADVISOR ``.mat`` cycle files (variable ``cyc_mph``: time in s, speed in mph);
+* US EPA dynamometer schedule ``.txt`` files (header lines, then seconds and mph per line).
+
+Named cycles: ``udds`` (shipped in ``cycles/udds.csv``), ``ftp`` (built from UDDS the ADVISOR way)
+and ``occ`` (ADVISOR's ``CYC_OCC.mat``, which the project cannot ship: it is looked up on a search
+path, see :func:`cycle_search_path`).
+
+Statistics follow ADVISOR: distance = sum of speed x sample interval, average speed = mean of all
+samples, accelerations from successive samples, idle time = zero-speed key-on sample time, stops =
+returns to zero speed.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+MPH_MPS = 0.44704
+KMH_MPS = 1 / 3.6
+FT_M = 0.3048
+MILE_M = 1609.344
+SPEED_UNITS = {"speed_mps": 1.0, "speed_kmh": KMH_MPS, "speed_mph": MPH_MPS}
+KNOWN_CYCLES = ("udds", "ftp", "occ")
+CYCLE_PATH_ENV = "FCHEV_CYCLE_PATH"
+"""Environment variable: folders (os.pathsep-separated) searched for cycle files such as
+ADVISOR's ``CYC_OCC.mat``."""
+
+# ADVISOR's FTP-75 composite: UDDS 0-1369 s, zero speed 1370-1972 s (3 s idle, then a 600 s key-off
+# soak from 1373 s to 1973 s inclusive), then UDDS seconds 1-505 at 1973-2477 s.
+FTP_SOAK_START_S = 1373.0
+FTP_SOAK_END_S = 1973.0
+FTP_HOT_START_S = 1973.0
+FTP_REPEATED_UDDS_S = 505
+
+
+class CycleError(ValueError):
+    """A drive cycle that cannot be read or is not physical; the message names the source."""
+
+
+@dataclass(frozen=True)
+class CycleStatistics:
+    duration_s: float
+    distance_mi: float
+    max_speed_mph: float
+    average_speed_mph: float
+    max_accel_ftps2: float
+    max_decel_ftps2: float
+    idle_time_s: float
+    stops: int
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class DriveCycle:
+    name: str
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    key_on: np.ndarray = field(default=None)  # type: ignore[assignment]
+    source: str = ""
+
+    def __post_init__(self):
+        t = np.asarray(self.time_s, dtype=float)
+        v = np.asarray(self.speed_mps, dtype=float)
+        key = np.ones(t.shape, dtype=bool) if self.key_on is None else np.asarray(self.key_on, bool)
+        _validate_trace(self.name, t, v)
+        if key.shape != t.shape:
+            raise CycleError(f"cycle '{self.name}': key_on has {key.size} samples, time {t.size}")
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "speed_mps", v)
+        object.__setattr__(self, "key_on", key)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.time_s[-1] - self.time_s[0])
+
+    def sample_intervals_s(self) -> np.ndarray:
+        """Time each sample stands for: the interval to the next sample (the last repeats the one
+        before), 1 s everywhere for a 1 Hz trace."""
+        dt = np.diff(self.time_s)
+        return np.append(dt, dt[-1])
+
+    def statistics(self) -> CycleStatistics:
+        v_mph = self.speed_mps / MPH_MPS
+        dt = self.sample_intervals_s()
+        accel_ftps2 = np.diff(self.speed_mps) / np.diff(self.time_s) / FT_M
+        stopped = self.speed_mps == 0
+        return CycleStatistics(
+            duration_s=self.duration_s,
+            distance_mi=float(np.sum(self.speed_mps * dt) / MILE_M),
+            max_speed_mph=float(v_mph.max()),
+            average_speed_mph=float(v_mph.mean()),
+            max_accel_ftps2=float(accel_ftps2.max()),
+            max_decel_ftps2=float(accel_ftps2.min()),
+            idle_time_s=float(np.sum(dt[stopped & self.key_on])),
+            stops=int(np.sum(stopped[1:] & ~stopped[:-1])),
+        )
+
+
+def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
+    if t.ndim != 1 or v.ndim != 1 or t.size != v.size:
+        raise CycleError(f"cycle '{name}': time and speed must be 1-D of equal length")
+    if t.size < 2:
+        raise CycleError(f"cycle '{name}': needs at least two samples, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        k = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise CycleError(f"cycle '{name}': time is not finite at sample {k}")
+    dt = np.diff(t)
+    if np.any(dt == 0):
+        k = int(np.flatnonzero(dt == 0)[0]) + 1
+        raise CycleError(f"cycle '{name}': time {t[k]:g} s is duplicated (sample {k})")
+    if np.any(dt < 0):
+        k = int(np.flatnonzero(dt < 0)[0]) + 1
+        raise CycleError(f"cycle '{name}': time is not increasing at sample {k} "
+                         f"({t[k - 1]:g} s then {t[k]:g} s)")
+    bad = ~np.isfinite(v) | (v < 0)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise CycleError(f"cycle '{name}': speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is "
+                         "not a finite, non-negative number")
+
+
+# -- readers -------------------------------------------------------------------------------------
+
+def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
+    """CSV with ``time_s`` and one of ``speed_mps``, ``speed_kmh``, ``speed_mph``."""
+    path = Path(path)
+    name = name or path.stem
+    with path.open(newline="", encoding="utf-8") as handle:
+        reader = csv.reader(row for row in handle if not row.lstrip().startswith("#"))
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise CycleError(f"{path}: the file is empty") from None
+        rows = [r for r in reader if any(cell.strip() for cell in r)]
+    if "time_s" not in header:
+        raise CycleError(f"{path}: no 'time_s' column (columns: {', '.join(header)}); a cycle CSV "
+                         f"needs 'time_s' and one of {', '.join(SPEED_UNITS)}")
+    speed_columns = [h for h in header if h in SPEED_UNITS]
+    if len(speed_columns) != 1:
+        unknown = [h for h in header if h.startswith("speed")]
+        what = (f"unknown speed unit in {', '.join(unknown)}" if unknown and not speed_columns
+                else f"found {speed_columns or 'none'}")
+        raise CycleError(f"{path}: needs exactly one speed column of {', '.join(SPEED_UNITS)} "
+                         f"({what})")
+    it, iv = header.index("time_s"), header.index(speed_columns[0])
+    try:
+        t = np.array([float(r[it]) for r in rows])
+        v = np.array([float(r[iv]) for r in rows]) * SPEED_UNITS[speed_columns[0]]
+    except (ValueError, IndexError) as exc:
+        raise CycleError(f"{path}: unreadable number ({exc})") from None
+    return DriveCycle(name, t, v, source=str(path))
+
+
+def read_advisor_mat(path: str | Path, name: str | None = None) -> DriveCycle:
+    """ADVISOR cycle file: variable ``cyc_mph`` with columns time (s) and speed (mph)."""
+    from scipy.io import loadmat
+
+    path = Path(path)
+    try:
+        data = loadmat(str(path))
+    except Exception as exc:
+        raise CycleError(f"{path}: not a readable MATLAB file ({exc})") from None
+    if "cyc_mph" not in data:
+        names = [k for k in data if not k.startswith("__")]
+        raise CycleError(f"{path}: no variable 'cyc_mph' (variables: {', '.join(names)})")
+    table = np.asarray(data["cyc_mph"], dtype=float)
+    if table.ndim != 2 or table.shape[1] < 2:
+        raise CycleError(f"{path}: 'cyc_mph' must have two columns (time s, speed mph)")
+    return DriveCycle(name or path.stem.removeprefix("CYC_").lower(), table[:, 0],
+                      table[:, 1] * MPH_MPS, source=str(path))
+
+
+def read_epa_txt(path: str | Path, name: str | None = None) -> DriveCycle:
+    """EPA dynamometer schedule: header lines, then 'seconds<TAB>mph' per line."""
+    path = Path(path)
+    times, speeds = [], []
+    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+        fields = line.split()
+        if not fields:
+            continue
+        try:
+            t, v = float(fields[0]), float(fields[1])
+        except (ValueError, IndexError):
+            if times:
+                raise CycleError(f"{path}: line {number} is not 'seconds mph': {line!r}") from None
+            continue  # header line
+        times.append(t)
+        speeds.append(v)
+    if not times:
+        raise CycleError(f"{path}: no 'seconds mph' lines found")
+    return DriveCycle(name or path.stem.lower(), np.array(times), np.array(speeds) * MPH_MPS,
+                      source=str(path))
+
+
+READERS = {".csv": read_csv_cycle, ".mat": read_advisor_mat, ".txt": read_epa_txt}
+
+
+def read_cycle_file(path: str | Path, name: str | None = None) -> DriveCycle:
+    path = Path(path)
+    if not path.is_file():
+        raise CycleError(f"cycle file {path} does not exist")
+    reader = READERS.get(path.suffix.lower())
+    if reader is None:
+        raise CycleError(f"{path}: unknown cycle file type '{path.suffix}'; known: "
+                         f"{', '.join(READERS)}")
+    return reader(path, name)
+
+
+# -- named cycles --------------------------------------------------------------------------------
+
+def ftp_from_udds(udds: DriveCycle) -> DriveCycle:
+    """ADVISOR's FTP-75 composite built from a 1 Hz UDDS (0-1369 s)."""
+    if udds.time_s.size != 1370 or not np.allclose(udds.time_s, np.arange(1370.0)):
+        raise CycleError("FTP is built from the 1 Hz UDDS of 1370 samples (0-1369 s)")
+    time_s = np.arange(2478.0)
+    speed = np.concatenate([udds.speed_mps, np.zeros(603),
+                            udds.speed_mps[1:FTP_REPEATED_UDDS_S + 1]])
+    key_on = ~((time_s >= FTP_SOAK_START_S) & (time_s <= FTP_SOAK_END_S))
+    return DriveCycle("ftp", time_s, speed, key_on, source=f"built from {udds.source}")
+
+
+def cycle_search_path(extra: list[str | Path] | None = None) -> list[Path]:
+    """Folders searched for named cycle files: ``extra``, then ``$FCHEV_CYCLE_PATH``, then the
+    project's ``cycles/`` folder."""
+    folders = [Path(p) for p in (extra or [])]
+    folders += [Path(p) for p in os.environ.get(CYCLE_PATH_ENV, "").split(os.pathsep) if p]
+    folders.append(Path(__file__).resolve().parents[2] / "cycles")
+    return folders
+
+
+_NAMED_FILES = {"udds": "udds.csv", "occ": "CYC_OCC.mat"}
+
+
+def _find(filename: str, folders: list[Path]) -> Path | None:
+    for folder in folders:
+        if (folder / filename).is_file():
+            return folder / filename
+    return None
+
+
+def load_cycle(cycle: str | Path, search: list[str | Path] | None = None) -> DriveCycle:
+    """A named cycle (``udds``, ``ftp``, ``occ``) or a cycle file (``.csv``, ``.mat``, ``.txt``)."""
+    key = str(cycle).strip()
+    folders = cycle_search_path(search)
+    if key.lower() in KNOWN_CYCLES:
+        key = key.lower()
+        filename = _NAMED_FILES["udds" if key == "ftp" else key]
+        path = _find(filename, folders)
+        if path is None:
+            hint = (" ADVISOR's CYC_OCC.mat (ADVISOR 2003, data/drive_cycle/) is not shipped with "
+                    "this project: put it in one of these folders, or pass its path as the cycle."
+                    if key == "occ" else "")
+            raise CycleError(f"cycle '{key}': {filename} not found in "
+                             f"{', '.join(map(str, folders))}.{hint}")
+        loaded = read_cycle_file(path, "udds" if key == "ftp" else key)
+        return ftp_from_udds(loaded) if key == "ftp" else loaded
+    path = Path(key)
+    if path.suffix.lower() in READERS or path.exists():
+        return read_cycle_file(path)
+    raise CycleError(f"unknown cycle '{key}': known cycles are {', '.join(KNOWN_CYCLES)}; or pass "
+                     f"the path of a cycle file ({', '.join(READERS)})")

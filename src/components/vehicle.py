@@ -1,0 +1,172 @@
+"""Vehicle road load: the electrical power a drive cycle draws from the DC bus (SYSTEM.md 3.6).
+
+For each interval [t_k, t_k+1) of the speed trace, with the mean speed v = (v_k + v_k+1)/2 and the
+acceleration a = (v_k+1 - v_k)/(t_k+1 - t_k):
+
+    P_wheel = (k*m*a + m*g*C_rr)*v + 1/2*rho*C_d*A*v^3
+    P_bus   = P_wheel/eta            (motoring, P_wheel > 0)
+            = P_wheel*eta*f_regen    (braking)
+    P_load  = power_scale * (P_bus + P_aux)
+
+The load power is constant over each interval, so the energy of any window is exact: the
+cumulative energy is piecewise linear in time, and :meth:`LoadProfile.mean_power_w` returns the
+exact mean over a window of any length. After the cycle ends the vehicle either stands (speed 0,
+auxiliary load only: ``after_end = "stop"``) or the cycle starts again (``"repeat"``).
+
+Vehicles are data: ``vehicle_thesis.toml`` (the thesis' 11 kW small car, the default) and
+``vehicle_advisor_fc_car.toml`` in :mod:`components.data`, or a TOML file of the same shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from components.drive_cycle import DriveCycle
+from components.parameters import (
+    ParameterError,
+    dataclass_from_table,
+    load_table,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+
+VEHICLE_PRESETS = {"thesis": "vehicle_thesis.toml", "advisor_fc_car": "vehicle_advisor_fc_car.toml"}
+AFTER_END_MODES = ("stop", "repeat")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    mass_kg: float
+    drag_coefficient: float
+    frontal_area_m2: float
+    rolling_resistance: float
+    rotating_mass_factor: float
+    drivetrain_efficiency: float
+    regen_fraction: float
+    aux_power_w: float
+    power_scale: float
+    air_density_kg_per_m3: float
+    gravity_mps2: float
+
+    def __post_init__(self):
+        for name in ("mass_kg", "rotating_mass_factor", "power_scale", "gravity_mps2"):
+            require_positive(name, getattr(self, name))
+        for name in ("drag_coefficient", "frontal_area_m2", "rolling_resistance", "aux_power_w",
+                     "air_density_kg_per_m3"):
+            require_non_negative(name, getattr(self, name))
+        require_in_range("drivetrain_efficiency", self.drivetrain_efficiency, 1e-3, 1.0)
+        require_in_range("regen_fraction", self.regen_fraction, 0.0, 1.0)
+
+
+def load_vehicle(vehicle: str | Path = "thesis") -> Vehicle:
+    """A preset name (``thesis``, ``advisor_fc_car``) or the path of a vehicle TOML file."""
+    key = str(vehicle)
+    if key in VEHICLE_PRESETS:
+        return dataclass_from_table(Vehicle, load_table(VEHICLE_PRESETS[key]))
+    path = Path(key)
+    if not path.is_file():
+        raise ParameterError("vehicle", f"'{key}' is neither a preset ({', '.join(VEHICLE_PRESETS)}) "
+                                        "nor an existing vehicle file")
+    try:
+        table = load_table(path.name, path.parent)
+    except Exception as exc:  # malformed TOML or missing [parameters]
+        raise ParameterError("vehicle", f"{path}: not a vehicle file ({exc})") from None
+    return dataclass_from_table(Vehicle, table)
+
+
+def interval_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
+    """Electrical load power on each interval of the trace (W, positive when motoring)."""
+    v0, v1 = cycle.speed_mps[:-1], cycle.speed_mps[1:]
+    dt = np.diff(cycle.time_s)
+    v = 0.5 * (v0 + v1)
+    a = (v1 - v0) / dt
+    m = vehicle.mass_kg
+    wheel = ((vehicle.rotating_mass_factor * m * a + m * vehicle.gravity_mps2 * vehicle.rolling_resistance)
+             * v + 0.5 * vehicle.air_density_kg_per_m3 * vehicle.drag_coefficient
+             * vehicle.frontal_area_m2 * v**3)
+    eta = vehicle.drivetrain_efficiency
+    bus = np.where(wheel > 0, wheel / eta, wheel * eta * vehicle.regen_fraction)
+    return vehicle.power_scale * (bus + vehicle.aux_power_w)
+
+
+@dataclass(frozen=True)
+class LoadSummary:
+    peak_power_w: float
+    peak_time_s: float
+    """End of the interval with the highest power."""
+    mean_power_w: float
+    mean_positive_power_w: float
+    traction_energy_j: float
+    braking_energy_j: float
+
+
+class LoadProfile:
+    """The load power and speed of a cycle driven by a vehicle, queried at any time."""
+
+    def __init__(self, cycle: DriveCycle, vehicle: Vehicle, after_end: str = "stop"):
+        if after_end not in AFTER_END_MODES:
+            raise ParameterError("after_end", f"unknown mode '{after_end}'; valid: "
+                                              f"{', '.join(AFTER_END_MODES)}")
+        self.cycle = cycle
+        self.vehicle = vehicle
+        self.after_end = after_end
+        self.power_w = interval_power_w(cycle, vehicle)
+        self._t = cycle.time_s
+        self._t0 = float(self._t[0])
+        self._period = float(self._t[-1] - self._t[0])
+        self._energy = np.concatenate([[0.0], np.cumsum(self.power_w * np.diff(self._t))])
+        self._standing_w = vehicle.power_scale * vehicle.aux_power_w
+
+    def _cycle_time(self, t: float) -> tuple[float, float]:
+        """Split t into (energy of completed repetitions or standing, time within the trace)."""
+        rel = t - self._t0
+        if rel <= self._period:
+            return 0.0, t
+        if self.after_end == "repeat":
+            n, within = divmod(rel, self._period)
+            return n * self._energy[-1], self._t0 + within
+        return self._standing_w * (rel - self._period), float(self._t[-1])
+
+    def energy_j(self, t: float) -> float:
+        """Load energy from the start of the cycle to t."""
+        extra, tc = self._cycle_time(t)
+        return extra + float(np.interp(tc, self._t, self._energy))
+
+    def mean_power_w(self, t_start: float, t_end: float) -> float:
+        """Exact mean load power over [t_start, t_end]; the instantaneous power if they coincide."""
+        if t_end - t_start <= 1e-12:
+            return self.power_at_w(t_start)
+        return (self.energy_j(t_end) - self.energy_j(t_start)) / (t_end - t_start)
+
+    def power_at_w(self, t: float) -> float:
+        """Power of the interval that contains t (right-continuous)."""
+        _, tc = self._cycle_time(t)
+        if tc >= self._t[-1]:
+            return self._standing_w if self.after_end == "stop" else float(self.power_w[0])
+        k = int(np.searchsorted(self._t, tc, side="right")) - 1
+        return float(self.power_w[max(k, 0)])
+
+    def speed_mps(self, t: float) -> float:
+        _, tc = self._cycle_time(t)
+        if self.after_end == "stop" and t - self._t0 > self._period:
+            return 0.0
+        return float(np.interp(tc, self._t, self.cycle.speed_mps))
+
+    def finished(self, t: float) -> bool:
+        return t - self._t0 >= self._period
+
+    def summary(self) -> LoadSummary:
+        p, dt = self.power_w, np.diff(self._t)
+        k = int(np.argmax(p))
+        duration = float(dt.sum())
+        return LoadSummary(
+            peak_power_w=float(p[k]), peak_time_s=float(self._t[k + 1]),
+            mean_power_w=float(np.sum(p * dt) / duration),
+            mean_positive_power_w=float(np.sum(np.clip(p, 0, None) * dt) / duration),
+            traction_energy_j=float(np.sum(np.clip(p, 0, None) * dt)),
+            braking_energy_j=float(-np.sum(np.clip(p, None, 0) * dt)),
+        )

@@ -1,0 +1,126 @@
+"""Drive cycles: statistics against thesis Table IV-1, the FTP composite, the readers' errors."""
+
+import numpy as np
+import pytest
+
+from components.drive_cycle import (
+    MPH_MPS,
+    CycleError,
+    DriveCycle,
+    ftp_from_udds,
+    load_cycle,
+    read_cycle_file,
+    read_epa_txt,
+)
+
+# Table IV-1, as printed: (value, digits printed); None digits = exact
+TABLE_IV_1 = {
+    "udds": dict(duration_s=(1369, None), distance_mi=(7.45, 2), max_speed_mph=(56.7, 1),
+                 average_speed_mph=(19.58, 2), max_accel_ftps2=(4.84, 2), max_decel_ftps2=(-4.84, 2),
+                 idle_time_s=(259, None), stops=(17, None)),
+    "ftp": dict(duration_s=(2477, None), distance_mi=(11.04, 2), max_speed_mph=(56.7, 1),
+                average_speed_mph=(16.04, 2), max_accel_ftps2=(4.84, 2), max_decel_ftps2=(-4.84, 2),
+                idle_time_s=(360, None), stops=(22, None)),
+    "occ": dict(duration_s=(1909, None), distance_mi=(6.54, 2), max_speed_mph=(40.63, 2),
+                average_speed_mph=(12.33, 2), max_accel_ftps2=(5.95, 2), max_decel_ftps2=(-7.52, 2),
+                idle_time_s=(407, None), stops=(31, None)),
+}
+
+
+@pytest.fixture(scope="module")
+def cycles(shared_dir):
+    return {"udds": load_cycle("udds"), "ftp": load_cycle("ftp"),
+            "occ": load_cycle(shared_dir / "cycles" / "CYC_OCC.mat")}
+
+
+@pytest.mark.parametrize("name", list(TABLE_IV_1))
+def test_statistics_equal_table_iv_1(cycles, name):
+    stats = cycles[name].statistics().as_dict()
+    for key, (value, digits) in TABLE_IV_1[name].items():
+        measured = stats[key] if digits is None else round(stats[key], digits)
+        assert measured == value, f"{name} {key}: {stats[key]} vs {value}"
+
+
+def test_shipped_udds_equals_epa_and_advisor_files(shared_dir):
+    ours = load_cycle("udds")
+    for path in (shared_dir / "cycles" / "uddscol.txt", shared_dir / "cycles" / "CYC_UDDS.mat"):
+        theirs = read_cycle_file(path)
+        assert np.array_equal(theirs.time_s, ours.time_s)
+        assert np.max(np.abs(theirs.speed_mps - ours.speed_mps)) / MPH_MPS < 1e-3
+
+
+def test_ftp_is_epa_ftpcol_with_the_soak_inserted(shared_dir):
+    ftp = load_cycle("ftp")
+    epa = read_epa_txt(shared_dir / "cycles" / "ftpcol.txt")
+    assert epa.time_s.size == 1875 and ftp.time_s.size == 2478
+    without_soak = np.concatenate([ftp.speed_mps[:1370], ftp.speed_mps[1973:]])
+    assert np.max(np.abs(without_soak - epa.speed_mps)) / MPH_MPS < 1e-3
+    assert np.all(ftp.speed_mps[1370:1973] == 0)
+    assert not ftp.key_on[1373:1974].any() and ftp.key_on[:1373].all() and ftp.key_on[1974:].all()
+
+
+def test_occ_by_name_is_found_on_the_search_path(shared_dir, monkeypatch):
+    monkeypatch.setenv("FCHEV_CYCLE_PATH", str(shared_dir / "cycles"))
+    assert load_cycle("occ").duration_s == 1909
+
+
+def test_occ_missing_says_where_to_get_it(monkeypatch, tmp_path):
+    monkeypatch.setenv("FCHEV_CYCLE_PATH", str(tmp_path))
+    with pytest.raises(CycleError, match="CYC_OCC.mat.*not shipped"):
+        load_cycle("occ")
+
+
+def test_unknown_cycle_lists_the_known_ones_and_how_to_pass_a_file():
+    with pytest.raises(CycleError) as err:
+        load_cycle("nedc")
+    assert "udds, ftp, occ" in str(err.value) and "path of a cycle file" in str(err.value)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(CycleError, match="does not exist"):
+        load_cycle(tmp_path / "nope.csv")
+
+
+def _csv(tmp_path, text):
+    path = tmp_path / "c.csv"
+    path.write_text(text)
+    return path
+
+
+def test_csv_units_are_read_from_the_header(tmp_path):
+    kmh = load_cycle(_csv(tmp_path, "time_s,speed_kmh\n0,0\n1,36\n"))
+    assert kmh.speed_mps[1] == pytest.approx(10.0)
+    mph = load_cycle(_csv(tmp_path, "# comment\ntime_s,speed_mph\n0,0\n1,10\n"))
+    assert mph.speed_mps[1] == pytest.approx(4.4704)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("t,speed_mps\n0,0\n1,1\n", "no 'time_s' column"),
+    ("time_s,speed_fps\n0,0\n1,1\n", "unknown speed unit"),
+    ("time_s\n0\n1\n", "exactly one speed column"),
+    ("time_s,speed_mps,speed_kmh\n0,0,0\n1,1,1\n", "exactly one speed column"),
+    ("time_s,speed_mps\n0,0\n0,1\n", "duplicated"),
+    ("time_s,speed_mps\n0,0\n2,1\n1,1\n", "not increasing"),
+    ("time_s,speed_mps\n0,0\n1,-1\n", "not a finite, non-negative"),
+    ("time_s,speed_mps\n0,0\n1,nan\n", "not a finite, non-negative"),
+    ("time_s,speed_mps\n0,0\n1,abc\n", "unreadable number"),
+    ("time_s,speed_mps\n0,0\n", "at least two samples"),
+])
+def test_bad_csv_cycles_are_rejected_clearly(tmp_path, text, message):
+    with pytest.raises(CycleError, match=message):
+        load_cycle(_csv(tmp_path, text))
+
+
+def test_mat_file_without_cyc_mph_is_rejected(tmp_path):
+    from scipy.io import savemat
+
+    path = tmp_path / "x.mat"
+    savemat(path, {"speed": np.zeros((3, 2))})
+    with pytest.raises(CycleError, match="no variable 'cyc_mph'"):
+        load_cycle(path)
+
+
+def test_ftp_needs_the_1hz_udds():
+    short = DriveCycle("x", np.arange(10.0), np.zeros(10))
+    with pytest.raises(CycleError, match="1370 samples"):
+        ftp_from_udds(short)
