@@ -42,3 +42,12 @@ def test_build_script_fails_loudly_on_an_unknown_fmu(tmp_path):
     proc = subprocess.run([sys.executable, "build_fmus.py", "--out", str(tmp_path), "Nope"],
                           cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and "known FMUs" in proc.stderr
+
+
+def test_cycles_command_prints_table_iv_1(shared_dir):
+    env = {**__import__("os").environ, "FCHEV_CYCLE_PATH": str(shared_dir / "cycles")}
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "cycles"], cwd=REPO,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("Table IV-1") == 24
+    assert "peak 10.943 kW at 195 s" in proc.stdout
