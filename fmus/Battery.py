@@ -6,7 +6,7 @@ violation is logged once per episode (the converter, not the pack, limits the cu
 """
 
 from fmu_support import ComponentSlave
-from pythonfmu import DefaultExperiment
+from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from components.battery import DATA_FILE, BatteryDatasheet
@@ -33,7 +33,7 @@ class Battery(ComponentSlave):
             ("i_filtered_a", "Current through the response-time filter, i* (A)"),
         ):
             self.register_output(name, text)
-        self.register_output("within_limits", "Current within the datasheet limits", boolean=True)
+        self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)
 
     def exit_initialization_mode(self):
         self.model = BatteryModel(self.datasheet_values(BatteryDatasheet))

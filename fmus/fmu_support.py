@@ -60,14 +60,19 @@ class ComponentSlave(Fmi2Slave):
                                     description=description))
         self._input_names.append(name)
 
-    def register_output(self, name: str, description: str, boolean: bool = False) -> None:
+    def register_output(self, name: str, description: str, kind=Real) -> None:
         if not hasattr(self, name):
-            setattr(self, name, False if boolean else 0.0)
-        kind = Boolean if boolean else Real
-        variability = Fmi2Variability.discrete if boolean else Fmi2Variability.continuous
+            setattr(self, name, {Real: 0.0, Integer: 0, Boolean: False}[kind])
+        variability = Fmi2Variability.continuous if kind is Real else Fmi2Variability.discrete
         self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
                                     initial=Fmi2Initial.exact, description=description))
         self._output_names.append(name)
+
+    def register_parameter(self, name: str, value, description: str, kind=Real) -> None:
+        setattr(self, name, value)
+        self.register_variable(kind(name, causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed, description=description))
+        self._parameter_names.append(name)
 
     def register_state(self, state_attr: str, state) -> None:
         """Expose the fields of a mutable state record as local variables, so that

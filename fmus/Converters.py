@@ -1,0 +1,109 @@
+"""Converters.fmu: the FC boost and BAT buck-boost converters with their cascade controllers.
+
+Selectors (String parameters): ``battery_control`` (``pi``, ``wnn_pi``, ``rwnn_pi``) chooses the
+BAT converter's outer loop; ``mother_wavelet`` (``mexican_hat``, ``mexican_hat_derivative``,
+``morlet``) the wavelet of the networks; ``preset`` ("" for the parameters as set, ``thesis`` for
+the thesis' PSO-tuned gains, or the path of a preset file) overrides the parameters it names.
+Default gains come from pole placement (eq. 3.23-3.24); the wavelet-network shapes default to
+the thesis' Tables IV-12 and IV-18.
+"""
+
+from pathlib import Path
+
+from fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment, Integer, String
+
+from components.converters import (
+    DATA_FILE,
+    ConverterDatasheet,
+    ConverterInputs,
+    ConverterPair,
+    ConverterState,
+    default_gains,
+    gain_parameter_names,
+    load_preset,
+)
+
+INPUTS = (
+    ("v_bus_v", 300.0, "DC bus voltage (V)"),
+    ("v_fc_v", 52.5, "FC stack voltage (V)"),
+    ("v_bat_v", 50.0, "Battery terminal voltage (V)"),
+    ("i_fc_max_a", 0.0, "FC current limit from the EMS (A, >= 0)"),
+    ("i_bat_max_a", 80.0, "Battery discharge current limit from the EMS (A, >= 0)"),
+    ("i_bat_chg_max_a", 20.0, "Battery charge current limit from the EMS (A, >= 0)"),
+)
+OUTPUTS = (
+    ("i_fc_a", "FC current drawn from the stack (A)"),
+    ("i_bat_a", "Battery current, positive when discharging (A)"),
+    ("i_fc_bus_a", "Current the FC converter feeds into the bus (A)"),
+    ("i_bat_bus_a", "Current the BAT converter feeds into the bus, negative when charging (A)"),
+    ("d_fc", "FC boost duty cycle (1)"),
+    ("d_bat_boost", "BAT converter boost-switch duty cycle d1 (1)"),
+    ("d_bat_buck", "BAT converter buck-switch duty cycle d2 (1)"),
+    ("i_fc_ref_a", "FC current reference from the outer voltage loop (A)"),
+    ("i_bat_ref_a", "Battery current reference from the outer voltage loop (A)"),
+)
+
+
+class Converters(ComponentSlave):
+    description = "FC boost and BAT buck-boost averaged converters with cascade bus-voltage control"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = self.register_datasheet(ConverterDatasheet, DATA_FILE)
+        gains = default_gains(defaults)
+        for name in gain_parameter_names():
+            self.register_parameter(name, gains[name], _gain_description(name))
+        self.register_parameter("battery_control", "wnn_pi",
+                                "BAT outer loop: pi, wnn_pi or rwnn_pi", kind=String)
+        self.register_parameter("mother_wavelet", "mexican_hat",
+                                "Mother wavelet: mexican_hat, mexican_hat_derivative or morlet",
+                                kind=String)
+        self.register_parameter("preset", "", "Gain preset overriding the parameters it names: "
+                                              "'' (none), 'thesis', or a preset file", kind=String)
+        for name, start, text in INPUTS:
+            self.register_input(name, start, text)
+        self.model = None
+        self.register_state("state", ConverterState())
+        for name, text in OUTPUTS:
+            self.register_output(name, text)
+        self.register_output("bat_mode", "BAT converter mode: 1 boost (discharge), -1 buck "
+                                         "(charge), 0 idle", kind=Integer)
+
+    def exit_initialization_mode(self):
+        values = {name: getattr(self, name) for name in self._parameter_names}
+        if self.preset:
+            values.update(load_preset(self.preset, str(Path(self.resources) / "components" / "data")))
+        datasheet = ConverterDatasheet(**{f: values[f] for f in ConverterDatasheet.__dataclass_fields__})
+        self.model = ConverterPair(datasheet, {n: values[n] for n in gain_parameter_names()},
+                                   battery_control=self.battery_control,
+                                   mother_wavelet=self.mother_wavelet)
+        self.check_inputs(0.0)
+        self._inputs().validate()
+
+    def _inputs(self) -> ConverterInputs:
+        return ConverterInputs(self.v_bus_v, self.v_fc_v, self.v_bat_v, self.i_fc_max_a,
+                               self.i_bat_max_a, self.i_bat_chg_max_a)
+
+    def do_step(self, current_time, step_size):
+        inputs = self._inputs()
+        try:
+            inputs.validate()
+        except ValueError as exc:
+            raise ValueError(f"{self.instance_name} at t = {current_time:.6g} s: {exc}") from None
+        self.publish(self.model.step(self.state, inputs, step_size))
+        return True
+
+
+def _gain_description(name: str) -> str:
+    loops = {"fc_kpv": "FC voltage loop Kp (A/V)", "fc_kiv": "FC voltage loop Ki (A/(V s))",
+             "fc_kpc": "FC current loop Kp (V/A)", "fc_kic": "FC current loop Ki (V/(A s))",
+             "bat_kpc": "BAT current loop Kp (V/A)", "bat_kic": "BAT current loop Ki (V/(A s))"}
+    if name in loops:
+        return loops[name] + "; default by pole placement"
+    kind, _, rest = name.partition("_")
+    if rest in ("kp", "ki"):
+        return f"{kind.upper()} battery voltage controller {rest.capitalize()} (A/V, A/(V s))"
+    what = {"a": "dilation", "b": "translation (V)", "w": "weight (A)"}[rest[0]]
+    return f"{kind.upper()} wavelon {rest[2:]} {what}; default thesis Table IV-{12 if kind == 'wnn' else 18}"

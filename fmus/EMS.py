@@ -1,0 +1,69 @@
+"""EMS.fmu: the energy management system (thesis Sec. 4.7).
+
+``strategy`` (``flc``, ``rule``; ``ann`` is reserved for the network trained from ``flc``) sets
+the FC power from the 25 s low-pass filtered load power and the battery SOC; the SOC supervision
+adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_file`` ("" for
+the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13.
+"""
+
+from pathlib import Path
+
+from fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment, Integer, String
+
+from components.ems.fuzzy import default_surface
+from components.ems.strategies import DATA_FILE, EmsParameters, EmsState, EnergyManager
+
+
+class EMS(ComponentSlave):
+    description = "Energy management: fuzzy (Table IV-13) or rule-based FC power, SOC supervision"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.1)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.register_datasheet(EmsParameters, DATA_FILE)
+        self.register_parameter("strategy", "flc", "FC power strategy: flc, ann or rule", kind=String)
+        self.register_parameter("fuzzy_rules_file", "", "Membership functions and rules of the "
+                                                        "flc strategy ('' = shipped)", kind=String)
+        for name, start, text in (
+            ("p_load_w", 0.0, "Load power drawn from the bus (W)"),
+            ("soc_bat", 0.7, "Battery state of charge (1)"),
+            ("soc_uc", 0.85, "Ultracapacitor state of charge (1); not used by flc or rule"),
+            ("v_fc_v", 52.5, "FC stack voltage (V, > 0)"),
+            ("v_bus_v", 300.0, "DC bus voltage (V); not used by flc or rule"),
+        ):
+            self.register_input(name, start, text)
+        self.model = None
+        self.register_state("state", EmsState())
+        for name, text in (
+            ("p_fc_ref_w", "FC power reference, bus side (W)"),
+            ("i_fc_max_a", "FC current limit, p_fc_ref_w / (v_fc_v * 0.88), capped at the rating (A)"),
+            ("i_bat_max_a", "Battery discharge current limit (A)"),
+            ("i_bat_chg_max_a", "Battery charge current limit, 0 while the battery is full (A)"),
+            ("p_load_filtered_w", "Load power after the 25 s low-pass filter (W)"),
+        ):
+            self.register_output(name, text)
+        self.register_output("supervisor_mode", "SOC supervision: 0 normal, 1 recharging by the FC, "
+                                                "2 full (charging stopped)", kind=Integer)
+
+    def exit_initialization_mode(self):
+        params = self.datasheet_values(EmsParameters)
+        rules = self.fuzzy_rules_file or Path(self.resources) / "components" / "data" / "ems_fuzzy.toml"
+        surface = default_surface(rules) if self.strategy == "flc" else None
+        self.model = EnergyManager(params, self.strategy, surface)
+        self.check_inputs(0.0)
+        initial = self.model.initial_state(self.p_load_w, self.soc_bat)
+        self.state.p_load_filtered_w, self.state.mode, self.state.rule_on = (
+            initial.p_load_filtered_w, initial.mode, initial.rule_on)
+        self._publish()
+
+    def _publish(self):
+        out = self.model.outputs(self.state, self.soc_bat, self.v_fc_v)
+        self.publish(out)
+        self.supervisor_mode = int(out.supervisor_mode)
+
+    def do_step(self, current_time, step_size):
+        self.check_inputs(current_time)
+        self.model.step(self.state, self.p_load_w, self.soc_bat, step_size)
+        self._publish()
+        return True

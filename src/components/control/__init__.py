@@ -1,0 +1,1 @@
+"""Controllers: PI with saturation and anti-windup, wavelet networks (WNN, RWNN), gain design."""

@@ -1,0 +1,1 @@
+"""Energy management: the FC power reference and the battery current limits."""

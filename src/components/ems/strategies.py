@@ -1,0 +1,143 @@
+"""The EMS: low-pass filtered load, a strategy for the FC power, the SOC supervision, and the
+limits sent to the converters (thesis Sec. 4.7).
+
+Strategies (``EMS.strategy``):
+
+* ``flc``: the Mamdani fuzzy controller of Table IV-13 on (battery SOC, filtered load power);
+* ``rule``: a thermostat baseline: the FC runs at a fixed power from ``rule_soc_on`` up to
+  ``rule_soc_off`` and is off otherwise (it starts on if the SOC is below the middle of the band);
+* ``ann``: the neural network trained from ``flc`` (reserved: it needs trained weights).
+
+Outputs: ``p_fc_ref_w`` (bus-side FC power), ``i_fc_max_a = p_fc_ref_w / (v_fc_v * 0.88)`` capped
+at the FC rating, and the battery's discharge and charge limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from components.ems.fuzzy import FuzzySurface, default_surface
+from components.ems.supervisor import MODE_FULL, MODE_NORMAL, MODE_RECHARGING, next_mode
+from components.parameters import (
+    ParameterError,
+    dataclass_from_table,
+    load_table,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+
+DATA_FILE = "ems.toml"
+STRATEGIES = ("flc", "ann", "rule")
+
+
+@dataclass(frozen=True)
+class EmsParameters:
+    load_filter_time_constant_s: float
+    soc_min: float
+    soc_nominal: float
+    soc_max: float
+    charging_power_w: float
+    converter_efficiency: float
+    p_fc_max_w: float
+    i_fc_limit_a: float
+    i_bat_discharge_max_a: float
+    i_bat_charge_max_a: float
+    rule_soc_on: float
+    rule_soc_off: float
+    rule_p_on_w: float
+
+    @classmethod
+    def default(cls, **overrides) -> EmsParameters:
+        return dataclass_from_table(cls, load_table(DATA_FILE), **overrides)
+
+    def validate(self) -> None:
+        require_positive("load_filter_time_constant_s", self.load_filter_time_constant_s)
+        for name in ("soc_min", "soc_nominal", "soc_max", "rule_soc_on", "rule_soc_off"):
+            require_in_range(name, getattr(self, name), 0.0, 1.0)
+        if not self.soc_min < self.soc_nominal < self.soc_max:
+            raise ParameterError("soc_nominal", f"must satisfy soc_min {self.soc_min} < soc_nominal "
+                                                f"{self.soc_nominal} < soc_max {self.soc_max}")
+        if not self.rule_soc_on < self.rule_soc_off:
+            raise ParameterError("rule_soc_off", f"must exceed rule_soc_on {self.rule_soc_on}")
+        require_in_range("converter_efficiency", self.converter_efficiency, 1e-3, 1.0)
+        require_positive("p_fc_max_w", self.p_fc_max_w)
+        for name in ("charging_power_w", "i_fc_limit_a", "i_bat_discharge_max_a",
+                     "i_bat_charge_max_a", "rule_p_on_w"):
+            require_non_negative(name, getattr(self, name))
+        if self.rule_p_on_w > self.p_fc_max_w:
+            raise ParameterError("rule_p_on_w", f"exceeds p_fc_max_w {self.p_fc_max_w}")
+
+
+@dataclass(slots=True)
+class EmsState:
+    p_load_filtered_w: float = 0.0
+    mode: int = MODE_NORMAL
+    rule_on: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class EmsOutputs:
+    p_fc_ref_w: float
+    i_fc_max_a: float
+    i_bat_max_a: float
+    i_bat_chg_max_a: float
+    p_load_filtered_w: float
+    supervisor_mode: int
+
+
+class EnergyManager:
+    def __init__(self, params: EmsParameters | None = None, strategy: str = "flc",
+                 surface: FuzzySurface | None = None):
+        self.params = params or EmsParameters.default()
+        self.params.validate()
+        if strategy not in STRATEGIES:
+            raise ParameterError("strategy", f"unknown strategy '{strategy}'; valid: "
+                                             f"{', '.join(STRATEGIES)}")
+        if strategy == "ann":
+            raise ParameterError("strategy", "'ann' needs the weights of a network trained from "
+                                             "the flc strategy, and none are available yet; use "
+                                             "'flc' or 'rule'")
+        self.strategy = strategy
+        self.surface = surface if surface is not None else (
+            default_surface() if strategy == "flc" else None)
+
+    def initial_state(self, p_load_w: float, soc_bat: float) -> EmsState:
+        p = self.params
+        mode = next_mode(MODE_NORMAL, soc_bat, p.soc_min, p.soc_nominal, p.soc_max)
+        rule_on = int(soc_bat < 0.5 * (p.rule_soc_on + p.rule_soc_off))
+        return EmsState(p_load_filtered_w=p_load_w, mode=mode, rule_on=rule_on)
+
+    def fc_power_w(self, state: EmsState, soc_bat: float) -> float:
+        """The strategy's FC power before the supervision."""
+        if self.strategy == "flc":
+            return self.surface(soc_bat, state.p_load_filtered_w)
+        return self.params.rule_p_on_w if state.rule_on else 0.0
+
+    def step(self, state: EmsState, p_load_w: float, soc_bat: float, dt_s: float) -> None:
+        """Advance the load filter and the latched modes over ``dt_s`` with the inputs held."""
+        p = self.params
+        k = -math.expm1(-dt_s / p.load_filter_time_constant_s)
+        state.p_load_filtered_w += (p_load_w - state.p_load_filtered_w) * k
+        state.mode = next_mode(state.mode, soc_bat, p.soc_min, p.soc_nominal, p.soc_max)
+        if soc_bat < p.rule_soc_on:
+            state.rule_on = 1
+        elif soc_bat > p.rule_soc_off:
+            state.rule_on = 0
+
+    def outputs(self, state: EmsState, soc_bat: float, v_fc_v: float) -> EmsOutputs:
+        p = self.params
+        if not v_fc_v > 0:
+            raise ValueError(f"input 'v_fc_v' = {v_fc_v!r} V; the FC voltage must be positive to "
+                             "turn the power reference into a current limit")
+        p_fc = self.fc_power_w(state, soc_bat)
+        if state.mode == MODE_RECHARGING:
+            p_fc += p.charging_power_w
+        p_fc = min(max(p_fc, 0.0), p.p_fc_max_w)
+        i_fc_max = min(p_fc / (v_fc_v * p.converter_efficiency), p.i_fc_limit_a)
+        charge_limit = 0.0 if state.mode == MODE_FULL else p.i_bat_charge_max_a
+        return EmsOutputs(p_fc_ref_w=p_fc, i_fc_max_a=i_fc_max, i_bat_max_a=p.i_bat_discharge_max_a,
+                          i_bat_chg_max_a=charge_limit, p_load_filtered_w=state.p_load_filtered_w,
+                          supervisor_mode=state.mode)
+
