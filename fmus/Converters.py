@@ -81,6 +81,9 @@ class Converters(ComponentSlave):
                                    mother_wavelet=self.mother_wavelet)
         self.check_inputs(0.0)
         self._inputs().validate()
+        initial = self.model.initial_state()
+        for name in ConverterState.__slots__:
+            setattr(self.state, name, getattr(initial, name))
 
     def _inputs(self) -> ConverterInputs:
         return ConverterInputs(self.v_bus_v, self.v_fc_v, self.v_bat_v, self.i_fc_max_a,

@@ -262,19 +262,25 @@ class ConverterOutputs:
 @dataclass
 class BatteryController:
     """The selectable outer loop of the BAT converter: PI, WNN-PI or RWNN-PI (PI plus a wavelet
-    network on the same voltage error, the network's output added to the PI's)."""
+    network on the same voltage error, the network's output added to the PI's).
+
+    The network's output is taken relative to its output at rest (zero error, and for the RWNN
+    its settled recurrence): with the thesis' translations b != 0 a network gives a constant bias
+    at zero error, which the PI integrator would only have to cancel. Relative to rest the network
+    shapes the response to an error and leaves the operating point to the PI."""
 
     kind: str
     pi: PIController
     wnn: WaveletNetwork | None = None
     rwnn: RecurrentWaveletNetwork | None = None
     rwnn_sample_time_s: float = 0.01
+    rest_output: float = 0.0
     _memory: list[float] = field(default_factory=lambda: [0.0] * RWNN_SIZE)
 
     def network_output(self, error: float, state: ConverterState, dt: float) -> float:
         """The network's contribution held over the coming step; advances the RWNN's clock."""
         if self.kind == "wnn_pi":
-            return self.wnn(error)
+            return self.wnn(error) - self.rest_output
         if self.kind == "rwnn_pi":
             state.rwnn_clock_s += dt
             if state.rwnn_clock_s + 1e-12 >= self.rwnn_sample_time_s:
@@ -286,8 +292,16 @@ class BatteryController:
                     state.rwnn_clock_s -= self.rwnn_sample_time_s
                 (state.rwnn_psi_1, state.rwnn_psi_2, state.rwnn_psi_3,
                  state.rwnn_psi_4) = memory
-            return state.rwnn_y
+            return state.rwnn_y - self.rest_output
         return 0.0
+
+    def initial_state(self) -> ConverterState:
+        state = ConverterState()
+        if self.kind == "rwnn_pi":
+            memory, y = self.rwnn.rest_state()
+            (state.rwnn_psi_1, state.rwnn_psi_2, state.rwnn_psi_3, state.rwnn_psi_4) = memory
+            state.rwnn_y = y
+        return state
 
 
 def build_battery_controller(kind: str, params: dict[str, float], wavelet: str,
@@ -303,13 +317,14 @@ def build_battery_controller(kind: str, params: dict[str, float], wavelet: str,
     if kind == "wnn_pi":
         wnn = WaveletNetwork(*(tuple(params[f"wnn_{p}_{k}"] for k in range(1, WNN_SIZE + 1))
                                for p in "abw"), wavelet=wavelet, morlet_frequency=ds.morlet_frequency)
-        return BatteryController(kind, pi, wnn=wnn)
+        return BatteryController(kind, pi, wnn=wnn, rest_output=wnn(0.0))
     if kind == "rwnn_pi":
         rwnn = RecurrentWaveletNetwork(
             *(tuple(params[f"rwnn_{p}_{k}"] for k in range(1, RWNN_SIZE + 1)) for p in "abw"),
             self_feedback=(ds.rwnn_phi,) * RWNN_SIZE, output_feedback=ds.rwnn_r,
             wavelet=wavelet, morlet_frequency=ds.morlet_frequency)
-        return BatteryController(kind, pi, rwnn=rwnn, rwnn_sample_time_s=ds.rwnn_sample_time_s)
+        return BatteryController(kind, pi, rwnn=rwnn, rwnn_sample_time_s=ds.rwnn_sample_time_s,
+                                 rest_output=rwnn.rest_state()[1])
     return BatteryController(kind, pi)
 
 
@@ -334,6 +349,10 @@ class ConverterPair:
         self.bat_inner = InnerCurrentLoop(ds.bat_inductance_h, _gains(self.gains, "bat_kpc", "bat_kic"))
         self.bat_outer = build_battery_controller(battery_control, self.gains, mother_wavelet, ds)
         self.battery_control = battery_control
+
+    def initial_state(self) -> ConverterState:
+        """Converters idle, controllers at rest."""
+        return self.bat_outer.initial_state()
 
     # -- duty cycles ------------------------------------------------------------------------
     def fc_duty(self, u: float, v_fc: float, v_bus: float) -> float:

@@ -11,6 +11,9 @@ CASES = {
     "Ultracapacitor": ({}, {"i_load_a": 60.0, "i_fc_bus_a": 10.0, "i_bat_bus_a": 5.0},
                        ["v_bus_v", "soc", "i_uc_a"]),
     "DriveCycle": ({}, {"v_bus_v": 290.0}, ["p_load_w", "i_load_a", "speed_mps"]),
+    "Converters": ({"battery_control": "rwnn_pi"}, {"v_bus_v": 298.5, "i_fc_max_a": 40.0},
+                   ["i_fc_a", "i_bat_a", "i_bat_bus_a", "d_fc", "i_bat_ref_a"]),
+    "EMS": ({}, {"p_load_w": 2500.0, "soc_bat": 0.62}, ["p_fc_ref_w", "p_load_filtered_w"]),
 }
 
 

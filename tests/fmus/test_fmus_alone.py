@@ -7,7 +7,7 @@ from fmpy.validation import validate_fmu
 
 from orchestrator.fmu_build import available_fmus
 
-SOURCES = ["FuelCell", "Battery", "Ultracapacitor", "DriveCycle"]
+SOURCES = ["FuelCell", "Battery", "Ultracapacitor", "DriveCycle", "Converters", "EMS"]
 
 
 def test_every_fmu_source_is_built(fmu_dir):

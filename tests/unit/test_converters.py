@@ -39,7 +39,7 @@ def reference_run(pair: ConverterPair, schedule, stop_s: float, sample_s: float)
     for k in range(round(stop_s / sample_s)):
         inp = schedule(k * sample_s)
         e = ds.v_bus_ref_v - inp.v_bus_v
-        offset = wnn(e) if wnn else 0.0
+        offset = wnn(e) - wnn(0.0) if wnn else 0.0
         for _ in range(n_per_sample):
             d_fc = _loop(fc, e, 0.0, inp.i_fc_max_a, g["fc_kpv"], g["fc_kiv"], 0.0,
                          g["fc_kpc"], g["fc_kic"], ds.fc_inductance_h, inp.v_fc_v, inp.v_bus_v,
@@ -75,7 +75,7 @@ def _loop(s, e, low, high, kpv, kiv, offset, kpc, kic, inductance, v_in, v_bus, 
 
 
 def fmu_model_run(pair, schedule, stop_s, step_s):
-    state = ConverterState()
+    state = pair.initial_state()
     rows = []
     for k in range(round(stop_s / step_s)):
         out = pair.step(state, schedule(k * step_s), step_s)
@@ -167,14 +167,14 @@ def test_wnn_adds_the_network_output_to_the_pi():
     net = WaveletNetwork(tuple(pair.gains[f"wnn_a_{k}"] for k in range(1, 9)),
                          tuple(pair.gains[f"wnn_b_{k}"] for k in range(1, 9)),
                          tuple(pair.gains[f"wnn_w_{k}"] for k in range(1, 9)))
-    assert out.i_bat_ref_a == pytest.approx(1.0 * e + net(e))
+    assert out.i_bat_ref_a == pytest.approx(1.0 * e + net(e) - net(0.0))
 
 
 def test_rwnn_runs_at_its_own_sample_time_whatever_the_step():
     results = []
     for step in (0.001, 0.005, 0.01):
         pair = ConverterPair(battery_control="rwnn_pi")
-        state = ConverterState()
+        state = pair.initial_state()
         for _ in range(round(0.5 / step)):
             out = pair.step(state, _inputs(v_bus=299.0), step)
         results.append((state.rwnn_y, out.i_bat_ref_a))
@@ -223,3 +223,12 @@ def test_bad_inputs_are_named(field, value):
     values[field] = value
     with pytest.raises(ValueError, match=field):
         ConverterInputs(**values).validate()
+
+
+@pytest.mark.parametrize("control", ["wnn_pi", "rwnn_pi"])
+def test_networks_add_nothing_at_rest(control):
+    pair = ConverterPair(battery_control=control)
+    state = pair.initial_state()
+    for _ in range(100):
+        out = pair.step(state, _inputs(v_bus=300.0, i_fc_max=0.0), 0.01)
+    assert out.i_bat_ref_a == pytest.approx(0.0, abs=1e-9) and out.bat_mode == MODE_IDLE

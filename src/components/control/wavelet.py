@@ -114,9 +114,12 @@ class RecurrentWaveletNetwork:
         require_finite("rwnn_r", self.output_feedback)
         object.__setattr__(self, "_psi", mother_wavelet(self.wavelet, self.morlet_frequency))
 
-    def initial_memory(self) -> tuple[list[float], float]:
-        """(previous wavelon outputs, previous network output), all zero."""
-        return [0.0] * len(self.dilations), 0.0
+    def rest_state(self, samples: int = 500) -> tuple[list[float], float]:
+        """(wavelon outputs, network output) the recurrence settles to with a zero input."""
+        memory, y = [0.0] * len(self.dilations), 0.0
+        for _ in range(samples):
+            y = self.sample(0.0, memory, y)
+        return memory, y
 
     def sample(self, x: float, wavelon_memory: list[float], previous_output: float) -> float:
         """One recurrent sample; updates ``wavelon_memory`` in place and returns y(k)."""

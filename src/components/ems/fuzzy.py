@@ -148,9 +148,14 @@ def load_system(path: str | Path | None = None) -> MamdaniSystem:
 
 
 def _axis(var: FuzzyVariable, step: float) -> np.ndarray:
+    """Grid nodes: a uniform grid plus every breakpoint; a vertical edge (crisp set) gets nodes
+    just either side of it, so that interpolation does not smear the step."""
     points = set(np.arange(var.low, var.high + step / 2, step).round(9).tolist())
     for term in var.terms.values():
         points.update(p for p in term.breakpoints if var.low <= p <= var.high)
+        for left, right in ((term.a, term.b), (term.c, term.d)):
+            if left == right and var.low < left < var.high:
+                points.update((float(np.nextafter(left, -np.inf)), float(np.nextafter(left, np.inf))))
     return np.array(sorted(points))
 
 
@@ -161,8 +166,8 @@ class FuzzySurface:
     grid points with the same degrees (the plateaus of the sets) share one centroid, so only the
     distinct pairs (membership row of input 1, membership row of input 2) are evaluated."""
 
-    def __init__(self, system: MamdaniSystem, step1: float = 0.001, step2: float = 10.0,
-                 output_step: int = 10):
+    def __init__(self, system: MamdaniSystem, step1: float = 0.01, step2: float = 5.0,
+                 output_step: int = 2):
         self.system = system
         self.x1 = _axis(system.input1, step1)
         self.x2 = _axis(system.input2, step2)
