@@ -20,8 +20,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from components.battery import Battery  # noqa: E402
+from components.converters import ConverterInputs, ConverterPair  # noqa: E402
+from components.drive_cycle import load_cycle  # noqa: E402
+from components.ems.fuzzy import FuzzySurface, load_system  # noqa: E402
+from components.ems.strategies import EnergyManager  # noqa: E402
 from components.fuel_cell import FuelCell  # noqa: E402
 from components.ultracapacitor import Ultracapacitor  # noqa: E402
+from components.vehicle import LoadProfile, load_vehicle  # noqa: E402
 from orchestrator.fmu_build import build_all  # noqa: E402
 from orchestrator.fmu_instance import FmuInstance  # noqa: E402
 
@@ -31,6 +36,12 @@ CASES = {
     "Battery": ({"i_bat_a": 20.0}, ["v_bat_v", "soc", "p_bat_w"]),
     "Ultracapacitor": ({"i_load_a": 30.0, "i_fc_bus_a": 20.0, "i_bat_bus_a": 5.0},
                        ["v_bus_v", "i_uc_a", "soc"]),
+    "DriveCycle": ({"v_bus_v": 299.0}, ["p_load_w", "i_load_a", "speed_mps"]),
+    "Converters": ({"v_bus_v": 299.0, "v_fc_v": 45.0, "v_bat_v": 50.0, "i_fc_max_a": 40.0,
+                    "i_bat_max_a": 80.0, "i_bat_chg_max_a": 20.0},
+                   ["i_fc_a", "i_bat_a", "i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck"]),
+    "EMS": ({"p_load_w": 2500.0, "soc_bat": 0.7, "soc_uc": 0.85, "v_fc_v": 45.0, "v_bus_v": 299.0},
+            ["p_fc_ref_w", "i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"]),
 }
 
 
@@ -67,7 +78,7 @@ def direct_step_us(name: str, steps: int) -> float:
         def one():
             model.step(state, 20.0, DT)
             model.outputs(state, 20.0)
-    else:
+    elif name == "Ultracapacitor":
         model = Ultracapacitor()
         state = model.initial_state()
 
@@ -75,6 +86,29 @@ def direct_step_us(name: str, steps: int) -> float:
             i = model.node_current(30.0, 20.0, 5.0)
             model.step(state, i, DT)
             model.outputs(state, i)
+    elif name == "DriveCycle":
+        profile = LoadProfile(load_cycle("udds"), load_vehicle("thesis"))
+        clock = [0.0]
+
+        def one():
+            t = clock[0] = (clock[0] + DT) % 1369.0
+            profile.mean_power_w(t, t + DT) / 299.0
+            profile.speed_mps(t)
+    elif name == "Converters":
+        model = ConverterPair()
+        state = model.initial_state()
+        inputs = ConverterInputs(299.0, 45.0, 50.0, 40.0, 80.0, 20.0)
+
+        def one():
+            inputs.validate()
+            model.step(state, inputs, DT)
+    else:
+        model = EnergyManager()
+        state = model.initial_state(2500.0, 0.7)
+
+        def one():
+            model.step(state, 2500.0, 0.7, DT)
+            model.outputs(state, 0.7, 45.0)
     start = time.perf_counter()
     for _ in range(steps):
         one()
@@ -104,6 +138,24 @@ def main() -> None:
             direct_us = statistics.median(direct_step_us(name, args.steps)
                                           for _ in range(args.repeats))
             print(f"{name:16s} {fmu_us:12.2f} {direct_us:10.2f} {fmu_us / direct_us:7.2f}")
+
+    system = load_system()
+    start = time.perf_counter()
+    surface = FuzzySurface(system)
+    build_s = time.perf_counter() - start
+    points = [(0.3 + 0.0004 * k, -2000.0 + 7.0 * k) for k in range(1000)]
+    start = time.perf_counter()
+    for soc, p in points * 20:
+        surface(soc, p)
+    surface_us = (time.perf_counter() - start) / (20 * len(points)) * 1e6
+    start = time.perf_counter()
+    for soc, p in points:
+        system.evaluate(soc, p)
+    direct_us = (time.perf_counter() - start) / len(points) * 1e6
+    worst = max(abs(surface(s, p) - system.evaluate(s, p)) for s, p in points)
+    print(f"fuzzy controller: tabulated surface {surface_us:.2f} us per evaluation, direct Mamdani "
+          f"{direct_us:.1f} us (ratio {direct_us / surface_us:.0f}); surface built in {build_s:.2f} s; "
+          f"largest difference {worst:.2f} W on these points")
 
 
 if __name__ == "__main__":

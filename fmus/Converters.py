@@ -8,8 +8,6 @@ Default gains come from pole placement (eq. 3.23-3.24); the wavelet-network shap
 the thesis' Tables IV-12 and IV-18.
 """
 
-from pathlib import Path
-
 from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment, Integer, String
 
@@ -52,7 +50,7 @@ class Converters(ComponentSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = self.register_datasheet(ConverterDatasheet, DATA_FILE)
-        gains = default_gains(defaults)
+        gains = default_gains(defaults, str(self.data_dir))
         for name in gain_parameter_names():
             self.register_parameter(name, gains[name], _gain_description(name))
         self.register_parameter("battery_control", "wnn_pi",
@@ -74,11 +72,11 @@ class Converters(ComponentSlave):
     def exit_initialization_mode(self):
         values = {name: getattr(self, name) for name in self._parameter_names}
         if self.preset:
-            values.update(load_preset(self.preset, str(Path(self.resources) / "components" / "data")))
+            values.update(load_preset(self.preset, str(self.data_dir)))
         datasheet = ConverterDatasheet(**{f: values[f] for f in ConverterDatasheet.__dataclass_fields__})
         self.model = ConverterPair(datasheet, {n: values[n] for n in gain_parameter_names()},
                                    battery_control=self.battery_control,
-                                   mother_wavelet=self.mother_wavelet)
+                                   mother_wavelet=self.mother_wavelet, data_dir=str(self.data_dir))
         self.check_inputs(0.0)
         self._inputs().validate()
         initial = self.model.initial_state()

@@ -7,8 +7,8 @@ and the vehicle's road-load constants (default: the thesis' small car).
 Outputs: ``p_load_w`` is the exact mean load power over the coming communication step (the trace's
 power is constant per 1 s interval, and the FMU assumes the next step is as long as the last one),
 so the load energy does not depend on the step size; ``i_load_a = p_load_w / v_bus_v`` follows
-the bus-voltage input at once (direct feedthrough, no step needed); ``speed_mps`` is the trace
-interpolated linearly.
+the bus-voltage input at once (direct feedthrough: recomputed whenever the input is set);
+``speed_mps`` is the trace interpolated linearly.
 """
 
 from pathlib import Path
@@ -26,18 +26,12 @@ class DriveCycle(ComponentSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.cycle = "udds"
-        self.after_end = "stop"
-        self.register_variable(String("cycle", causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed,
-                                      description="Drive cycle: udds, ftp, occ, or a cycle file "
-                                                  "(.csv with time_s and speed_mps|speed_kmh|"
-                                                  "speed_mph, ADVISOR .mat, EPA .txt)"))
-        self.register_variable(String("after_end", causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed,
-                                      description="After the trace ends: stop (stand, auxiliary "
-                                                  "load only) or repeat"))
-        self.vehicle = self.register_datasheet(Vehicle, "vehicle_thesis.toml")
+        self.register_parameter("cycle", "udds", "Drive cycle: udds, ftp, occ, or a cycle file (.csv "
+                                "with time_s and speed_mps|speed_kmh|speed_mph, ADVISOR .mat, EPA .txt)",
+                                kind=String)
+        self.register_parameter("after_end", "stop", "After the trace ends: stop (stand, auxiliary "
+                                "load only) or repeat", kind=String)
+        self.register_datasheet(Vehicle, "vehicle_thesis.toml")
         self.register_input("v_bus_v", 300.0, "DC bus voltage (V, > 0)")
         self.profile = None
         self.t_s = 0.0
@@ -52,21 +46,23 @@ class DriveCycle(ComponentSlave):
         self.cycle_finished = False
         self.register_output("p_load_w", "Load power drawn from the bus, mean over the coming "
                                          "step (W, negative when braking)")
-        self.register_variable(Real("i_load_a", causality=Fmi2Causality.output,
-                                    variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.exact, getter=self._load_current,
-                                    description="Load current drawn from the bus, p_load_w / v_bus_v (A)"))
+        self.i_load_a = 0.0
+        self.register_output("i_load_a", "Load current drawn from the bus, p_load_w / v_bus_v (A)")
         self.register_output("speed_mps", "Vehicle speed (m/s)")
-        self.register_variable(Boolean("cycle_finished", causality=Fmi2Causality.output,
-                                       variability=Fmi2Variability.discrete,
-                                       initial=Fmi2Initial.exact,
-                                       description="The speed trace has ended"))
+        self.cycle_duration_s = 0.0
+        self.register_output("cycle_duration_s", "Length of the speed trace (s)")
+        self.register_output("cycle_finished", "The speed trace has ended", kind=Boolean)
 
     def _load_current(self) -> float:
         if not self.v_bus_v > 0:
             raise ValueError(f"{self.instance_name}: input 'v_bus_v' = {self.v_bus_v!r} V; the bus "
                              "voltage must be positive to draw a load current")
         return self.p_load_w / self.v_bus_v
+
+    def set_real(self, vrs, values):
+        super().set_real(vrs, values)
+        if self.profile is not None:  # a bad voltage is reported by the next step, not here
+            self.i_load_a = self.p_load_w / self.v_bus_v if self.v_bus_v > 0 else float("nan")
 
     def exit_initialization_mode(self):
         if self.after_end not in AFTER_END_MODES:
@@ -81,6 +77,8 @@ class DriveCycle(ComponentSlave):
     def _update(self, t_s: float, window_s: float) -> None:
         self.t_s, self.window_s = t_s, window_s
         self.p_load_w = self.profile.mean_power_w(t_s, t_s + window_s)
+        self.i_load_a = self._load_current()
+        self.cycle_duration_s = self.profile.cycle.duration_s
         self.speed_mps = self.profile.speed_mps(t_s)
         self.cycle_finished = self.profile.finished(t_s)
 

@@ -6,8 +6,6 @@ adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_f
 the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13.
 """
 
-from pathlib import Path
-
 from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment, Integer, String
 
@@ -48,7 +46,7 @@ class EMS(ComponentSlave):
 
     def exit_initialization_mode(self):
         params = self.datasheet_values(EmsParameters)
-        rules = self.fuzzy_rules_file or Path(self.resources) / "components" / "data" / "ems_fuzzy.toml"
+        rules = self.fuzzy_rules_file or self.data_dir / "ems_fuzzy.toml"
         surface = default_surface(rules) if self.strategy == "flc" else None
         self.model = EnergyManager(params, self.strategy, surface)
         self.check_inputs(0.0)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -33,6 +34,8 @@ class ComponentSlave(Fmi2Slave):
         self._parameter_names: list[str] = []
         self._input_names: list[str] = []
         self._output_names: list[str] = []
+        self._real_getters: dict[int, object] | None = None
+        self._published: dict[type, tuple[str, ...]] = {}
 
     # -- declaration ------------------------------------------------------------------------
     def register_datasheet(self, datasheet_cls, data_file: str):
@@ -41,7 +44,7 @@ class ComponentSlave(Fmi2Slave):
         The table is read from this FMU's own resources: the interpreter is shared by every
         pythonfmu FMU of the process, so the ``components`` package may have been imported from
         another FMU's (possibly deleted) folder. Returns the datasheet with the defaults."""
-        table = load_table(data_file, Path(self.resources) / "components" / "data")
+        table = load_table(data_file, self.data_dir)
         for field in dataclasses.fields(datasheet_cls):
             p = table.parameters[field.name]
             setattr(self, p.name, p.value)
@@ -67,6 +70,7 @@ class ComponentSlave(Fmi2Slave):
         self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
                                     initial=Fmi2Initial.exact, description=description))
         self._output_names.append(name)
+        self._published.clear()
 
     def register_parameter(self, name: str, value, description: str, kind=Real) -> None:
         setattr(self, name, value)
@@ -84,6 +88,11 @@ class ComponentSlave(Fmi2Slave):
                                         initial=Fmi2Initial.exact,
                                         description=f"internal state {field.name}"))
 
+    @property
+    def data_dir(self) -> Path:
+        """This FMU's own copy of the parameter data files."""
+        return Path(self.resources) / "components" / "data"
+
     # -- run time helpers -------------------------------------------------------------------
     def datasheet_values(self, datasheet_cls):
         return datasheet_cls(**{f.name: getattr(self, f.name)
@@ -98,6 +107,36 @@ class ComponentSlave(Fmi2Slave):
 
     def publish(self, outputs) -> None:
         """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""
-        for name in self._output_names:
-            if hasattr(outputs, name):
-                setattr(self, name, getattr(outputs, name))
+        names = self._published.get(type(outputs))
+        if names is None:
+            names = self._published[type(outputs)] = tuple(
+                n for n in self._output_names if hasattr(outputs, n))
+        for name in names:
+            setattr(self, name, getattr(outputs, name))
+
+    # -- faster Real access (the importer calls these every step) ----------------------------
+    def _index_reals(self) -> None:
+        self._real_getters = {vr: operator.attrgetter(v.name) for vr, v in self.vars.items()
+                              if isinstance(v, Real)}
+        self._real_setters = {vr: v.name for vr, v in self.vars.items()
+                              if isinstance(v, Real) and v.setter is not None and "." not in v.name}
+
+    def get_real(self, vrs):
+        if self._real_getters is None:
+            self._index_reals()
+        getters = self._real_getters
+        try:
+            return [float(getters[vr](self)) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)  # not a Real: pythonfmu raises its TypeError
+
+    def set_real(self, vrs, values):
+        if self._real_getters is None:
+            self._index_reals()
+        setters = self._real_setters
+        for vr, value in zip(vrs, values):
+            name = setters.get(vr)
+            if name is None:
+                super().set_real([vr], [value])
+            else:
+                setattr(self, name, value)

@@ -66,8 +66,14 @@ class FmuInstance:
         cs = self.model_description.coSimulation
         self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
                                modelIdentifier=cs.modelIdentifier, instanceName=instance_name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self._freed = False
+        self.failed = False
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception as exc:
+            self._freed = True
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            raise FmuError(instance_name, "fmi2Instantiate", None, "ERROR", self.log) from exc
         self.failed = False
         """Set once an FMI call has failed: the instance then takes no further calls."""
 

@@ -45,6 +45,7 @@ from components.parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,
+    require_finite,
     require_finite_input,
     require_in_range,
     require_non_negative,
@@ -56,7 +57,7 @@ THESIS_PRESET_FILE = "battery_control_thesis.toml"
 BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
 WNN_SIZE = 8
 RWNN_SIZE = 4
-SUBSTEP_S = 2e-6
+SUBSTEP_S = 20e-6
 MODE_IDLE, MODE_BOOST, MODE_BUCK = 0, 1, -1
 
 
@@ -84,6 +85,7 @@ class ConverterDatasheet:
     morlet_frequency: float
     rwnn_phi: float
     rwnn_r: float
+    fc_v_ref_offset_v: float
 
     @classmethod
     def default(cls, **overrides) -> ConverterDatasheet:
@@ -99,6 +101,7 @@ class ConverterDatasheet:
         require_non_negative("fc_capacitance_f", self.fc_capacitance_f)
         require_non_negative("bat_capacitance_f", self.bat_capacitance_f)
         require_non_negative("idle_current_a", self.idle_current_a)
+        require_finite("fc_v_ref_offset_v", self.fc_v_ref_offset_v)
         require_in_range("duty_max", self.duty_max, 0.01, 0.99)
         check_limits(self.bat_ref_min_a, self.bat_ref_max_a, "bat_ref_min_a", "bat_ref_max_a")
         if self.bat_ref_max_a < 0 or self.bat_ref_min_a > 0:
@@ -125,9 +128,9 @@ def design_gains(ds: ConverterDatasheet) -> dict[str, float]:
             "rwnn_kp": bat_v.kp, "rwnn_ki": bat_v.ki}
 
 
-def thesis_network_defaults() -> dict[str, float]:
+def thesis_network_defaults(data_dir: str | None = None) -> dict[str, float]:
     """The wavelet-network shapes of the thesis preset (a, b, w): the default networks."""
-    values = load_table(THESIS_PRESET_FILE).values()
+    values = load_table(THESIS_PRESET_FILE, data_dir).values()
     return {k: v for k, v in values.items() if k.startswith(("wnn_a", "wnn_b", "wnn_w",
                                                               "rwnn_a", "rwnn_b", "rwnn_w"))}
 
@@ -164,8 +167,10 @@ def gain_parameter_names() -> list[str]:
     return names
 
 
-def default_gains(ds: ConverterDatasheet) -> dict[str, float]:
-    return {**design_gains(ds), **thesis_network_defaults()}
+def default_gains(ds: ConverterDatasheet, data_dir: str | None = None) -> dict[str, float]:
+    """Pole-placement loop gains and the thesis' network shapes; ``data_dir`` is where the data
+    files are read from (default: the shipped package data)."""
+    return {**design_gains(ds), **thesis_network_defaults(data_dir)}
 
 
 class InnerCurrentLoop:
@@ -340,10 +345,11 @@ class ConverterPair:
 
     def __init__(self, datasheet: ConverterDatasheet | None = None,
                  gains: dict[str, float] | None = None, battery_control: str = "wnn_pi",
-                 mother_wavelet: str = "mexican_hat"):
+                 mother_wavelet: str = "mexican_hat", data_dir: str | None = None):
         self.datasheet = ds = datasheet or ConverterDatasheet.default()
         ds.validate()
-        self.gains = {**default_gains(ds), **(gains or {})}
+        missing = set(gain_parameter_names()) - set(gains or {})
+        self.gains = {**(default_gains(ds, data_dir) if missing else {}), **(gains or {})}
         self.fc_outer = PIController(_gains(self.gains, "fc_kpv", "fc_kiv"))
         self.fc_inner = InnerCurrentLoop(ds.fc_inductance_h, _gains(self.gains, "fc_kpc", "fc_kic"))
         self.bat_inner = InnerCurrentLoop(ds.bat_inductance_h, _gains(self.gains, "bat_kpc", "bat_kic"))
@@ -380,22 +386,29 @@ class ConverterPair:
         return i, z
 
     def _substep(self, loop, i, z, r0, slope, tau, duty_of, du_dd, clamp_positive):
+        """Integrate a piece in which the duty cycle saturates: substeps of SUBSTEP_S, exact where
+        unsaturated, the clamped duty's inductor voltage where saturated (the integrator then
+        holds). Once the loop is back in range the rest of the piece is propagated exactly."""
         n = max(1, math.ceil(tau / SUBSTEP_S))
         dt = tau / n
         d_max = self.datasheet.duty_max
         inv_l = 1.0 / loop.inductance_h
         for k in range(n):
-            r = r0 + slope * (k + 0.5) * dt
+            t0 = k * dt
+            r = r0 + slope * (t0 + 0.5 * dt)
             u = loop.command_v(i, z, r)
             d = duty_of(u)
             if 0.0 <= d <= d_max:
+                if k % 8 == 0 and k:
+                    rest = tau - t0
+                    i_end, z_end = loop.propagate(i, z, r0 + slope * t0, slope, rest)
+                    if 0.0 <= duty_of(loop.command_v(i_end, z_end, r0 + slope * tau)) <= d_max \
+                            and not (clamp_positive and i_end < 0):
+                        return i_end, z_end
                 i, z = loop.propagate(i, z, r, 0.0, dt)
             else:
-                # duty clamped: the inductor sees the voltage the clamped duty gives; the
-                # integrator holds (anti-windup)
                 d_lim = clamp(d, 0.0, d_max)
-                u_lim = u + (d_lim - d) * du_dd
-                i += u_lim * inv_l * dt
+                i += (u + (d_lim - d) * du_dd) * inv_l * dt
             if clamp_positive and i < 0:
                 i = 0.0
         return i, z
@@ -408,14 +421,17 @@ class ConverterPair:
 
         # FC: outer PI limited to [0, i_fc_max]; the boost only conducts forward
         fc_high = inputs.i_fc_max_a
-        state.fc_zv, fc_pieces = output_segments(self.fc_outer, e, state.fc_zv, dt_s, 0.0, fc_high)
-        state.fc_i_a, state.fc_z = self._advance_inner(
-            self.fc_inner, state.fc_i_a, state.fc_z, fc_pieces,
-            lambda u: 1.0 - (v_fc - u) / v_bus, v_bus, clamp_positive=True)
+        e_fc = e + ds.fc_v_ref_offset_v
+        state.fc_zv, fc_pieces = output_segments(self.fc_outer, e_fc, state.fc_zv, dt_s, 0.0, fc_high)
         fc_ref = fc_pieces[-1][1] + fc_pieces[-1][2] * fc_pieces[-1][0]
-        if fc_ref <= 0.0 and state.fc_i_a <= 1e-9:
+        if fc_ref <= 0.0 and all(r0 <= 0.0 and slope <= 0.0 for _, r0, slope in fc_pieces):
+            # no current asked for: the switch stays open and the diode blocks (V_fc < V_bus), so
+            # the inductor current falls to zero within tens of microseconds
             state.fc_i_a, state.fc_z, d_fc = 0.0, 0.0, 0.0
         else:
+            state.fc_i_a, state.fc_z = self._advance_inner(
+                self.fc_inner, state.fc_i_a, state.fc_z, fc_pieces,
+                lambda u: 1.0 - (v_fc - u) / v_bus, v_bus, clamp_positive=True)
             d_fc = clamp(self.fc_duty(self.fc_inner.command_v(state.fc_i_a, state.fc_z, fc_ref),
                                       v_fc, v_bus), 0.0, ds.duty_max)
 

@@ -41,7 +41,7 @@ def reference_run(pair: ConverterPair, schedule, stop_s: float, sample_s: float)
         e = ds.v_bus_ref_v - inp.v_bus_v
         offset = wnn(e) - wnn(0.0) if wnn else 0.0
         for _ in range(n_per_sample):
-            d_fc = _loop(fc, e, 0.0, inp.i_fc_max_a, g["fc_kpv"], g["fc_kiv"], 0.0,
+            d_fc = _loop(fc, e + ds.fc_v_ref_offset_v, 0.0, inp.i_fc_max_a, g["fc_kpv"], g["fc_kiv"], 0.0,
                          g["fc_kpc"], g["fc_kic"], ds.fc_inductance_h, inp.v_fc_v, inp.v_bus_v,
                          ds.duty_max, "fc")
             d_bat = _loop(bat, e, max(ds.bat_ref_min_a, -inp.i_bat_chg_max_a),
@@ -122,14 +122,23 @@ def test_duty_cycles_approach_the_steady_state_relations():
     assert out.bat_mode == MODE_BOOST
     assert out.d_bat_boost == pytest.approx(1 - 50.0 / 298.0, abs=1e-3)
     assert out.i_bat_bus_a == pytest.approx(0.88 * 50.0 / 298.0 * out.i_bat_a, rel=1e-3)
-    # bus above reference: FC off, BAT charging in buck at its charge limit
+    # bus above both references (300 V BAT, 305 V FC): FC off, BAT charging in buck at its limit
     state = ConverterState()
     for _ in range(200):
-        out = pair.step(state, _inputs(v_bus=303.0, i_fc_max=40.0), 0.01)
+        out = pair.step(state, _inputs(v_bus=307.0, i_fc_max=40.0), 0.01)
     assert out.i_fc_a == 0.0 and out.d_fc == 0.0
     assert out.bat_mode == MODE_BUCK and out.i_bat_a == pytest.approx(-20.0, rel=1e-3)
-    assert out.d_bat_buck == pytest.approx(50.0 / 303.0, abs=1e-3)
-    assert out.i_bat_bus_a == pytest.approx(50.0 / 303.0 * -20.0 / 0.88, rel=1e-3)
+    assert out.d_bat_buck == pytest.approx(50.0 / 307.0, abs=1e-3)
+    assert out.i_bat_bus_a == pytest.approx(50.0 / 307.0 * -20.0 / 0.88, rel=1e-3)
+
+
+def test_fc_delivers_the_ems_limit_below_its_raised_reference():
+    pair = ConverterPair(battery_control="pi")
+    state = ConverterState()
+    for _ in range(100):
+        out = pair.step(state, _inputs(v_bus=302.0, i_fc_max=40.0), 0.01)
+    assert out.i_fc_a == pytest.approx(40.0, rel=1e-3)
+    assert out.bat_mode == MODE_BUCK  # the surplus charges the battery
 
 
 def test_converter_power_balance_has_the_efficiency():
@@ -153,10 +162,11 @@ def test_duty_never_exceeds_its_maximum_even_for_a_large_reference_jump():
     pair = ConverterPair(battery_control="pi")
     state = ConverterState()
     out = pair.step(state, _inputs(v_bus=290.0, i_fc_max=200.0, v_fc=40.0), 0.01)
+    assert out.i_fc_ref_a > 100.0  # a jump the inner loop can only follow with its duty at 0.9
     for _ in range(50):
         out = pair.step(state, _inputs(v_bus=290.0, i_fc_max=200.0, v_fc=40.0), 0.01)
         assert 0.0 <= out.d_fc <= 0.9 and 0.0 <= out.d_bat_boost <= 0.9
-    assert out.i_fc_a == pytest.approx(200.0, rel=1e-3)
+    assert out.i_fc_a == pytest.approx(out.i_fc_ref_a, rel=1e-3)
 
 
 def test_wnn_adds_the_network_output_to_the_pi():
@@ -182,12 +192,26 @@ def test_rwnn_runs_at_its_own_sample_time_whatever_the_step():
 
 
 def test_pole_placement_defaults():
-    gains = default_gains(ConverterPair().datasheet)
+    ds = ConverterPair().datasheet
+    gains = default_gains(ds)
     w = 2 * math.pi * 1000.0
     assert gains["fc_kpc"] == pytest.approx(2 * w * 100e-6)
     assert gains["bat_kic"] == pytest.approx(w**2 * 10e-6)
     g_bat = 0.88 * 48.0 / 300.0 / 10.0016
-    assert gains["pi_kp"] == pytest.approx(2 * 2 * math.pi * 0.3 / g_bat)
+    w_bat = 2 * math.pi * ds.bat_voltage_loop_bandwidth_hz
+    assert gains["pi_kp"] == pytest.approx(2 * ds.voltage_loop_damping * w_bat / g_bat)
+    assert gains["pi_ki"] == pytest.approx(w_bat**2 / g_bat)
+
+
+def test_voltage_loops_respect_the_sampled_esr_bound():
+    """A converter-current change moves the bus at once through the UC's ESR; with the bus sampled
+    once per step the loop gain must stay below 1 (designed: below 0.5)."""
+    ds = ConverterPair().datasheet
+    gains = default_gains(ds)
+    esr = 0.0696
+    k_fc = ds.efficiency * ds.v_fc_design_v / ds.v_bus_ref_v
+    k_bat = ds.efficiency * ds.v_bat_design_v / ds.v_bus_ref_v
+    assert esr * (k_fc * gains["fc_kpv"] + k_bat * gains["pi_kp"]) < 0.5
 
 
 @pytest.mark.parametrize("kwargs, name", [

@@ -1,0 +1,375 @@
+"""The co-simulation master: fixed communication step, Gauss-Seidel or Jacobi, multi-rate
+instances, the bus's algebraic loop iterated within the step.
+
+One communication step from t to t+h, Gauss-Seidel (default): each instance in the order of the
+system description gets its inputs from the newest outputs (those of instances already stepped
+are at t+h, the others at t), is stepped, and its outputs are read. Jacobi: every instance gets
+the outputs at t. Then the instances of the algebraic loop (the load and the ultracapacitor,
+whose outputs follow their inputs at once) exchange their connections ``algebraic_iterations``
+times without stepping, so the bus voltage and the load current at t+h agree. An instance with
+``step_multiple = m`` is stepped every m base steps with a step of m*h and holds its outputs
+in between.
+
+The vehicle's order (EMS, converters, fuel cell, battery, ultracapacitor, drive cycle) makes each
+component see what it physically depends on: the converters use the EMS limits just computed,
+the sources their new currents, the ultracapacitor the new converter currents, and the drive cycle
+steps last because its ``p_load_w`` is the mean power of the coming step.
+
+The hot loop calls fmpy's ctypes functions directly with preallocated value-reference and value
+arrays: the FMI calls are the floor of the cost, not the master.
+
+Failure: an FMI error stops the run; :class:`MasterError` names the instance, the time and the
+FMU's message, and the results recorded until then stay available.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.fmu_instance import STATUS_NAMES, FmuError, FmuInstance
+from orchestrator.recorder import Recorder
+from orchestrator.system import SystemDescription, SystemDescriptionError
+
+ALGORITHMS = ("gauss_seidel", "jacobi")
+DEFAULT_STEP_S = 0.01
+
+
+@dataclass(frozen=True)
+class MasterOptions:
+    step_s: float = DEFAULT_STEP_S
+    stop_time_s: float | None = None
+    """None: the drive cycle's length (the DriveCycle FMU's DefaultExperiment otherwise)."""
+    algorithm: str = "gauss_seidel"
+    algebraic_iterations: int = 1
+    output_interval_s: float = 0.1
+    monitor: tuple[str, ...] = ()
+    """``instance.variable`` outputs recorded at every step (besides the connected ones, which
+    always are); all Real outputs are recorded at the output interval."""
+
+    def validate(self) -> None:
+        if not 0 < self.step_s <= 1.0:
+            raise ValueError(f"step {self.step_s} s: the communication step must lie in (0, 1] s")
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm '{self.algorithm}'; valid: {', '.join(ALGORITHMS)}")
+        if self.algebraic_iterations < 0:
+            raise ValueError("algebraic_iterations must not be negative")
+        if self.output_interval_s < self.step_s:
+            raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
+                             f"{self.step_s} s")
+        if self.stop_time_s is not None and self.stop_time_s <= 0:
+            raise ValueError(f"stop time {self.stop_time_s} s must be positive")
+
+
+class MasterError(RuntimeError):
+    """The run stopped: an FMU failed (``fmu_error`` holds the details) or the setup is wrong."""
+
+    def __init__(self, message: str, fmu_error: FmuError | None = None):
+        super().__init__(message)
+        self.fmu_error = fmu_error
+
+
+@dataclass
+class RunResult:
+    recorder: Recorder
+    stop_time_s: float
+    completed: bool
+    error: str | None
+    wall_time_s: float
+    step_s: float
+    logs: dict[str, list] = field(default_factory=dict)
+
+    @property
+    def steps(self):
+        return self.recorder.steps()
+
+    @property
+    def frame(self):
+        return self.recorder.frame()
+
+
+class _Slot:
+    """One instance: its FMU, buffers and the connections feeding it."""
+
+    def __init__(self, name: str, fmu: FmuInstance, step_multiple: int):
+        self.name = name
+        self.fmu = fmu
+        self.multiple = step_multiple
+        md = fmu.model_description
+        self.real_outputs = [v.name for v in md.modelVariables
+                             if v.causality == "output" and v.type == "Real"]
+        self.discrete_outputs = [v for v in md.modelVariables
+                                 if v.causality == "output" and v.type in ("Integer", "Boolean")]
+        n = len(self.real_outputs)
+        self.all_vr = (ctypes.c_uint * n)(*[fmu.vr(v) for v in self.real_outputs])
+        self.all_buf = (ctypes.c_double * n)()
+        self.all_view = np.frombuffer(self.all_buf, dtype=np.float64)
+        self.n_all = n
+        self.hot_outputs: list[str] = []  # read every step: connected or monitored
+        self.inputs: list[tuple[int, _Slot, int]] = []  # (input index, source slot, output index)
+        self.in_vr = None
+        self.in_buf = None
+        self.n_in = 0
+        self.col0 = 0
+        raw = fmu.slave._functions  # the ctypes functions themselves: status codes, no wrapper
+        self.component = fmu.slave.component
+        self._set = raw["fmi2SetReal"]
+        self._get = raw["fmi2GetReal"]
+        self._step = raw["fmi2DoStep"]
+
+    def use_output(self, variable: str) -> int:
+        """Index of ``variable`` among the outputs read every step (added if new)."""
+        if variable not in self.real_outputs:
+            raise SystemDescriptionError(f"'{self.name}.{variable}' is not a Real output of "
+                                         f"{self.fmu.path.name}")
+        if variable not in self.hot_outputs:
+            self.hot_outputs.append(variable)
+        return self.hot_outputs.index(variable)
+
+    def freeze_outputs(self) -> None:
+        n = len(self.hot_outputs)
+        self.out_vr = (ctypes.c_uint * n)(*[self.fmu.vr(v) for v in self.hot_outputs])
+        self.out_buf = (ctypes.c_double * n)()
+        self.out_view = np.frombuffer(self.out_buf, dtype=np.float64)
+        self.n_out = n
+
+    def bind_inputs(self, names: list[str], sources: list[tuple[_Slot, int]]) -> None:
+        self.n_in = len(names)
+        self.in_vr = (ctypes.c_uint * self.n_in)(*[self.fmu.vr(n) for n in names])
+        self.in_buf = (ctypes.c_double * self.n_in)()
+        self.inputs = [(k, slot, m) for k, (slot, m) in enumerate(sources)]
+
+    def pull(self) -> int:
+        """Inputs from the sources' current outputs, sent to the FMU; the FMI status."""
+        buf = self.in_buf
+        for k, slot, m in self.inputs:
+            buf[k] = slot.out_buf[m]
+        return self._set(self.component, self.in_vr, self.n_in, buf) if self.n_in else 0
+
+    def pull_from(self, ready: set[str]) -> int:
+        """Like :meth:`pull`, for the inputs whose sources are in ``ready`` only."""
+        picked = [(k, slot, m) for k, slot, m in self.inputs if slot.name in ready]
+        if not picked:
+            return 0
+        vr = (ctypes.c_uint * len(picked))(*[self.in_vr[k] for k, _, _ in picked])
+        values = (ctypes.c_double * len(picked))(*[slot.out_buf[m] for _, slot, m in picked])
+        return self._set(self.component, vr, len(picked), values)
+
+    def read(self) -> int:
+        return self._get(self.component, self.out_vr, self.n_out, self.out_buf) if self.n_out else 0
+
+    def read_all(self) -> int:
+        return self._get(self.component, self.all_vr, self.n_all, self.all_buf)
+
+
+class CoSimulation:
+    """A system of FMU instances, ready to run."""
+
+    def __init__(self, system: SystemDescription, fmu_dir: str | Path, options: MasterOptions):
+        options.validate()
+        system.validate()
+        self.system = system
+        self.options = options
+        self.fmu_dir = Path(fmu_dir)
+        self.slots: list[_Slot] = []
+        try:
+            for c in system.components:
+                path = Path(c.fmu) if c.fmu.endswith(".fmu") else self.fmu_dir / f"{c.fmu}.fmu"
+                if not path.is_file():
+                    raise MasterError(f"instance '{c.name}': FMU {path} not found (build the FMUs "
+                                      "with python build_fmus.py)")
+                self.slots.append(_Slot(c.name, FmuInstance(path, c.name), c.step_multiple))
+            self._by_name = {s.name: s for s in self.slots}
+            self._wire()
+        except Exception:
+            self.free()
+            raise
+
+    def _source(self, ref: str) -> tuple[_Slot, int]:
+        instance, _, variable = ref.partition(".")
+        if instance not in self._by_name:
+            raise SystemDescriptionError(f"'{ref}': no instance '{instance}'")
+        slot = self._by_name[instance]
+        return slot, slot.use_output(variable)
+
+    def _wire(self) -> None:
+        per_dst: dict[str, tuple[list[str], list]] = {s.name: ([], []) for s in self.slots}
+        for dst, src in self.system.connections.items():
+            instance, _, variable = dst.partition(".")
+            slot = self._by_name[instance]
+            var = slot.fmu.variables.get(variable)
+            if var is None or var.causality != "input":
+                raise SystemDescriptionError(f"connection destination '{dst}' is not an input of "
+                                             f"{slot.fmu.path.name}")
+            per_dst[instance][0].append(variable)
+            per_dst[instance][1].append(self._source(src))
+        for ref in self.options.monitor:
+            self._source(ref)
+        for slot in self.slots:
+            slot.freeze_outputs()
+        for slot in self.slots:
+            slot.bind_inputs(*per_dst[slot.name])
+        loop = set(self.system.algebraic_loop)
+        self._loop = [s for s in self.slots if s.name in loop]
+        col = 0
+        for slot in self.slots:
+            slot.col0 = col
+            col += slot.n_out
+
+    # -- set-up -------------------------------------------------------------------------------
+    def initialize(self, start_time_s: float = 0.0) -> None:
+        """Parameters, then each instance leaves initialisation in turn with its inputs taken
+        from the instances already initialised (so the EMS starts from the battery's SOC)."""
+        for slot in self.slots:
+            fmu = slot.fmu
+            fmu._call("fmi2SetupExperiment", fmu.slave.setupExperiment, None, start_time_s, None,
+                      time_s=start_time_s)
+            fmu._call("fmi2EnterInitializationMode", fmu.slave.enterInitializationMode,
+                      time_s=start_time_s)
+            fmu.set_values(self.system.component(slot.name).parameters)
+        ready: set[str] = set()
+        for slot in self._init_order():
+            self._check(slot, slot.pull_from(ready), "fmi2SetReal", start_time_s)
+            slot.fmu._call("fmi2ExitInitializationMode", slot.fmu.slave.exitInitializationMode,
+                           time_s=start_time_s)
+            self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
+            ready.add(slot.name)
+        for _ in range(2):
+            for slot in self.slots:
+                self._check(slot, slot.pull(), "fmi2SetReal", start_time_s)
+                self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
+
+    def _init_order(self) -> list[_Slot]:
+        """Sources before the instances that read them, as far as the connections allow."""
+        remaining, done, order = list(self.slots), set(), []
+        while remaining:
+            ready = [s for s in remaining if all(src.name in done or src is s
+                                                 for _, src, _ in s.inputs)]
+            pick = ready[0] if ready else min(remaining, key=lambda s: sum(
+                src.name not in done for _, src, _ in s.inputs))
+            order.append(pick)
+            done.add(pick.name)
+            remaining.remove(pick)
+        return order
+
+    def stop_time(self) -> float:
+        if self.options.stop_time_s is not None:
+            return self.options.stop_time_s
+        cycle = self._by_name.get("drive_cycle")
+        if cycle is not None and "cycle_duration_s" in cycle.real_outputs:
+            cycle.read_all()
+            return float(cycle.all_buf[cycle.real_outputs.index("cycle_duration_s")])
+        experiment = self.slots[0].fmu.model_description.defaultExperiment
+        if experiment is None or experiment.stopTime is None:
+            raise MasterError("no stop time: give one")
+        return float(experiment.stopTime)
+
+    # -- the run ------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        opts = self.options
+        h = opts.step_s
+        stop = self.stop_time()
+        n_steps = int(round(stop / h))
+        every = max(1, int(round(opts.output_interval_s / h)))
+        hot = [f"{s.name}.{v}" for s in self.slots for v in s.hot_outputs]
+        columns = [f"{s.name}.{v}" for s in self.slots for v in s.real_outputs]
+        discrete = [f"{s.name}.{v.name}" for s in self.slots for v in s.discrete_outputs]
+        rec = Recorder(hot, columns, discrete, n_steps, every)
+        started = time.perf_counter()
+        error = None
+        self._record(rec, 0, 0.0)
+        self._record_interval(rec, 0.0)
+        slots, loop = self.slots, self._loop
+        jacobi = opts.algorithm == "jacobi"
+        iterations = opts.algebraic_iterations
+        check = self._check
+        try:
+            for k in range(n_steps):
+                t = k * h
+                if jacobi:
+                    for slot in slots:
+                        if k % slot.multiple == 0:
+                            check(slot, slot.pull(), "fmi2SetReal", t)
+                for slot in slots:
+                    if k % slot.multiple:
+                        continue
+                    if not jacobi and (status := slot.pull()) > 1:
+                        check(slot, status, "fmi2SetReal", t)
+                    if (status := slot._step(slot.component, t, h * slot.multiple, 1)) > 1:
+                        check(slot, status, "fmi2DoStep", t)
+                    if (status := slot.read()) > 1:
+                        check(slot, status, "fmi2GetReal", t)
+                for _ in range(iterations):
+                    for slot in loop:
+                        if (status := slot.pull()) > 1:
+                            check(slot, status, "fmi2SetReal", t + h)
+                        if (status := slot.read()) > 1:
+                            check(slot, status, "fmi2GetReal", t + h)
+                self._record(rec, k + 1, t + h)
+                if (k + 1) % every == 0:
+                    self._record_interval(rec, t + h)
+        except MasterError as exc:
+            error = str(exc)
+            failure = exc
+        else:
+            failure = None
+        wall = time.perf_counter() - started
+        result = RunResult(rec, stop, error is None, error, wall, h,
+                           logs={s.name: list(s.fmu.log) for s in self.slots})
+        if failure is not None:
+            failure.result = result
+            raise failure
+        return result
+
+    @staticmethod
+    def _check(slot: _Slot, status: int, call: str, t: float) -> None:
+        """Raise MasterError for a status worse than a warning."""
+        if status <= 1:
+            return
+        slot.fmu.failed = True
+        name = STATUS_NAMES[status] if status < len(STATUS_NAMES) else str(status)
+        err = FmuError(slot.name, call, t, name, slot.fmu.log)
+        raise MasterError(str(err), err)
+
+    def _record(self, rec: Recorder, row: int, t: float) -> None:
+        rec.time[row] = t
+        line = rec.real[row]
+        for slot in self.slots:
+            line[slot.col0:slot.col0 + slot.n_out] = slot.out_view
+        rec.rows = row + 1
+
+    def _record_interval(self, rec: Recorder, t: float) -> None:
+        """All Real outputs, then the Integer and Boolean ones, at the output interval."""
+        values = []
+        for slot in self.slots:
+            if (status := slot.read_all()) > 1:
+                self._check(slot, status, "fmi2GetReal", t)
+            values.extend(slot.all_view)
+        for slot in self.slots:
+            for var in slot.discrete_outputs:
+                values.append(float(slot.fmu.get(var.name)))
+        rec.record_interval(t, values)
+
+    def free(self) -> None:
+        for slot in self.slots:
+            slot.fmu.free()
+
+    def __enter__(self) -> CoSimulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.free()
+
+
+def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOptions) -> RunResult:
+    """Instantiate, initialise and run; an FMU failure raises MasterError with ``.result`` set."""
+    with CoSimulation(system, fmu_dir, options) as sim:
+        try:
+            sim.initialize()
+        except FmuError as exc:
+            raise MasterError(str(exc), exc) from exc
+        return sim.run()

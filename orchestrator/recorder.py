@@ -1,0 +1,59 @@
+"""Results of a run: the signals that matter at every communication step, all outputs at the
+output interval.
+
+The master writes each step's connected and monitored outputs into one preallocated row (claims
+and energies are evaluated on every step, so no extreme falls between samples), and every output
+(Real, Integer, Boolean) at the output interval. :meth:`Recorder.frame` is the table at the output
+interval with columns ``time`` and ``<instance>.<variable>``; :meth:`Recorder.steps` the per-step
+signals.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+class Recorder:
+    def __init__(self, step_columns: list[str], real_columns: list[str],
+                 discrete_columns: list[str], n_steps: int, output_every: int):
+        self.step_columns = step_columns
+        self.interval_columns = real_columns + discrete_columns
+        self.output_every = max(1, output_every)
+        self.time = np.zeros(n_steps + 1)
+        self.real = np.full((n_steps + 1, len(step_columns)), np.nan)
+        n_out = n_steps // self.output_every + 2
+        self.interval_time = np.zeros(n_out)
+        self.interval = np.full((n_out, len(self.interval_columns)), np.nan)
+        self.rows = 0
+        self.interval_rows = 0
+
+    def record_interval(self, time_s: float, values: list[float]) -> None:
+        k = self.interval_rows
+        self.interval_time[k] = time_s
+        self.interval[k, :] = values
+        self.interval_rows += 1
+
+    def steps(self) -> pd.DataFrame:
+        """Every recorded communication step (connected and monitored outputs)."""
+        frame = pd.DataFrame(self.real[:self.rows], columns=self.step_columns)
+        frame.insert(0, "time", self.time[:self.rows])
+        return frame
+
+    def frame(self) -> pd.DataFrame:
+        """Every output at the output interval."""
+        n = self.interval_rows
+        frame = pd.DataFrame(self.interval[:n], columns=self.interval_columns)
+        frame.insert(0, "time", self.interval_time[:n])
+        return frame
+
+    def write(self, out_dir: Path) -> list[Path]:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        frame = self.frame()
+        csv = out_dir / "timeseries.csv"
+        frame.to_csv(csv, index=False, float_format="%.9g")
+        parquet = out_dir / "timeseries.parquet"
+        frame.to_parquet(parquet, index=False)
+        return [csv, parquet]

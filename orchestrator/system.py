@@ -1,0 +1,106 @@
+"""The system description: FMU instances, parameter values and connections, as data.
+
+The default vehicle is ``orchestrator/data/vehicle.toml``. A description lists its components in
+the Gauss-Seidel order (each FMU is stepped after those whose fresh outputs it should see), the
+connections as ``destination = source`` pairs of ``<instance>.<variable>``, and the instances whose
+direct feedthrough forms an algebraic loop, which the master iterates within a step.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+
+class SystemDescriptionError(ValueError):
+    """A system description that cannot be run; the message names the culprit."""
+
+
+@dataclass
+class Component:
+    name: str
+    fmu: str
+    """FMU name (``<fmu>.fmu`` in the FMU folder) or a path to an ``.fmu`` file."""
+    parameters: dict[str, Any] = field(default_factory=dict)
+    step_multiple: int = 1
+    """The instance is stepped every ``step_multiple`` base steps, with that longer step."""
+
+
+@dataclass
+class SystemDescription:
+    name: str
+    components: list[Component]
+    connections: dict[str, str]
+    """destination ``instance.variable`` -> source ``instance.variable``."""
+    algebraic_loop: list[str] = field(default_factory=list)
+    description: str = ""
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise SystemDescriptionError(f"system '{self.name}' has no instance '{name}' (instances: "
+                           f"{', '.join(c.name for c in self.components)})")
+
+    def set_parameter(self, instance: str, name: str, value: Any) -> None:
+        self.component(instance).parameters[name] = value
+
+    def copy(self) -> SystemDescription:
+        return copy.deepcopy(self)
+
+    def validate(self) -> None:
+        names = [c.name for c in self.components]
+        if len(set(names)) != len(names):
+            raise SystemDescriptionError(f"system '{self.name}': duplicate instance names in {names}")
+        for c in self.components:
+            if not isinstance(c.step_multiple, int) or c.step_multiple < 1:
+                raise SystemDescriptionError(f"instance '{c.name}': step_multiple must be a whole number >= 1, "
+                                   f"got {c.step_multiple!r}")
+        for dst, src in self.connections.items():
+            for end in (dst, src):
+                instance, _, variable = end.partition(".")
+                if instance not in names or not variable:
+                    raise SystemDescriptionError(f"connection {src} -> {dst}: '{end}' is not "
+                                       "<instance>.<variable> of this system")
+        for name in self.algebraic_loop:
+            if name not in names:
+                raise SystemDescriptionError(f"algebraic_loop names unknown instance '{name}'")
+
+
+def _from_dict(raw: dict) -> SystemDescription:
+    components = [Component(name=c["name"], fmu=c["fmu"], parameters=dict(c.get("parameters", {})),
+                            step_multiple=c.get("step_multiple", 1)) for c in raw["components"]]
+    system = SystemDescription(name=raw.get("name", "system"), components=components,
+                               connections=dict(raw.get("connections", {})),
+                               algebraic_loop=list(raw.get("algebraic_loop", [])),
+                               description=raw.get("description", ""))
+    system.validate()
+    return system
+
+
+def load_system(path: str | Path | None = None) -> SystemDescription:
+    """A system description from a TOML file (default: the vehicle)."""
+    if path is None:
+        text = resources.files("orchestrator.data").joinpath("vehicle.toml").read_text()
+    else:
+        text = Path(path).read_text(encoding="utf-8")
+    return _from_dict(tomllib.loads(text))
+
+
+def vehicle_system(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi",
+                   overrides: dict[str, Any] | None = None) -> SystemDescription:
+    """The vehicle with the run's selectors set; ``overrides`` maps ``instance.parameter`` to a value."""
+    system = load_system()
+    system.set_parameter("drive_cycle", "cycle", str(cycle))
+    system.set_parameter("ems", "strategy", ems)
+    system.set_parameter("converters", "battery_control", battery_control)
+    for key, value in (overrides or {}).items():
+        instance, _, name = key.partition(".")
+        if not name:
+            raise SystemDescriptionError(f"override '{key}' must be <instance>.<parameter>")
+        system.set_parameter(instance, name, value)
+    return system
