@@ -134,7 +134,7 @@ class ComponentSlave(Fmi2Slave):
         if self._real_getters is None:
             self._index_reals()
         setters = self._real_setters
-        for vr, value in zip(vrs, values):
+        for vr, value in zip(vrs, values, strict=False):
             name = setters.get(vr)
             if name is None:
                 super().set_real([vr], [value])

@@ -55,6 +55,103 @@ def _cycles(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_overrides(items: list[str]) -> dict:
+    overrides = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key:
+            raise SystemExit(f"error: --set {item!r}: expected instance.parameter=value")
+        try:
+            overrides[key] = float(value) if value.strip().lstrip("+-").replace(".", "", 1)\
+                .replace("e", "", 1).replace("-", "", 1).isdigit() else value
+        except ValueError:
+            overrides[key] = value
+    return overrides
+
+
+def _progress_bar(label: str):
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=label, unit="%", leave=False, file=sys.stderr,
+               bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
+
+    def update(fraction: float) -> None:
+        bar.update(round(100 * fraction) - bar.n)
+
+    return bar, update
+
+
+def _config(args: argparse.Namespace, cycle: str, ems: str, control: str):
+    from orchestrator.run import RunConfig
+
+    return RunConfig(cycle=cycle, ems=ems, battery_control=control, step_s=args.step,
+                     stop_time_s=args.stop_time, algorithm=args.algorithm,
+                     algebraic_iterations=args.algebraic_iterations,
+                     output_interval_s=args.output_interval, overrides=_parse_overrides(args.set),
+                     fmu_dir=args.fmu_dir, reference=getattr(args, "reference", False))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from orchestrator.run import RunFailed, run_vehicle
+
+    bar, update = _progress_bar(f"{args.cycle} {args.ems} {args.battery_control}")
+    try:
+        summary = run_vehicle(_config(args, args.cycle, args.ems, args.battery_control), args.out, update)
+    except RunFailed as exc:
+        bar.close()
+        print(f"error: {exc}\npartial results in {args.out}", file=sys.stderr)
+        return 1
+    bar.close()
+    failed = [c for c in summary["claims"] if not c["holds"]]
+    print(f"{summary['simulated_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s "
+          f"(real-time factor {summary['real_time_factor']:.0f}); "
+          f"{len(summary['claims']) - len(failed)}/{len(summary['claims'])} claims hold")
+    for c in failed:
+        print(f"  claim fails: {c['name']} (extreme {c['value']:.6g} at {c['time_s']} s)")
+    print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _batch(args: argparse.Namespace) -> int:
+    from components.drive_cycle import CycleError, load_cycle
+    from orchestrator.batch import run_batch
+
+    cycles = []
+    for cycle in args.cycles:
+        try:
+            load_cycle(cycle)
+            cycles.append(cycle)
+        except CycleError as exc:
+            print(f"warning: cycle '{cycle}' left out: {exc}", file=sys.stderr)
+    matrix = [(c, e, b) for c in cycles for e in args.ems for b in args.battery_control]
+    bar, update = _progress_bar(f"batch of {len(matrix)}")
+    table = run_batch(matrix, lambda c, e, b: _config(args, c, e, b), Path(args.out),
+                      lambda k: update(k / len(matrix)))
+    bar.close()
+    print(table.to_string(index=False))
+    print(f"comparison: {Path(args.out) / 'comparison.md'}")
+    return 0 if table["completed"].all() else 1
+
+
+def _add_run_options(parser: argparse.ArgumentParser) -> None:
+    from orchestrator.master import ALGORITHMS
+
+    parser.add_argument("--step", type=float, default=0.02,
+                        help="communication step in s (default 0.02)")
+    parser.add_argument("--stop-time", type=float, default=None,
+                        help="simulated time in s (default: the cycle's length)")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel")
+    parser.add_argument("--algebraic-iterations", type=int, default=1,
+                        help="exchanges of the bus's algebraic loop per step (default 1)")
+    parser.add_argument("--output-interval", type=float, default=0.1,
+                        help="interval of timeseries.csv in s (default 0.1)")
+    parser.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
+                        help="override an FMU parameter (repeatable)")
+    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT,
+                        help="where the FMUs are (built there if missing or stale)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
@@ -72,13 +169,33 @@ def build_parser() -> argparse.ArgumentParser:
     cycles.add_argument("--vehicle", default="thesis",
                         help="vehicle preset (thesis, advisor_fc_car) or TOML file")
     cycles.set_defaults(func=_cycles)
+
+    run = commands.add_parser("run", help="co-simulate the vehicle on a drive cycle and report")
+    run.add_argument("--cycle", default="udds", help="udds, ftp, occ or a cycle file (default udds)")
+    run.add_argument("--ems", default="flc", choices=["flc", "ann", "rule"])
+    run.add_argument("--battery-control", default="wnn_pi", choices=["pi", "wnn_pi", "rwnn_pi"])
+    run.add_argument("--reference", action="store_true",
+                     help="also run the in-process reference (1 ms, exact bus) and report the error")
+    _add_run_options(run)
+    run.set_defaults(func=_run)
+
+    batch = commands.add_parser("batch", help="the matrix of cycles x EMS strategies x controllers")
+    batch.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"])
+    batch.add_argument("--ems", nargs="+", default=["flc", "rule"], choices=["flc", "ann", "rule"])
+    batch.add_argument("--battery-control", nargs="+", default=["pi", "wnn_pi", "rwnn_pi"],
+                       choices=["pi", "wnn_pi", "rwnn_pi"])
+    _add_run_options(batch)
+    batch.set_defaults(func=_batch)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from components.drive_cycle import CycleError
+    from components.parameters import ParameterError
+
     try:
         return args.func(args)
-    except FmuBuildError as exc:
+    except (FmuBuildError, CycleError, ParameterError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -77,6 +77,22 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
             sys.path.remove(tmp)
 
 
+def _newest_source_mtime() -> float:
+    sources = list(FMU_SOURCES.glob("*.py")) + list(COMPONENTS_SOURCE.rglob("*.py")) \
+        + list(COMPONENTS_SOURCE.rglob("*.toml")) + list(CYCLES_SOURCE.glob("*"))
+    return max(p.stat().st_mtime for p in sources)
+
+
+def ensure_built(out_dir: Path = DEFAULT_OUT) -> list[Path]:
+    """Build the FMUs unless every one exists and is newer than all its sources."""
+    out_dir = Path(out_dir)
+    paths = [out_dir / f"{name}.fmu" for name in available_fmus()]
+    if all(p.is_file() for p in paths) and \
+            min(p.stat().st_mtime for p in paths) >= _newest_source_mtime():
+        return paths
+    return build_all(out_dir)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,

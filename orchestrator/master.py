@@ -269,7 +269,8 @@ class CoSimulation:
         return float(experiment.stopTime)
 
     # -- the run ------------------------------------------------------------------------------
-    def run(self) -> RunResult:
+    def run(self, progress=None) -> RunResult:
+        """Step to the stop time; ``progress(fraction)`` is called about a hundred times."""
         opts = self.options
         h = opts.step_s
         stop = self.stop_time()
@@ -287,9 +288,12 @@ class CoSimulation:
         jacobi = opts.algorithm == "jacobi"
         iterations = opts.algebraic_iterations
         check = self._check
+        report_every = max(1, n_steps // 100)
         try:
             for k in range(n_steps):
                 t = k * h
+                if progress is not None and k % report_every == 0:
+                    progress(k / n_steps)
                 if jacobi:
                     for slot in slots:
                         if k % slot.multiple == 0:
@@ -365,11 +369,15 @@ class CoSimulation:
         self.free()
 
 
-def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOptions) -> RunResult:
-    """Instantiate, initialise and run; an FMU failure raises MasterError with ``.result`` set."""
+def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOptions,
+               progress=None) -> RunResult:
+    """Instantiate, initialise and run; an FMU failure raises MasterError with ``.result`` set
+    (None if it failed before the first step)."""
     with CoSimulation(system, fmu_dir, options) as sim:
         try:
             sim.initialize()
         except FmuError as exc:
-            raise MasterError(str(exc), exc) from exc
-        return sim.run()
+            error = MasterError(str(exc), exc)
+            error.result = None
+            raise error from exc
+        return sim.run(progress)

@@ -1,0 +1,119 @@
+"""One vehicle run end to end: build the FMUs if needed, co-simulate, evaluate, write the outputs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from components.drive_cycle import load_cycle
+from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
+from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
+from orchestrator.master import MasterError, MasterOptions, run_system
+from orchestrator.report import (
+    figures,
+    report_markdown,
+    table_values,
+    thesis_values,
+    write_summary,
+)
+from orchestrator.system import vehicle_system
+
+DEFAULT_REFERENCE_STEP_S = 1e-3
+
+
+@dataclass
+class RunConfig:
+    cycle: str = "udds"
+    ems: str = "flc"
+    battery_control: str = "wnn_pi"
+    step_s: float = 0.02
+    stop_time_s: float | None = None
+    algorithm: str = "gauss_seidel"
+    algebraic_iterations: int = 1
+    output_interval_s: float = 0.1
+    overrides: dict = field(default_factory=dict)
+    fmu_dir: Path = DEFAULT_OUT
+    reference: bool = False
+    reference_step_s: float = DEFAULT_REFERENCE_STEP_S
+
+
+class RunFailed(RuntimeError):
+    """The run stopped early; its partial results and summary are on disk."""
+
+
+def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
+    t = reference_steps["time"].to_numpy()
+    t = t[t <= steps["time"].iloc[-1] + 1e-9]
+    ref = reference_steps.iloc[:len(t)]
+
+    def at(column):
+        return np.interp(t, steps["time"], steps[column])
+
+    dv = at("ultracapacitor.v_bus_v") - ref["ultracapacitor.v_bus_v"].to_numpy()
+    dsoc = at("battery.soc") - ref["battery.soc"].to_numpy()
+    h2_ref = float(ref["fuel_cell.h2_used_g"].iloc[-1])
+    return {"reference_step_s": reference_step_s, "v_bus_max_v": float(np.abs(dv).max()),
+            "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))), "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
+            "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0}
+
+
+def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
+    """Run, write timeseries.csv/.parquet, summary.json, the figures and report.md; return the summary.
+
+    Raises RunFailed (after writing what was recorded) when an FMU fails."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cycle = load_cycle(config.cycle)  # a clear error for an unknown cycle before any FMU starts
+    ensure_built(config.fmu_dir)
+    system = vehicle_system(str(cycle.source) if config.cycle.lower() not in ("udds", "ftp") else config.cycle,
+                            config.ems, config.battery_control, config.overrides)
+    options = MasterOptions(step_s=config.step_s, stop_time_s=config.stop_time_s,
+                            algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
+                            output_interval_s=config.output_interval_s, monitor=MONITORED)
+    started = time.perf_counter()
+    error = None
+    try:
+        result = run_system(system, config.fmu_dir, options, progress)
+    except MasterError as exc:
+        result = getattr(exc, "result", None)
+        error = str(exc)
+    summary = {
+        "config": {"cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
+                   "step_s": config.step_s, "algorithm": config.algorithm,
+                   "algebraic_iterations": config.algebraic_iterations,
+                   "stop_time_s": config.stop_time_s, "overrides": config.overrides},
+        "completed": error is None, "error": error,
+        "wall_time_s": time.perf_counter() - started,
+    }
+    if result is None:
+        write_summary(out_dir, summary)
+        raise RunFailed(error)
+    result.recorder.write(out_dir)
+    steps = result.steps
+    simulated = float(steps["time"].iloc[-1])
+    summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
+                   real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
+    if len(steps) > 1:
+        claims = evaluate_claims(steps)
+        audit = energy_audit(steps)
+        claims.append(audit_claim(audit))
+        summary.update(claims=[c.as_dict() for c in claims], energy_audit=audit,
+                       all_claims_hold=all(c.holds for c in claims), table=table_values(steps))
+        if config.reference:
+            from orchestrator.reference import run_reference
+
+            ref = run_reference(system, config.reference_step_s, simulated,
+                                record_every=max(1, round(0.01 / config.reference_step_s)))
+            summary["reference_error"] = reference_errors(steps, ref.steps, config.reference_step_s)
+            summary["reference_wall_time_s"] = ref.wall_time_s
+        names = [p.name for p in figures(result.frame, out_dir)]
+        thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower())
+        summary["thesis_table"] = thesis["table"] if thesis else None
+        (out_dir / "report.md").write_text(report_markdown(summary, thesis, names))
+    write_summary(out_dir, summary)
+    if error is not None:
+        raise RunFailed(error)
+    return summary
