@@ -1,7 +1,8 @@
 """DriveCycle.fmu: the vehicle's load on the DC bus while it drives a speed trace.
 
 Parameters: ``cycle`` (``udds``, ``ftp``, ``occ`` or the path of a cycle file), ``after_end``
-(``stop``: stand still with the auxiliary load after the trace ends; ``repeat``: drive it again)
+(``stop``: stand still with the auxiliary load after the trace ends; ``repeat``: drive it again;
+``error``: fail the step that runs past the end)
 and the vehicle's road-load constants (default: the thesis' small car).
 
 Outputs: ``p_load_w`` is the exact mean load power over the coming communication step (the trace's
@@ -30,7 +31,7 @@ class DriveCycle(ComponentSlave):
                                 "with time_s and speed_mps|speed_kmh|speed_mph, ADVISOR .mat, EPA .txt)",
                                 kind=String)
         self.register_parameter("after_end", "stop", "After the trace ends: stop (stand, auxiliary "
-                                "load only) or repeat", kind=String)
+                                "load only), repeat, or error", kind=String)
         self.register_datasheet(Vehicle, "vehicle_thesis.toml")
         self.register_input("v_bus_v", 300.0, "DC bus voltage (V, > 0)")
         self.profile = None
@@ -76,7 +77,10 @@ class DriveCycle(ComponentSlave):
 
     def _update(self, t_s: float, window_s: float) -> None:
         self.t_s, self.window_s = t_s, window_s
-        self.p_load_w = self.profile.mean_power_w(t_s, t_s + window_s)
+        window_end = t_s + window_s
+        if self.after_end == "error":  # the coming step may end exactly at the trace's end
+            window_end = min(window_end, max(t_s, self.profile.end_time_s))
+        self.p_load_w = self.profile.mean_power_w(t_s, window_end)
         self.i_load_a = self._load_current()
         self.cycle_duration_s = self.profile.cycle.duration_s
         self.speed_mps = self.profile.speed_mps(t_s)

@@ -11,7 +11,9 @@ acceleration a = (v_k+1 - v_k)/(t_k+1 - t_k):
 The load power is constant over each interval, so the energy of any window is exact: the
 cumulative energy is piecewise linear in time, and :meth:`LoadProfile.mean_power_w` returns the
 exact mean over a window of any length. After the cycle ends the vehicle either stands (speed 0,
-auxiliary load only: ``after_end = "stop"``) or the cycle starts again (``"repeat"``).
+auxiliary load only: ``after_end = "stop"``), the cycle starts again (``"repeat"``), or running
+past the end is an error (``"error"``, for runs that must not outlast their cycle; the FMU fails
+its step).
 
 Vehicles are data: ``vehicle_thesis.toml`` (the thesis' 11 kW small car, the default) and
 ``vehicle_advisor_fc_car.toml`` in :mod:`components.data`, or a TOML file of the same shape.
@@ -35,7 +37,7 @@ from components.parameters import (
 )
 
 VEHICLE_PRESETS = {"thesis": "vehicle_thesis.toml", "advisor_fc_car": "vehicle_advisor_fc_car.toml"}
-AFTER_END_MODES = ("stop", "repeat")
+AFTER_END_MODES = ("stop", "repeat", "error")
 
 
 @dataclass(frozen=True)
@@ -121,11 +123,18 @@ class LoadProfile:
         self._energy = np.concatenate([[0.0], np.cumsum(self.power_w * np.diff(self._t))])
         self._standing_w = vehicle.power_scale * vehicle.aux_power_w
 
+    @property
+    def end_time_s(self) -> float:
+        return self._t0 + self._period
+
     def _cycle_time(self, t: float) -> tuple[float, float]:
         """Split t into (energy of completed repetitions or standing, time within the trace)."""
         rel = t - self._t0
-        if rel <= self._period:
-            return 0.0, t
+        if rel <= self._period * (1 + 1e-12):
+            return 0.0, min(t, self._t0 + self._period)
+        if self.after_end == "error":
+            raise ValueError(f"the drive cycle '{self.cycle.name}' ended at "
+                             f"{self._t0 + self._period:g} s and after_end is 'error' (t = {t:g} s)")
         if self.after_end == "repeat":
             n, within = divmod(rel, self._period)
             return n * self._energy[-1], self._t0 + within
