@@ -134,10 +134,10 @@ def _batch(args: argparse.Namespace) -> int:
 
 
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
-    from orchestrator.master import ALGORITHMS
+    from orchestrator.master import ALGORITHMS, DEFAULT_STEP_S
 
-    parser.add_argument("--step", type=float, default=0.02,
-                        help="communication step in s (default 0.02)")
+    parser.add_argument("--step", type=float, default=DEFAULT_STEP_S,
+                        help=f"communication step in s (default {DEFAULT_STEP_S})")
     parser.add_argument("--stop-time", type=float, default=None,
                         help="simulated time in s (default: the cycle's length)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel")

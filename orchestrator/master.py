@@ -36,7 +36,9 @@ from orchestrator.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
 
 ALGORITHMS = ("gauss_seidel", "jacobi")
-DEFAULT_STEP_S = 0.01
+DEFAULT_STEP_S = 0.02
+"""Default communication step: the UDDS runs in under 10 s and its bus voltage stays within
+0.05 V RMS of the exact-bus reference (see benchmarks/bench_vehicle.py)."""
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import numpy as np
 from components.drive_cycle import load_cycle
 from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
-from orchestrator.master import MasterError, MasterOptions, run_system
+from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
 from orchestrator.report import (
     figures,
     report_markdown,
@@ -29,7 +29,7 @@ class RunConfig:
     cycle: str = "udds"
     ems: str = "flc"
     battery_control: str = "wnn_pi"
-    step_s: float = 0.02
+    step_s: float = DEFAULT_STEP_S
     stop_time_s: float | None = None
     algorithm: str = "gauss_seidel"
     algebraic_iterations: int = 1

@@ -11,15 +11,32 @@ REPO = Path(__file__).resolve().parents[2]
 README = (REPO / "README.md").read_text()
 
 
+def _commands():
+    return [b.strip() for b in re.findall(r"```\n(.*?)```", README, flags=re.S)]
+
+
 def test_readme_names_the_two_commands():
-    blocks = re.findall(r"```\n(.*?)```", README, flags=re.S)
-    assert any("orchestrator standalone" in b for b in blocks)
-    assert any("python3 -m pytest" in b for b in blocks)
+    main, tests = _commands()[0], _commands()[1]
+    assert "python3 -m orchestrator run --cycle udds --out out/udds" in main
+    assert tests == "python3 -m pip install -e '.[test]' && python3 -m pytest"
     ci = (REPO / ".ci" / "run").read_text()
     assert "python3 -m pytest" in ci and "pip install" in ci
 
 
 def test_main_job_command_runs(tmp_path):
+    """The README's main job (its run part), with the outputs in a temporary folder."""
+    run_part = _commands()[0].split("&&")[1].split()
+    assert run_part[:3] == ["python3", "-m", "orchestrator"]
+    args = [a for a in run_part[3:]]
+    args[args.index("--out") + 1] = str(tmp_path / "udds")
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", *args, "--fmu-dir", str(tmp_path / "fmus")],
+                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "13/13 claims hold" in proc.stdout
+    assert (tmp_path / "udds" / "report.md").is_file()
+
+
+def test_standalone_command_runs(tmp_path):
     out = tmp_path / "standalone"
     proc = subprocess.run([sys.executable, "-m", "orchestrator", "standalone", "--out", str(out),
                            "--fmu-dir", str(tmp_path / "fmus")], cwd=REPO, capture_output=True,
