@@ -129,3 +129,14 @@ def test_batch_command_writes_one_comparison_table(fmu_dir, tmp_path):
     table = pd.read_csv(out / "comparison.csv")
     assert list(table["ems"]) == ["flc", "rule"] and table["completed"].all()
     assert (out / "comparison.md").is_file()
+
+
+@pytest.mark.parametrize("control", ["wnn_pi", "rwnn_pi"])
+@pytest.mark.parametrize("cycle", ["udds", "ftp", "occ"])
+def test_every_claim_holds_on_the_full_cycles(fmu_dir, shared_dir, cycle, control):
+    source = str(shared_dir / "cycles" / "CYC_OCC.mat") if cycle == "occ" else cycle
+    result = run_system(vehicle_system(source, "flc", control), fmu_dir,
+                        MasterOptions(step_s=0.02, monitor=MONITORED))
+    claims = evaluate_claims(result.steps)
+    assert [f"{c.name}: {c.value:.4g} at {c.time_s:.1f} s" for c in claims if not c.holds] == []
+    assert energy_audit(result.steps)["closes"]
