@@ -184,6 +184,8 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
         lines += ["## Error against the in-process reference", "",
                   f"Bus voltage: max {r['v_bus_max_v']:.3g} V, RMS {r['v_bus_rms_v']:.3g} V; battery SOC: max "
                   f"{r['soc_bat_max_pp']:.3g} percentage points; H2: {100 * r['h2_relative']:.3g} %; "
-                  f"reference step {r['reference_step_s'] * 1e3:g} ms.", ""]
+                  f"reference step {r['reference_step_s'] * 1e3:g} ms. Energy differences: FC "
+                  f"{r['fc_stack_energy_error_wh']:.3g} Wh, battery {r['battery_energy_error_wh']:.3g} Wh, "
+                  f"UC {r['ultracapacitor_energy_error_wh']:.3g} Wh, load {r['load_energy_error_wh']:.3g} Wh.", ""]
     lines += ["## Figures", ""] + [f"![{n}]({n})" for n in figure_names] + [""]
     return "\n".join(lines)

@@ -55,9 +55,13 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     dv = at("ultracapacitor.v_bus_v") - ref["ultracapacitor.v_bus_v"].to_numpy()
     dsoc = at("battery.soc") - ref["battery.soc"].to_numpy()
     h2_ref = float(ref["fuel_cell.h2_used_g"].iloc[-1])
-    return {"reference_step_s": reference_step_s, "v_bus_max_v": float(np.abs(dv).max()),
-            "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))), "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
-            "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0}
+    errors = {"reference_step_s": reference_step_s, "v_bus_max_v": float(np.abs(dv).max()),
+              "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))), "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
+              "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0}
+    ours, theirs = energy_audit(steps[steps["time"] <= t[-1] + 1e-9]), energy_audit(ref)
+    for key in ("fc_stack_j", "battery_j", "ultracapacitor_j", "load_j"):
+        errors[f"{key[:-2]}_energy_error_wh"] = (ours[key] - theirs[key]) / 3600.0
+    return errors
 
 
 def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
