@@ -152,6 +152,26 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
 
 
+def _tune(args: argparse.Namespace) -> int:
+    from orchestrator.tuning.distributed import ClusterError
+    from orchestrator.tuning.pso import PsoError
+    from orchestrator.tuning.tune import TuneConfig, run_tuning
+
+    config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
+                        iterations=args.iterations, seed=args.seed, cycle=args.cycle,
+                        stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
+                        scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
+                        fmu_dir=args.fmu_dir)
+    try:
+        result = run_tuning(config, args.out)
+    except (ClusterError, PsoError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
+          f"preset: {Path(args.out) / 'preset.toml'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
@@ -186,6 +206,26 @@ def build_parser() -> argparse.ArgumentParser:
                        choices=["pi", "wnn_pi", "rwnn_pi"])
     _add_run_options(batch)
     batch.set_defaults(func=_batch)
+
+    tune = commands.add_parser("tune", help="PSO of a battery controller by co-simulation")
+    tune.add_argument("--battery-control", required=True, choices=["pi", "wnn_pi", "rwnn_pi"])
+    tune.add_argument("--particles", type=int, default=10)
+    tune.add_argument("--iterations", type=int, default=10)
+    tune.add_argument("--stop-time", type=float, default=None,
+                      help="simulated time of each evaluation (default: the full cycle)")
+    tune.add_argument("--cycle", default="udds")
+    tune.add_argument("--step", type=float, default=0.02)
+    where = tune.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="local Dask workers (default: one per core; 0: serial, no Dask)")
+    where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    tune.add_argument("--seed", type=int, default=0)
+    tune.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    tune.add_argument("--no-compare", action="store_true",
+                      help="skip the comparison runs on the three cycles")
+    tune.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    tune.add_argument("--out", type=Path, required=True)
+    tune.set_defaults(func=_tune)
     return parser
 
 

@@ -1,0 +1,70 @@
+"""The tuner's fitness (thesis eq. 3.1-3.4): the integral of the squared control-loop errors over a
+co-simulation plus the bus voltage's overshoot above 300 V,
+
+    F = int (300 - v_bus)^2 dt + int (i_bat,ref - i_bat)^2 dt + int (i_fc,ref - i_fc)^2 dt
+        + max(0, max v_bus - 300)
+
+(V^2 s, A^2 s and V, summed with unit weights as the thesis sums its loops' errors). A candidate
+whose run fails (an FMU error) gets an infinite fitness.
+
+:func:`evaluate_candidate` is a plain function of picklable arguments, so Dask workers run it;
+each worker process builds its own FMUs once if the given folder is not there.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.claims import MONITORED
+from orchestrator.fmu_build import ensure_built
+from orchestrator.master import MasterError, MasterOptions, run_system
+from orchestrator.system import vehicle_system
+
+LOOP_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a")
+
+
+@dataclass(frozen=True)
+class FitnessSetup:
+    battery_control: str
+    cycle: str = "udds"
+    stop_time_s: float | None = None
+    step_s: float = 0.02
+    fmu_dir: str | None = None
+
+
+def _fmu_dir(setup: FitnessSetup) -> Path:
+    if setup.fmu_dir and Path(setup.fmu_dir).is_dir():
+        return Path(setup.fmu_dir)
+    own = Path(tempfile.gettempdir()) / f"fchev-fmus-{os.getpid()}"
+    ensure_built(own)
+    return own
+
+
+def fitness_of_run(steps, v_ref: float = 300.0) -> float:
+    t = steps["time"].to_numpy()
+    dt = np.diff(t)
+    e_v = v_ref - steps["ultracapacitor.v_bus_v"].to_numpy()[1:]
+    e_bat = (steps["converters.i_bat_ref_a"] - steps["converters.i_bat_a"]).to_numpy()[1:]
+    e_fc = (steps["converters.i_fc_ref_a"] - steps["converters.i_fc_a"]).to_numpy()[1:]
+    ise = float(np.sum(e_v**2 * dt) + np.sum(e_bat**2 * dt) + np.sum(e_fc**2 * dt))
+    overshoot = max(0.0, float(steps["ultracapacitor.v_bus_v"].max()) - v_ref)
+    return ise + overshoot
+
+
+def evaluate_candidate(setup: FitnessSetup, parameters: dict[str, float]) -> float:
+    """Fitness of one candidate: converter parameters set, one co-simulation."""
+    overrides = {f"converters.{k}": v for k, v in parameters.items()}
+    system = vehicle_system(setup.cycle, "flc", setup.battery_control, overrides)
+    options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s,
+                            monitor=MONITORED + LOOP_SIGNALS)
+    try:
+        result = run_system(system, _fmu_dir(setup), options)
+    except MasterError:
+        return math.inf
+    return fitness_of_run(result.steps)

@@ -1,0 +1,155 @@
+"""``python -m orchestrator tune``: PSO of a battery controller's space by co-simulation.
+
+Writes into the output folder: ``checkpoint.json`` (after every iteration; ``--resume`` continues
+from it), ``history.csv`` and ``history.png`` (best and mean fitness per iteration), ``preset.toml``
+(the tuned parameters, loadable as the Converters FMU's ``preset``), ``tuned.json`` and, unless
+``--no-compare``, ``tuning_report.md`` comparing the tuned controller with the thesis preset and the
+untuned default on the drive cycles.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
+from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
+from orchestrator.tuning.fitness import FitnessSetup, evaluate_candidate
+from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
+from orchestrator.tuning.spaces import space_for
+
+
+@dataclass
+class TuneConfig:
+    battery_control: str = "wnn_pi"
+    particles: int = 10
+    iterations: int = 10
+    seed: int = 0
+    cycle: str = "udds"
+    stop_time_s: float | None = None
+    step_s: float = 0.02
+    workers: int | None = None
+    """0: serial in this process; None: a local Dask cluster with one worker per core."""
+    scheduler: str | None = None
+    resume: bool = False
+    compare: bool = True
+    fmu_dir: Path = DEFAULT_OUT
+
+
+def write_preset(path: Path, values: dict[str, float], source: str) -> None:
+    lines = [f'title = "PSO-tuned converter parameters"', f'source = "{source}"', ""]
+    for name, value in values.items():
+        lines += [f"[parameters.{name}]", f"value = {value!r}", f'source = "{source}"', ""]
+    path.write_text("\n".join(lines))
+
+
+def _history_plot(history: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(history["iteration"], history["best_fitness"], "o-", label="best")
+    ax.plot(history["iteration"], history["mean_fitness"], "s--", label="swarm mean", alpha=0.6)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("fitness (ISE + overshoot)")
+    ax.set_yscale("log")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_tuning(config: TuneConfig, out_dir: Path, log=print) -> PsoResult:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    space = space_for(config.battery_control)
+    ensure_built(config.fmu_dir)
+    setup = FitnessSetup(config.battery_control, config.cycle, config.stop_time_s, config.step_s,
+                         str(Path(config.fmu_dir).resolve()))
+    options = PsoOptions(particles=config.particles, iterations=config.iterations, seed=config.seed)
+    client = None
+    if config.workers == 0 and not config.scheduler:
+        evaluate = serial_evaluator(setup, space)
+        where = "serially"
+    else:
+        client = connect(config.workers, config.scheduler)
+        evaluate = dask_evaluator(client, setup, space)
+        where = f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
+    log(f"tuning {space.name} (dimension {space.dimension}) with {config.particles} particles x "
+        f"{config.iterations} iterations {where}")
+    started = time.perf_counter()
+    try:
+        result = minimize(evaluate, space.names, space.low, space.high, options,
+                          checkpoint=out_dir / "checkpoint.json", resume=config.resume,
+                          on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
+    finally:
+        if client is not None:
+            cluster = client.cluster
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    wall = time.perf_counter() - started
+    history = pd.DataFrame(result.history)
+    history.to_csv(out_dir / "history.csv", index=False)
+    _history_plot(history, out_dir / "history.png")
+    tuned = space.preset(result.best_position)
+    source = (f"PSO {config.particles}x{config.iterations}, seed {config.seed}, {config.cycle} "
+              f"{config.stop_time_s or 'full'} s, fitness {result.best_fitness:.6g}")
+    write_preset(out_dir / "preset.toml", tuned, source)
+    (out_dir / "tuned.json").write_text(json.dumps(
+        {"battery_control": config.battery_control, "best_fitness": result.best_fitness,
+         "parameters": tuned, "evaluations": result.evaluations, "wall_time_s": wall,
+         "options": options.__dict__, "cycle": config.cycle, "stop_time_s": config.stop_time_s}, indent=2))
+    if config.compare:
+        compare(config, tuned, out_dir, log)
+    return result
+
+
+def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=print) -> pd.DataFrame:
+    """The tuned controller beside the thesis preset and the untuned default on the cycles."""
+    from components.converters import load_preset
+    from components.drive_cycle import CycleError, load_cycle
+    from orchestrator.claims import MONITORED, evaluate_claims
+    from orchestrator.master import MasterOptions, run_system
+    from orchestrator.system import vehicle_system
+    from orchestrator.tuning.fitness import LOOP_SIGNALS, fitness_of_run
+
+    thesis = {k: v for k, v in load_preset("thesis").items()}
+    rows = []
+    for cycle in ("udds", "ftp", "occ"):
+        try:
+            source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+        except CycleError as exc:
+            log(f"  {cycle} left out of the comparison: {exc}")
+            continue
+        for label, params in (("tuned", tuned), ("thesis preset", thesis), ("default", {})):
+            overrides = {f"converters.{k}": v for k, v in params.items()}
+            system = vehicle_system(source, "flc", config.battery_control, overrides)
+            try:
+                result = run_system(system, config.fmu_dir, MasterOptions(
+                    step_s=config.step_s, stop_time_s=config.stop_time_s, monitor=MONITORED + LOOP_SIGNALS))
+                steps = result.steps
+                claims = evaluate_claims(steps)
+                rows.append({"cycle": cycle, "controller": label, "v_bus_min_v": steps["ultracapacitor.v_bus_v"].min(),
+                             "v_bus_max_v": steps["ultracapacitor.v_bus_v"].max(),
+                             "fitness": fitness_of_run(steps),
+                             "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})
+            except Exception as exc:  # a preset that makes the run fail is itself a result
+                rows.append({"cycle": cycle, "controller": label, "fitness": float("inf"),
+                             "claims_hold": f"run failed: {str(exc).splitlines()[0]}"})
+    table = pd.DataFrame(rows)
+    (out_dir / "tuning_report.md").write_text(
+        f"# Tuned {config.battery_control} against the thesis preset and the default\n\n"
+        f"Fitness: ISE of the loop errors plus the bus overshoot over 300 V (lower is better); each run "
+        f"{config.stop_time_s or 'the full cycle'} s at {config.step_s * 1e3:g} ms.\n\n"
+        + table.to_markdown(index=False) + "\n\n![convergence](history.png)\n")
+    return table
+
+
+__all__ = ["TuneConfig", "run_tuning", "evaluate_candidate"]
