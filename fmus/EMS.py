@@ -1,16 +1,18 @@
 """EMS.fmu: the energy management system (thesis Sec. 4.7).
 
-``strategy`` (``flc``, ``rule``; ``ann`` is reserved for the network trained from ``flc``) sets
+``strategy`` (``flc``; ``ann``, the network trained from ``flc``; ``rule``, a thermostat) sets
 the FC power from the 25 s low-pass filtered load power and the battery SOC; the SOC supervision
 adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_file`` ("" for
-the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13.
+the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13;
+``ann_weights_file`` ("" for the shipped ``ann_ems.json``) the network's weights.
 """
 
 from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment, Integer, String
 
 from components.ems.fuzzy import default_surface
-from components.ems.strategies import DATA_FILE, EmsParameters, EmsState, EnergyManager
+from components.ems.ann import load_network
+from components.ems.strategies import ANN_WEIGHTS_FILE, DATA_FILE, EmsParameters, EmsState, EnergyManager
 
 
 class EMS(ComponentSlave):
@@ -23,6 +25,8 @@ class EMS(ComponentSlave):
         self.register_parameter("strategy", "flc", "FC power strategy: flc, ann or rule", kind=String)
         self.register_parameter("fuzzy_rules_file", "", "Membership functions and rules of the "
                                                         "flc strategy ('' = shipped)", kind=String)
+        self.register_parameter("ann_weights_file", "", "Weights of the ann strategy's network "
+                                                        "('' = shipped)", kind=String)
         for name, start, text in (
             ("p_load_w", 0.0, "Load power drawn from the bus (W)"),
             ("soc_bat", 0.7, "Battery state of charge (1)"),
@@ -48,7 +52,10 @@ class EMS(ComponentSlave):
         params = self.datasheet_values(EmsParameters)
         rules = self.fuzzy_rules_file or self.data_dir / "ems_fuzzy.toml"
         surface = default_surface(rules) if self.strategy == "flc" else None
-        self.model = EnergyManager(params, self.strategy, surface)
+        network = None
+        if self.strategy == "ann":
+            network = load_network(self.ann_weights_file or self.data_dir / ANN_WEIGHTS_FILE)
+        self.model = EnergyManager(params, self.strategy, surface, network)
         self.check_inputs(0.0)
         initial = self.model.initial_state(self.p_load_w, self.soc_bat)
         self.state.p_load_filtered_w, self.state.mode, self.state.rule_on = (

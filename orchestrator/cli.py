@@ -172,6 +172,15 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_ann(args: argparse.Namespace) -> int:
+    from orchestrator.tuning.ann_training import train_ann
+
+    record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
+                       compare=not args.no_compare)
+    print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
@@ -226,6 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     tune.add_argument("--out", type=Path, required=True)
     tune.set_defaults(func=_tune)
+
+    ann = commands.add_parser("train-ann", help="train the ANN EMS from flc runs on the three cycles")
+    ann.add_argument("--hidden", type=int, nargs="+", default=[10, 10], help="hidden layer sizes")
+    ann.add_argument("--seed", type=int, default=0)
+    ann.add_argument("--step", type=float, default=0.02)
+    ann.add_argument("--stop-time", type=float, default=None)
+    ann.add_argument("--no-compare", action="store_true", help="skip the ann-vs-flc runs")
+    ann.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    ann.add_argument("--out", type=Path, required=True)
+    ann.set_defaults(func=_train_ann)
     return parser
 
 

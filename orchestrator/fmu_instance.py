@@ -8,6 +8,7 @@ log message. Hot-path getters and setters take preallocated value-reference arra
 
 from __future__ import annotations
 
+import atexit
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -26,6 +27,29 @@ from fmpy.fmi2 import calloc as _calloc
 from fmpy.fmi2 import free as _free
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+_EXTRACTED: dict[tuple[str, int, float], str] = {}
+"""One extraction per FMU file (and version) per process. Every instance of the same FMU then
+loads the same shared library: a pythonfmu binary loaded again from a new folder is a second copy
+of its runtime inside the one Python interpreter, and dozens of such copies were seen to corrupt
+the heap when the process exits."""
+
+
+def _extracted(path: Path) -> str:
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not Path(folder).is_dir():
+        folder = tempfile.mkdtemp(prefix=f"{path.stem}_")
+        extract(str(path), folder)
+        _EXTRACTED[key] = folder
+    return folder
+
+
+@atexit.register
+def _remove_extracted() -> None:
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @dataclass(frozen=True)
@@ -59,8 +83,7 @@ class FmuInstance:
         self.instance_name = instance_name
         self.model_description = read_model_description(str(self.path))
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._unzip_dir = tempfile.mkdtemp(prefix=f"{instance_name}_")
-        extract(str(self.path), self._unzip_dir)
+        self._unzip_dir = _extracted(self.path)
         self.log: list[LogMessage] = []
         self._callbacks = self._make_callbacks()
         cs = self.model_description.coSimulation
@@ -72,7 +95,6 @@ class FmuInstance:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:
             self._freed = True
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
             raise FmuError(instance_name, "fmi2Instantiate", None, "ERROR", self.log) from exc
         self.failed = False
         """Set once an FMI call has failed: the instance then takes no further calls."""
@@ -157,12 +179,9 @@ class FmuInstance:
         if self._freed:
             return
         self._freed = True
-        try:
-            if not self.failed:
-                self.slave.fmi2Terminate(self.slave.component)
-                self.slave.fmi2FreeInstance(self.slave.component)
-        finally:
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+        if not self.failed:
+            self.slave.fmi2Terminate(self.slave.component)
+            self.slave.fmi2FreeInstance(self.slave.component)
 
     def __enter__(self) -> FmuInstance:
         return self

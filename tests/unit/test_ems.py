@@ -156,11 +156,16 @@ def test_rule_strategy_is_a_thermostat():
     assert powers == [0.0, 0.0, 1600.0, 1600.0, 1600.0, 0.0, 0.0, 0.0, 1600.0]
 
 
-def test_unknown_and_reserved_strategies_fail_clearly():
+def test_unknown_strategy_and_missing_weights_fail_clearly(tmp_path):
+    from components.ems.ann import load_network
+
     with pytest.raises(ParameterError, match="valid: flc, ann, rule"):
         EnergyManager(strategy="mpc")
-    with pytest.raises(ParameterError, match="'ann' needs the weights"):
-        EnergyManager(strategy="ann")
+    with pytest.raises(ParameterError, match="train them with python -m orchestrator train-ann"):
+        load_network(tmp_path / "missing.json")
+    (tmp_path / "bad.json").write_text('{"sizes": [2, 3, 1], "weights": [], "biases": []}')
+    with pytest.raises(ParameterError, match="ann_weights_file"):
+        load_network(tmp_path / "bad.json")
 
 
 @pytest.mark.parametrize("override, name", [

@@ -6,7 +6,8 @@ Strategies (``EMS.strategy``):
 * ``flc``: the Mamdani fuzzy controller of Table IV-13 on (battery SOC, filtered load power);
 * ``rule``: a thermostat baseline: the FC runs at a fixed power from ``rule_soc_on`` up to
   ``rule_soc_off`` and is off otherwise (it starts on if the SOC is below the middle of the band);
-* ``ann``: the neural network trained from ``flc`` (reserved: it needs trained weights).
+* ``ann``: the feed-forward network trained from ``flc`` (:mod:`components.ems.ann`), on the same
+  inputs.
 
 Outputs: ``p_fc_ref_w`` (bus-side FC power), ``i_fc_max_a = p_fc_ref_w / (v_fc_v * 0.88)`` capped
 at the FC rating, and the battery's discharge and charge limits.
@@ -29,6 +30,8 @@ from components.parameters import (
 )
 
 DATA_FILE = "ems.toml"
+ANN_WEIGHTS_FILE = "ann_ems.json"
+"""The shipped network, trained from flc by ``python -m orchestrator train-ann``."""
 STRATEGIES = ("flc", "ann", "rule")
 
 
@@ -89,16 +92,19 @@ class EmsOutputs:
 
 class EnergyManager:
     def __init__(self, params: EmsParameters | None = None, strategy: str = "flc",
-                 surface: FuzzySurface | None = None):
+                 surface: FuzzySurface | None = None, network=None):
         self.params = params or EmsParameters.default()
         self.params.validate()
         if strategy not in STRATEGIES:
             raise ParameterError("strategy", f"unknown strategy '{strategy}'; valid: "
                                              f"{', '.join(STRATEGIES)}")
-        if strategy == "ann":
-            raise ParameterError("strategy", "'ann' needs the weights of a network trained from "
-                                             "the flc strategy, and none are available yet; use "
-                                             "'flc' or 'rule'")
+        if strategy == "ann" and network is None:
+            from importlib import resources
+
+            from components.ems.ann import load_network
+
+            network = load_network(resources.files("components.data").joinpath(ANN_WEIGHTS_FILE))
+        self.network = network
         self.strategy = strategy
         self.surface = surface if surface is not None else (
             default_surface() if strategy == "flc" else None)
@@ -113,6 +119,8 @@ class EnergyManager:
         """The strategy's FC power before the supervision."""
         if self.strategy == "flc":
             return self.surface(soc_bat, state.p_load_filtered_w)
+        if self.strategy == "ann":
+            return self.network(soc_bat, state.p_load_filtered_w)
         return self.params.rule_p_on_w if state.rule_on else 0.0
 
     def step(self, state: EmsState, p_load_w: float, soc_bat: float, dt_s: float) -> None:

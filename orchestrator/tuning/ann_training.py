@@ -1,0 +1,94 @@
+"""``python -m orchestrator train-ann``: the ANN EMS trained from the fuzzy EMS (thesis Sec. 4.7.4).
+
+Training data: co-simulations of the vehicle with the ``flc`` strategy on the three cycles; each
+second gives one sample of the EMS's inputs (battery SOC, filtered load power) and the fuzzy
+controller's FC power at them. The network (:mod:`components.ems.ann`) is fitted by
+Levenberg-Marquardt with a 70/15/15 split; its weights go to ``OUT/ann_ems.json`` and the mean
+squared errors per split to ``OUT/training.json``. Then ``ann`` and ``flc`` run on the same cycles
+and ``OUT/ann_report.md`` compares them.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from components.drive_cycle import CycleError, load_cycle
+from components.ems.ann import train
+from components.ems.fuzzy import default_surface
+from orchestrator.claims import MONITORED, evaluate_claims
+from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
+from orchestrator.master import MasterOptions, run_system
+from orchestrator.system import vehicle_system
+
+CYCLES = ("udds", "ftp", "occ")
+
+
+def _cycles(log) -> list[tuple[str, str]]:
+    found = []
+    for name in CYCLES:
+        try:
+            found.append((name, name if name != "occ" else str(load_cycle(name).source)))
+        except CycleError as exc:
+            log(f"  {name} left out: {exc}")
+    return found
+
+
+def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, overrides=None):
+    system = vehicle_system(source, strategy, "wnn_pi", overrides)
+    return run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED,
+                                                     output_interval_s=1.0))
+
+
+def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = 0.02, stop_time_s=None,
+              hidden=(10, 10), seed: int = 0, compare: bool = True, log=print) -> dict:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_built(fmu_dir)
+    surface = default_surface()
+    cycles = _cycles(log)
+    socs, loads = [], []
+    for name, source in cycles:
+        frame = _run(source, "flc", fmu_dir, step_s, stop_time_s).frame
+        socs.append(frame["battery.soc"].to_numpy())
+        loads.append(frame["ems.p_load_filtered_w"].to_numpy())
+        log(f"  {name}: {len(frame)} samples")
+    soc, load = np.concatenate(socs), np.concatenate(loads)
+    target = np.array([surface(s, p) for s, p in zip(soc, load, strict=True)])
+    network = train(soc, load, target, hidden=hidden, seed=seed)
+    network.record["cycles"] = [name for name, _ in cycles]
+    weights = out_dir / "ann_ems.json"
+    network.save(weights)
+    (out_dir / "training.json").write_text(json.dumps(network.record, indent=2))
+    log(f"  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
+    if compare:
+        compare_strategies(cycles, weights, fmu_dir, step_s, stop_time_s, out_dir, network.record)
+    return network.record
+
+
+def compare_strategies(cycles, weights: Path, fmu_dir: Path, step_s: float, stop_time_s, out_dir: Path,
+                       record: dict) -> pd.DataFrame:
+    rows = []
+    for name, source in cycles:
+        runs = {"flc": _run(source, "flc", fmu_dir, step_s, stop_time_s),
+                "ann": _run(source, "ann", fmu_dir, step_s, stop_time_s,
+                            {"ems.ann_weights_file": str(weights.resolve())})}
+        for strategy, result in runs.items():
+            steps = result.steps
+            claims = evaluate_claims(steps)
+            rows.append({"cycle": name, "strategy": strategy,
+                         "v_bus_v": f"{steps['ultracapacitor.v_bus_v'].min():.2f} - {steps['ultracapacitor.v_bus_v'].max():.2f}",
+                         "soc_bat_pct": f"{100 * steps['battery.soc'].min():.2f} - {100 * steps['battery.soc'].max():.2f}",
+                         "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+                         "p_fc_ref_max_w": float(steps["ems.p_fc_ref_w"].max()),
+                         "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})
+        diff = runs["ann"].steps["ems.p_fc_ref_w"].to_numpy() - runs["flc"].steps["ems.p_fc_ref_w"].to_numpy()
+        rows[-1]["p_fc_ref_rms_difference_w"] = float(np.sqrt(np.mean(diff**2)))
+    table = pd.DataFrame(rows)
+    (out_dir / "ann_report.md").write_text(
+        "# ANN EMS against the fuzzy EMS it was trained from\n\n"
+        f"Network {record['hidden']} hidden tanh neurons, Levenberg-Marquardt; samples "
+        f"{record['samples']}; MSE (W^2) {record['mse_w2']}.\n\n" + table.to_markdown(index=False) + "\n")
+    return table

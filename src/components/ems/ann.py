@@ -1,0 +1,164 @@
+"""A feed-forward network for the ANN EMS (thesis Sec. 4.7.4): inputs (battery SOC, filtered load
+power), output the FC power, trained from the fuzzy EMS by Levenberg-Marquardt.
+
+The network: inputs scaled to [-1, 1] by fixed ranges, tanh hidden layers, a linear output scaled
+back to watts. Training (:func:`train`) splits the samples 70/15/15 at random (seeded) into
+training, validation and test sets, fits the weights to the training set with scipy's
+``least_squares(method="lm")`` (MINPACK's Levenberg-Marquardt), and reports the mean squared error
+on each set. The thesis' network (80, 60, 30 hidden neurons) has some 7,000 weights; LM's
+Jacobian grows with weights x samples, and a network of two hidden layers of 10 neurons already
+follows the fuzzy surface within a few watts on the operating points of the drive cycles.
+
+Weights are data: JSON with the layer sizes, the scaling, the weights and the training record.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from components.parameters import ParameterError
+
+SOC_RANGE = (0.0, 1.0)
+LOAD_RANGE_W = (-12000.0, 12000.0)
+OUTPUT_RANGE_W = (0.0, 9000.0)
+
+
+@dataclass(frozen=True)
+class FeedForwardNetwork:
+    sizes: tuple[int, ...]
+    """Layer sizes, inputs first: (2, h1, ..., 1)."""
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    record: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.sizes[0] != 2 or self.sizes[-1] != 1:
+            raise ParameterError("ann_weights_file", f"the EMS network maps 2 inputs to 1 output, got {self.sizes}")
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if w.shape != (self.sizes[k + 1], self.sizes[k]) or b.shape != (self.sizes[k + 1],):
+                raise ParameterError("ann_weights_file", f"layer {k + 1} has weights {w.shape} and biases "
+                                                         f"{b.shape} for sizes {self.sizes}")
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise ParameterError("ann_weights_file", f"layer {k + 1} has non-finite weights")
+        object.__setattr__(self, "_layers", [(w.tolist(), b.tolist()) for w, b in zip(self.weights, self.biases,
+                                                                                       strict=True)])
+
+    @staticmethod
+    def scale_inputs(soc: np.ndarray, load_w: np.ndarray) -> np.ndarray:
+        s = 2 * (np.asarray(soc) - SOC_RANGE[0]) / (SOC_RANGE[1] - SOC_RANGE[0]) - 1
+        p = 2 * (np.asarray(load_w) - LOAD_RANGE_W[0]) / (LOAD_RANGE_W[1] - LOAD_RANGE_W[0]) - 1
+        return np.stack([s, p], axis=-1)
+
+    @staticmethod
+    def unscale_output(y):
+        return OUTPUT_RANGE_W[0] + (np.asarray(y) + 1) / 2 * (OUTPUT_RANGE_W[1] - OUTPUT_RANGE_W[0])
+
+    def predict(self, soc, load_w) -> np.ndarray:
+        a = self.scale_inputs(soc, load_w)
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            a = a @ w.T + b
+            if k < len(self.weights) - 1:
+                a = np.tanh(a)
+        return self.unscale_output(a[..., 0])
+
+    def __call__(self, soc: float, load_w: float) -> float:
+        """One evaluation in plain Python (the EMS calls this every step)."""
+        x = [2 * (soc - SOC_RANGE[0]) / (SOC_RANGE[1] - SOC_RANGE[0]) - 1,
+             2 * (load_w - LOAD_RANGE_W[0]) / (LOAD_RANGE_W[1] - LOAD_RANGE_W[0]) - 1]
+        last = len(self._layers) - 1
+        for k, (w, b) in enumerate(self._layers):
+            x = [sum(wi * xi for wi, xi in zip(row, x, strict=True)) + bi for row, bi in zip(w, b, strict=True)]
+            if k < last:
+                x = [math.tanh(v) for v in x]
+        return float(self.unscale_output(x[0]))
+
+    # -- data ---------------------------------------------------------------------------------
+    def to_json(self) -> dict:
+        return {"sizes": list(self.sizes), "weights": [w.tolist() for w in self.weights],
+                "biases": [b.tolist() for b in self.biases], "record": self.record,
+                "scaling": {"soc": SOC_RANGE, "p_load_w": LOAD_RANGE_W, "p_fc_w": OUTPUT_RANGE_W}}
+
+    @classmethod
+    def from_json(cls, raw: dict) -> FeedForwardNetwork:
+        return cls(tuple(raw["sizes"]), tuple(np.array(w, float) for w in raw["weights"]),
+                   tuple(np.array(b, float) for b in raw["biases"]), raw.get("record", {}))
+
+    def save(self, path: Path) -> None:
+        Path(path).write_text(json.dumps(self.to_json(), indent=1))
+
+
+def load_network(path: str | Path) -> FeedForwardNetwork:
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError("ann_weights_file", f"no network weights at {path}; train them with "
+                                                 "python -m orchestrator train-ann")
+    try:
+        return FeedForwardNetwork.from_json(json.loads(path.read_text()))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ParameterError("ann_weights_file", f"{path} is not a network file ({exc})") from None
+
+
+# -- training --------------------------------------------------------------------------------------
+def _unpack(theta: np.ndarray, sizes: tuple[int, ...]):
+    weights, biases, k = [], [], 0
+    for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
+        weights.append(theta[k:k + n_in * n_out].reshape(n_out, n_in))
+        k += n_in * n_out
+        biases.append(theta[k:k + n_out])
+        k += n_out
+    return weights, biases
+
+
+def _forward(theta, sizes, a):
+    weights, biases = _unpack(theta, sizes)
+    for k, (w, b) in enumerate(zip(weights, biases, strict=True)):
+        a = a @ w.T + b
+        if k < len(weights) - 1:
+            a = np.tanh(a)
+    return a[:, 0]
+
+
+def split_indices(n: int, seed: int, fractions=(0.7, 0.15, 0.15)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    order = np.random.default_rng(seed).permutation(n)
+    n_train = int(round(fractions[0] * n))
+    n_val = int(round(fractions[1] * n))
+    return order[:n_train], order[n_train:n_train + n_val], order[n_train + n_val:]
+
+
+def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tuple[int, ...] = (10, 10),
+          seed: int = 0, max_evaluations: int = 20000) -> FeedForwardNetwork:
+    """Fit a network to (soc, load) -> FC power by Levenberg-Marquardt; MSE (W^2) per split in
+    ``record``."""
+    from scipy.optimize import least_squares
+
+    soc, load_w, target_w = (np.asarray(v, float) for v in (soc, load_w, target_w))
+    sizes = (2, *hidden, 1)
+    n_weights = sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    train_idx, val_idx, test_idx = split_indices(soc.size, seed)
+    if train_idx.size < n_weights:
+        raise ParameterError("samples", f"{train_idx.size} training samples for {n_weights} weights; "
+                                        "Levenberg-Marquardt needs at least as many samples as weights")
+    x = FeedForwardNetwork.scale_inputs(soc, load_w)
+    y = 2 * (target_w - OUTPUT_RANGE_W[0]) / (OUTPUT_RANGE_W[1] - OUTPUT_RANGE_W[0]) - 1
+    rng = np.random.default_rng(seed)
+    theta0 = np.concatenate([np.concatenate([rng.normal(0, 1 / math.sqrt(a), a * b), np.zeros(b)])
+                             for a, b in zip(sizes[:-1], sizes[1:], strict=True)])
+    fit = least_squares(lambda th: _forward(th, sizes, x[train_idx]) - y[train_idx], theta0, method="lm",
+                        max_nfev=max_evaluations)
+    weights, biases = _unpack(fit.x, sizes)
+    net = FeedForwardNetwork(sizes, tuple(w.copy() for w in weights), tuple(b.copy() for b in biases))
+    predicted = net.predict(soc, load_w)
+    mse = {name: float(np.mean((predicted[idx] - target_w[idx]) ** 2)) for name, idx in
+           (("train", train_idx), ("validation", val_idx), ("test", test_idx))}
+    record = {"method": "Levenberg-Marquardt (scipy least_squares, method='lm')", "seed": seed,
+              "hidden": list(hidden), "samples": {"train": int(train_idx.size), "validation": int(val_idx.size),
+                                                   "test": int(test_idx.size)},
+              "mse_w2": mse, "function_evaluations": int(fit.nfev), "status": fit.message,
+              "domain": {"soc": [float(soc.min()), float(soc.max())],
+                         "p_load_w": [float(load_w.min()), float(load_w.max())]}}
+    return FeedForwardNetwork(sizes, net.weights, net.biases, record)
