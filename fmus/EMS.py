@@ -10,8 +10,8 @@ the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of 
 from fmu_support import ComponentSlave
 from pythonfmu import DefaultExperiment, Integer, String
 
-from components.ems.fuzzy import default_surface
 from components.ems.ann import load_network
+from components.ems.fuzzy import default_surface
 from components.ems.strategies import ANN_WEIGHTS_FILE, DATA_FILE, EmsParameters, EmsState, EnergyManager
 
 

@@ -62,7 +62,7 @@ def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = 0.02, 
     weights = out_dir / "ann_ems.json"
     network.save(weights)
     (out_dir / "training.json").write_text(json.dumps(network.record, indent=2))
-    log(f"  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
+    log("  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
     if compare:
         compare_strategies(cycles, weights, fmu_dir, step_s, stop_time_s, out_dir, network.record)
     return network.record
@@ -78,9 +78,10 @@ def compare_strategies(cycles, weights: Path, fmu_dir: Path, step_s: float, stop
         for strategy, result in runs.items():
             steps = result.steps
             claims = evaluate_claims(steps)
+            v_bus, soc = steps["ultracapacitor.v_bus_v"], 100 * steps["battery.soc"]
             rows.append({"cycle": name, "strategy": strategy,
-                         "v_bus_v": f"{steps['ultracapacitor.v_bus_v'].min():.2f} - {steps['ultracapacitor.v_bus_v'].max():.2f}",
-                         "soc_bat_pct": f"{100 * steps['battery.soc'].min():.2f} - {100 * steps['battery.soc'].max():.2f}",
+                         "v_bus_v": f"{v_bus.min():.2f} - {v_bus.max():.2f}",
+                         "soc_bat_pct": f"{soc.min():.2f} - {soc.max():.2f}",
                          "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
                          "p_fc_ref_max_w": float(steps["ems.p_fc_ref_w"].max()),
                          "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})

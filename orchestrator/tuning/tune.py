@@ -18,7 +18,7 @@ import pandas as pd
 
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
 from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
-from orchestrator.tuning.fitness import FitnessSetup, evaluate_candidate
+from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
 from orchestrator.tuning.spaces import space_for
 
@@ -41,7 +41,7 @@ class TuneConfig:
 
 
 def write_preset(path: Path, values: dict[str, float], source: str) -> None:
-    lines = [f'title = "PSO-tuned converter parameters"', f'source = "{source}"', ""]
+    lines = ['title = "PSO-tuned converter parameters"', f'source = "{source}"', ""]
     for name, value in values.items():
         lines += [f"[parameters.{name}]", f"value = {value!r}", f'source = "{source}"', ""]
     path.write_text("\n".join(lines))
@@ -120,7 +120,7 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     from orchestrator.system import vehicle_system
     from orchestrator.tuning.fitness import LOOP_SIGNALS, fitness_of_run
 
-    thesis = {k: v for k, v in load_preset("thesis").items()}
+    thesis = load_preset("thesis")
     rows = []
     for cycle in ("udds", "ftp", "occ"):
         try:
@@ -147,9 +147,8 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     (out_dir / "tuning_report.md").write_text(
         f"# Tuned {config.battery_control} against the thesis preset and the default\n\n"
         f"Fitness: ISE of the loop errors plus the bus overshoot over 300 V (lower is better); each run "
-        f"{config.stop_time_s or 'the full cycle'} s at {config.step_s * 1e3:g} ms.\n\n"
+        f"{f'{config.stop_time_s:g} s of the cycle' if config.stop_time_s else 'the full cycle'} at "
+        f"{config.step_s * 1e3:g} ms.\n\n"
         + table.to_markdown(index=False) + "\n\n![convergence](history.png)\n")
     return table
 
-
-__all__ = ["TuneConfig", "run_tuning", "evaluate_candidate"]

@@ -62,7 +62,7 @@ def test_tune_command_writes_its_outputs_and_resumes(fmu_dir, tmp_path):
         assert (out / name).is_file(), name
     resumed = _tune_cli(fmu_dir, out, 2, "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    fresh = _tune_cli(fmu_dir, tmp_path / "fresh", 2)
+    assert _tune_cli(fmu_dir, tmp_path / "fresh", 2).returncode == 0
     assert pd.read_csv(out / "history.csv").equals(pd.read_csv(tmp_path / "fresh" / "history.csv"))
     assert "iteration 0" not in resumed.stdout and "iteration 2" in resumed.stdout
 

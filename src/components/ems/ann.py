@@ -123,6 +123,27 @@ def _forward(theta, sizes, a):
     return a[:, 0]
 
 
+def _jacobian(theta, sizes, a0):
+    """d(output)/d(theta) for every sample, by back-propagation (columns in theta's order)."""
+    weights, biases = _unpack(theta, sizes)
+    activations = [a0]
+    a = a0
+    for k, (w, b) in enumerate(zip(weights, biases, strict=True)):
+        a = a @ w.T + b
+        if k < len(weights) - 1:
+            a = np.tanh(a)
+        activations.append(a)
+    delta = np.ones((a0.shape[0], 1))
+    blocks = []
+    for k in range(len(weights) - 1, -1, -1):
+        previous = activations[k]
+        blocks.append(np.concatenate([np.einsum("ni,nj->nij", delta, previous).reshape(len(delta), -1), delta],
+                                     axis=1))
+        if k:
+            delta = (delta @ weights[k]) * (1.0 - activations[k] ** 2)
+    return np.concatenate(blocks[::-1], axis=1)
+
+
 def split_indices(n: int, seed: int, fractions=(0.7, 0.15, 0.15)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     order = np.random.default_rng(seed).permutation(n)
     n_train = int(round(fractions[0] * n))
@@ -131,7 +152,7 @@ def split_indices(n: int, seed: int, fractions=(0.7, 0.15, 0.15)) -> tuple[np.nd
 
 
 def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tuple[int, ...] = (10, 10),
-          seed: int = 0, max_evaluations: int = 20000) -> FeedForwardNetwork:
+          seed: int = 0, max_evaluations: int = 2000) -> FeedForwardNetwork:
     """Fit a network to (soc, load) -> FC power by Levenberg-Marquardt; MSE (W^2) per split in
     ``record``."""
     from scipy.optimize import least_squares
@@ -148,8 +169,9 @@ def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tup
     rng = np.random.default_rng(seed)
     theta0 = np.concatenate([np.concatenate([rng.normal(0, 1 / math.sqrt(a), a * b), np.zeros(b)])
                              for a, b in zip(sizes[:-1], sizes[1:], strict=True)])
-    fit = least_squares(lambda th: _forward(th, sizes, x[train_idx]) - y[train_idx], theta0, method="lm",
-                        max_nfev=max_evaluations)
+    x_train, y_train = x[train_idx], y[train_idx]
+    fit = least_squares(lambda th: _forward(th, sizes, x_train) - y_train, theta0, method="lm",
+                        jac=lambda th: _jacobian(th, sizes, x_train), max_nfev=max_evaluations)
     weights, biases = _unpack(fit.x, sizes)
     net = FeedForwardNetwork(sizes, tuple(w.copy() for w in weights), tuple(b.copy() for b in biases))
     predicted = net.predict(soc, load_w)
