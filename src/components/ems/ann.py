@@ -39,6 +39,9 @@ class FeedForwardNetwork:
     def __post_init__(self):
         if self.sizes[0] != 2 or self.sizes[-1] != 1:
             raise ParameterError("ann_weights_file", f"the EMS network maps 2 inputs to 1 output, got {self.sizes}")
+        if not len(self.weights) == len(self.biases) == len(self.sizes) - 1:
+            raise ParameterError("ann_weights_file", f"{len(self.weights)} weight and {len(self.biases)} bias "
+                                                     f"layers for sizes {self.sizes}")
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             if w.shape != (self.sizes[k + 1], self.sizes[k]) or b.shape != (self.sizes[k + 1],):
                 raise ParameterError("ann_weights_file", f"layer {k + 1} has weights {w.shape} and biases "
