@@ -33,6 +33,8 @@ MONITORED = (
 """Signals the master records at every step for the claims, the audit and the report."""
 
 AUDIT_TOLERANCE = 0.005
+MIN_AUDIT_BASIS_J = 1e3
+"""The residual is related to the traction energy, or to 1 kJ for a run with less (a standing start)."""
 CLAIM_TOLERANCE = 1e-3
 """A limit counts as kept within 0.1 % of its magnitude (the inner current loops settle onto a
 limit with sub-milliampere overshoot)."""
@@ -108,7 +110,7 @@ def energy_audit(steps: pd.DataFrame) -> dict:
     sources = e["fc_stack_j"] + e["battery_j"] + e["ultracapacitor_j"]
     converter_losses = (e["fc_stack_j"] - e["fc_bus_j"]) + (e["battery_j"] - e["battery_bus_j"])
     residual = sources - e["load_j"] - converter_losses
-    relative = residual / traction if traction > 0 else float("nan")
+    relative = residual / max(traction, MIN_AUDIT_BASIS_J)
     h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1])
     return {**e, "converter_losses_j": converter_losses, "traction_energy_j": traction,
             "sources_j": sources, "residual_j": residual, "residual_fraction_of_traction": relative,

@@ -56,14 +56,14 @@ def _cycles(args: argparse.Namespace) -> int:
 
 
 def _parse_overrides(items: list[str]) -> dict:
+    """``instance.parameter=value`` pairs; a value that reads as a number is a number."""
     overrides = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         if not sep or "." not in key:
             raise SystemExit(f"error: --set {item!r}: expected instance.parameter=value")
         try:
-            overrides[key] = float(value) if value.strip().lstrip("+-").replace(".", "", 1)\
-                .replace("e", "", 1).replace("-", "", 1).isdigit() else value
+            overrides[key] = float(value)
         except ValueError:
             overrides[key] = value
     return overrides
