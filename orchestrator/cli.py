@@ -249,6 +249,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run a command. Used as the console entry point, it leaves the process with ``os._exit``
+    once the outputs are flushed: the pythonfmu runtimes loaded into this interpreter are then not
+    torn down, a teardown seen to abort ("corrupted double-linked list") after several runs in one
+    process. All results are on disk by then."""
+    code = _main(argv)
+    if argv is None:
+        import os
+
+        from orchestrator.fmu_instance import remove_extracted
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        remove_extracted()
+        os._exit(code)
+    return code
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from components.drive_cycle import CycleError
     from components.parameters import ParameterError

@@ -46,8 +46,13 @@ def _extracted(path: Path) -> str:
     return folder
 
 
+_CALLBACKS: list = []
+"""Every logger callback handed to an FMU, kept for the life of the process: an FMU's runtime may
+still hold the pointer after the instance is gone (a failed pythonfmu instance is never freed)."""
+
+
 @atexit.register
-def _remove_extracted() -> None:
+def remove_extracted() -> None:
     for folder in _EXTRACTED.values():
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -110,7 +115,7 @@ class FmuInstance:
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_free)
-        self._logger_ref = callbacks.logger  # keep the ctypes callback alive
+        _CALLBACKS.append((callbacks, callbacks.logger))
         return callbacks
 
     def _call(self, call: str, func, *args, time_s: float | None = None):
