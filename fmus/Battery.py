@@ -24,7 +24,6 @@ class Battery(ComponentSlave):
         self.model = BatteryModel(defaults)
         self.register_state("state", self.model.initial_state())
         self._violating = False
-        self.publish(self.model.outputs(self.state, 0.0))
         for name, text in (
             ("v_bat_v", "Pack terminal voltage (V)"),
             ("soc", "State of charge, 1 - it/Q_max (1)"),
@@ -34,6 +33,7 @@ class Battery(ComponentSlave):
         ):
             self.register_output(name, text)
         self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)
+        self.publish(self.model.outputs(self.state, 0.0))
 
     def exit_initialization_mode(self):
         self.model = BatteryModel(self.datasheet_values(BatteryDatasheet))

@@ -24,7 +24,6 @@ class FuelCell(ComponentSlave):
         self.register_state("state", FuelCellState())
         self.h2_used_g = 0.0
         self._clamping = False
-        self.publish(self.model.outputs(self.model.initial_state(), 0.0))
         for name, text in (
             ("v_fc_v", "Stack terminal voltage (V)"),
             ("p_fc_w", "Stack electric power (W)"),
@@ -37,6 +36,7 @@ class FuelCell(ComponentSlave):
             ("air_flow_lpm", "Air flow from the regulator (l/min)"),
         ):
             self.register_output(name, text)
+        self.publish(self.model.outputs(self.model.initial_state(), 0.0))
 
     def exit_initialization_mode(self):
         self.model = FuelCellModel(self.datasheet_values(FuelCellDatasheet))

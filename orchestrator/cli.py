@@ -181,6 +181,15 @@ def _train_ann(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmu_docs(args: argparse.Namespace) -> int:
+    from orchestrator.fmu_docs import write_docs
+
+    build_all(args.fmu_dir)
+    for page in write_docs(args.fmu_dir, args.out):
+        print(f"wrote {page}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
@@ -245,6 +254,11 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     ann.add_argument("--out", type=Path, required=True)
     ann.set_defaults(func=_train_ann)
+
+    docs = commands.add_parser("fmu-docs", help="a documentation page per FMU from its modelDescription")
+    docs.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    docs.add_argument("--out", type=Path, required=True)
+    docs.set_defaults(func=_fmu_docs)
     return parser
 
 

@@ -15,6 +15,7 @@ import shutil
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -54,11 +55,25 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path]) -> Path:
     if not script.is_file():
         raise FmuBuildError(f"no FMU source {script}; known FMUs: {', '.join(available_fmus())}")
     try:
-        path = FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
-                                    **FMU_OPTIONS)
+        path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
+                                         **FMU_OPTIONS))
+        _rewrite_model_description(path)
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
-    return Path(path)
+    return path
+
+
+def _rewrite_model_description(fmu: Path) -> None:
+    """Add the units pythonfmu does not write (see :mod:`orchestrator.units`)."""
+    from orchestrator.units import add_units
+
+    with zipfile.ZipFile(fmu) as src:
+        entries = [(info, src.read(info.filename)) for info in src.infolist()]
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                data = add_units(data)
+            dst.writestr(info, data)
 
 
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:

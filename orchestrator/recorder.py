@@ -56,4 +56,18 @@ class Recorder:
         frame.to_csv(csv, index=False, float_format="%.9g")
         parquet = out_dir / "timeseries.parquet"
         frame.to_parquet(parquet, index=False)
-        return [csv, parquet]
+        mat = out_dir / "timeseries.mat"
+        write_mat(frame, mat)
+        return [csv, parquet, mat]
+
+
+def write_mat(frame: pd.DataFrame, path: Path) -> None:
+    """MATLAB file with the same names: ``time`` and one struct per instance, whose fields are its
+    variables (``ultracapacitor.v_bus_v`` is ``ultracapacitor.v_bus_v`` in MATLAB too)."""
+    from scipy.io import savemat
+
+    data: dict = {"time": frame["time"].to_numpy()}
+    for column in frame.columns[1:]:
+        instance, _, variable = column.partition(".")
+        data.setdefault(instance, {})[variable] = frame[column].to_numpy()
+    savemat(str(path), data, long_field_names=True, do_compression=True)

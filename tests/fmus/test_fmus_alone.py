@@ -73,3 +73,33 @@ def test_ultracapacitor_charge_then_discharge(fmu_dir):
     assert result["v_bus_v"][at[15.0]] > 330.0 > 300.0
     # back at the starting charge after 20 s at 40 A out, 10 s at 40 A in: 10 s of net discharge
     assert result["v_bus_v"][at[40.0]] == pytest.approx(256.3, abs=0.5)
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_model_description_carries_units_and_descriptions(fmu_dir, name):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    defined = {u.name for u in md.unitDefinitions}
+    reals = [v for v in md.modelVariables if v.type == "Real"]
+    assert all(v.description for v in md.modelVariables)
+    assert all(v.unit in defined for v in reals if v.unit)
+    with_units = {v.name: v.unit for v in reals if v.unit}
+    assert with_units, "no unit at all"
+    for variable, unit in with_units.items():
+        if variable.endswith("_v"):
+            assert unit == "V"
+        if variable.endswith("_lpm"):
+            assert unit == "l/min"
+    assert md.defaultExperiment is not None and md.coSimulation.canGetAndSetFMUstate
+
+
+def test_the_fmu_pages_in_docs_are_up_to_date(fmu_dir, tmp_path):
+    from pathlib import Path
+
+    from orchestrator.fmu_docs import write_docs
+
+    committed = Path(__file__).resolve().parents[2] / "docs" / "fmus"
+    for page in write_docs(fmu_dir, tmp_path):
+        assert page.read_text() == (committed / page.name).read_text(), (
+            f"docs/fmus/{page.name} is stale: run python -m orchestrator fmu-docs --out docs/fmus")

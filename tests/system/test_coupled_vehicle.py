@@ -91,8 +91,8 @@ def test_run_command_end_to_end(fmu_dir, tmp_path):
                 "--fmu-dir", str(fmu_dir), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert "claims hold" in proc.stdout
-    for name in ("timeseries.csv", "timeseries.parquet", "summary.json", "report.md", "power_split.png",
-                 "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
+    for name in ("timeseries.csv", "timeseries.parquet", "timeseries.mat", "summary.json", "report.md",
+                 "power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
                  "converter_currents.png", "hydrogen.png"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
@@ -100,6 +100,11 @@ def test_run_command_end_to_end(fmu_dir, tmp_path):
     assert all({"name", "holds", "value"} <= set(c) for c in summary["claims"])
     series = pd.read_csv(out / "timeseries.csv")
     assert series["time"].iloc[-1] == pytest.approx(120.0)
+    from scipy.io import loadmat
+
+    mat = loadmat(out / "timeseries.mat", squeeze_me=True, struct_as_record=False)
+    assert np.allclose(mat["ultracapacitor"].v_bus_v, series["ultracapacitor.v_bus_v"])
+    assert np.allclose(mat["time"], series["time"])
     assert "Table IV-19" in (out / "report.md").read_text()
 
 

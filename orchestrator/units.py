@@ -1,0 +1,89 @@
+"""Units for the FMUs' modelDescription.xml, from the unit suffix every variable name carries.
+
+pythonfmu writes no ``unit`` attributes; the build adds ``<UnitDefinitions>`` and a ``unit`` on
+each Real variable whose name ends in a known suffix (``_v``, ``_a``, ``_w``, ``_lpm``...), so that
+importing tools (OpenModelica, Simulink, other masters) show and check units.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+# unit name -> (SI base-unit exponents, factor, offset)
+UNITS: dict[str, tuple[dict[str, int], float, float]] = {
+    "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, 1.0, 0.0),
+    "A": ({"A": 1}, 1.0, 0.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0, 0.0),
+    "s": ({"s": 1}, 1.0, 0.0),
+    "Hz": ({"s": -1}, 1.0, 0.0),
+    "g": ({"kg": 1}, 1e-3, 0.0),
+    "kg": ({"kg": 1}, 1.0, 0.0),
+    "m": ({"m": 1}, 1.0, 0.0),
+    "m2": ({"m": 2}, 1.0, 0.0),
+    "m/s": ({"m": 1, "s": -1}, 1.0, 0.0),
+    "m/s2": ({"m": 1, "s": -2}, 1.0, 0.0),
+    "kg/m3": ({"kg": 1, "m": -3}, 1.0, 0.0),
+    "l/min": ({"m": 3, "s": -1}, 1e-3 / 60.0, 0.0),
+    "A.h": ({"A": 1, "s": 1}, 3600.0, 0.0),
+    "1/(A.h)": ({"A": -1, "s": -1}, 1 / 3600.0, 0.0),
+    "C": ({"A": 1, "s": 1}, 1.0, 0.0),
+    "1/C": ({"A": -1, "s": -1}, 1.0, 0.0),
+    "Ohm": ({"kg": 1, "m": 2, "s": -3, "A": -2}, 1.0, 0.0),
+    "F": ({"kg": -1, "m": -2, "s": 4, "A": 2}, 1.0, 0.0),
+    "F/m": ({"kg": -1, "m": -3, "s": 4, "A": 2}, 1.0, 0.0),
+    "H": ({"kg": 1, "m": 2, "s": -2, "A": -2}, 1.0, 0.0),
+    "V/s": ({"kg": 1, "m": 2, "s": -4, "A": -1}, 1.0, 0.0),
+    "V/C": ({"kg": 1, "m": 2, "s": -4, "A": -2}, 1.0, 0.0),
+    "V/A": ({"kg": 1, "m": 2, "s": -3, "A": -2}, 1.0, 0.0),
+    "J/mol": ({"kg": 1, "m": 2, "s": -2, "mol": -1}, 1.0, 0.0),
+    "atm": ({"kg": 1, "m": -1, "s": -2}, 101325.0, 0.0),
+    "degC": ({"K": 1}, 1.0, 273.15),
+    "K": ({"K": 1}, 1.0, 0.0),
+}
+
+# name suffix -> unit; the longest matching suffix wins
+SUFFIXES = {
+    "_v": "V", "_a": "A", "_w": "W", "_s": "s", "_hz": "Hz", "_g": "g", "_kg": "kg", "_m": "m", "_m2": "m2",
+    "_mps": "m/s", "_mps2": "m/s2", "_kg_per_m3": "kg/m3", "_lpm": "l/min", "_ah": "A.h",
+    "_per_ah": "1/(A.h)", "_c": "C", "_per_c": "1/C", "_ohm": "Ohm", "_f": "F", "_f_per_m": "F/m",
+    "_h": "H", "_v_per_s": "V/s", "_v_per_c": "V/C", "_j_per_mol": "J/mol", "_atm": "atm",
+    "temperature_c": "degC", "temperature_k": "K",
+}
+
+
+def unit_of(name: str) -> str | None:
+    local = name.rsplit(".", 1)[-1]
+    best = None
+    for suffix, unit in SUFFIXES.items():
+        if local.endswith(suffix) and (best is None or len(suffix) > len(best[0])):
+            best = (suffix, unit)
+    return best[1] if best else None
+
+
+def add_units(xml_text: bytes) -> bytes:
+    """The modelDescription with UnitDefinitions and unit attributes added."""
+    root = ET.fromstring(xml_text)
+    used = set()
+    for var in root.iter("ScalarVariable"):
+        real = var.find("Real")
+        if real is None:
+            continue
+        unit = unit_of(var.get("name", ""))
+        if unit:
+            real.set("unit", unit)
+            used.add(unit)
+    if used:
+        definitions = ET.Element("UnitDefinitions")
+        for unit in sorted(used):
+            exponents, factor, offset = UNITS[unit]
+            element = ET.SubElement(definitions, "Unit", name=unit)
+            base = ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+            if factor != 1.0:
+                base.set("factor", repr(factor))
+            if offset != 0.0:
+                base.set("offset", repr(offset))
+        children = list(root)
+        position = next((k + 1 for k, c in enumerate(children) if c.tag in ("CoSimulation", "ModelExchange")), 0)
+        root.insert(position, definitions)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
