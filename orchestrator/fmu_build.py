@@ -48,7 +48,8 @@ def _stage_resources(staging: Path) -> list[Path]:
     return [components, cycles, support, requirements]
 
 
-def build_fmu(name: str, out_dir: Path, project_files: list[Path]) -> Path:
+def build_fmu(name: str, out_dir: Path, project_files: list[Path],
+              native: NativeHostSupport | None = None) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     script = FMU_SOURCES / f"{name}.py"
@@ -58,9 +59,62 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path]) -> Path:
         path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
                                          **FMU_OPTIONS))
         _rewrite_model_description(path)
+        if native is not None:
+            native.patch(path)
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
     return path
+
+
+NATIVE_SOURCE = FMU_SOURCES / "native" / "pyshim.c"
+SHIM_NAME = "libfchev_pyshim.so"
+
+
+class NativeHostSupport:
+    """Builds the libpython shim once and patches each FMU's Linux library to depend on it (see
+    ``fmus/native/pyshim.c``): the FMU then loads in C hosts too, with this interpreter's libpython.
+    Needs a shared libpython (``Py_ENABLE_SHARED``), gcc and patchelf; without them the FMUs are
+    built for Python hosts only, and ``reason`` says why."""
+
+    def __init__(self, work_dir: Path):
+        import shutil as sh
+        import subprocess
+        import sysconfig
+
+        self.shim: Path | None = None
+        self.reason = ""
+        soname = sysconfig.get_config_var("INSTSONAME")
+        libdir = sysconfig.get_config_var("LIBDIR")
+        if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not soname:
+            self.reason = f"{sys.executable} has no shared libpython"
+            return
+        gcc, self.patchelf = sh.which("gcc") or sh.which("cc"), sh.which("patchelf")
+        if not gcc or not self.patchelf:
+            self.reason = "gcc and patchelf are needed"
+            return
+        self.shim = work_dir / SHIM_NAME
+        library = soname.split(".so")[0].removeprefix("lib")
+        subprocess.run([gcc, "-shared", "-fPIC", "-O2", f'-DFCHEV_LIBPYTHON="{soname}"', str(NATIVE_SOURCE),
+                        "-o", str(self.shim), f"-L{libdir}", "-Wl,--no-as-needed", f"-l{library}",
+                        f"-Wl,-rpath,{libdir}", "-ldl"], check=True, capture_output=True)
+
+    def patch(self, fmu: Path) -> None:
+        import subprocess
+
+        if self.shim is None:
+            return
+        name = f"binaries/linux64/{fmu.stem}.so"
+        with tempfile.TemporaryDirectory() as tmp:
+            with zipfile.ZipFile(fmu) as src:
+                entries = [(info, src.read(info.filename)) for info in src.infolist()]
+            binary = Path(tmp) / f"{fmu.stem}.so"
+            binary.write_bytes(dict((i.filename, d) for i, d in entries)[name])
+            subprocess.run([self.patchelf, "--add-needed", SHIM_NAME, "--set-rpath", "$ORIGIN", str(binary)],
+                           check=True, capture_output=True)
+            with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
+                for info, data in entries:
+                    dst.writestr(info, binary.read_bytes() if info.filename == name else data)
+                dst.write(self.shim, f"binaries/linux64/{SHIM_NAME}")
 
 
 def _rewrite_model_description(fmu: Path) -> None:
@@ -87,13 +141,16 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
         # copy of the physics importable for that.
         sys.path.insert(0, tmp)
         try:
-            return [build_fmu(name, out_dir, project_files) for name in names]
+            native = NativeHostSupport(Path(tmp))
+            if native.shim is None:
+                print(f"note: FMUs built for Python hosts only ({native.reason})", file=sys.stderr)
+            return [build_fmu(name, out_dir, project_files, native) for name in names]
         finally:
             sys.path.remove(tmp)
 
 
 def _newest_source_mtime() -> float:
-    sources = list(FMU_SOURCES.glob("*.py")) + list(COMPONENTS_SOURCE.rglob("*.py")) \
+    sources = list(FMU_SOURCES.glob("*.py")) + [NATIVE_SOURCE] + list(COMPONENTS_SOURCE.rglob("*.py")) \
         + list(COMPONENTS_SOURCE.rglob("*.toml")) + list(CYCLES_SOURCE.glob("*"))
     return max(p.stat().st_mtime for p in sources)
 
