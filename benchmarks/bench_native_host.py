@@ -36,9 +36,10 @@ def main() -> None:
                 z.extractall(folder)
             md = read_model_description(str(DEFAULT_OUT / f"{name}.fmu"))
             vr = {v.name: v.valueReference for v in md.modelVariables}
-            proc = subprocess.run([str(exe), str(folder / "binaries/linux64" / f"{name}.so"), md.guid,
-                                   (folder / "resources").as_uri(), str(vr[first_input]), str(value_in), str(vr[output]),
-                                   "100", "0.01"], capture_output=True, text=True,
+            library = folder / "binaries/linux64" / f"{name}.so"
+            proc = subprocess.run([str(exe), str(library), md.guid, (folder / "resources").as_uri(),
+                                   str(vr[first_input]), str(value_in), str(vr[output]), "100", "0.01"],
+                                  capture_output=True, text=True,
                                   env={**os.environ, "PYTHONMALLOC": "malloc"})
             value, load_s = proc.stdout.split() if proc.returncode == 0 else ("failed", "nan")
             print(f"{name:16s} {float(load_s):8.3f} {output + ' = ' + value:>18s}")
