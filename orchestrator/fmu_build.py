@@ -88,7 +88,9 @@ class NativeHostSupport:
         if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not soname:
             self.reason = f"{sys.executable} has no shared libpython"
             return
-        gcc, self.patchelf = sh.which("gcc") or sh.which("cc"), sh.which("patchelf")
+        beside_python = Path(sys.executable).parent / "patchelf"  # the pip package's binary
+        gcc = sh.which("gcc") or sh.which("cc")
+        self.patchelf = str(beside_python) if beside_python.is_file() else sh.which("patchelf")
         if not gcc or not self.patchelf:
             self.reason = "gcc and patchelf are needed"
             return
