@@ -58,9 +58,7 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path],
     try:
         path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
                                          **FMU_OPTIONS))
-        _rewrite_model_description(path)
-        if native is not None:
-            native.patch(path)
+        _post_process(path, native)
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
     return path
@@ -100,36 +98,36 @@ class NativeHostSupport:
                         "-o", str(self.shim), f"-L{libdir}", "-Wl,--no-as-needed", f"-l{library}",
                         f"-Wl,-rpath,{libdir}", "-ldl"], check=True, capture_output=True)
 
-    def patch(self, fmu: Path) -> None:
+    def patch_binary(self, data: bytes) -> bytes:
+        """The FMU's Linux library with a dependency on the shim and rpath $ORIGIN."""
         import subprocess
 
-        if self.shim is None:
-            return
-        name = f"binaries/linux64/{fmu.stem}.so"
         with tempfile.TemporaryDirectory() as tmp:
-            with zipfile.ZipFile(fmu) as src:
-                entries = [(info, src.read(info.filename)) for info in src.infolist()]
-            binary = Path(tmp) / f"{fmu.stem}.so"
-            binary.write_bytes(dict((i.filename, d) for i, d in entries)[name])
+            binary = Path(tmp) / "fmu.so"
+            binary.write_bytes(data)
             subprocess.run([self.patchelf, "--add-needed", SHIM_NAME, "--set-rpath", "$ORIGIN", str(binary)],
                            check=True, capture_output=True)
-            with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
-                for info, data in entries:
-                    dst.writestr(info, binary.read_bytes() if info.filename == name else data)
-                dst.write(self.shim, f"binaries/linux64/{SHIM_NAME}")
+            return binary.read_bytes()
 
 
-def _rewrite_model_description(fmu: Path) -> None:
-    """Add the units pythonfmu does not write (see :mod:`orchestrator.units`)."""
+def _post_process(fmu: Path, native: NativeHostSupport | None) -> None:
+    """One rewrite of the built FMU: the units pythonfmu does not write (:mod:`orchestrator.units`)
+    and, where possible, the libpython shim for C hosts."""
     from orchestrator.units import add_units
 
+    binary = f"binaries/linux64/{fmu.stem}.so"
     with zipfile.ZipFile(fmu) as src:
         entries = [(info, src.read(info.filename)) for info in src.infolist()]
+    shim = native.shim if native is not None else None
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for info, data in entries:
             if info.filename == "modelDescription.xml":
                 data = add_units(data)
+            elif info.filename == binary and shim is not None:
+                data = native.patch_binary(data)
             dst.writestr(info, data)
+        if shim is not None:
+            dst.write(shim, f"binaries/linux64/{SHIM_NAME}")
 
 
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
@@ -152,8 +150,11 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
 
 
 def _newest_source_mtime() -> float:
-    sources = list(FMU_SOURCES.glob("*.py")) + [NATIVE_SOURCE] + list(COMPONENTS_SOURCE.rglob("*.py")) \
-        + list(COMPONENTS_SOURCE.rglob("*.toml")) + list(CYCLES_SOURCE.glob("*"))
+    """Everything that goes into an FMU: wrappers, native shim, physics and data, cycles, and this
+    build with its unit table."""
+    sources = [p for folder in (FMU_SOURCES, COMPONENTS_SOURCE, CYCLES_SOURCE) for p in folder.rglob("*")
+               if p.is_file() and "__pycache__" not in p.parts]
+    sources += [Path(__file__), Path(__file__).with_name("units.py")]
     return max(p.stat().st_mtime for p in sources)
 
 

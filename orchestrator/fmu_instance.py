@@ -160,16 +160,24 @@ class FmuInstance:
         return getter([var.valueReference])[0]
 
     # -- life cycle ---------------------------------------------------------------------------
-    def initialize(self, parameters: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
-                   start_time: float = 0.0, stop_time: float | None = None) -> None:
+    def enter_initialization(self, parameters: dict[str, Any] | None = None, start_time: float = 0.0,
+                             stop_time: float | None = None) -> None:
+        """Set up the experiment, enter initialisation mode and set the parameters."""
         self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time,
                    time_s=start_time)
         self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode,
                    time_s=start_time)
         self.set_values(parameters or {})
-        self.set_values(inputs or {})
+
+    def exit_initialization(self, start_time: float = 0.0) -> None:
         self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode,
                    time_s=start_time)
+
+    def initialize(self, parameters: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
+                   start_time: float = 0.0, stop_time: float | None = None) -> None:
+        self.enter_initialization(parameters, start_time, stop_time)
+        self.set_values(inputs or {})
+        self.exit_initialization(start_time)
 
     def do_step(self, time_s: float, step_s: float) -> None:
         self._call("fmi2DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)

@@ -227,17 +227,11 @@ class CoSimulation:
         """Parameters, then each instance leaves initialisation in turn with its inputs taken
         from the instances already initialised (so the EMS starts from the battery's SOC)."""
         for slot in self.slots:
-            fmu = slot.fmu
-            fmu._call("fmi2SetupExperiment", fmu.slave.setupExperiment, None, start_time_s, None,
-                      time_s=start_time_s)
-            fmu._call("fmi2EnterInitializationMode", fmu.slave.enterInitializationMode,
-                      time_s=start_time_s)
-            fmu.set_values(self.system.component(slot.name).parameters)
+            slot.fmu.enter_initialization(self.system.component(slot.name).parameters, start_time_s)
         ready: set[str] = set()
         for slot in self._init_order():
             self._check(slot, slot.pull_from(ready), "fmi2SetReal", start_time_s)
-            slot.fmu._call("fmi2ExitInitializationMode", slot.fmu.slave.exitInitializationMode,
-                           time_s=start_time_s)
+            slot.fmu.exit_initialization(start_time_s)
             self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
             ready.add(slot.name)
         for _ in range(2):
