@@ -81,22 +81,36 @@ def _progress_bar(label: str):
     return bar, update
 
 
-def _config(args: argparse.Namespace, cycle: str, ems: str, control: str):
+def _config(args: argparse.Namespace, cycle: str, ems: str, control: str, ssp: Path | None = None,
+            overrides: dict | None = None):
+    from orchestrator.master import DEFAULT_STEP_S
     from orchestrator.run import RunConfig
 
-    return RunConfig(cycle=cycle, ems=ems, battery_control=control, step_s=args.step,
+    step = args.step if args.step is not None else (None if ssp else DEFAULT_STEP_S)
+    return RunConfig(cycle=cycle, ems=ems, battery_control=control, step_s=step,
                      stop_time_s=args.stop_time, algorithm=args.algorithm,
                      algebraic_iterations=args.algebraic_iterations,
-                     output_interval_s=args.output_interval, overrides=_parse_overrides(args.set),
-                     fmu_dir=args.fmu_dir, reference=getattr(args, "reference", False))
+                     output_interval_s=args.output_interval,
+                     overrides={**(overrides or {}), **_parse_overrides(args.set)},
+                     fmu_dir=args.fmu_dir, reference=getattr(args, "reference", False), ssp=ssp)
+
+
+SELECTORS = {"cycle": "drive_cycle.cycle", "ems": "ems.strategy", "battery_control": "converters.battery_control"}
+"""Run options that set an FMU parameter, and that parameter."""
 
 
 def _run(args: argparse.Namespace) -> int:
     from orchestrator.run import RunFailed, run_vehicle
 
-    bar, update = _progress_bar(f"{args.cycle} {args.ems} {args.battery_control}")
+    if args.ssp is None:
+        config = _config(args, args.cycle or "udds", args.ems or "flc", args.battery_control or "wnn_pi")
+    else:  # the SSP's selectors, unless the command line names others
+        config = _config(args, "", "", "", ssp=args.ssp, overrides={
+            SELECTORS[k]: getattr(args, k) for k in SELECTORS if getattr(args, k) is not None})
+    bar, update = _progress_bar(f"{args.ssp.name}" if args.ssp else f"{config.cycle} {config.ems} "
+                                f"{config.battery_control}")
     try:
-        summary = run_vehicle(_config(args, args.cycle, args.ems, args.battery_control), args.out, update)
+        summary = run_vehicle(config, args.out, update)
     except RunFailed as exc:
         bar.close()
         print(f"error: {exc}\npartial results in {args.out}", file=sys.stderr)
@@ -136,8 +150,8 @@ def _batch(args: argparse.Namespace) -> int:
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     from orchestrator.master import ALGORITHMS, DEFAULT_STEP_S
 
-    parser.add_argument("--step", type=float, default=DEFAULT_STEP_S,
-                        help=f"communication step in s (default {DEFAULT_STEP_S})")
+    parser.add_argument("--step", type=float, default=None,
+                        help=f"communication step in s (default {DEFAULT_STEP_S}, or an SSP's base step)")
     parser.add_argument("--stop-time", type=float, default=None,
                         help="simulated time in s (default: the cycle's length)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel")
@@ -181,6 +195,77 @@ def _train_ann(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export_ssp(args: argparse.Namespace) -> int:
+    from components.drive_cycle import load_cycle
+    from orchestrator.fmu_build import ensure_built
+    from orchestrator.ssp import write_ssp
+    from orchestrator.system import vehicle_system
+
+    cycle = load_cycle(args.cycle)
+    name = args.cycle if args.cycle.lower() in ("udds", "ftp") else str(cycle.source)
+    system = vehicle_system(name, args.ems, args.battery_control, _parse_overrides(args.set))
+    ensure_built(args.fmu_dir)
+    stop = args.stop_time if args.stop_time is not None else cycle.duration_s
+    path = write_ssp(system, args.fmu_dir, args.out, args.step, stop)
+    print(f"wrote {path}: {len(system.components)} FMUs, {len(system.connections)} connections, "
+          f"step {args.step} s, stop time {stop:g} s")
+    return 0
+
+
+def _libcosim(args: argparse.Namespace) -> int:
+    from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
+    from orchestrator.libcosim_master import LibcosimError, run_ssp
+    from orchestrator.report import write_summary
+    from orchestrator.ssp import read_ssp
+
+    _, experiment = read_ssp(args.ssp)
+    stop = args.stop_time if args.stop_time is not None else experiment.stop_time_s
+    if stop is None:
+        print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
+        return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    bar, update = _progress_bar(f"libcosim {args.ssp.name}")
+    summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
+               "completed": True, "error": None}
+    try:
+        result = run_ssp(args.ssp, stop, MONITORED, args.step, update)
+        steps = result.steps
+        summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
+    except LibcosimError as exc:
+        steps = exc.steps
+        summary.update(completed=False, error=str(exc))
+    bar.close()
+    if steps is not None:
+        steps.to_parquet(args.out / "steps.parquet", index=False)
+    if steps is not None and len(steps) > 1:
+        claims = evaluate_claims(steps)
+        audit = energy_audit(steps)
+        claims.append(audit_claim(audit))
+        summary.update(claims=[c.as_dict() for c in claims], energy_audit=audit,
+                       all_claims_hold=all(c.holds for c in claims))
+    write_summary(args.out, summary)
+    if summary["error"]:
+        print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
+        return 1
+    held = sum(c["holds"] for c in summary["claims"])
+    print(f"{stop:g} s simulated by libcosim in {result.wall_time_s:.1f} s (loading {result.load_time_s:.1f} s); "
+          f"{held}/{len(summary['claims'])} claims hold; steps: {args.out / 'steps.parquet'}")
+    return 0
+
+
+def _compare_masters(args: argparse.Namespace) -> int:
+    from orchestrator.crosscheck import CrosscheckError, compare_masters
+
+    try:
+        result = compare_masters(args.ssp, args.out, args.stop_time, args.algorithm,
+                                 args.algebraic_iterations, args.step)
+    except CrosscheckError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print((args.out / "comparison.md").read_text())
+    return 0
+
+
 def _fmu_docs(args: argparse.Namespace) -> int:
     from orchestrator.fmu_docs import write_docs
 
@@ -191,6 +276,8 @@ def _fmu_docs(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from orchestrator.master import ALGORITHMS, DEFAULT_STEP_S
+
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -209,9 +296,13 @@ def build_parser() -> argparse.ArgumentParser:
     cycles.set_defaults(func=_cycles)
 
     run = commands.add_parser("run", help="co-simulate the vehicle on a drive cycle and report")
-    run.add_argument("--cycle", default="udds", help="udds, ftp, occ or a cycle file (default udds)")
-    run.add_argument("--ems", default="flc", choices=["flc", "ann", "rule"])
-    run.add_argument("--battery-control", default="wnn_pi", choices=["pi", "wnn_pi", "rwnn_pi"])
+    run.add_argument("--cycle", default=None, help="udds, ftp, occ or a cycle file (default udds)")
+    run.add_argument("--ems", default=None, choices=["flc", "ann", "rule"], help="default flc")
+    run.add_argument("--battery-control", default=None, choices=["pi", "wnn_pi", "rwnn_pi"],
+                     help="default wnn_pi")
+    run.add_argument("--ssp", type=Path, default=None,
+                     help="run the system of this .ssp file (its FMUs, connections and parameters); "
+                          "--cycle, --ems, --battery-control and --set then change its parameters")
     run.add_argument("--reference", action="store_true",
                      help="also run the in-process reference (1 ms, exact bus) and report the error")
     _add_run_options(run)
@@ -254,6 +345,39 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     ann.add_argument("--out", type=Path, required=True)
     ann.set_defaults(func=_train_ann)
+
+    export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
+                                                    "values, step) as an SSP 1.0 file")
+    export.add_argument("--cycle", default="udds", help="udds, ftp, occ or a cycle file (default udds)")
+    export.add_argument("--ems", default="flc", choices=["flc", "ann", "rule"])
+    export.add_argument("--battery-control", default="wnn_pi", choices=["pi", "wnn_pi", "rwnn_pi"])
+    export.add_argument("--step", type=float, default=DEFAULT_STEP_S,
+                        help=f"base communication step recorded in the file (default {DEFAULT_STEP_S} s)")
+    export.add_argument("--stop-time", type=float, default=None, help="default: the cycle's length")
+    export.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
+                        help="set an FMU parameter in the file (repeatable)")
+    export.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    export.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    export.set_defaults(func=_export_ssp)
+
+    libcosim = commands.add_parser("libcosim", help="run an .ssp in libcosim (Open Simulation Platform)")
+    libcosim.add_argument("--ssp", type=Path, required=True)
+    libcosim.add_argument("--stop-time", type=float, default=None, help="default: the SSP's stop time")
+    libcosim.add_argument("--step", type=float, default=None, help="default: the SSP's base step")
+    libcosim.add_argument("--out", type=Path, required=True,
+                          help="folder for steps.parquet (every step) and summary.json")
+    libcosim.set_defaults(func=_libcosim)
+
+    compare = commands.add_parser("compare-masters", help="run an .ssp in this master and in libcosim "
+                                                          "and compare them step by step")
+    compare.add_argument("--ssp", type=Path, required=True)
+    compare.add_argument("--stop-time", type=float, default=300.0, help="default 300 s")
+    compare.add_argument("--step", type=float, default=None, help="default: the SSP's base step")
+    compare.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel",
+                         help="our master's scheme (jacobi with --algebraic-iterations 0 is libcosim's)")
+    compare.add_argument("--algebraic-iterations", type=int, default=1)
+    compare.add_argument("--out", type=Path, required=True)
+    compare.set_defaults(func=_compare_masters)
 
     docs = commands.add_parser("fmu-docs", help="a documentation page per FMU from its modelDescription")
     docs.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)

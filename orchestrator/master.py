@@ -7,8 +7,10 @@ are at t+h, the others at t), is stepped, and its outputs are read. Jacobi: ever
 the outputs at t. Then the instances of the algebraic loop (the load and the ultracapacitor,
 whose outputs follow their inputs at once) exchange their connections ``algebraic_iterations``
 times without stepping, so the bus voltage and the load current at t+h agree. An instance with
-``step_multiple = m`` is stepped every m base steps with a step of m*h and holds its outputs
-in between.
+``step_multiple = m`` is stepped every m base steps with a step of m*h; the outputs it has at the
+end of that step are handed to the others only when the base steps reach that time, so no
+instance sees a value from its future (the others keep the previous outputs meanwhile). libcosim's
+fixed-step algorithm does the same.
 
 The vehicle's order (EMS, converters, fuel cell, battery, ultracapacitor, drive cycle) makes each
 component see what it physically depends on: the converters use the EMS limits just computed,
@@ -138,6 +140,9 @@ class _Slot:
         self.out_buf = (ctypes.c_double * n)()
         self.out_view = np.frombuffer(self.out_buf, dtype=np.float64)
         self.n_out = n
+        self.held_buf = (ctypes.c_double * n)()
+        self.step_buf = self.out_buf if self.multiple == 1 else self.held_buf
+        """Where a step's outputs go: held until the end of its step for a multi-rate instance."""
 
     def bind_inputs(self, names: list[str], sources: list[tuple[_Slot, int]]) -> None:
         self.n_in = len(names)
@@ -163,6 +168,12 @@ class _Slot:
 
     def read(self) -> int:
         return self._get(self.component, self.out_vr, self.n_out, self.out_buf) if self.n_out else 0
+
+    def read_step(self) -> int:
+        return self._get(self.component, self.out_vr, self.n_out, self.step_buf) if self.n_out else 0
+
+    def publish_held(self) -> None:
+        ctypes.memmove(self.out_buf, self.held_buf, ctypes.sizeof(self.out_buf))
 
     def read_all(self) -> int:
         return self._get(self.component, self.all_vr, self.n_all, self.all_buf)
@@ -281,6 +292,7 @@ class CoSimulation:
         self._record(rec, 0, 0.0)
         self._record_interval(rec, 0.0)
         slots, loop = self.slots, self._loop
+        multi_rate = [s for s in slots if s.multiple > 1]
         jacobi = opts.algorithm == "jacobi"
         iterations = opts.algebraic_iterations
         check = self._check
@@ -301,8 +313,11 @@ class CoSimulation:
                         check(slot, status, "fmi2SetReal", t)
                     if (status := slot._step(slot.component, t, h * slot.multiple, 1)) > 1:
                         check(slot, status, "fmi2DoStep", t)
-                    if (status := slot.read()) > 1:
+                    if (status := slot.read_step()) > 1:
                         check(slot, status, "fmi2GetReal", t)
+                for slot in multi_rate:
+                    if (k + 1) % slot.multiple == 0:
+                        slot.publish_held()
                 for _ in range(iterations):
                     for slot in loop:
                         if (status := slot.pull()) > 1:

@@ -5,7 +5,8 @@ The master writes each step's connected and monitored outputs into one prealloca
 and energies are evaluated on every step, so no extreme falls between samples), and every output
 (Real, Integer, Boolean) at the output interval. :meth:`Recorder.frame` is the table at the output
 interval with columns ``time`` and ``<instance>.<variable>``; :meth:`Recorder.steps` the per-step
-signals.
+signals. :meth:`Recorder.write` saves the first as ``timeseries.csv``, ``.parquet`` and ``.mat``, the
+second as ``steps.parquet``.
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ class Recorder:
         frame.to_parquet(parquet, index=False)
         mat = out_dir / "timeseries.mat"
         write_mat(frame, mat)
-        return [csv, parquet, mat]
+        steps = out_dir / "steps.parquet"
+        self.steps().to_parquet(steps, index=False)
+        return [csv, parquet, mat, steps]
 
 
 def write_mat(frame: pd.DataFrame, path: Path) -> None:

@@ -19,7 +19,8 @@ from orchestrator.report import (
     thesis_values,
     write_summary,
 )
-from orchestrator.system import vehicle_system
+from orchestrator.ssp import SspExperiment, read_ssp
+from orchestrator.system import SystemDescription, vehicle_system
 
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
@@ -29,7 +30,8 @@ class RunConfig:
     cycle: str = "udds"
     ems: str = "flc"
     battery_control: str = "wnn_pi"
-    step_s: float = DEFAULT_STEP_S
+    step_s: float | None = DEFAULT_STEP_S
+    """None: the SSP's base step, else the default step."""
     stop_time_s: float | None = None
     algorithm: str = "gauss_seidel"
     algebraic_iterations: int = 1
@@ -38,6 +40,31 @@ class RunConfig:
     fmu_dir: Path = DEFAULT_OUT
     reference: bool = False
     reference_step_s: float = DEFAULT_REFERENCE_STEP_S
+    ssp: Path | None = None
+    """Run this SSP file's system instead of the built-in vehicle; its selectors (drive cycle, EMS
+    strategy, battery controller) replace ``cycle``, ``ems`` and ``battery_control``."""
+
+    def system(self) -> tuple[SystemDescription, SspExperiment]:
+        """The system to run, with its selectors and overrides set, and the experiment its SSP
+        states (empty without one). Fills in ``cycle``, ``ems`` and ``battery_control`` from an SSP."""
+        if self.ssp is None:
+            cycle = load_cycle(self.cycle)  # a clear error for an unknown cycle before any FMU starts
+            ensure_built(self.fmu_dir)
+            name = self.cycle if self.cycle.lower() in ("udds", "ftp") else str(cycle.source)
+            return vehicle_system(name, self.ems, self.battery_control, self.overrides), SspExperiment()
+        system, experiment = read_ssp(self.ssp)
+        for key, value in self.overrides.items():
+            instance, _, name = key.partition(".")
+            system.set_parameter(instance, name, value)
+        selectors = {"cycle": ("drive_cycle", "cycle"), "ems": ("ems", "strategy"),
+                     "battery_control": ("converters", "battery_control")}
+        parameters = {c.name: c.parameters for c in system.components}
+        for field_name, (instance, parameter) in selectors.items():
+            value = parameters.get(instance, {}).get(parameter)
+            if value is not None:
+                setattr(self, field_name, str(value))
+        load_cycle(self.cycle)
+        return system, experiment
 
 
 class RunFailed(RuntimeError):
@@ -70,11 +97,10 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
     Raises RunFailed (after writing what was recorded) when an FMU fails."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cycle = load_cycle(config.cycle)  # a clear error for an unknown cycle before any FMU starts
-    ensure_built(config.fmu_dir)
-    system = vehicle_system(str(cycle.source) if config.cycle.lower() not in ("udds", "ftp") else config.cycle,
-                            config.ems, config.battery_control, config.overrides)
-    options = MasterOptions(step_s=config.step_s, stop_time_s=config.stop_time_s,
+    system, experiment = config.system()
+    stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
+    step_s = config.step_s or experiment.step_s or DEFAULT_STEP_S
+    options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
                             algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
                             output_interval_s=config.output_interval_s, monitor=MONITORED)
     started = time.perf_counter()
@@ -86,9 +112,10 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
         error = str(exc)
     summary = {
         "config": {"cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
-                   "step_s": config.step_s, "algorithm": config.algorithm,
+                   "step_s": step_s, "algorithm": config.algorithm,
                    "algebraic_iterations": config.algebraic_iterations,
-                   "stop_time_s": config.stop_time_s, "overrides": config.overrides},
+                   "stop_time_s": stop_time_s, "overrides": config.overrides,
+                   "ssp": str(config.ssp) if config.ssp else None},
         "completed": error is None, "error": error,
         "wall_time_s": time.perf_counter() - started,
     }

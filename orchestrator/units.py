@@ -60,6 +60,19 @@ def unit_of(name: str) -> str | None:
     return best[1] if best else None
 
 
+def unit_element(unit: str, unit_tag: str = "Unit", base_tag: str = "BaseUnit") -> ET.Element:
+    """``<Unit name=...><BaseUnit .../></Unit>``: the same shape in FMI 2.0 and SSP 1.0 (whose
+    tags are ``ssc:Unit`` and ``ssc:BaseUnit``)."""
+    exponents, factor, offset = UNITS[unit]
+    element = ET.Element(unit_tag, name=unit)
+    base = ET.SubElement(element, base_tag, {k: str(v) for k, v in exponents.items()})
+    if factor != 1.0:
+        base.set("factor", repr(factor))
+    if offset != 0.0:
+        base.set("offset", repr(offset))
+    return element
+
+
 def add_units(xml_text: bytes) -> bytes:
     """The modelDescription with UnitDefinitions and unit attributes added."""
     root = ET.fromstring(xml_text)
@@ -75,13 +88,7 @@ def add_units(xml_text: bytes) -> bytes:
     if used:
         definitions = ET.Element("UnitDefinitions")
         for unit in sorted(used):
-            exponents, factor, offset = UNITS[unit]
-            element = ET.SubElement(definitions, "Unit", name=unit)
-            base = ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
-            if factor != 1.0:
-                base.set("factor", repr(factor))
-            if offset != 0.0:
-                base.set("offset", repr(offset))
+            definitions.append(unit_element(unit))
         children = list(root)
         position = next((k + 1 for k, c in enumerate(children) if c.tag in ("CoSimulation", "ModelExchange")), 0)
         root.insert(position, definitions)

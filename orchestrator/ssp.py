@@ -1,0 +1,336 @@
+"""The vehicle as an SSP 1.0 package (System Structure and Parameterization): out and in.
+
+An ``.ssp`` is a zip archive holding ``SystemStructure.ssd`` and the FMUs under ``resources/``.
+The SSD written here carries
+
+- one ``ssd:Component`` per instance, in the Gauss-Seidel order of the system description, with a
+  connector for every input, output and parameter of its FMU (units included) and an inline
+  ``ssd:ParameterBinding`` that sets *every* parameter: the run's selectors and overrides, and the
+  FMU's own start value for the rest, so the file alone says how the vehicle is parameterised;
+- the connections (output -> input);
+- a ``ssd:DefaultExperiment`` with the stop time and, as an Open Simulation Platform annotation,
+  the fixed base step (``osp:FixedStepAlgorithm``) and each multi-rate instance's step
+  (``osp:StepSizeHint``), which libcosim applies;
+- an annotation of type ``org.fchev.master`` naming the instances of the bus's algebraic loop, which
+  only this project's master uses (other masters ignore it and exchange the loop once per step).
+
+:func:`read_ssp` turns such a file (or any SSP 1.0 file within the same subset: FMU components,
+inline or ``.ssv`` parameter bindings, connections without transformations) back into a
+:class:`SystemDescription` whose FMUs point into the extracted archive, plus its experiment.
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fmpy import read_model_description
+
+from orchestrator.system import Component, SystemDescription, SystemDescriptionError
+from orchestrator.units import unit_element, unit_of
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP = "https://open-simulation-platform.com/SSP/1.0"
+FCHEV = "urn:fchev-cosim:ssp:master:1.0"
+OSP_ANNOTATION = "com.opensimulationplatform"
+MASTER_ANNOTATION = "org.fchev.master"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSD_NAME = "SystemStructure.ssd"
+
+# libcosim reads the file with literal prefixes ("ssd:Component", "osp:StepSizeHint"), so the
+# prefixes are part of the format in practice.
+for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP), ("fchev", FCHEV)):
+    ET.register_namespace(_prefix, _uri)
+
+
+class SspError(SystemDescriptionError):
+    """An SSP file that cannot be read or run; the message names the file and the element."""
+
+
+@dataclass(frozen=True)
+class SspExperiment:
+    """What the SSD's DefaultExperiment says; None where it says nothing."""
+
+    start_time_s: float = 0.0
+    stop_time_s: float | None = None
+    step_s: float | None = None
+
+
+def _q(namespace: str, tag: str) -> str:
+    return f"{{{namespace}}}{tag}"
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+_SSV_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String",
+              "Enumeration": "Enumeration"}
+
+
+def _coerce(fmi_type: str, value: Any, where: str) -> Any:
+    try:
+        if fmi_type == "Real":
+            return float(value)
+        if fmi_type == "Integer":
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError(value)
+            return int(value)
+        if fmi_type == "Boolean":
+            if isinstance(value, str):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(value)
+                return value.lower() in ("true", "1")
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError):
+        raise SspError(f"{where}: value {value!r} is not a valid {fmi_type}") from None
+
+
+def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, step_s: float,
+              stop_time_s: float | None = None) -> Path:
+    """Write ``system`` with its FMUs (found in ``fmu_dir``, or at a component's ``.fmu`` path)
+    as the SSP ``out``; ``step_s`` is the base communication step recorded for other masters."""
+    system.validate()
+    if step_s <= 0:
+        raise SspError(f"step {step_s} s must be positive")
+    fmu_dir, out = Path(fmu_dir), Path(out)
+    fmus: dict[str, Path] = {}
+    for c in system.components:
+        path = Path(c.fmu) if c.fmu.endswith(".fmu") else fmu_dir / f"{c.fmu}.fmu"
+        if not path.is_file():
+            raise SspError(f"instance '{c.name}': FMU {path} not found (build the FMUs with "
+                           "python build_fmus.py)")
+        fmus[c.name] = path
+    descriptions = {name: read_model_description(str(path)) for name, path in fmus.items()}
+
+    root = ET.Element(_q(SSD, "SystemStructureDescription"), name=system.name, version="1.0")
+    ssd_system = ET.SubElement(root, _q(SSD, "System"), name=system.name)
+    if system.description:
+        ssd_system.set("description", system.description)
+    elements = ET.SubElement(ssd_system, _q(SSD, "Elements"))
+    units: set[str] = set()
+    for c in system.components:
+        md = descriptions[c.name]
+        element = ET.SubElement(elements, _q(SSD, "Component"), name=c.name, type=FMU_TYPE,
+                                source=f"resources/{fmus[c.name].name}")
+        connectors = ET.SubElement(element, _q(SSD, "Connectors"))
+        variables = {v.name: v for v in md.modelVariables}
+        unknown = set(c.parameters) - {n for n, v in variables.items() if v.causality == "parameter"}
+        if unknown:
+            raise SspError(f"instance '{c.name}': {', '.join(sorted(unknown))} not parameters of "
+                           f"{fmus[c.name].name}")
+        values = []
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output", "parameter"):
+                continue
+            connector = ET.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
+            if v.description:
+                connector.set("description", v.description)
+            typed = ET.SubElement(connector, _q(SSC, _SSV_TYPES[v.type]))
+            unit = unit_of(v.name) if v.type == "Real" else None
+            if unit:
+                typed.set("unit", unit)
+                units.add(unit)
+            if v.causality == "parameter":
+                value = c.parameters.get(v.name, v.start)
+                values.append((v, unit, _coerce(v.type, value, f"instance '{c.name}' parameter {v.name}")))
+        bindings = ET.SubElement(element, _q(SSD, "ParameterBindings"))
+        binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
+        holder = ET.SubElement(binding, _q(SSD, "ParameterValues"))
+        parameter_set = ET.SubElement(holder, _q(SSV, "ParameterSet"), version="1.0", name=c.name)
+        parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
+        for v, unit, value in values:
+            parameter = ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name)
+            typed = ET.SubElement(parameter, _q(SSV, v.type), value=_format(value))
+            if unit:
+                typed.set("unit", unit)
+        if c.step_multiple != 1:
+            annotations = ET.SubElement(element, _q(SSD, "Annotations"))
+            annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=OSP_ANNOTATION)
+            ET.SubElement(annotation, _q(OSP, "StepSizeHint"), value=repr(step_s * c.step_multiple))
+    connections = ET.SubElement(ssd_system, _q(SSD, "Connections"))
+    for dst, src in system.connections.items():
+        (src_element, src_connector), (dst_element, dst_connector) = src.split(".", 1), dst.split(".", 1)
+        for element_name, connector_name, kind in ((src_element, src_connector, "output"),
+                                                   (dst_element, dst_connector, "input")):
+            variable = next((v for v in descriptions[element_name].modelVariables if v.name == connector_name), None)
+            if variable is None or variable.causality != kind:
+                raise SspError(f"connection {src} -> {dst}: '{element_name}.{connector_name}' is not an "
+                               f"{kind} of {fmus[element_name].name}")
+        ET.SubElement(connections, _q(SSD, "Connection"), startElement=src_element,
+                      startConnector=src_connector, endElement=dst_element, endConnector=dst_connector)
+    if system.algebraic_loop:
+        annotations = ET.SubElement(ssd_system, _q(SSD, "Annotations"))
+        annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=MASTER_ANNOTATION)
+        ET.SubElement(annotation, _q(FCHEV, "AlgebraicLoop"), instances=" ".join(system.algebraic_loop))
+    if units:
+        unit_list = ET.SubElement(root, _q(SSD, "Units"))
+        for unit in sorted(units):
+            unit_list.append(unit_element(unit, _q(SSC, "Unit"), _q(SSC, "BaseUnit")))
+    experiment = ET.SubElement(root, _q(SSD, "DefaultExperiment"), startTime="0.0")
+    if stop_time_s is not None:
+        experiment.set("stopTime", repr(float(stop_time_s)))
+    annotations = ET.SubElement(experiment, _q(SSD, "Annotations"))
+    annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=OSP_ANNOTATION)
+    algorithm = ET.SubElement(annotation, _q(OSP, "Algorithm"))
+    ET.SubElement(algorithm, _q(OSP, "FixedStepAlgorithm"), baseStepSize=repr(float(step_s)))
+    ET.indent(root)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+        for path in sorted(set(fmus.values())):
+            archive.write(path, f"resources/{path.name}", compress_type=zipfile.ZIP_STORED)
+    partial.replace(out)
+    return out
+
+
+# -- reading --------------------------------------------------------------------------------------
+_UNPACKED: list[str] = []
+
+
+@atexit.register
+def _remove_unpacked() -> None:
+    for folder in _UNPACKED:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def unpack_ssp(path: str | Path) -> Path:
+    """The folder holding the SSD: ``path`` itself for a folder, else a fresh extraction of the
+    archive (removed when the process exits)."""
+    path = Path(path)
+    if path.is_dir():
+        return path
+    if not path.is_file():
+        raise SspError(f"SSP file {path} not found")
+    if not zipfile.is_zipfile(path):
+        raise SspError(f"{path} is not an SSP archive (a zip file with {SSD_NAME})")
+    folder = tempfile.mkdtemp(prefix=f"{path.stem}_ssp_")
+    _UNPACKED.append(folder)
+    with zipfile.ZipFile(path) as archive:
+        if SSD_NAME not in archive.namelist():
+            raise SspError(f"{path} holds no {SSD_NAME}")
+        archive.extractall(folder)
+    return Path(folder)
+
+
+def _value(typed: ET.Element, where: str) -> Any:
+    kind = typed.tag.rsplit("}", 1)[-1]
+    raw = typed.get("value")
+    if raw is None:
+        raise SspError(f"{where}: no value attribute")
+    return _coerce(kind, raw, where)
+
+
+def _parameter_set(element: ET.Element, where: str) -> dict[str, Any]:
+    values = {}
+    for parameter in element.iterfind(f"{_q(SSV, 'Parameters')}/{_q(SSV, 'Parameter')}"):
+        name = parameter.get("name")
+        typed = next(iter(parameter), None)
+        if not name or typed is None:
+            raise SspError(f"{where}: a Parameter without a name or a typed value")
+        values[name] = _value(typed, f"{where} parameter {name}")
+    return values
+
+
+def _bindings(component: ET.Element, folder: Path, where: str) -> dict[str, Any]:
+    values: dict[str, Any] = {}
+    for binding in component.iterfind(f"{_q(SSD, 'ParameterBindings')}/{_q(SSD, 'ParameterBinding')}"):
+        if binding.get("prefix"):
+            raise SspError(f"{where}: ParameterBinding prefixes are not supported")
+        source = binding.get("source")
+        if source:
+            ssv_path = folder / source
+            if not ssv_path.is_file():
+                raise SspError(f"{where}: parameter file {source} not found in the SSP")
+            parameter_set = ET.parse(ssv_path).getroot()
+        else:
+            parameter_set = binding.find(f"{_q(SSD, 'ParameterValues')}/{_q(SSV, 'ParameterSet')}")
+            if parameter_set is None:
+                continue
+        values.update(_parameter_set(parameter_set, where))
+    return values
+
+
+def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
+    """The system described by an SSP file or unpacked folder, with its FMUs extracted, and the
+    experiment its SSD states."""
+    folder = unpack_ssp(path)
+    ssd_path = folder / SSD_NAME
+    try:
+        root = ET.parse(ssd_path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise SspError(f"{path}: {SSD_NAME} cannot be read: {exc}") from None
+    if root.tag != _q(SSD, "SystemStructureDescription"):
+        raise SspError(f"{path}: {SSD_NAME} is not an SSP 1.0 system structure description")
+    ssd_system = root.find(_q(SSD, "System"))
+    if ssd_system is None:
+        raise SspError(f"{path}: no ssd:System")
+
+    experiment = SspExperiment()
+    default = root.find(_q(SSD, "DefaultExperiment"))
+    if default is not None:
+        fixed = default.find(f".//{_q(OSP, 'FixedStepAlgorithm')}")
+        stop = default.get("stopTime")
+        experiment = SspExperiment(float(default.get("startTime", 0.0)), float(stop) if stop else None,
+                                   float(fixed.get("baseStepSize")) if fixed is not None else None)
+
+    components = []
+    for element in ssd_system.iterfind(f"{_q(SSD, 'Elements')}/*"):
+        name = element.get("name")
+        where = f"{path}: component '{name}'"
+        if element.tag != _q(SSD, "Component"):
+            raise SspError(f"{where}: only FMU components are supported, not {element.tag.rsplit('}', 1)[-1]}")
+        if element.get("type", FMU_TYPE) != FMU_TYPE:
+            raise SspError(f"{where}: type {element.get('type')} is not an FMU")
+        source = element.get("source")
+        fmu = folder / source if source else None
+        if fmu is None or not fmu.is_file():
+            raise SspError(f"{where}: FMU {source} not found in the SSP")
+        multiple = 1
+        hint = element.find(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}/{_q(OSP, 'StepSizeHint')}")
+        if hint is not None:
+            if experiment.step_s is None:
+                raise SspError(f"{where}: a StepSizeHint needs the base step of the DefaultExperiment")
+            ratio = float(hint.get("value")) / experiment.step_s
+            multiple = max(1, round(ratio))
+            if abs(ratio - multiple) > 1e-9 * max(1.0, ratio):
+                raise SspError(f"{where}: step {hint.get('value')} s is not a multiple of the base "
+                               f"step {experiment.step_s} s")
+        components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
+                                    step_multiple=multiple))
+
+    connections = {}
+    for connection in ssd_system.iterfind(f"{_q(SSD, 'Connections')}/{_q(SSD, 'Connection')}"):
+        src = f"{connection.get('startElement')}.{connection.get('startConnector')}"
+        dst = f"{connection.get('endElement')}.{connection.get('endConnector')}"
+        if len(connection):
+            raise SspError(f"{path}: connection {src} -> {dst}: transformations are not supported")
+        if dst in connections:
+            raise SspError(f"{path}: input {dst} is connected twice")
+        connections[dst] = src
+
+    loop = ssd_system.find(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}/{_q(FCHEV, 'AlgebraicLoop')}")
+    system = SystemDescription(name=ssd_system.get("name", root.get("name", "system")), components=components,
+                               connections=connections,
+                               algebraic_loop=loop.get("instances", "").split() if loop is not None else [],
+                               description=ssd_system.get("description", ""))
+    try:
+        system.validate()
+    except SystemDescriptionError as exc:
+        raise SspError(f"{path}: {exc}") from None
+    return system, experiment
