@@ -214,7 +214,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 def _libcosim(args: argparse.Namespace) -> int:
     from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
-    from orchestrator.libcosim_master import LibcosimError, run_ssp
+    from orchestrator.libcosim_master import LibcosimError, run_ssp_isolated
     from orchestrator.report import write_summary
     from orchestrator.ssp import read_ssp
 
@@ -228,7 +228,7 @@ def _libcosim(args: argparse.Namespace) -> int:
     summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
                "completed": True, "error": None}
     try:
-        result = run_ssp(args.ssp, stop, MONITORED, args.step, update)
+        result = run_ssp_isolated(args.ssp, stop, MONITORED, args.step, update)
         steps = result.steps
         summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
     except LibcosimError as exc:
@@ -257,8 +257,7 @@ def _compare_masters(args: argparse.Namespace) -> int:
     from orchestrator.crosscheck import CrosscheckError, compare_masters
 
     try:
-        result = compare_masters(args.ssp, args.out, args.stop_time, args.algorithm,
-                                 args.algebraic_iterations, args.step)
+        compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations, args.step)
     except CrosscheckError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

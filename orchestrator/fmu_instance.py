@@ -9,6 +9,7 @@ log message. Hot-path getters and setters take preallocated value-reference arra
 from __future__ import annotations
 
 import atexit
+import hashlib
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -28,16 +29,16 @@ from fmpy.fmi2 import free as _free
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
-_EXTRACTED: dict[tuple[str, int, float], str] = {}
-"""One extraction per FMU file (and version) per process. Every instance of the same FMU then
-loads the same shared library: a pythonfmu binary loaded again from a new folder is a second copy
-of its runtime inside the one Python interpreter, and dozens of such copies were seen to corrupt
-the heap when the process exits."""
+_EXTRACTED: dict[str, str] = {}
+"""One extraction per FMU content per process (keyed by the file's SHA-256, so the same FMU met
+under two paths, say in the FMU folder and inside an SSP, is one). Every instance of the same FMU
+then loads the same shared library: a pythonfmu binary loaded again from a new folder is a second
+copy of its runtime inside the one Python interpreter, and such copies were seen to corrupt the
+heap when the process exits."""
 
 
 def _extracted(path: Path) -> str:
-    stat = path.stat()
-    key = (str(path.resolve()), stat.st_size, stat.st_mtime)
+    key = hashlib.sha256(path.read_bytes()).hexdigest()
     folder = _EXTRACTED.get(key)
     if folder is None or not Path(folder).is_dir():
         folder = tempfile.mkdtemp(prefix=f"{path.stem}_")

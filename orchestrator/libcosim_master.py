@@ -10,12 +10,18 @@ only at the end of that longer step.
 
 The signals named in ``record`` are read through libcosim's last-value observer after every step,
 giving a per-step table in the same ``time`` / ``<instance>.<variable>`` layout as this project's
-master. libcosim may abort the process when an FMU raises inside a step, so callers that must
-survive a failing run start it in a child process (``python -m orchestrator libcosim``).
+master. libcosim aborts its process when an FMU raises during initialisation or a step, so
+:func:`run_ssp_isolated` (used by ``python -m orchestrator libcosim``) runs it in a child process
+that records into a memory-mapped file: the parent reports the FMU's message and keeps the steps
+done until the failure.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -56,9 +62,11 @@ def _last_error() -> str:
 
 
 def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
-            progress=None) -> LibcosimResult:
-    """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in libcosim, recording ``record``
-    (``instance.variable`` Real signals) at every step. ``step_s`` overrides the SSP's base step."""
+            progress=None, record_to: str | Path | None = None) -> LibcosimResult:
+    """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in libcosim, in this process, recording
+    ``record`` (``instance.variable`` Real signals) at every step. ``step_s`` overrides the SSP's
+    base step. With ``record_to``, the rows go into that ``.npy`` file as they are made (column 0
+    the time, NaN until a step is done), so they survive the process."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -81,6 +89,36 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         raise LibcosimError(f"libcosim cannot load {ssp_path}: {_last_error()}") from None
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
+    reads = _observed(execution, record, ssp_path)
+    load_time = time.perf_counter() - started
+
+    n_steps = int(round(stop_time_s / step))
+    values = _rows(n_steps, len(record), record_to)
+    report_every = max(1, n_steps // 100)
+    started = time.perf_counter()
+    done = 0
+    for k in range(n_steps):
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        if not execution.step():
+            break
+        row, column = values[k], 1
+        for index, references in reads:
+            row[column:column + len(references)] = observer.last_real_values(index, references)
+            column += len(references)
+        row[0] = (k + 1) * step
+        done = k + 1
+    wall = time.perf_counter() - started
+    steps = _frame(values[:done], record)
+    if isinstance(values, np.memmap):
+        values.flush()
+    if done < n_steps:
+        raise LibcosimError(f"libcosim: the step from t = {done * step:.6g} s failed: {_last_error()}", steps)
+    return LibcosimResult(steps, wall, load_time, step)
+
+
+def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[int, list[int]]]:
+    """(slave index, value references) per run of consecutive signals of one instance."""
     slaves = {info.name.decode(): info.index for info in execution.slave_infos()}
     reads: list[tuple[int, list[int]]] = []
     for name in record:
@@ -94,26 +132,75 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
             reads[-1][1].append(references[variable])
         else:
             reads.append((slaves[instance], [references[variable]]))
-    load_time = time.perf_counter() - started
+    return reads
 
-    n_steps = int(round(stop_time_s / step))
-    values = np.full((n_steps, len(record)), np.nan)
-    report_every = max(1, n_steps // 100)
-    started = time.perf_counter()
-    done = 0
-    for k in range(n_steps):
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
-        if not execution.step():
-            break
-        row, column = values[k], 0
-        for index, references in reads:
-            row[column:column + len(references)] = observer.last_real_values(index, references)
-            column += len(references)
-        done = k + 1
-    wall = time.perf_counter() - started
-    steps = pd.DataFrame(values[:done], columns=list(record))
-    steps.insert(0, "time", step * np.arange(1, done + 1))
-    if done < n_steps:
-        raise LibcosimError(f"libcosim: step at t = {done * step:.6g} s failed: {_last_error()}", steps)
-    return LibcosimResult(steps, wall, load_time, step)
+
+def _rows(n_steps: int, n_signals: int, record_to: str | Path | None) -> np.ndarray:
+    if record_to is None:
+        return np.full((n_steps, 1 + n_signals), np.nan)
+    rows = np.lib.format.open_memmap(str(record_to), mode="w+", dtype=np.float64, shape=(n_steps, 1 + n_signals))
+    rows[:] = np.nan
+    return rows
+
+
+def _frame(rows: np.ndarray, record: Sequence[str]) -> pd.DataFrame:
+    done = rows[~np.isnan(rows[:, 0])]
+    return pd.DataFrame(done, columns=["time", *record])
+
+
+def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
+                     step_s: float | None = None, progress=None) -> LibcosimResult:
+    """:func:`run_ssp` in a child process: an FMU failure that aborts libcosim (it does so when
+    an FMU raises during initialisation or a step) becomes a :class:`LibcosimError` that carries the
+    FMU's message and the steps recorded until then."""
+    with tempfile.TemporaryDirectory(prefix="libcosim_") as folder:
+        rows_path = Path(folder) / "rows.npy"
+        command = [sys.executable, "-m", "orchestrator.libcosim_master", str(Path(ssp_path).resolve()),
+                   repr(float(stop_time_s)), repr(float(step_s)) if step_s else "-", str(rows_path), *record]
+        child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while child.poll() is None:
+            time.sleep(0.25)
+            if progress is not None and rows_path.is_file():
+                try:
+                    rows = np.load(rows_path, mmap_mode="r")
+                    progress(float(np.count_nonzero(~np.isnan(rows[:, 0]))) / max(1, len(rows)))
+                except (ValueError, OSError):  # the header is still being written
+                    pass
+        out, err = child.communicate()
+        steps = _frame(np.load(rows_path), record) if rows_path.is_file() else None
+        if child.returncode != 0:
+            how = (f"aborted (signal {-child.returncode})" if child.returncode < 0
+                   else f"failed (exit status {child.returncode})")
+            when = f" after t = {steps['time'].iloc[-1]:g} s" if steps is not None and len(steps) else \
+                " during loading or initialisation"
+            raise LibcosimError(f"libcosim {how}{when}: {_failure_message(err)}", steps)
+        timing = json.loads(out.strip().splitlines()[-1])
+        return LibcosimResult(steps, timing["wall_time_s"], timing["load_time_s"], timing["step_s"])
+
+
+def _failure_message(stderr: str) -> str:
+    """The FMU's or libcosim's own words from a child's error output."""
+    lines = [line.strip() for line in stderr.strip().splitlines() if line.strip()]
+    for k, line in enumerate(lines):
+        if line.startswith("what():"):
+            return " ".join([line[len("what():"):].strip(), *lines[k + 1:k + 3]])
+    for line in reversed(lines):
+        if "error" in line.lower():
+            return line
+    return lines[-1] if lines else "no message"
+
+
+def _worker(argv: list[str]) -> int:
+    ssp, stop, step, rows, *record = argv
+    try:
+        result = run_ssp(ssp, float(stop), record, None if step == "-" else float(step), record_to=rows)
+    except LibcosimError as exc:
+        print(str(exc), file=sys.stderr)
+        return 1
+    print(json.dumps({"wall_time_s": result.wall_time_s, "load_time_s": result.load_time_s,
+                      "step_s": result.step_s}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_worker(sys.argv[1:]))

@@ -289,7 +289,7 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         experiment = SspExperiment(float(default.get("startTime", 0.0)), float(stop) if stop else None,
                                    float(fixed.get("baseStepSize")) if fixed is not None else None)
 
-    components = []
+    components, connectors = [], {}
     for element in ssd_system.iterfind(f"{_q(SSD, 'Elements')}/*"):
         name = element.get("name")
         where = f"{path}: component '{name}'"
@@ -313,11 +313,17 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
                                f"step {experiment.step_s} s")
         components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
                                     step_multiple=multiple))
+        connectors[name] = {c.get("name") for c in element.iterfind(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}")}
 
     connections = {}
     for connection in ssd_system.iterfind(f"{_q(SSD, 'Connections')}/{_q(SSD, 'Connection')}"):
         src = f"{connection.get('startElement')}.{connection.get('startConnector')}"
         dst = f"{connection.get('endElement')}.{connection.get('endConnector')}"
+        for element_name, connector_name in ((connection.get("startElement"), connection.get("startConnector")),
+                                             (connection.get("endElement"), connection.get("endConnector"))):
+            if connector_name not in connectors.get(element_name, ()):
+                raise SspError(f"{path}: connection {src} -> {dst}: component '{element_name}' declares no "
+                               f"connector '{connector_name}'")
         if len(connection):
             raise SspError(f"{path}: connection {src} -> {dst}: transformations are not supported")
         if dst in connections:

@@ -1,0 +1,194 @@
+"""The vehicle as an SSP file: written, read back, run by our master and by libcosim, and the two
+masters compared over the first 300 s of UDDS."""
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from orchestrator.claims import MONITORED
+from orchestrator.crosscheck import compare_masters
+from orchestrator.libcosim_master import LibcosimError, run_ssp_isolated
+from orchestrator.master import MasterOptions, run_system
+from orchestrator.ssp import SSD, SSV, SspError, read_ssp, write_ssp
+from orchestrator.system import vehicle_system
+
+REPO = Path(__file__).resolve().parents[2]
+COMPARE_S = 300.0
+
+
+@pytest.fixture(scope="module")
+def vehicle_ssp(fmu_dir, tmp_path_factory):
+    system = vehicle_system("udds", "flc", "wnn_pi")
+    return write_ssp(system, fmu_dir, tmp_path_factory.mktemp("ssp") / "vehicle.ssp", 0.02, 1369.0)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=REPO, capture_output=True,
+                          text=True, timeout=900)
+
+
+def test_the_ssd_is_valid_ssp_1_0(vehicle_ssp):
+    from lxml import etree as lxml
+
+    schema_dir = Path(__import__("fmpy").__file__).parent / "ssp" / "schema"
+    schema = lxml.XMLSchema(lxml.parse(str(schema_dir / "SystemStructureDescription.xsd")))
+    with zipfile.ZipFile(vehicle_ssp) as archive:
+        document = lxml.fromstring(archive.read("SystemStructure.ssd"))
+        assert sorted(n for n in archive.namelist() if n.startswith("resources/")) == [
+            f"resources/{n}.fmu" for n in ("Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "Ultracapacitor")]
+    assert schema.validate(document), schema.error_log
+
+
+def test_the_ssp_carries_every_parameter_with_units_and_the_run_selectors(vehicle_ssp):
+    with zipfile.ZipFile(vehicle_ssp) as archive:
+        root = ET.fromstring(archive.read("SystemStructure.ssd"))
+    components = {c.get("name"): c for c in root.iter(f"{{{SSD}}}Component")}
+    assert list(components) == ["ems", "converters", "fuel_cell", "battery", "ultracapacitor", "drive_cycle"]
+
+    def value(instance, name):
+        for p in components[instance].iter(f"{{{SSV}}}Parameter"):
+            if p.get("name") == name:
+                return next(iter(p))
+        raise AssertionError(f"{instance}.{name} not bound")
+
+    assert value("drive_cycle", "cycle").get("value") == "udds"
+    assert value("ems", "strategy").get("value") == "flc"
+    assert value("converters", "battery_control").get("value") == "wnn_pi"
+    capacity = value("battery", "q_rated_ah")
+    assert capacity.tag == f"{{{SSV}}}Real" and capacity.get("unit") == "A.h"
+    assert float(capacity.get("value")) == pytest.approx(40.0)
+    assert len(list(root.iter(f"{{{SSD}}}Connection"))) == 17
+    assert "V" in {u.get("name") for u in root.iter("{http://ssp-standard.org/SSP1/SystemStructureCommon}Unit")}
+
+
+def test_reading_the_ssp_back_gives_the_same_system(vehicle_ssp):
+    original = vehicle_system("udds", "flc", "wnn_pi")
+    system, experiment = read_ssp(vehicle_ssp)
+    assert experiment.step_s == 0.02 and experiment.stop_time_s == 1369.0
+    assert [c.name for c in system.components] == [c.name for c in original.components]
+    def multiples(s):
+        return {c.name: c.step_multiple for c in s.components}
+
+    assert multiples(system) == multiples(original)
+    assert system.connections == original.connections
+    assert system.algebraic_loop == original.algebraic_loop
+    for c in original.components:
+        read = system.component(c.name).parameters
+        assert {k: read[k] for k in c.parameters} == c.parameters
+
+
+def test_our_master_runs_the_ssp_as_it_runs_the_system(fmu_dir, vehicle_ssp):
+    options = MasterOptions(step_s=0.02, stop_time_s=20.0, monitor=MONITORED)
+    direct = run_system(vehicle_system("udds", "flc", "wnn_pi"), fmu_dir, options).steps
+    system, _ = read_ssp(vehicle_ssp)
+    from_ssp = run_system(system, fmu_dir, options).steps
+    pd.testing.assert_frame_equal(direct, from_ssp)
+
+
+def test_export_and_run_commands(fmu_dir, tmp_path):
+    ssp = tmp_path / "rule.ssp"
+    proc = _cli("export-ssp", "--ems", "rule", "--battery-control", "pi", "--stop-time", "30",
+                "--set", "battery.soc_init=0.75", "--fmu-dir", str(fmu_dir), "--out", str(ssp))
+    assert proc.returncode == 0, proc.stderr
+    system, experiment = read_ssp(ssp)
+    assert system.component("ems").parameters["strategy"] == "rule"
+    assert system.component("battery").parameters["soc_init"] == 0.75
+    assert experiment.stop_time_s == 30.0
+    out = tmp_path / "run"
+    proc = _cli("run", "--ssp", str(ssp), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["ems"] == "rule" and summary["config"]["battery_control"] == "pi"
+    assert summary["simulated_time_s"] == pytest.approx(30.0)
+    steps = pd.read_parquet(out / "steps.parquet")
+    assert steps["battery.soc"].iloc[0] == pytest.approx(0.75, abs=1e-4)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda ssd: ssd.replace('startConnector="v_bus_v"', 'startConnector="v_bus"', 1), "v_bus"),
+    (lambda ssd: ssd.replace('source="resources/EMS.fmu"', 'source="resources/Nothing.fmu"'), "Nothing.fmu"),
+    (lambda ssd: ssd.replace('<osp:StepSizeHint value="0.1"', '<osp:StepSizeHint value="0.03"'),
+     "not a multiple"),
+])
+def test_a_broken_ssp_is_a_named_error(vehicle_ssp, tmp_path, change, message):
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(vehicle_ssp) as source, zipfile.ZipFile(broken, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "SystemStructure.ssd":
+                data = change(data.decode()).encode()
+            target.writestr(item, data)
+    with pytest.raises(SspError, match=message):
+        read_ssp(broken)
+
+
+def test_not_an_ssp_is_a_named_error(tmp_path):
+    path = tmp_path / "x.ssp"
+    path.write_text("not a zip")
+    with pytest.raises(SspError, match="not an SSP archive"):
+        read_ssp(path)
+    with pytest.raises(SspError, match="not found"):
+        read_ssp(tmp_path / "missing.ssp")
+
+
+@pytest.fixture(scope="module")
+def comparisons(vehicle_ssp, tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    return {
+        "libcosim_scheme": compare_masters(vehicle_ssp, out / "jacobi", COMPARE_S, "jacobi", 0),
+        "default": compare_masters(vehicle_ssp, out / "gauss_seidel", COMPARE_S),
+    }
+
+
+def test_libcosim_and_our_master_with_its_scheme_agree_to_rounding(comparisons):
+    """Same FMUs, same SSP, same scheme (Jacobi, loop closed with a one-step delay, multi-rate
+    outputs handed on at the end of the longer step): the two masters must give the same numbers."""
+    result = comparisons["libcosim_scheme"]
+    assert result["steps_compared"] == round(COMPARE_S / 0.02)
+    signals = result["signals"]
+    assert signals["ultracapacitor.v_bus_v"]["max_abs"] < 1e-6
+    assert signals["battery.soc"]["max_abs"] < 1e-9
+    assert signals["fuel_cell.h2_used_g"]["max_abs"] < 1e-6
+    assert abs(result["h2_used_g"]["relative"]) < 1e-9
+    assert result["claims_hold"] == {"ours": True, "libcosim": True}
+
+
+def test_libcosim_and_our_default_master_agree_within_the_scheme_error(comparisons):
+    """Our default Gauss-Seidel step with one bus exchange against libcosim's Jacobi step: the
+    difference is the coupling scheme's, the size of our master's own error against the exact bus
+    (about 1.3 V at the sharpest load steps, 0.05 V RMS)."""
+    result = comparisons["default"]
+    signals = result["signals"]
+    assert signals["ultracapacitor.v_bus_v"]["max_abs"] < 2.0
+    assert signals["ultracapacitor.v_bus_v"]["rms"] < 0.1
+    assert signals["battery.soc"]["max_abs"] < 1e-4
+    assert abs(result["h2_used_g"]["relative"]) < 1e-3
+    assert result["h2_used_g"]["libcosim"] > 5.0  # the fuel cell did work in these 300 s
+    assert result["claims_hold"] == {"ours": True, "libcosim": True}
+
+
+def test_an_fmu_failing_under_libcosim_is_reported_with_the_steps_done(fmu_dir, tmp_path):
+    cycle = tmp_path / "short.csv"
+    cycle.write_text("time_s,speed_mps\n0,0\n5,3\n10,0\n")
+    system = vehicle_system(str(cycle), overrides={"drive_cycle.after_end": "error"})
+    ssp = write_ssp(system, fmu_dir, tmp_path / "short.ssp", 0.02, 20.0)
+    with pytest.raises(LibcosimError) as err:
+        run_ssp_isolated(ssp, 20.0, MONITORED)
+    assert "ended at 10 s" in str(err.value)
+    assert 9.9 < err.value.steps["time"].iloc[-1] <= 10.0
+
+
+def test_a_bad_selector_under_libcosim_names_the_parameter(fmu_dir, tmp_path):
+    ssp = write_ssp(vehicle_system(overrides={"ems.strategy": "bogus"}), fmu_dir, tmp_path / "bad.ssp", 0.02, 5.0)
+    out = tmp_path / "libcosim"
+    proc = _cli("libcosim", "--ssp", str(ssp), "--out", str(out))
+    assert proc.returncode == 1
+    assert "unknown strategy 'bogus'" in proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and "strategy" in summary["error"]
