@@ -93,6 +93,11 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     load_time = time.perf_counter() - started
 
     n_steps = int(round(stop_time_s / step))
+    if not record:  # nothing to observe: libcosim steps to the end in one call
+        started = time.perf_counter()
+        if not execution.simulate_until(round(n_steps * step * NANOSECONDS)):
+            raise LibcosimError(f"libcosim: the run to {stop_time_s:g} s failed: {_last_error()}")
+        return LibcosimResult(pd.DataFrame(columns=["time"]), time.perf_counter() - started, load_time, step)
     values = _rows(n_steps, len(record), record_to)
     report_every = max(1, n_steps // 100)
     started = time.perf_counter()
@@ -167,11 +172,11 @@ def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[
                 except (ValueError, OSError):  # the header is still being written
                     pass
         out, err = child.communicate()
-        steps = _frame(np.load(rows_path), record) if rows_path.is_file() else None
+        steps = _frame(np.load(rows_path), record) if rows_path.is_file() else pd.DataFrame(columns=["time"])
         if child.returncode != 0:
             how = (f"aborted (signal {-child.returncode})" if child.returncode < 0
                    else f"failed (exit status {child.returncode})")
-            when = f" after t = {steps['time'].iloc[-1]:g} s" if steps is not None and len(steps) else \
+            when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else \
                 " during loading or initialisation"
             raise LibcosimError(f"libcosim {how}{when}: {_failure_message(err)}", steps)
         timing = json.loads(out.strip().splitlines()[-1])
