@@ -5,12 +5,13 @@ are parameters; ``within_limits`` reports whether the present current respects t
 violation is logged once per episode (the converter, not the pack, limits the current).
 """
 
-from fmu_support import ComponentSlave
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from components.battery import DATA_FILE, BatteryDatasheet
-from components.battery import Battery as BatteryModel
+forget_vanished_packages()  # before importing components: see fmu_support
+from components.battery import DATA_FILE, BatteryDatasheet  # noqa: E402
+from components.battery import Battery as BatteryModel  # noqa: E402
 
 
 class Battery(ComponentSlave):

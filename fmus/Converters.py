@@ -8,10 +8,11 @@ Default gains come from pole placement (eq. 3.23-3.24); the wavelet-network shap
 the thesis' Tables IV-12 and IV-18.
 """
 
-from fmu_support import ComponentSlave
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import DefaultExperiment, Integer, String
 
-from components.converters import (
+forget_vanished_packages()  # before importing components: see fmu_support
+from components.converters import (  # noqa: E402
     DATA_FILE,
     ConverterDatasheet,
     ConverterInputs,

@@ -14,11 +14,12 @@ the bus-voltage input at once (direct feedthrough: recomputed whenever the input
 
 from pathlib import Path
 
-from fmu_support import ComponentSlave
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Real, String
 
-from components.drive_cycle import load_cycle
-from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle
+forget_vanished_packages()  # before importing components: see fmu_support
+from components.drive_cycle import load_cycle  # noqa: E402
+from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle  # noqa: E402
 
 
 class DriveCycle(ComponentSlave):

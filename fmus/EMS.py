@@ -7,12 +7,13 @@ the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of 
 ``ann_weights_file`` ("" for the shipped ``ann_ems.json``) the network's weights.
 """
 
-from fmu_support import ComponentSlave
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import DefaultExperiment, Integer, String
 
-from components.ems.ann import load_network
-from components.ems.fuzzy import default_surface
-from components.ems.strategies import ANN_WEIGHTS_FILE, DATA_FILE, EmsParameters, EmsState, EnergyManager
+forget_vanished_packages()  # before importing components: see fmu_support
+from components.ems.ann import load_network  # noqa: E402
+from components.ems.fuzzy import default_surface  # noqa: E402
+from components.ems.strategies import ANN_WEIGHTS_FILE, DATA_FILE, EmsParameters, EmsState, EnergyManager  # noqa: E402
 
 
 class EMS(ComponentSlave):

@@ -6,11 +6,12 @@ the current inputs at once (direct feedthrough through the ESR): they are recomp
 inputs are set, so a master can iterate the bus node within a step without stepping the FMU.
 """
 
-from fmu_support import ComponentSlave
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import DefaultExperiment
 
-from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet
-from components.ultracapacitor import Ultracapacitor as UltracapacitorModel
+forget_vanished_packages()  # before importing components: see fmu_support
+from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa: E402
+from components.ultracapacitor import Ultracapacitor as UltracapacitorModel  # noqa: E402
 
 
 class Ultracapacitor(ComponentSlave):

@@ -15,11 +15,29 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import sys
 from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 
 from components.parameters import load_table
+
+
+def forget_vanished_packages(packages: tuple[str, ...] = ("components",)) -> None:
+    """Let the next import of ``packages`` find this FMU's own copy in its ``resources/``.
+
+    All Python FMUs in a process share one interpreter and so one ``sys.modules``: the first FMU
+    to import ``components`` fixes where it comes from. A host that extracts each FMU to a
+    temporary folder and deletes it after use (fmpy's ``simulate_fmu`` does) leaves that package
+    pointing at a folder that is gone, and the next FMU's ``import components.battery`` would fail.
+    Each wrapper calls this before its own imports: a package whose folder has vanished is
+    dropped from ``sys.modules`` (objects already made from it keep working)."""
+    for package in packages:
+        module = sys.modules.get(package)
+        if module is None or all(Path(p).is_dir() for p in getattr(module, "__path__", ())):
+            continue
+        for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
+            del sys.modules[name]
 
 
 class ComponentSlave(Fmi2Slave):
