@@ -55,7 +55,8 @@ def main() -> None:
             ("libcosim, every step observed (median of 2)", libcosim),
             ("libcosim, simulate_until, nothing observed", bare.wall_time_s)]
     for label, wall in rows:
-        print(f"  {label:46s} {wall:7.2f} s   x{wall / ours:5.2f}   {1e6 * wall * STEP_S / args.stop_time:6.0f} us/step")
+        per_step_us = 1e6 * wall * STEP_S / args.stop_time
+        print(f"  {label:46s} {wall:7.2f} s   x{wall / ours:5.2f}   {per_step_us:6.0f} us/step")
     print(f"  libcosim loading the SSP (6 FMUs): {bare.load_time_s:.2f} s")
     for label, result in (("Gauss-Seidel", gs), ("Jacobi, no loop iteration", jacobi)):
         print(f"largest differences, our {label} vs libcosim:")
