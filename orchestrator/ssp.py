@@ -76,8 +76,8 @@ def _format(value: Any) -> str:
     return str(value)
 
 
-_SSV_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String",
-              "Enumeration": "Enumeration"}
+TYPES = ("Real", "Integer", "Boolean", "String")
+"""The FMI types an SSP connector and parameter value here can have (the FMUs have no others)."""
 
 
 def _coerce(fmi_type: str, value: Any, where: str) -> Any:
@@ -113,7 +113,12 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
         if not path.is_file():
             raise SspError(f"instance '{c.name}': FMU {path} not found (build the FMUs with "
                            "python build_fmus.py)")
-        fmus[c.name] = path
+        fmus[c.name] = path.resolve()
+    archived: dict[Path, str] = {}  # one copy of each FMU file, under a name of its own
+    for name, path in fmus.items():
+        if path not in archived:
+            taken = path.name in archived.values()
+            archived[path] = f"resources/{name + '_' if taken else ''}{path.name}"
     descriptions = {name: read_model_description(str(path)) for name, path in fmus.items()}
 
     root = ET.Element(_q(SSD, "SystemStructureDescription"), name=system.name, version="1.0")
@@ -123,58 +128,20 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     elements = ET.SubElement(ssd_system, _q(SSD, "Elements"))
     units: set[str] = set()
     for c in system.components:
-        md = descriptions[c.name]
-        element = ET.SubElement(elements, _q(SSD, "Component"), name=c.name, type=FMU_TYPE,
-                                source=f"resources/{fmus[c.name].name}")
-        connectors = ET.SubElement(element, _q(SSD, "Connectors"))
-        variables = {v.name: v for v in md.modelVariables}
-        unknown = set(c.parameters) - {n for n, v in variables.items() if v.causality == "parameter"}
-        if unknown:
-            raise SspError(f"instance '{c.name}': {', '.join(sorted(unknown))} not parameters of "
-                           f"{fmus[c.name].name}")
-        values = []
-        for v in md.modelVariables:
-            if v.causality not in ("input", "output", "parameter"):
-                continue
-            connector = ET.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
-            if v.description:
-                connector.set("description", v.description)
-            typed = ET.SubElement(connector, _q(SSC, _SSV_TYPES[v.type]))
-            unit = unit_of(v.name) if v.type == "Real" else None
-            if unit:
-                typed.set("unit", unit)
-                units.add(unit)
-            if v.causality == "parameter":
-                value = c.parameters.get(v.name, v.start)
-                values.append((v, unit, _coerce(v.type, value, f"instance '{c.name}' parameter {v.name}")))
-        bindings = ET.SubElement(element, _q(SSD, "ParameterBindings"))
-        binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
-        holder = ET.SubElement(binding, _q(SSD, "ParameterValues"))
-        parameter_set = ET.SubElement(holder, _q(SSV, "ParameterSet"), version="1.0", name=c.name)
-        parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
-        for v, unit, value in values:
-            parameter = ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name)
-            typed = ET.SubElement(parameter, _q(SSV, v.type), value=_format(value))
-            if unit:
-                typed.set("unit", unit)
-        if c.step_multiple != 1:
-            annotations = ET.SubElement(element, _q(SSD, "Annotations"))
-            annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=OSP_ANNOTATION)
-            ET.SubElement(annotation, _q(OSP, "StepSizeHint"), value=repr(step_s * c.step_multiple))
+        elements.append(_component(c, archived[fmus[c.name]], descriptions[c.name], step_s, units))
     connections = ET.SubElement(ssd_system, _q(SSD, "Connections"))
     for dst, src in system.connections.items():
-        (src_element, src_connector), (dst_element, dst_connector) = src.split(".", 1), dst.split(".", 1)
-        for element_name, connector_name, kind in ((src_element, src_connector, "output"),
-                                                   (dst_element, dst_connector, "input")):
-            variable = next((v for v in descriptions[element_name].modelVariables if v.name == connector_name), None)
-            if variable is None or variable.causality != kind:
-                raise SspError(f"connection {src} -> {dst}: '{element_name}.{connector_name}' is not an "
-                               f"{kind} of {fmus[element_name].name}")
-        ET.SubElement(connections, _q(SSD, "Connection"), startElement=src_element,
-                      startConnector=src_connector, endElement=dst_element, endConnector=dst_connector)
+        ends = []
+        for end, kind in ((src, "output"), (dst, "input")):
+            instance, _, variable = end.partition(".")
+            found = next((v for v in descriptions[instance].modelVariables if v.name == variable), None)
+            if found is None or found.causality != kind:
+                raise SspError(f"connection {src} -> {dst}: '{end}' is not an {kind} of {fmus[instance].name}")
+            ends.append((instance, variable))
+        ET.SubElement(connections, _q(SSD, "Connection"), startElement=ends[0][0], startConnector=ends[0][1],
+                      endElement=ends[1][0], endConnector=ends[1][1])
     if system.algebraic_loop:
-        annotations = ET.SubElement(ssd_system, _q(SSD, "Annotations"))
-        annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=MASTER_ANNOTATION)
+        annotation = _annotation(ssd_system, MASTER_ANNOTATION)
         ET.SubElement(annotation, _q(FCHEV, "AlgebraicLoop"), instances=" ".join(system.algebraic_loop))
     if units:
         unit_list = ET.SubElement(root, _q(SSD, "Units"))
@@ -183,9 +150,7 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     experiment = ET.SubElement(root, _q(SSD, "DefaultExperiment"), startTime="0.0")
     if stop_time_s is not None:
         experiment.set("stopTime", repr(float(stop_time_s)))
-    annotations = ET.SubElement(experiment, _q(SSD, "Annotations"))
-    annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), type=OSP_ANNOTATION)
-    algorithm = ET.SubElement(annotation, _q(OSP, "Algorithm"))
+    algorithm = ET.SubElement(_annotation(experiment, OSP_ANNOTATION), _q(OSP, "Algorithm"))
     ET.SubElement(algorithm, _q(OSP, "FixedStepAlgorithm"), baseStepSize=repr(float(step_s)))
     ET.indent(root)
 
@@ -193,10 +158,55 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     partial = out.with_name(out.name + ".partial")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-        for path in sorted(set(fmus.values())):
-            archive.write(path, f"resources/{path.name}", compress_type=zipfile.ZIP_STORED)
+        for path, name in archived.items():
+            archive.write(path, name, compress_type=zipfile.ZIP_STORED)
     partial.replace(out)
     return out
+
+
+def _annotation(parent: ET.Element, kind: str) -> ET.Element:
+    annotations = ET.SubElement(parent, _q(SSD, "Annotations"))
+    return ET.SubElement(annotations, _q(SSC, "Annotation"), type=kind)
+
+
+def _component(c: Component, source: str, md, step_s: float, units: set[str]) -> ET.Element:
+    """The ssd:Component of one instance: a connector per input, output and parameter, and one
+    inline binding with a value for every parameter (set in the system, else the FMU's start)."""
+    element = ET.Element(_q(SSD, "Component"), name=c.name, type=FMU_TYPE, source=source)
+    connectors = ET.SubElement(element, _q(SSD, "Connectors"))
+    declared = {v.name for v in md.modelVariables if v.causality == "parameter"}
+    if unknown := set(c.parameters) - declared:
+        raise SspError(f"instance '{c.name}': {', '.join(sorted(unknown))} not parameters of {source}")
+    values = []
+    for v in md.modelVariables:
+        if v.causality not in ("input", "output", "parameter"):
+            continue
+        if v.type not in TYPES:
+            raise SspError(f"instance '{c.name}': {v.name} has type {v.type}, which the export does not handle")
+        connector = ET.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
+        if v.description:
+            connector.set("description", v.description)
+        typed = ET.SubElement(connector, _q(SSC, v.type))
+        unit = unit_of(v.name) if v.type == "Real" else None
+        if unit:
+            typed.set("unit", unit)
+            units.add(unit)
+        if v.causality == "parameter":
+            value = _coerce(v.type, c.parameters.get(v.name, v.start), f"instance '{c.name}' parameter {v.name}")
+            values.append((v, unit, value))
+    binding = ET.SubElement(ET.SubElement(element, _q(SSD, "ParameterBindings")), _q(SSD, "ParameterBinding"))
+    parameter_set = ET.SubElement(ET.SubElement(binding, _q(SSD, "ParameterValues")), _q(SSV, "ParameterSet"),
+                                  version="1.0", name=c.name)
+    parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
+    for v, unit, value in values:
+        typed = ET.SubElement(ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, v.type),
+                              value=_format(value))
+        if unit:
+            typed.set("unit", unit)
+    if c.step_multiple != 1:
+        ET.SubElement(_annotation(element, OSP_ANNOTATION), _q(OSP, "StepSizeHint"),
+                      value=repr(step_s * c.step_multiple))
+    return element
 
 
 # -- reading --------------------------------------------------------------------------------------
