@@ -192,3 +192,34 @@ def test_a_bad_selector_under_libcosim_names_the_parameter(fmu_dir, tmp_path):
     assert "unknown strategy 'bogus'" in proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] is False and "strategy" in summary["error"]
+
+
+def test_parameters_may_come_from_an_ssv_file(vehicle_ssp, tmp_path):
+    """SSP allows a binding to name a parameter file instead of holding the values inline."""
+    moved = tmp_path / "ssv.ssp"
+    with zipfile.ZipFile(vehicle_ssp) as source, zipfile.ZipFile(moved, "w") as target:
+        root = ET.fromstring(source.read("SystemStructure.ssd"))
+        ems = next(c for c in root.iter(f"{{{SSD}}}Component") if c.get("name") == "ems")
+        binding = ems.find(f"{{{SSD}}}ParameterBindings/{{{SSD}}}ParameterBinding")
+        values = binding.find(f"{{{SSD}}}ParameterValues")
+        parameter_set = values.find(f"{{{SSV}}}ParameterSet")
+        parameter_set.find(f".//{{{SSV}}}Parameter[@name='strategy']/{{{SSV}}}String").set("value", "rule")
+        binding.remove(values)
+        binding.set("source", "resources/ems.ssv")
+        target.writestr("resources/ems.ssv", ET.tostring(parameter_set, xml_declaration=True, encoding="UTF-8"))
+        target.writestr("SystemStructure.ssd", ET.tostring(root, xml_declaration=True, encoding="UTF-8"))
+        for item in source.infolist():
+            if item.filename != "SystemStructure.ssd":
+                target.writestr(item, source.read(item))
+    system, _ = read_ssp(moved)
+    assert system.component("ems").parameters["strategy"] == "rule"
+    assert system.component("ems").parameters["soc_min"] == pytest.approx(0.6)
+
+
+def test_compare_masters_command(vehicle_ssp, tmp_path):
+    proc = _cli("compare-masters", "--ssp", str(vehicle_ssp), "--stop-time", "4", "--algorithm", "jacobi",
+                "--algebraic-iterations", "0", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    assert "| ultracapacitor.v_bus_v |" in proc.stdout
+    result = json.loads((tmp_path / "comparison.json").read_text())
+    assert result["steps_compared"] == 200 and result["wall_time_ratio"] > 0
