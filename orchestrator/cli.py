@@ -198,14 +198,14 @@ def _train_ann(args: argparse.Namespace) -> int:
 def _export_ssp(args: argparse.Namespace) -> int:
     from components.drive_cycle import load_cycle
     from orchestrator.fmu_build import ensure_built
+    from orchestrator.run import cycle_parameter
     from orchestrator.ssp import write_ssp
     from orchestrator.system import vehicle_system
 
-    cycle = load_cycle(args.cycle)
-    name = args.cycle if args.cycle.lower() in ("udds", "ftp") else str(cycle.source)
-    system = vehicle_system(name, args.ems, args.battery_control, _parse_overrides(args.set))
+    cycle = cycle_parameter(args.cycle)
+    system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set))
     ensure_built(args.fmu_dir)
-    stop = args.stop_time if args.stop_time is not None else cycle.duration_s
+    stop = args.stop_time if args.stop_time is not None else load_cycle(cycle).duration_s
     path = write_ssp(system, args.fmu_dir, args.out, args.step, stop)
     print(f"wrote {path}: {len(system.components)} FMUs, {len(system.connections)} connections, "
           f"step {args.step} s, stop time {stop:g} s")

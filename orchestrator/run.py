@@ -25,6 +25,18 @@ from orchestrator.system import SystemDescription, vehicle_system
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
 
+SHIPPED_CYCLES = ("udds", "ftp")
+"""Cycles the DriveCycle FMU carries in its resources."""
+
+
+def cycle_parameter(cycle: str) -> str:
+    """The DriveCycle FMU's ``cycle`` value for a cycle name or file: a shipped cycle by name, any
+    other (OCC found on FCHEV_CYCLE_PATH, a file) as its full path, which the FMU reads wherever it
+    runs. Raises CycleError for a cycle that cannot be found or read."""
+    found = load_cycle(cycle)
+    return cycle if cycle.lower() in SHIPPED_CYCLES else str(found.source)
+
+
 @dataclass
 class RunConfig:
     cycle: str = "udds"
@@ -48,10 +60,9 @@ class RunConfig:
         """The system to run, with its selectors and overrides set, and the experiment its SSP
         states (empty without one). Fills in ``cycle``, ``ems`` and ``battery_control`` from an SSP."""
         if self.ssp is None:
-            cycle = load_cycle(self.cycle)  # a clear error for an unknown cycle before any FMU starts
+            cycle = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
             ensure_built(self.fmu_dir)
-            name = self.cycle if self.cycle.lower() in ("udds", "ftp") else str(cycle.source)
-            return vehicle_system(name, self.ems, self.battery_control, self.overrides), SspExperiment()
+            return vehicle_system(cycle, self.ems, self.battery_control, self.overrides), SspExperiment()
         system, experiment = read_ssp(self.ssp)
         for key, value in self.overrides.items():
             instance, _, name = key.partition(".")
@@ -63,7 +74,8 @@ class RunConfig:
             value = parameters.get(instance, {}).get(parameter)
             if value is not None:
                 setattr(self, field_name, str(value))
-        load_cycle(self.cycle)
+        if "cycle" in parameters.get("drive_cycle", {}):
+            parameters["drive_cycle"]["cycle"] = cycle_parameter(self.cycle)
         return system, experiment
 
 
