@@ -121,3 +121,13 @@ def energy_audit(steps: pd.DataFrame) -> dict:
 def audit_claim(audit: dict) -> Claim:
     return Claim("energy audit closes within 0.5 % of traction energy", audit["closes"],
                  audit["residual_fraction_of_traction"], float("nan"), "|residual| <= 0.5 %")
+
+
+def claims_summary(steps: pd.DataFrame) -> dict:
+    """``claims`` (as dicts, the audit's last), ``energy_audit`` and ``all_claims_hold`` of a run's
+    per-step table, as summary.json holds them."""
+    claims = evaluate_claims(steps)
+    audit = energy_audit(steps)
+    claims.append(audit_claim(audit))
+    return {"claims": [c.as_dict() for c in claims], "energy_audit": audit,
+            "all_claims_hold": all(c.holds for c in claims)}

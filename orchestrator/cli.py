@@ -95,6 +95,12 @@ def _config(args: argparse.Namespace, cycle: str, ems: str, control: str, ssp: P
                      fmu_dir=args.fmu_dir, reference=getattr(args, "reference", False), ssp=ssp)
 
 
+EMS_STRATEGIES = ("flc", "ann", "rule")
+BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
+"""The values of the EMS and Converters FMUs' selectors (components.ems.strategies.STRATEGIES and
+components.converters.BATTERY_CONTROLS; a test keeps them equal), here so that building the parser
+does not import the physics."""
+
 SELECTORS = {"cycle": "drive_cycle.cycle", "ems": "ems.strategy", "battery_control": "converters.battery_control"}
 """Run options that set an FMU parameter, and that parameter."""
 
@@ -196,16 +202,15 @@ def _train_ann(args: argparse.Namespace) -> int:
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    from components.drive_cycle import load_cycle
     from orchestrator.fmu_build import ensure_built
     from orchestrator.run import cycle_parameter
     from orchestrator.ssp import write_ssp
     from orchestrator.system import vehicle_system
 
-    cycle = cycle_parameter(args.cycle)
+    cycle, found = cycle_parameter(args.cycle)
     system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set))
     ensure_built(args.fmu_dir)
-    stop = args.stop_time if args.stop_time is not None else load_cycle(cycle).duration_s
+    stop = args.stop_time if args.stop_time is not None else found.duration_s
     path = write_ssp(system, args.fmu_dir, args.out, args.step, stop)
     print(f"wrote {path}: {len(system.components)} FMUs, {len(system.connections)} connections, "
           f"step {args.step} s, stop time {stop:g} s")
@@ -213,12 +218,12 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 
 def _libcosim(args: argparse.Namespace) -> int:
-    from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
+    from orchestrator.claims import MONITORED, claims_summary
     from orchestrator.libcosim_master import LibcosimError, run_ssp_isolated
     from orchestrator.report import write_summary
-    from orchestrator.ssp import read_ssp
+    from orchestrator.ssp import read_experiment
 
-    _, experiment = read_ssp(args.ssp)
+    experiment = read_experiment(args.ssp)
     stop = args.stop_time if args.stop_time is not None else experiment.stop_time_s
     if stop is None:
         print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
@@ -238,11 +243,7 @@ def _libcosim(args: argparse.Namespace) -> int:
     if steps is not None:
         steps.to_parquet(args.out / "steps.parquet", index=False)
     if steps is not None and len(steps) > 1:
-        claims = evaluate_claims(steps)
-        audit = energy_audit(steps)
-        claims.append(audit_claim(audit))
-        summary.update(claims=[c.as_dict() for c in claims], energy_audit=audit,
-                       all_claims_hold=all(c.holds for c in claims))
+        summary.update(claims_summary(steps))
     write_summary(args.out, summary)
     if summary["error"]:
         print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
@@ -296,8 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="co-simulate the vehicle on a drive cycle and report")
     run.add_argument("--cycle", default=None, help="udds, ftp, occ or a cycle file (default udds)")
-    run.add_argument("--ems", default=None, choices=["flc", "ann", "rule"], help="default flc")
-    run.add_argument("--battery-control", default=None, choices=["pi", "wnn_pi", "rwnn_pi"],
+    run.add_argument("--ems", default=None, choices=EMS_STRATEGIES, help="default flc")
+    run.add_argument("--battery-control", default=None, choices=BATTERY_CONTROLS,
                      help="default wnn_pi")
     run.add_argument("--ssp", type=Path, default=None,
                      help="run the system of this .ssp file (its FMUs, connections and parameters); "
@@ -309,14 +310,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     batch = commands.add_parser("batch", help="the matrix of cycles x EMS strategies x controllers")
     batch.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"])
-    batch.add_argument("--ems", nargs="+", default=["flc", "rule"], choices=["flc", "ann", "rule"])
-    batch.add_argument("--battery-control", nargs="+", default=["pi", "wnn_pi", "rwnn_pi"],
-                       choices=["pi", "wnn_pi", "rwnn_pi"])
+    batch.add_argument("--ems", nargs="+", default=["flc", "rule"], choices=EMS_STRATEGIES)
+    batch.add_argument("--battery-control", nargs="+", default=BATTERY_CONTROLS,
+                       choices=BATTERY_CONTROLS)
     _add_run_options(batch)
     batch.set_defaults(func=_batch)
 
     tune = commands.add_parser("tune", help="PSO of a battery controller by co-simulation")
-    tune.add_argument("--battery-control", required=True, choices=["pi", "wnn_pi", "rwnn_pi"])
+    tune.add_argument("--battery-control", required=True, choices=BATTERY_CONTROLS)
     tune.add_argument("--particles", type=int, default=10)
     tune.add_argument("--iterations", type=int, default=10)
     tune.add_argument("--stop-time", type=float, default=None,
@@ -348,8 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
                                                     "values, step) as an SSP 1.0 file")
     export.add_argument("--cycle", default="udds", help="udds, ftp, occ or a cycle file (default udds)")
-    export.add_argument("--ems", default="flc", choices=["flc", "ann", "rule"])
-    export.add_argument("--battery-control", default="wnn_pi", choices=["pi", "wnn_pi", "rwnn_pi"])
+    export.add_argument("--ems", default="flc", choices=EMS_STRATEGIES)
+    export.add_argument("--battery-control", default="wnn_pi", choices=BATTERY_CONTROLS)
     export.add_argument("--step", type=float, default=DEFAULT_STEP_S,
                         help=f"base communication step recorded in the file (default {DEFAULT_STEP_S} s)")
     export.add_argument("--stop-time", type=float, default=None, help="default: the cycle's length")

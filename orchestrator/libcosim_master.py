@@ -125,12 +125,15 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
 def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[int, list[int]]]:
     """(slave index, value references) per run of consecutive signals of one instance."""
     slaves = {info.name.decode(): info.index for info in execution.slave_infos()}
+    variables: dict[str, dict[str, int]] = {}
     reads: list[tuple[int, list[int]]] = []
     for name in record:
         instance, _, variable = name.partition(".")
         if instance not in slaves:
             raise LibcosimError(f"'{name}': no instance '{instance}' in {ssp_path}")
-        references = {v.name.decode(): v.reference for v in execution.slave_variables(slaves[instance])}
+        if instance not in variables:
+            variables[instance] = {v.name.decode(): v.reference for v in execution.slave_variables(slaves[instance])}
+        references = variables[instance]
         if variable not in references:
             raise LibcosimError(f"'{name}': {instance} has no variable '{variable}'")
         if reads and reads[-1][0] == slaves[instance]:

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from components.drive_cycle import load_cycle
-from orchestrator.claims import MONITORED, audit_claim, energy_audit, evaluate_claims
+from components.drive_cycle import DriveCycle, load_cycle
+from orchestrator.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
 from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
 from orchestrator.report import (
@@ -29,12 +29,12 @@ SHIPPED_CYCLES = ("udds", "ftp")
 """Cycles the DriveCycle FMU carries in its resources."""
 
 
-def cycle_parameter(cycle: str) -> str:
-    """The DriveCycle FMU's ``cycle`` value for a cycle name or file: a shipped cycle by name, any
-    other (OCC found on FCHEV_CYCLE_PATH, a file) as its full path, which the FMU reads wherever it
-    runs. Raises CycleError for a cycle that cannot be found or read."""
+def cycle_parameter(cycle: str) -> tuple[str, DriveCycle]:
+    """The DriveCycle FMU's ``cycle`` value for a cycle name or file, and the cycle: a shipped cycle
+    by name, any other (OCC found on FCHEV_CYCLE_PATH, a file) as its full path, which the FMU reads
+    wherever it runs. Raises CycleError for a cycle that cannot be found or read."""
     found = load_cycle(cycle)
-    return cycle if cycle.lower() in SHIPPED_CYCLES else str(found.source)
+    return (cycle if cycle.lower() in SHIPPED_CYCLES else str(found.source)), found
 
 
 @dataclass
@@ -60,7 +60,7 @@ class RunConfig:
         """The system to run, with its selectors and overrides set, and the experiment its SSP
         states (empty without one). Fills in ``cycle``, ``ems`` and ``battery_control`` from an SSP."""
         if self.ssp is None:
-            cycle = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
+            cycle, _ = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
             ensure_built(self.fmu_dir)
             return vehicle_system(cycle, self.ems, self.battery_control, self.overrides), SspExperiment()
         system, experiment = read_ssp(self.ssp)
@@ -75,7 +75,7 @@ class RunConfig:
             if value is not None:
                 setattr(self, field_name, str(value))
         if "cycle" in parameters.get("drive_cycle", {}):
-            parameters["drive_cycle"]["cycle"] = cycle_parameter(self.cycle)
+            parameters["drive_cycle"]["cycle"], _ = cycle_parameter(self.cycle)
         return system, experiment
 
 
@@ -140,11 +140,7 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
     if len(steps) > 1:
-        claims = evaluate_claims(steps)
-        audit = energy_audit(steps)
-        claims.append(audit_claim(audit))
-        summary.update(claims=[c.as_dict() for c in claims], energy_audit=audit,
-                       all_claims_hold=all(c.holds for c in claims), table=table_values(steps))
+        summary.update(claims_summary(steps), table=table_values(steps))
         if config.reference:
             from orchestrator.reference import run_reference
 

@@ -225,17 +225,23 @@ def unpack_ssp(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
         return path
+    _check_archive(path)
+    folder = tempfile.mkdtemp(prefix=f"{path.stem}_ssp_")
+    _UNPACKED.append(folder)
+    with zipfile.ZipFile(path) as archive:
+        archive.extractall(folder)
+    return Path(folder)
+
+
+def _check_archive(path: Path) -> None:
+    """Raise SspError unless ``path`` is a zip archive holding an SSD."""
     if not path.is_file():
         raise SspError(f"SSP file {path} not found")
     if not zipfile.is_zipfile(path):
         raise SspError(f"{path} is not an SSP archive (a zip file with {SSD_NAME})")
-    folder = tempfile.mkdtemp(prefix=f"{path.stem}_ssp_")
-    _UNPACKED.append(folder)
     with zipfile.ZipFile(path) as archive:
         if SSD_NAME not in archive.namelist():
             raise SspError(f"{path} holds no {SSD_NAME}")
-        archive.extractall(folder)
-    return Path(folder)
 
 
 def _value(typed: ET.Element, where: str) -> Any:
@@ -276,28 +282,45 @@ def _bindings(component: ET.Element, folder: Path, where: str) -> dict[str, Any]
     return values
 
 
-def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
-    """The system described by an SSP file or unpacked folder, with its FMUs extracted, and the
-    experiment its SSD states."""
-    folder = unpack_ssp(path)
-    ssd_path = folder / SSD_NAME
+def _ssd_root(ssd_path: Path, path: str | Path) -> ET.Element:
     try:
         root = ET.parse(ssd_path).getroot()
     except (ET.ParseError, OSError) as exc:
         raise SspError(f"{path}: {SSD_NAME} cannot be read: {exc}") from None
     if root.tag != _q(SSD, "SystemStructureDescription"):
         raise SspError(f"{path}: {SSD_NAME} is not an SSP 1.0 system structure description")
+    return root
+
+
+def _experiment(root: ET.Element) -> SspExperiment:
+    default = root.find(_q(SSD, "DefaultExperiment"))
+    if default is None:
+        return SspExperiment()
+    fixed = default.find(f".//{_q(OSP, 'FixedStepAlgorithm')}")
+    stop = default.get("stopTime")
+    return SspExperiment(float(default.get("startTime", 0.0)), float(stop) if stop else None,
+                         float(fixed.get("baseStepSize")) if fixed is not None else None)
+
+
+def read_experiment(path: str | Path) -> SspExperiment:
+    """The experiment an SSP states, read from its SSD alone (nothing is extracted)."""
+    path = Path(path)
+    if path.is_dir():
+        return _experiment(_ssd_root(path / SSD_NAME, path))
+    _check_archive(path)
+    with zipfile.ZipFile(path) as archive, archive.open(SSD_NAME) as ssd:
+        return _experiment(_ssd_root(ssd, path))
+
+
+def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
+    """The system described by an SSP file or unpacked folder, with its FMUs extracted, and the
+    experiment its SSD states."""
+    folder = unpack_ssp(path)
+    root = _ssd_root(folder / SSD_NAME, path)
     ssd_system = root.find(_q(SSD, "System"))
     if ssd_system is None:
         raise SspError(f"{path}: no ssd:System")
-
-    experiment = SspExperiment()
-    default = root.find(_q(SSD, "DefaultExperiment"))
-    if default is not None:
-        fixed = default.find(f".//{_q(OSP, 'FixedStepAlgorithm')}")
-        stop = default.get("stopTime")
-        experiment = SspExperiment(float(default.get("startTime", 0.0)), float(stop) if stop else None,
-                                   float(fixed.get("baseStepSize")) if fixed is not None else None)
+    experiment = _experiment(root)
 
     components, connectors = [], {}
     for element in ssd_system.iterfind(f"{_q(SSD, 'Elements')}/*"):
