@@ -40,9 +40,7 @@ def run_batch(matrix, make_config, out_dir: Path, progress=None) -> pd.DataFrame
         run_dir = out_dir / f"{Path(cycle).stem}_{ems}_{control}"
         try:
             summary = run_vehicle(make_config(cycle, ems, control), run_dir)
-        except RunFailed as exc:
-            summary = {"completed": False, "error": str(exc).splitlines()[0]}
-        except ValueError as exc:  # a combination that cannot be configured (e.g. ann untrained)
+        except (RunFailed, ValueError) as exc:  # a failed run, or a combination that cannot be configured
             summary = {"completed": False, "error": str(exc).splitlines()[0]}
         rows.append(_row(Path(cycle).stem, ems, control, summary))
         if progress:
