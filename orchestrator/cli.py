@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.fmu_build import DEFAULT_OUT, FmuBuildError, build_all
@@ -69,7 +70,10 @@ def _parse_overrides(items: list[str]) -> dict:
     return overrides
 
 
+@contextmanager
 def _progress_bar(label: str):
+    """A progress bar on stderr, closed however the block ends (so an error prints on a clean
+    line); yields ``update(fraction)``."""
     from tqdm import tqdm
 
     bar = tqdm(total=100, desc=label, unit="%", leave=False, file=sys.stderr,
@@ -78,7 +82,10 @@ def _progress_bar(label: str):
     def update(fraction: float) -> None:
         bar.update(round(100 * fraction) - bar.n)
 
-    return bar, update
+    try:
+        yield update
+    finally:
+        bar.close()
 
 
 def _config(args: argparse.Namespace, cycle: str, ems: str, control: str, ssp: Path | None = None,
@@ -113,15 +120,13 @@ def _run(args: argparse.Namespace) -> int:
     else:  # the SSP's selectors, unless the command line names others
         config = _config(args, "", "", "", ssp=args.ssp, overrides={
             SELECTORS[k]: getattr(args, k) for k in SELECTORS if getattr(args, k) is not None})
-    bar, update = _progress_bar(f"{args.ssp.name}" if args.ssp else f"{config.cycle} {config.ems} "
-                                f"{config.battery_control}")
+    label = args.ssp.name if args.ssp else f"{config.cycle} {config.ems} {config.battery_control}"
     try:
-        summary = run_vehicle(config, args.out, update)
+        with _progress_bar(label) as update:
+            summary = run_vehicle(config, args.out, update)
     except RunFailed as exc:
-        bar.close()
         print(f"error: {exc}\npartial results in {args.out}", file=sys.stderr)
         return 1
-    bar.close()
     failed = [c for c in summary["claims"] if not c["holds"]]
     print(f"{summary['simulated_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s "
           f"(real-time factor {summary['real_time_factor']:.0f}); "
@@ -144,10 +149,9 @@ def _batch(args: argparse.Namespace) -> int:
         except CycleError as exc:
             print(f"warning: cycle '{cycle}' left out: {exc}", file=sys.stderr)
     matrix = [(c, e, b) for c in cycles for e in args.ems for b in args.battery_control]
-    bar, update = _progress_bar(f"batch of {len(matrix)}")
-    table = run_batch(matrix, lambda c, e, b: _config(args, c, e, b), Path(args.out),
-                      lambda k: update(k / len(matrix)))
-    bar.close()
+    with _progress_bar(f"batch of {len(matrix)}") as update:
+        table = run_batch(matrix, lambda c, e, b: _config(args, c, e, b), Path(args.out),
+                          lambda k: update(k / len(matrix)))
     print(table.to_string(index=False))
     print(f"comparison: {Path(args.out) / 'comparison.md'}")
     return 0 if table["completed"].all() else 1
@@ -229,20 +233,18 @@ def _libcosim(args: argparse.Namespace) -> int:
         print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
         return 1
     args.out.mkdir(parents=True, exist_ok=True)
-    bar, update = _progress_bar(f"libcosim {args.ssp.name}")
     summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
                "completed": True, "error": None}
     try:
-        result = run_ssp_isolated(args.ssp, stop, MONITORED, args.step, update)
+        with _progress_bar(f"libcosim {args.ssp.name}") as update:
+            result = run_ssp_isolated(args.ssp, stop, MONITORED, args.step, update)
         steps = result.steps
         summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
     except LibcosimError as exc:
         steps = exc.steps
         summary.update(completed=False, error=str(exc))
-    bar.close()
-    if steps is not None:
-        steps.to_parquet(args.out / "steps.parquet", index=False)
-    if steps is not None and len(steps) > 1:
+    steps.to_parquet(args.out / "steps.parquet", index=False)
+    if len(steps) > 1:
         summary.update(claims_summary(steps))
     write_summary(args.out, summary)
     if summary["error"]:

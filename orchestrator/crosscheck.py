@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from orchestrator.ssp import read_experiment
+
 COMPARED = ("ultracapacitor.v_bus_v", "battery.soc", "ultracapacitor.soc", "fuel_cell.h2_used_g",
             "fuel_cell.h2_flow_lpm", "converters.i_fc_a", "converters.i_bat_a", "drive_cycle.i_load_a")
 
@@ -56,7 +58,8 @@ def _child(label: str, argv: list[str]) -> None:
     if done.returncode != 0:
         how = (f"was killed by signal {-done.returncode}" if done.returncode < 0
                else f"exited with status {done.returncode}")
-        tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-8:])
+        lines = [line.rsplit("\r", 1)[-1] for line in (done.stderr or done.stdout).strip().splitlines()]
+        tail = "\n".join(line for line in lines[-8:] if line.strip())  # progress-bar redraws dropped
         raise CrosscheckError(f"{label} {how}:\n{tail}")
 
 
@@ -66,6 +69,7 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
     """Run ``ssp`` for ``stop_time_s`` in both masters (results under ``out_dir/ours`` and
     ``out_dir/libcosim``) and write ``out_dir/comparison.json`` and ``comparison.md``."""
     ssp, out_dir = Path(ssp).resolve(), Path(out_dir)
+    read_experiment(ssp)  # a missing or broken file is named here, before either master starts
     out_dir.mkdir(parents=True, exist_ok=True)
     common = ["--ssp", str(ssp), "--stop-time", repr(float(stop_time_s))]
     if step_s is not None:

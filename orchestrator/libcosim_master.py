@@ -38,7 +38,8 @@ class LibcosimError(RuntimeError):
 
     def __init__(self, message: str, steps: pd.DataFrame | None = None):
         super().__init__(message)
-        self.steps = steps
+        self.steps = steps if steps is not None else pd.DataFrame(columns=["time"])
+        """The steps done before the failure (none if it failed before the first)."""
 
 
 @dataclass

@@ -176,7 +176,7 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str]) ->
     connectors = ET.SubElement(element, _q(SSD, "Connectors"))
     declared = {v.name for v in md.modelVariables if v.causality == "parameter"}
     if unknown := set(c.parameters) - declared:
-        raise SspError(f"instance '{c.name}': {', '.join(sorted(unknown))} not parameters of {source}")
+        raise SspError(f"instance '{c.name}': no parameter {', '.join(sorted(unknown))} in {source}")
     values = []
     for v in md.modelVariables:
         if v.causality not in ("input", "output", "parameter"):

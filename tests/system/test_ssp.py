@@ -223,3 +223,18 @@ def test_compare_masters_command(vehicle_ssp, tmp_path):
     assert "| ultracapacitor.v_bus_v |" in proc.stdout
     result = json.loads((tmp_path / "comparison.json").read_text())
     assert result["steps_compared"] == 200 and result["wall_time_ratio"] > 0
+
+
+@pytest.mark.parametrize("command", [["run", "--out"], ["libcosim", "--out"], ["compare-masters", "--out"]])
+def test_a_missing_ssp_is_named_by_every_command(tmp_path, command):
+    missing = tmp_path / "missing.ssp"
+    proc = _cli(command[0], "--ssp", str(missing), command[1], str(tmp_path / "out"))
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines()[-1].rsplit("\r", 1)[-1] == f"error: SSP file {missing} not found"
+
+
+def test_export_names_an_unknown_parameter(fmu_dir, tmp_path):
+    proc = _cli("export-ssp", "--set", "ems.bogus=1", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "x.ssp"))
+    assert proc.returncode == 1
+    assert "instance 'ems': no parameter bogus in resources/EMS.fmu" in proc.stderr
+    assert not (tmp_path / "x.ssp").exists()
