@@ -238,3 +238,14 @@ def test_export_names_an_unknown_parameter(fmu_dir, tmp_path):
     assert proc.returncode == 1
     assert "instance 'ems': no parameter bogus in resources/EMS.fmu" in proc.stderr
     assert not (tmp_path / "x.ssp").exists()
+
+
+def test_a_zip_without_an_ssd_and_an_ssp_without_a_stop_time(fmu_dir, tmp_path):
+    empty = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(empty, "w") as archive:
+        archive.writestr("readme.txt", "no system here")
+    with pytest.raises(SspError, match="holds no SystemStructure.ssd"):
+        read_ssp(empty)
+    open_ended = write_ssp(vehicle_system(), fmu_dir, tmp_path / "open.ssp", 0.02)
+    proc = _cli("libcosim", "--ssp", str(open_ended), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 1 and "states no stop time; give --stop-time" in proc.stderr
