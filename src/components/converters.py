@@ -28,9 +28,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-from scipy.linalg import expm
-
 from components.control.pi import (
     PIController,
     PIGains,
@@ -40,6 +37,7 @@ from components.control.pi import (
     output_segments,
     pole_placement_pi,
 )
+from components.control.propagator import ramp_propagator
 from components.control.wavelet import MOTHER_WAVELETS, RecurrentWaveletNetwork, WaveletNetwork
 from components.parameters import (
     ParameterError,
@@ -58,6 +56,7 @@ BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
 WNN_SIZE = 8
 RWNN_SIZE = 4
 SUBSTEP_S = 20e-6
+PROPAGATOR_CACHE_SIZE = 4096
 MODE_IDLE, MODE_BOOST, MODE_BUCK = 0, 1, -1
 
 
@@ -180,22 +179,18 @@ class InnerCurrentLoop:
     def __init__(self, inductance_h: float, gains: PIGains):
         self.inductance_h = inductance_h
         self.kp, self.ki = gains.kp, gains.ki
-        a = np.array([[-gains.kp / inductance_h, gains.ki / inductance_h], [-1.0, 0.0]])
-        b = np.array([gains.kp / inductance_h, 1.0])
-        self._m = np.zeros((4, 4))
-        self._m[:2, :2] = a
-        self._m[:2, 2] = b
-        self._m[2, 3] = 1.0
         self._cache: dict[float, tuple[float, ...]] = {}
 
     def _coefficients(self, tau: float) -> tuple[float, ...]:
+        """Transition coefficients for a piece of ``tau`` s (closed form, see
+        :mod:`components.control.propagator`), kept per piece length: a run meets a few hundred
+        distinct lengths (the communication step, the multi-rate steps, the substeps)."""
         c = self._cache.get(tau)
         if c is None:
-            e = expm(self._m * tau)
-            c = tuple(float(v) for v in (e[0, 0], e[0, 1], e[0, 2], e[0, 3],
-                                         e[1, 0], e[1, 1], e[1, 2], e[1, 3]))
-            if len(self._cache) < 64:
-                self._cache[tau] = c
+            c = ramp_propagator(self.kp, self.ki, self.inductance_h, tau)
+            if len(self._cache) >= PROPAGATOR_CACHE_SIZE:
+                self._cache.clear()
+            self._cache[tau] = c
         return c
 
     def propagate(self, i: float, z: float, r0: float, slope: float, tau: float) -> tuple[float, float]:
