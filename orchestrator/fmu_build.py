@@ -48,8 +48,7 @@ def _stage_resources(staging: Path) -> list[Path]:
     return [components, cycles, support, requirements]
 
 
-def build_fmu(name: str, out_dir: Path, project_files: list[Path],
-              native: NativeHostSupport | None = None) -> Path:
+def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: RuntimeLibrary) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     script = FMU_SOURCES / f"{name}.py"
@@ -58,76 +57,85 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path],
     try:
         path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
                                          **FMU_OPTIONS))
-        _post_process(path, native)
+        _post_process(path, runtime)
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
     return path
 
 
-NATIVE_SOURCE = FMU_SOURCES / "native" / "pyshim.c"
-SHIM_NAME = "libfchev_pyshim.so"
+NATIVE_DIR = FMU_SOURCES / "native"
+RUNTIME_SOURCE = NATIVE_DIR / "fmi2_runtime.c"
+HELPER_SOURCE = NATIVE_DIR / "fmi2_helper.py"
+RUNTIME_DESCRIPTION = "fmu_runtime.txt"
+REQUIRES_PYTHON = (3, 11)
 
 
-class NativeHostSupport:
-    """Builds the libpython shim once and patches each FMU's Linux library to depend on it (see
-    ``fmus/native/pyshim.c``): the FMU then loads in C hosts too, with this interpreter's libpython.
-    Needs a shared libpython (``Py_ENABLE_SHARED``), gcc and patchelf; without them the FMUs are
-    built for Python hosts only, and ``reason`` says why."""
+class RuntimeLibrary:
+    """The FMUs' native runtime (``fmus/native/fmi2_runtime.c``), compiled once per build with the
+    system C compiler: one library serves every FMU (it reads the slave's module name from the FMU's
+    resources) and every Python from 3.11 on (it binds to one when the FMU is instantiated). The
+    Python helper is embedded in it as a C string; the FMI headers are fmpy's."""
 
     def __init__(self, work_dir: Path):
         import shutil as sh
         import subprocess
-        import sysconfig
 
-        self.shim: Path | None = None
-        self.reason = ""
-        soname = sysconfig.get_config_var("INSTSONAME")
-        libdir = sysconfig.get_config_var("LIBDIR")
-        if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not soname:
-            self.reason = f"{sys.executable} has no shared libpython"
-            return
-        beside_python = Path(sys.executable).parent / "patchelf"  # the pip package's binary
-        gcc = sh.which("gcc") or sh.which("cc")
-        self.patchelf = str(beside_python) if beside_python.is_file() else sh.which("patchelf")
-        if not gcc or not self.patchelf:
-            self.reason = "gcc and patchelf are needed"
-            return
-        self.shim = work_dir / SHIM_NAME
-        library = soname.split(".so")[0].removeprefix("lib")
-        subprocess.run([gcc, "-shared", "-fPIC", "-O2", f'-DFCHEV_LIBPYTHON="{soname}"', str(NATIVE_SOURCE),
-                        "-o", str(self.shim), f"-L{libdir}", "-Wl,--no-as-needed", f"-l{library}",
-                        f"-Wl,-rpath,{libdir}", "-ldl"], check=True, capture_output=True)
+        import fmpy
 
-    def patch_binary(self, data: bytes) -> bytes:
-        """The FMU's Linux library with a dependency on the shim and rpath $ORIGIN."""
-        import subprocess
-
-        with tempfile.TemporaryDirectory() as tmp:
-            binary = Path(tmp) / "fmu.so"
-            binary.write_bytes(data)
-            subprocess.run([self.patchelf, "--add-needed", SHIM_NAME, "--set-rpath", "$ORIGIN", str(binary)],
-                           check=True, capture_output=True)
-            return binary.read_bytes()
+        compiler = sh.which("gcc") or sh.which("cc")
+        if not compiler:
+            raise FmuBuildError("a C compiler (gcc or cc) is needed to build the FMUs' runtime library")
+        header = work_dir / "fmi2_helper.h"
+        header.write_text(f"#define FCHEV_HELPER_SOURCE {_c_string(HELPER_SOURCE.read_text())}\n")
+        self.path = work_dir / "fmi2_runtime.so"
+        command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
+                   "-Wno-unused-parameter", f"-I{Path(fmpy.__file__).parent / 'c-code'}", f"-I{work_dir}",
+                   str(RUNTIME_SOURCE), "-o", str(self.path), "-ldl", "-lpthread", "-lm"]
+        proc = subprocess.run(command, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise FmuBuildError(f"compiling {RUNTIME_SOURCE.name} failed:\n{proc.stderr}")
+        self.warnings = proc.stderr
+        self.data = self.path.read_bytes()
 
 
-def _post_process(fmu: Path, native: NativeHostSupport | None) -> None:
-    """One rewrite of the built FMU: the units pythonfmu does not write (:mod:`orchestrator.units`)
-    and, where possible, the libpython shim for C hosts."""
+def _c_string(text: str) -> str:
+    """``text`` as a C string literal, one source line per line of text."""
+    lines = text.splitlines(keepends=True)
+    escaped = (line.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") for line in lines)
+    return "\\\n".join(f'"{line}"' for line in escaped) if lines else '""'
+
+
+def runtime_description() -> str:
+    """``resources/fmu_runtime.txt``: what the FMU needs of a Python, and the interpreter of the
+    build (the runtime's second choice, after $FCHEV_FMU_PYTHON)."""
+    return (f"# How this FMU's native runtime finds Python: see docs/using-the-fmus.md\n"
+            f"requires_python=>={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}\n"
+            f"requires_packages={' '.join(FMU_REQUIREMENTS.split())}\n"
+            f"built_with={Path(sys.executable).absolute()}\n"
+            f"built_with_version={'.'.join(map(str, sys.version_info[:3]))}\n")
+
+
+def _post_process(fmu: Path, runtime: RuntimeLibrary) -> None:
+    """One rewrite of the built FMU: the modelDescription completed (:mod:`orchestrator.units`),
+    this project's runtime as the Linux binary, and the runtime's description in the resources."""
     from orchestrator.units import add_units
 
     binary = f"binaries/linux64/{fmu.stem}.so"
     with zipfile.ZipFile(fmu) as src:
         entries = [(info, src.read(info.filename)) for info in src.infolist()]
-    shim = native.shim if native is not None else None
+    names = {info.filename for info, _ in entries}
+    if f"binaries/win64/{fmu.stem}.dll" not in names:
+        raise FmuBuildError(f"{fmu.name}: pythonfmu wrote no win64 binary (is the pythonfmu in use the "
+                            "installed package, not a copy from an FMU's resources?)")
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for info, data in entries:
+            if info.filename == binary:
+                continue
             if info.filename == "modelDescription.xml":
                 data = add_units(data)
-            elif info.filename == binary and shim is not None:
-                data = native.patch_binary(data)
             dst.writestr(info, data)
-        if shim is not None:
-            dst.write(shim, f"binaries/linux64/{SHIM_NAME}")
+        dst.writestr(binary, runtime.data)
+        dst.writestr(f"resources/{RUNTIME_DESCRIPTION}", runtime_description())
 
 
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
@@ -141,10 +149,8 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
         # copy of the physics importable for that.
         sys.path.insert(0, tmp)
         try:
-            native = NativeHostSupport(Path(tmp))
-            if native.shim is None:
-                print(f"note: FMUs built for Python hosts only ({native.reason})", file=sys.stderr)
-            return [build_fmu(name, out_dir, project_files, native) for name in names]
+            runtime = RuntimeLibrary(Path(tmp))
+            return [build_fmu(name, out_dir, project_files, runtime) for name in names]
         finally:
             sys.path.remove(tmp)
 

@@ -97,6 +97,7 @@ class FmuInstance:
                                modelIdentifier=cs.modelIdentifier, instanceName=instance_name)
         self._freed = False
         self.failed = False
+        self.initialized = False
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:
@@ -108,9 +109,10 @@ class FmuInstance:
     # -- logging ------------------------------------------------------------------------------
     def _make_callbacks(self) -> fmi2CallbackFunctions:
         def logger(_env, _name, status, category, message):
+            # the message is a printf format: '%%' stands for '%'
+            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
             self.log.append(LogMessage(STATUS_NAMES[status] if 0 <= status < 6 else str(status),
-                                       (category or b"").decode("utf-8", "replace"),
-                                       (message or b"").decode("utf-8", "replace")))
+                                       (category or b"").decode("utf-8", "replace"), text))
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -173,6 +175,7 @@ class FmuInstance:
     def exit_initialization(self, start_time: float = 0.0) -> None:
         self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode,
                    time_s=start_time)
+        self.initialized = True
 
     def initialize(self, parameters: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
                    start_time: float = 0.0, stop_time: float | None = None) -> None:
@@ -184,18 +187,17 @@ class FmuInstance:
         self._call("fmi2DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)
 
     def free(self) -> None:
-        """Terminate and free the instance.
+        """Terminate (if initialised and not failed) and free the instance.
 
-        After a failed call the instance is left alone: pythonfmu reports a model exception as
-        fmi2Fatal, after which FMI 2.0 allows no further call on it (and freeing it was seen to
-        corrupt the shared interpreter). The shared library stays loaded: a pythonfmu binary runs
-        inside this process's Python interpreter, and unloading it while that lives is not safe."""
+        The FMUs' runtime (``fmus/native/fmi2_runtime.c``) keeps a failed instance intact, so it is
+        freed like any other. The shared library stays loaded: it runs inside this process's Python
+        interpreter, and unloading it while that lives gains nothing."""
         if self._freed:
             return
         self._freed = True
-        if not self.failed:
+        if self.initialized and not self.failed:
             self.slave.fmi2Terminate(self.slave.component)
-            self.slave.fmi2FreeInstance(self.slave.component)
+        self.slave.fmi2FreeInstance(self.slave.component)
 
     def __enter__(self) -> FmuInstance:
         return self

@@ -38,6 +38,8 @@ from orchestrator.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
 
 ALGORITHMS = ("gauss_seidel", "jacobi")
+EMS_PERIOD_S = 0.1
+"""The EMS's own step in the vehicle description (``orchestrator/data/vehicle.toml``)."""
 DEFAULT_STEP_S = 0.02
 """Default communication step: the UDDS runs in under 10 s and its bus voltage stays within
 0.05 V RMS of the exact-bus reference (see benchmarks/bench_vehicle.py)."""
@@ -195,7 +197,7 @@ class CoSimulation:
                 if not path.is_file():
                     raise MasterError(f"instance '{c.name}': FMU {path} not found (build the FMUs "
                                       "with python build_fmus.py)")
-                self.slots.append(_Slot(c.name, FmuInstance(path, c.name), c.step_multiple))
+                self.slots.append(_Slot(c.name, FmuInstance(path, c.name), c.multiple_at(options.step_s)))
             self._by_name = {s.name: s for s in self.slots}
             self._wire()
         except Exception:

@@ -203,9 +203,9 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str]) ->
                               value=_format(value))
         if unit:
             typed.set("unit", unit)
-    if c.step_multiple != 1:
+    if c.multiple_at(step_s) != 1:
         ET.SubElement(_annotation(element, OSP_ANNOTATION), _q(OSP, "StepSizeHint"),
-                      value=repr(step_s * c.step_multiple))
+                      value=repr(step_s * c.multiple_at(step_s)))
     return element
 
 

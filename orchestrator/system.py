@@ -9,6 +9,7 @@ direct feedthrough forms an algebraic loop, which the master iterates within a s
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -28,6 +29,15 @@ class Component:
     parameters: dict[str, Any] = field(default_factory=dict)
     step_multiple: int = 1
     """The instance is stepped every ``step_multiple`` base steps, with that longer step."""
+    period_s: float | None = None
+    """If set, the instance's own step in seconds instead: it is stepped every
+    ``round(period_s / base step)`` base steps, and at every base step when that is longer."""
+
+    def multiple_at(self, base_step_s: float) -> int:
+        """How many base steps of ``base_step_s`` one step of this instance spans."""
+        if self.period_s is None:
+            return self.step_multiple
+        return max(1, round(self.period_s / base_step_s))
 
 
 @dataclass
@@ -60,6 +70,9 @@ class SystemDescription:
             if not isinstance(c.step_multiple, int) or c.step_multiple < 1:
                 raise SystemDescriptionError(f"instance '{c.name}': step_multiple must be a whole number >= 1, "
                                    f"got {c.step_multiple!r}")
+            if c.period_s is not None and not (isinstance(c.period_s, int | float) and 0 < c.period_s < math.inf):
+                raise SystemDescriptionError(f"instance '{c.name}': period_s must be a positive number of "
+                                             f"seconds, got {c.period_s!r}")
         for dst, src in self.connections.items():
             for end in (dst, src):
                 instance, _, variable = end.partition(".")
@@ -73,7 +86,8 @@ class SystemDescription:
 
 def _from_dict(raw: dict) -> SystemDescription:
     components = [Component(name=c["name"], fmu=c["fmu"], parameters=dict(c.get("parameters", {})),
-                            step_multiple=c.get("step_multiple", 1)) for c in raw["components"]]
+                            step_multiple=c.get("step_multiple", 1), period_s=c.get("period_s"))
+                  for c in raw["components"]]
     system = SystemDescription(name=raw.get("name", "system"), components=components,
                                connections=dict(raw.get("connections", {})),
                                algebraic_loop=list(raw.get("algebraic_loop", [])),

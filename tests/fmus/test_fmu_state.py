@@ -32,9 +32,9 @@ def test_state_restored_gives_identical_steps(fmu_dir, name):
         fmu.initialize(params, inputs)
         _run(fmu, 0.0, 200, 0.5, outputs)
         state = fmu.slave.getFMUstate()
-        first = _run(fmu, 1.0, 30, 0.05, outputs)
-        fmu.slave.setFMUstate(state)
-        second = _run(fmu, 1.0, 30, 0.05, outputs)
+        first = _run(fmu, 100.0, 30, 0.05, outputs)
+        fmu.slave.setFMUstate(state)  # the FMU's time goes back to 100 s with its state
+        second = _run(fmu, 100.0, 30, 0.05, outputs)
         assert second == first
         fmu.slave.freeFMUstate(state)
 

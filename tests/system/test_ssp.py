@@ -73,7 +73,7 @@ def test_reading_the_ssp_back_gives_the_same_system(vehicle_ssp):
     assert experiment.step_s == 0.02 and experiment.stop_time_s == 1369.0
     assert [c.name for c in system.components] == [c.name for c in original.components]
     def multiples(s):
-        return {c.name: c.step_multiple for c in s.components}
+        return {c.name: c.multiple_at(experiment.step_s) for c in s.components}
 
     assert multiples(system) == multiples(original)
     assert system.connections == original.connections

@@ -1,0 +1,117 @@
+"""The Python half of the FMUs' native runtime (``fmi2_runtime.c``), embedded in it at build.
+
+The C library calls these functions with the GIL held. They load the pythonfmu slave named by
+``resources/slavemodule.txt``, keep ``sys.path`` bounded (one entry per FMU folder, entries of
+vanished folders dropped), turn an exception into a message that says what to do and an FMI status,
+and save and restore the slave's state together with the FMU's time.
+"""
+
+import importlib.util
+import json
+import os
+import sys
+import traceback
+
+FMI2_ERROR, FMI2_FATAL = 3, 4
+_ADDED_PATHS: set = set()
+_MODULES: dict = {}
+"""Slave modules by file path: each FMU folder's module is executed once per process."""
+
+
+def _use_folder(resources: str) -> None:
+    for entry in [p for p in _ADDED_PATHS if not os.path.isdir(p)]:
+        _ADDED_PATHS.discard(entry)
+        while entry in sys.path:
+            sys.path.remove(entry)
+    if resources not in sys.path:
+        sys.path.insert(0, resources)
+        _ADDED_PATHS.add(resources)
+
+
+def _slave_class(module):
+    from pythonfmu import Fmi2Slave
+
+    named = getattr(module, module.__name__.rpartition("_")[2], None)
+    if isinstance(named, type) and issubclass(named, Fmi2Slave):
+        return named
+    for value in vars(module).values():
+        if isinstance(value, type) and issubclass(value, Fmi2Slave) and value.__module__ == module.__name__:
+            return value
+    raise RuntimeError(f"{module.__file__} defines no Fmi2Slave subclass")
+
+
+def create_slave(resources: str, instance_name: str, visible: bool):
+    """A new slave of the FMU whose resources folder is ``resources``."""
+    if not os.path.isdir(resources):
+        raise RuntimeError(f"the FMU's resources folder {resources} does not exist (was the FMU's extraction "
+                           "folder deleted?)")
+    marker = os.path.join(resources, "slavemodule.txt")
+    try:
+        with open(marker, encoding="utf-8") as f:
+            name = f.read().strip()
+    except OSError as exc:
+        raise RuntimeError(f"cannot read {marker} ({exc.strerror}): the FMU's resources folder is incomplete") from None
+    path = os.path.join(resources, f"{name}.py")
+    if not os.path.isfile(path):
+        raise RuntimeError(f"the slave module {path} named by slavemodule.txt is missing: the FMU's resources "
+                           "folder is incomplete")
+    _use_folder(resources)
+    module = _MODULES.get(path)
+    if module is None:
+        unique = f"_fchev_fmu_{abs(hash(path)):x}_{name}"
+        spec = importlib.util.spec_from_file_location(unique, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[unique] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[unique]
+            raise
+        _MODULES[path] = module
+    return _slave_class(module)(instance_name=instance_name, resources=resources, visible=bool(visible))
+
+
+def describe(exc: BaseException, tb) -> tuple:
+    """(FMI status, message) for an exception raised by a slave or by loading it."""
+    version = ".".join(map(str, sys.version_info[:3]))
+    if isinstance(exc, ModuleNotFoundError) and exc.name and exc.name.split(".")[0] in ("numpy", "scipy"):
+        return FMI2_ERROR, (f"{exc.name.split('.')[0]} is not importable by {sys.executable} (Python {version}): "
+                            "pip install numpy scipy for that interpreter, or set FCHEV_FMU_PYTHON to a Python or "
+                            "venv that has them")
+    text = f"{type(exc).__name__}: {exc}"
+    frames = traceback.extract_tb(tb) if tb is not None else []
+    if frames:
+        last = frames[-1]
+        text += f" (in {os.path.basename(last.filename)}, line {last.lineno}, {last.name})"
+    fatal = isinstance(exc, MemoryError | SystemError)
+    return (FMI2_FATAL if fatal else FMI2_ERROR), text
+
+
+def drain_log(queue: list) -> list:
+    """The slave's queued messages as (status, category, text), and the queue emptied."""
+    items = [(int(m.status), str(m.category), str(m.msg)) for m in queue]
+    queue.clear()
+    return items
+
+
+def get_state(slave, time_s: float):
+    return time_s, json.loads(json.dumps(slave._get_fmu_state()))
+
+
+def set_state(slave, state) -> float:
+    time_s, variables = state
+    slave._set_fmu_state(json.loads(json.dumps(variables)))
+    return float(time_s)
+
+
+def state_to_bytes(slave, state) -> bytes:
+    time_s, variables = state
+    return json.dumps({"time_s": time_s, "variables": variables}).encode("utf-8")
+
+
+def state_from_bytes(slave, data: bytes):
+    try:
+        raw = json.loads(data.decode("utf-8"))
+        return float(raw["time_s"]), raw["variables"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"the serialised FMU state is damaged ({exc})") from None
