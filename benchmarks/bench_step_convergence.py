@@ -44,8 +44,9 @@ def main() -> None:
           f"{'H2 %':>8s} {'bus min..max V':>15s} {'claims':>7s}")
     for step in (float(s) for s in args.steps.split(",")):
         system = vehicle_system("udds")
-        result = run_system(system, DEFAULT_OUT, MasterOptions(step_s=step, stop_time_s=args.stop_time,
-                                                               monitor=MONITORED))
+        options = MasterOptions(step_s=step, stop_time_s=args.stop_time, monitor=MONITORED,
+                                output_interval_s=max(step, 0.1))
+        result = run_system(system, DEFAULT_OUT, options)
         err = reference_errors(result.steps, fine.steps, 1e-3)
         claims = evaluate_claims(result.steps)
         v = result.steps["ultracapacitor.v_bus_v"]

@@ -167,8 +167,8 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel")
     parser.add_argument("--algebraic-iterations", type=int, default=1,
                         help="exchanges of the bus's algebraic loop per step (default 1)")
-    parser.add_argument("--output-interval", type=float, default=0.1,
-                        help="interval of timeseries.csv in s (default 0.1)")
+    parser.add_argument("--output-interval", type=float, default=None,
+                        help="interval of timeseries.csv in s (default 0.1, or the step when longer)")
     parser.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                         help="override an FMU parameter (repeatable)")
     parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT,
@@ -325,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--stop-time", type=float, default=None,
                       help="simulated time of each evaluation (default: the full cycle)")
     tune.add_argument("--cycle", default="udds")
-    tune.add_argument("--step", type=float, default=0.02)
+    tune.add_argument("--step", type=float, default=DEFAULT_STEP_S)
     where = tune.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
                        help="local Dask workers (default: one per core; 0: serial, no Dask)")
@@ -341,7 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
     ann = commands.add_parser("train-ann", help="train the ANN EMS from flc runs on the three cycles")
     ann.add_argument("--hidden", type=int, nargs="+", default=[10, 10], help="hidden layer sizes")
     ann.add_argument("--seed", type=int, default=0)
-    ann.add_argument("--step", type=float, default=0.02)
+    ann.add_argument("--step", type=float, default=DEFAULT_STEP_S)
     ann.add_argument("--stop-time", type=float, default=None)
     ann.add_argument("--no-compare", action="store_true", help="skip the ann-vs-flc runs")
     ann.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)

@@ -40,9 +40,13 @@ from orchestrator.system import SystemDescription, SystemDescriptionError
 ALGORITHMS = ("gauss_seidel", "jacobi")
 EMS_PERIOD_S = 0.1
 """The EMS's own step in the vehicle description (``orchestrator/data/vehicle.toml``)."""
-DEFAULT_STEP_S = 0.02
-"""Default communication step: the UDDS runs in under 10 s and its bus voltage stays within
-0.05 V RMS of the exact-bus reference (see benchmarks/bench_vehicle.py)."""
+DEFAULT_STEP_S = 0.2
+"""Default communication step, chosen by the convergence study (benchmarks/bench_step_convergence.py,
+docs/cosimulation.md): against the 1 ms exact-bus reference on UDDS the bus voltage is within
+0.07 V RMS (1.4 V at worst), the battery SOC within 0.03 points and the hydrogen within 0.1 %, and
+every claim holds; the error grows smoothly to 0.12 V RMS at 0.5 s."""
+DEFAULT_OUTPUT_INTERVAL_S = 0.1
+"""All outputs are recorded every 0.1 s, or every step when the step is longer."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,8 @@ class MasterOptions:
     """None: the drive cycle's length (the DriveCycle FMU's DefaultExperiment otherwise)."""
     algorithm: str = "gauss_seidel"
     algebraic_iterations: int = 1
-    output_interval_s: float = 0.1
+    output_interval_s: float | None = None
+    """None: every :data:`DEFAULT_OUTPUT_INTERVAL_S`, or every step when the step is longer."""
     monitor: tuple[str, ...] = ()
     """``instance.variable`` outputs recorded at every step (besides the connected ones, which
     always are); all Real outputs are recorded at the output interval."""
@@ -64,7 +69,7 @@ class MasterOptions:
             raise ValueError(f"unknown algorithm '{self.algorithm}'; valid: {', '.join(ALGORITHMS)}")
         if self.algebraic_iterations < 0:
             raise ValueError("algebraic_iterations must not be negative")
-        if self.output_interval_s < self.step_s:
+        if self.output_interval_s is not None and self.output_interval_s < self.step_s:
             raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
                              f"{self.step_s} s")
         if self.stop_time_s is not None and self.stop_time_s <= 0:
@@ -99,7 +104,13 @@ class RunResult:
 
 
 class _Slot:
-    """One instance: its FMU, buffers and the connections feeding it."""
+    """One instance: its FMU, the value-reference arrays of its calls, and where its outputs live.
+
+    Every Real output of every instance has one place in the co-simulation's shared value buffer
+    (:attr:`CoSimulation.values`); a step's ``fmi2GetReal`` writes straight into that region (or,
+    for a multi-rate instance, into a held copy published at the end of its step), so the
+    connections, the per-step record and the output interval all read the same numbers and no
+    value is fetched twice."""
 
     def __init__(self, name: str, fmu: FmuInstance, step_multiple: int):
         self.name = name
@@ -110,15 +121,10 @@ class _Slot:
                              if v.causality == "output" and v.type == "Real"]
         self.discrete_outputs = [v for v in md.modelVariables
                                  if v.causality == "output" and v.type in ("Integer", "Boolean")]
-        n = len(self.real_outputs)
+        self.n_all = n = len(self.real_outputs)
         self.all_vr = (ctypes.c_uint * n)(*[fmu.vr(v) for v in self.real_outputs])
-        self.all_buf = (ctypes.c_double * n)()
-        self.all_view = np.frombuffer(self.all_buf, dtype=np.float64)
-        self.n_all = n
-        self.hot_outputs: list[str] = []  # read every step: connected or monitored
-        self.inputs: list[tuple[int, _Slot, int]] = []  # (input index, source slot, output index)
+        self.hot_outputs: list[str] = []  # connected or monitored: recorded at every step
         self.in_vr = None
-        self.in_buf = None
         self.n_in = 0
         self.col0 = 0
         raw = fmu.slave._functions  # the ctypes functions themselves: status codes, no wrapper
@@ -126,59 +132,70 @@ class _Slot:
         self._set = raw["fmi2SetReal"]
         self._get = raw["fmi2GetReal"]
         self._step = raw["fmi2DoStep"]
+        self._discrete = [(raw["fmi2GetInteger"] if v.type == "Integer" else raw["fmi2GetBoolean"],
+                           (ctypes.c_uint * 1)(v.valueReference), (ctypes.c_int * 1)())
+                          for v in self.discrete_outputs]
 
     def use_output(self, variable: str) -> int:
-        """Index of ``variable`` among the outputs read every step (added if new)."""
+        """Index of ``variable`` among this instance's Real outputs; marks it as recorded every step."""
         if variable not in self.real_outputs:
             raise SystemDescriptionError(f"'{self.name}.{variable}' is not a Real output of "
                                          f"{self.fmu.path.name}")
         if variable not in self.hot_outputs:
             self.hot_outputs.append(variable)
-        return self.hot_outputs.index(variable)
+        return self.real_outputs.index(variable)
 
-    def freeze_outputs(self) -> None:
-        n = len(self.hot_outputs)
-        self.out_vr = (ctypes.c_uint * n)(*[self.fmu.vr(v) for v in self.hot_outputs])
-        self.out_buf = (ctypes.c_double * n)()
-        self.out_view = np.frombuffer(self.out_buf, dtype=np.float64)
-        self.n_out = n
-        self.held_buf = (ctypes.c_double * n)()
-        self.step_buf = self.out_buf if self.multiple == 1 else self.held_buf
+    def place(self, values, col0: int) -> None:
+        """Put this instance's outputs at ``values[col0:col0 + n_all]``."""
+        self.col0 = col0
+        size = ctypes.sizeof(ctypes.c_double)
+        self.public = (ctypes.c_double * self.n_all).from_buffer(values, col0 * size)
+        self.held = (ctypes.c_double * self.n_all)() if self.multiple > 1 else self.public
         """Where a step's outputs go: held until the end of its step for a multi-rate instance."""
 
-    def bind_inputs(self, names: list[str], sources: list[tuple[_Slot, int]]) -> None:
+    def bind_inputs(self, names: list[str], sources: list[int], values_view: np.ndarray) -> None:
+        """``sources``: the place of each input's source in the shared value buffer."""
         self.n_in = len(names)
         self.in_vr = (ctypes.c_uint * self.n_in)(*[self.fmu.vr(n) for n in names])
         self.in_buf = (ctypes.c_double * self.n_in)()
-        self.inputs = [(k, slot, m) for k, (slot, m) in enumerate(sources)]
+        self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
+        self.src_idx = np.array(sources, dtype=np.intp)
+        self.src_names = names
+        self._values = values_view
 
     def pull(self) -> int:
-        """Inputs from the sources' current outputs, sent to the FMU; the FMI status."""
-        buf = self.in_buf
-        for k, slot, m in self.inputs:
-            buf[k] = slot.out_buf[m]
-        return self._set(self.component, self.in_vr, self.n_in, buf) if self.n_in else 0
+        """Inputs from the sources' published outputs, sent to the FMU; the FMI status."""
+        if not self.n_in:
+            return 0
+        np.take(self._values, self.src_idx, out=self.in_view)
+        return self._set(self.component, self.in_vr, self.n_in, self.in_buf)
 
-    def pull_from(self, ready: set[str]) -> int:
-        """Like :meth:`pull`, for the inputs whose sources are in ``ready`` only."""
-        picked = [(k, slot, m) for k, slot, m in self.inputs if slot.name in ready]
+    def pull_from(self, ready: set[str], owners: list[str]) -> int:
+        """Like :meth:`pull`, for the inputs whose source instance (``owners[k]``) is in ``ready``."""
+        picked = [k for k in range(self.n_in) if owners[k] in ready]
         if not picked:
             return 0
-        vr = (ctypes.c_uint * len(picked))(*[self.in_vr[k] for k, _, _ in picked])
-        values = (ctypes.c_double * len(picked))(*[slot.out_buf[m] for _, slot, m in picked])
+        vr = (ctypes.c_uint * len(picked))(*[self.in_vr[k] for k in picked])
+        values = (ctypes.c_double * len(picked))(*[float(self._values[self.src_idx[k]]) for k in picked])
         return self._set(self.component, vr, len(picked), values)
 
     def read(self) -> int:
-        return self._get(self.component, self.out_vr, self.n_out, self.out_buf) if self.n_out else 0
+        """All Real outputs into the shared buffer."""
+        return self._get(self.component, self.all_vr, self.n_all, self.public)
 
     def read_step(self) -> int:
-        return self._get(self.component, self.out_vr, self.n_out, self.step_buf) if self.n_out else 0
+        return self._get(self.component, self.all_vr, self.n_all, self.held)
 
     def publish_held(self) -> None:
-        ctypes.memmove(self.out_buf, self.held_buf, ctypes.sizeof(self.out_buf))
+        ctypes.memmove(self.public, self.held, ctypes.sizeof(self.public))
 
-    def read_all(self) -> int:
-        return self._get(self.component, self.all_vr, self.n_all, self.all_buf)
+    def read_discrete(self) -> tuple[int, list[float]]:
+        """The Integer and Boolean outputs (worst status, values)."""
+        worst, values = 0, []
+        for get, vr, buf in self._discrete:
+            worst = max(worst, get(self.component, vr, 1, buf))
+            values.append(float(buf[0]))
+        return worst, values
 
 
 class CoSimulation:
@@ -224,16 +241,21 @@ class CoSimulation:
             per_dst[instance][1].append(self._source(src))
         for ref in self.options.monitor:
             self._source(ref)
-        for slot in self.slots:
-            slot.freeze_outputs()
-        for slot in self.slots:
-            slot.bind_inputs(*per_dst[slot.name])
-        loop = set(self.system.algebraic_loop)
-        self._loop = [s for s in self.slots if s.name in loop]
+        total = sum(slot.n_all for slot in self.slots)
+        self.values = (ctypes.c_double * max(total, 1))()
+        self.values_view = np.frombuffer(self.values, dtype=np.float64)
         col = 0
         for slot in self.slots:
-            slot.col0 = col
-            col += slot.n_out
+            slot.place(self.values, col)
+            col += slot.n_all
+        for slot in self.slots:
+            names, sources = per_dst[slot.name]
+            slot.bind_inputs(names, [src.col0 + k for src, k in sources], self.values_view)
+            slot.src_owners = [src.name for src, _ in sources]
+        self.hot_idx = np.array([slot.col0 + slot.real_outputs.index(v) for slot in self.slots
+                                 for v in slot.hot_outputs], dtype=np.intp)
+        loop = set(self.system.algebraic_loop)
+        self._loop = [s for s in self.slots if s.name in loop]
 
     # -- set-up -------------------------------------------------------------------------------
     def initialize(self, start_time_s: float = 0.0) -> None:
@@ -243,7 +265,7 @@ class CoSimulation:
             slot.fmu.enter_initialization(self.system.component(slot.name).parameters, start_time_s)
         ready: set[str] = set()
         for slot in self._init_order():
-            self._check(slot, slot.pull_from(ready), "fmi2SetReal", start_time_s)
+            self._check(slot, slot.pull_from(ready, slot.src_owners), "fmi2SetReal", start_time_s)
             slot.fmu.exit_initialization(start_time_s)
             self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
             ready.add(slot.name)
@@ -256,10 +278,9 @@ class CoSimulation:
         """Sources before the instances that read them, as far as the connections allow."""
         remaining, done, order = list(self.slots), set(), []
         while remaining:
-            ready = [s for s in remaining if all(src.name in done or src is s
-                                                 for _, src, _ in s.inputs)]
+            ready = [s for s in remaining if all(src in done or src == s.name for src in s.src_owners)]
             pick = ready[0] if ready else min(remaining, key=lambda s: sum(
-                src.name not in done for _, src, _ in s.inputs))
+                src not in done for src in s.src_owners))
             order.append(pick)
             done.add(pick.name)
             remaining.remove(pick)
@@ -270,8 +291,8 @@ class CoSimulation:
             return self.options.stop_time_s
         cycle = self._by_name.get("drive_cycle")
         if cycle is not None and "cycle_duration_s" in cycle.real_outputs:
-            cycle.read_all()
-            return float(cycle.all_buf[cycle.real_outputs.index("cycle_duration_s")])
+            cycle.read()
+            return float(cycle.public[cycle.real_outputs.index("cycle_duration_s")])
         experiment = self.slots[0].fmu.model_description.defaultExperiment
         if experiment is None or experiment.stopTime is None:
             raise MasterError("no stop time: give one")
@@ -284,7 +305,8 @@ class CoSimulation:
         h = opts.step_s
         stop = self.stop_time()
         n_steps = int(round(stop / h))
-        every = max(1, int(round(opts.output_interval_s / h)))
+        interval = opts.output_interval_s if opts.output_interval_s is not None else max(h, DEFAULT_OUTPUT_INTERVAL_S)
+        every = max(1, int(round(interval / h)))
         hot = [f"{s.name}.{v}" for s in self.slots for v in s.hot_outputs]
         columns = [f"{s.name}.{v}" for s in self.slots for v in s.real_outputs]
         discrete = [f"{s.name}.{v.name}" for s in self.slots for v in s.discrete_outputs]
@@ -292,7 +314,7 @@ class CoSimulation:
         started = time.perf_counter()
         error = None
         self._record(rec, 0, 0.0)
-        self._record_interval(rec, 0.0)
+        self._record_interval(rec, 0.0, every)
         slots, loop = self.slots, self._loop
         multi_rate = [s for s in slots if s.multiple > 1]
         jacobi = opts.algorithm == "jacobi"
@@ -328,7 +350,7 @@ class CoSimulation:
                             check(slot, status, "fmi2GetReal", t + h)
                 self._record(rec, k + 1, t + h)
                 if (k + 1) % every == 0:
-                    self._record_interval(rec, t + h)
+                    self._record_interval(rec, t + h, every)
         except MasterError as exc:
             error = str(exc)
             failure = exc
@@ -354,21 +376,18 @@ class CoSimulation:
 
     def _record(self, rec: Recorder, row: int, t: float) -> None:
         rec.time[row] = t
-        line = rec.real[row]
-        for slot in self.slots:
-            line[slot.col0:slot.col0 + slot.n_out] = slot.out_view
+        np.take(self.values_view, self.hot_idx, out=rec.real[row])
         rec.rows = row + 1
 
-    def _record_interval(self, rec: Recorder, t: float) -> None:
-        """All Real outputs, then the Integer and Boolean ones, at the output interval."""
-        values = []
+    def _record_interval(self, rec: Recorder, t: float, every: int) -> None:
+        """All Real outputs (the step's own reads), then the Integer and Boolean ones."""
+        values = list(self.values_view)
         for slot in self.slots:
-            if (status := slot.read_all()) > 1:
-                self._check(slot, status, "fmi2GetReal", t)
-            values.extend(slot.all_view)
-        for slot in self.slots:
-            for var in slot.discrete_outputs:
-                values.append(float(slot.fmu.get(var.name)))
+            if slot.discrete_outputs:
+                status, discrete = slot.read_discrete()
+                if status > 1:
+                    self._check(slot, status, "fmi2GetInteger/fmi2GetBoolean", t)
+                values.extend(discrete)
         rec.record_interval(t, values)
 
     def free(self) -> None:

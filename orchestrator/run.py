@@ -47,7 +47,8 @@ class RunConfig:
     stop_time_s: float | None = None
     algorithm: str = "gauss_seidel"
     algebraic_iterations: int = 1
-    output_interval_s: float = 0.1
+    output_interval_s: float | None = None
+    """None: the master's default (0.1 s, or the step when that is longer)."""
     overrides: dict = field(default_factory=dict)
     fmu_dir: Path = DEFAULT_OUT
     reference: bool = False

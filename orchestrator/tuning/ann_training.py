@@ -21,7 +21,7 @@ from components.ems.ann import train
 from components.ems.fuzzy import default_surface
 from orchestrator.claims import MONITORED, evaluate_claims
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
-from orchestrator.master import MasterOptions, run_system
+from orchestrator.master import DEFAULT_STEP_S, MasterOptions, run_system
 from orchestrator.system import vehicle_system
 
 CYCLES = ("udds", "ftp", "occ")
@@ -43,7 +43,7 @@ def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, 
                                                      output_interval_s=1.0))
 
 
-def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = 0.02, stop_time_s=None,
+def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAULT_STEP_S, stop_time_s=None,
               hidden=(10, 10), seed: int = 0, compare: bool = True, log=print) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(fmu_dir)

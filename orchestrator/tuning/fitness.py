@@ -23,7 +23,7 @@ import numpy as np
 
 from orchestrator.claims import MONITORED
 from orchestrator.fmu_build import ensure_built
-from orchestrator.master import MasterError, MasterOptions, run_system
+from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
 from orchestrator.system import vehicle_system
 
 LOOP_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a")
@@ -34,7 +34,7 @@ class FitnessSetup:
     battery_control: str
     cycle: str = "udds"
     stop_time_s: float | None = None
-    step_s: float = 0.02
+    step_s: float = DEFAULT_STEP_S
     fmu_dir: str | None = None
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
+from orchestrator.master import DEFAULT_STEP_S
 from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
@@ -31,7 +32,7 @@ class TuneConfig:
     seed: int = 0
     cycle: str = "udds"
     stop_time_s: float | None = None
-    step_s: float = 0.02
+    step_s: float = DEFAULT_STEP_S
     workers: int | None = None
     """0: serial in this process; None: a local Dask cluster with one worker per core."""
     scheduler: str | None = None
