@@ -36,9 +36,12 @@ def available_fmus() -> list[str]:
 
 
 def _stage_resources(staging: Path) -> list[Path]:
+    from components.ems.fuzzy import write_surface_cache
+
     components = staging / "components"
     shutil.copytree(COMPONENTS_SOURCE, components,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz"))
+    write_surface_cache(components / "data" / "ems_fuzzy.toml")  # the EMS then starts without tabulating
     cycles = staging / "cycles"
     shutil.copytree(CYCLES_SOURCE, cycles)
     support = staging / "fmu_support.py"

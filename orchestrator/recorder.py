@@ -54,7 +54,7 @@ class Recorder:
         out_dir.mkdir(parents=True, exist_ok=True)
         frame = self.frame()
         csv = out_dir / "timeseries.csv"
-        frame.to_csv(csv, index=False, float_format="%.9g")
+        write_csv(frame, csv)
         parquet = out_dir / "timeseries.parquet"
         frame.to_parquet(parquet, index=False)
         mat = out_dir / "timeseries.mat"
@@ -62,6 +62,18 @@ class Recorder:
         steps = out_dir / "steps.parquet"
         self.steps().to_parquet(steps, index=False)
         return [csv, parquet, mat, steps]
+
+
+def write_csv(frame: pd.DataFrame, path: Path) -> None:
+    """CSV with a plain header line and every value at full precision (shortest round-trip form),
+    written by Arrow's C++ writer: a tenth of pandas' time for a UDDS run."""
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    with open(path, "wb") as f:
+        f.write((",".join(frame.columns) + "\n").encode("utf-8"))
+        pa_csv.write_csv(pa.Table.from_pandas(frame, preserve_index=False), f,
+                         pa_csv.WriteOptions(include_header=False))
 
 
 def write_mat(frame: pd.DataFrame, path: Path) -> None:

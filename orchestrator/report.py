@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 import tomllib
+import traceback
 from importlib import resources
 from pathlib import Path
 
@@ -85,6 +88,10 @@ def table_markdown(values: dict, thesis: dict | None) -> str:
     return "\n".join(lines)
 
 
+FIGURE_NAMES = ("power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
+                "converter_currents.png", "hydrogen.png")
+
+
 def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
     """The figures of thesis Figures IV-20...IV-44 for this run, as PNG."""
     import matplotlib
@@ -118,21 +125,55 @@ def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
             ("H2 used (g)", frame["fuel_cell.h2_used_g"])]),
     ]
     paths = []
+    # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
+    # placing legends by "best" (a scan of every point) were most of the drawing time
+    fig, ax = plt.subplots(figsize=(10, 4))
+    fig.subplots_adjust(left=0.07, right=0.985, top=0.91, bottom=0.12)
     for name, title, ylabel, series in specs:
-        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.clear()
         for label, values in series:
             ax.plot(t, values, label=label, linewidth=0.8)
         ax.set_title(title)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
+        ax.legend(loc="upper right", fontsize=8)
         path = out_dir / name
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         paths.append(path)
+    plt.close(fig)
+    assert [p.name for p in paths] == list(FIGURE_NAMES)
     return paths
+
+
+def start_figures(frame: pd.DataFrame, out_dir: Path):
+    """Draw the figures in a forked child process while this one writes the other outputs.
+
+    Returns a function that waits for the child and gives the figures' paths (or raises if drawing
+    failed). Where ``fork`` is not available the figures are drawn here, before returning."""
+    if not hasattr(os, "fork"):
+        paths = figures(frame, out_dir)
+        return lambda: paths
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child draws and leaves at once, running nothing of the parent's at exit
+        code = 1
+        try:
+            figures(frame, out_dir)
+            code = 0
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            os._exit(code)
+
+    def wait() -> list[Path]:
+        _, status = os.waitpid(pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise RuntimeError(f"drawing the figures into {out_dir} failed (exit status {status})")
+        return [out_dir / name for name in FIGURE_NAMES]
+
+    return wait
 
 
 def write_summary(out_dir: Path, summary: dict) -> Path:

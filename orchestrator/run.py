@@ -13,8 +13,8 @@ from orchestrator.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
 from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
 from orchestrator.report import (
-    figures,
     report_markdown,
+    start_figures,
     table_values,
     thesis_values,
     write_summary,
@@ -135,8 +135,14 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
     if result is None:
         write_summary(out_dir, summary)
         raise RunFailed(error)
-    result.recorder.write(out_dir)
     steps = result.steps
+    draw = start_figures(result.frame, out_dir) if len(steps) > 1 else None  # in parallel with the writing
+    try:
+        result.recorder.write(out_dir)
+    except BaseException:
+        if draw is not None:
+            draw()
+        raise
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
@@ -149,7 +155,7 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
                                 record_every=max(1, round(0.01 / config.reference_step_s)))
             summary["reference_error"] = reference_errors(steps, ref.steps, config.reference_step_s)
             summary["reference_wall_time_s"] = ref.wall_time_s
-        names = [p.name for p in figures(result.frame, out_dir)]
+        names = [p.name for p in draw()]
         thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower())
         summary["thesis_table"] = thesis["table"] if thesis else None
         (out_dir / "report.md").write_text(report_markdown(summary, thesis, names))

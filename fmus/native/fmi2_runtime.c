@@ -278,16 +278,18 @@ static int find_loaded_libpython(struct dl_phdr_info *info, size_t size, void *d
 }
 
 /* The interpreter already in the process: the host's own (a Python host), or one that another FMU
- * of this project started. */
-static void *interpreter_in_process(void)
+ * of this project started. Sets *handle for dlsym (RTLD_DEFAULT is a null pointer). */
+static int interpreter_in_process(void **handle)
 {
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized"))
-        return RTLD_DEFAULT;
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
+        *handle = RTLD_DEFAULT;
+        return 1;
+    }
     char path[4096] = "";
     dl_iterate_phdr(find_loaded_libpython, path); /* a libpython loaded RTLD_LOCAL */
     if (path[0])
-        return dlopen(path, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL);
-    return NULL;
+        *handle = dlopen(path, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL);
+    return path[0] && *handle;
 }
 
 typedef struct {
@@ -454,8 +456,9 @@ static int bind_python(const char *resources, char *why, size_t n)
         return 1;
     }
     int ok = 0;
-    void *handle = interpreter_in_process();
-    if (handle && resolve(handle, why, n) && py.Py_IsInitialized()) {
+    void *handle = NULL;
+    int in_process = interpreter_in_process(&handle);
+    if (in_process && resolve(handle, why, n) && py.Py_IsInitialized()) {
         int major = 0, minor = 0;
         const char *version = py.Py_GetVersion();
         sscanf(version, "%d.%d", &major, &minor);
@@ -465,7 +468,7 @@ static int bind_python(const char *resources, char *why, size_t n)
         else
             snprintf(why, n, "this process runs Python %s; the FMU needs Python 3.%d or newer (run it in a "
                      "newer Python host)", py.version, MIN_PY_MINOR);
-    } else if (handle && !py.Py_IsInitialized) {
+    } else if (in_process && !py.Py_IsInitialized) {
         /* symbols of a Python found but incomplete: `why` says which */
     } else {
         char tried[8192] = "";

@@ -26,8 +26,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
+from components.numerics import bracketed_root
 from components.parameters import (
     ParameterError,
     dataclass_from_table,
@@ -130,7 +130,7 @@ def extract_constants(ds: BatteryDatasheet) -> BatteryConstants:
     try:
         if not (margin(lam_low) < 0 < margin(lam_high)):
             raise ValueError
-        lam_exact = brentq(margin, lam_low, lam_high, xtol=1e-10)
+        lam_exact = bracketed_root(margin, lam_low, lam_high, xtol=1e-10)
     except (ValueError, np.linalg.LinAlgError):
         raise ParameterError("q_rated_ah", "no maximum capacity between 1x and 3x the rated "
                              f"capacity brings the voltage at {ds.q_rated_ah} Ah down to the "

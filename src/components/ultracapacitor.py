@@ -24,14 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy.optimize import brentq
-
 from components.constants import (
     AVOGADRO_PER_MOL,
     FARADAY_C_PER_MOL,
     GAS_CONSTANT_J_PER_MOL_K,
     ZERO_CELSIUS_K,
 )
+from components.numerics import bracketed_root
 from components.parameters import (
     ParameterError,
     dataclass_from_table,
@@ -119,7 +118,7 @@ def charge_at_voltage(c: UltracapacitorConstants, v_oc_v: float) -> float:
     if v_oc_v <= 0:
         return 0.0
     upper = v_oc_v / c.alpha_v_per_c
-    return brentq(lambda q: open_circuit_voltage(c, q) - v_oc_v, 0.0, upper, xtol=1e-10)
+    return bracketed_root(lambda q: open_circuit_voltage(c, q) - v_oc_v, 0.0, upper, xtol=1e-10)
 
 
 @dataclass(slots=True)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import bisect
 import functools
+import hashlib
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -125,18 +126,25 @@ class MamdaniSystem:
         return float(self.centroid(np.array([[s[t] for t in self._out_terms]]))[0])
 
 
+GRID_SOC, GRID_LOAD_W, GRID_OUTPUT_W = 0.01, 5.0, 2
+"""The surface's grid: SOC step (1), load step (W), centroid output step (W)."""
+SURFACE_FORMAT = 1
+
+
 def _trapezoids(section: dict) -> dict[str, Trapezoid]:
     return {name: Trapezoid(*map(float, points)) for name, points in section.items()
             if name != "range"}
 
 
-def load_system(path: str | Path | None = None) -> MamdaniSystem:
-    """The EMS fuzzy system from its data file (default: the shipped ``ems_fuzzy.toml``)."""
+def _system_text(path: str | Path | None) -> str:
     if path is None:
-        text = resources.files("components.data").joinpath(DATA_FILE).read_text(encoding="utf-8")
-    else:
-        text = Path(path).read_text(encoding="utf-8")
-    raw = tomllib.loads(text)
+        return resources.files("components.data").joinpath(DATA_FILE).read_text(encoding="utf-8")
+    return Path(path).read_text(encoding="utf-8")
+
+
+def load_system(path: str | Path | None = None, text: str | None = None) -> MamdaniSystem:
+    """The EMS fuzzy system from its data file (default: the shipped ``ems_fuzzy.toml``)."""
+    raw = tomllib.loads(text if text is not None else _system_text(path))
     soc, load = raw["inputs"]["soc"], raw["inputs"]["p_load_w"]
     out = raw["output"]["p_fc_w"]
     return MamdaniSystem(
@@ -166,9 +174,14 @@ class FuzzySurface:
     grid points with the same degrees (the plateaus of the sets) share one centroid, so only the
     distinct pairs (membership row of input 1, membership row of input 2) are evaluated."""
 
-    def __init__(self, system: MamdaniSystem, step1: float = 0.01, step2: float = 5.0,
-                 output_step: int = 2):
+    def __init__(self, system: MamdaniSystem, step1: float = GRID_SOC, step2: float = GRID_LOAD_W,
+                 output_step: int = GRID_OUTPUT_W, table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
         self.system = system
+        if table is not None:  # a surface tabulated before (see surface_cache_file)
+            self.x1, self.x2, self.table = table
+            self.unique_evaluations = 0
+            self._lists()
+            return
         self.x1 = _axis(system.input1, step1)
         self.x2 = _axis(system.input2, step2)
         names1, names2 = list(system.input1.terms), list(system.input2.terms)
@@ -187,6 +200,9 @@ class FuzzySurface:
                                  for k in range(0, len(flat), 512)])
         self.unique_evaluations = values.size
         self.table = values.reshape(len(rows1), len(rows2))[inv1.ravel()[:, None], inv2.ravel()[None, :]]
+        self._lists()
+
+    def _lists(self) -> None:
         self._x1 = self.x1.tolist()
         self._x2 = self.x2.tolist()
         self._rows = self.table.tolist()
@@ -204,9 +220,42 @@ class FuzzySurface:
                 + tx * ((1 - ty) * r1[j] + ty * r1[j + 1]))
 
 
+def surface_key(text: str) -> str:
+    """What a tabulated surface depends on: the sets and rules (the data file's text), the grid and
+    this format's version."""
+    grid = f"{SURFACE_FORMAT}|{GRID_SOC}|{GRID_LOAD_W}|{GRID_OUTPUT_W}|"
+    return hashlib.sha256((grid + text).encode("utf-8")).hexdigest()
+
+
+def surface_cache_file(rules_path: str | Path) -> Path:
+    """Where the tabulated surface of a rules file is kept: beside it (the FMU build writes the one
+    of the shipped rules into the FMU, so an EMS instance does not tabulate it again)."""
+    path = Path(rules_path)
+    return path.with_name(path.stem + ".surface.npz")
+
+
+def write_surface_cache(rules_path: str | Path) -> Path:
+    text = Path(rules_path).read_text(encoding="utf-8")
+    surface = FuzzySurface(load_system(text=text))
+    target = surface_cache_file(rules_path)
+    np.savez_compressed(target, key=np.array(surface_key(text)), x1=surface.x1, x2=surface.x2, table=surface.table)
+    return target
+
+
 @functools.lru_cache(maxsize=8)
 def _cached_surface(path: str | None) -> FuzzySurface:
-    return FuzzySurface(load_system(path))
+    text = _system_text(path)
+    system = load_system(text=text)
+    if path is not None:
+        cache = surface_cache_file(path)
+        if cache.is_file():
+            try:
+                with np.load(cache) as data:
+                    if str(data["key"]) == surface_key(text):
+                        return FuzzySurface(system, table=(data["x1"], data["x2"], data["table"]))
+            except (OSError, KeyError, ValueError):
+                pass  # a damaged cache is rebuilt below
+    return FuzzySurface(system)
 
 
 def default_surface(path: str | Path | None = None) -> FuzzySurface:
