@@ -1,79 +1,134 @@
-"""Speed and accuracy of the vehicle co-simulation.
+"""Speed and accuracy of the vehicle co-simulation at the default step.
 
-    python benchmarks/bench_vehicle.py [--quick]
+    python benchmarks/bench_vehicle.py [--repeats N] [--skip-libcosim]
 
-Prints: the wall time and real-time factor of the UDDS, FTP and OCC co-simulations at the default
-step; the ratio of each co-simulation's wall time to the in-process model's (the same component
-code without FMI) at the same step, measured in the same process; the error of the UDDS
-co-simulation against the fine-step (1 ms) in-process reference at 1, 5, 10 and 20 ms; and where
-the time of one co-simulation goes (a profile of the top functions).
+Prints, all measured in this one run (these machines are noisy: compare the ratios):
+
+- the whole ``python -m orchestrator run --cycle udds`` command (a fresh process: imports, FMU
+  set-up, the run, every output file and figure), median and spread over ``--repeats`` runs;
+- the UDDS stepping loop (median and spread), its real-time factor, and the same loop with the
+  machine's other core kept busy (a second process spinning), to show no thread pool is in the step;
+- the in-process model (the same component code without FMI) at the same step, and the ratio;
+- libcosim on the exported SSP at the same step (loop only, in a child process), and the ratio;
+- FTP and OCC: loop time per simulated second against UDDS's (linear scaling), and the peak memory
+  of a whole FTP command;
+- the error at the default step against the 1 ms exact-bus reference (bus RMS and largest, SOC,
+  hydrogen) and whether every claim holds.
+
 OCC needs ADVISOR's CYC_OCC.mat on FCHEV_CYCLE_PATH (it defaults to ../shared/cycles here).
 """
 
 from __future__ import annotations
 
 import argparse
-import cProfile
-import io
+import multiprocessing
 import os
-import pstats
+import resource
+import statistics
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
-from orchestrator.claims import MONITORED  # noqa: E402
+from orchestrator.claims import MONITORED, evaluate_claims  # noqa: E402
 from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
-from orchestrator.master import MasterOptions, run_system  # noqa: E402
+from orchestrator.master import DEFAULT_STEP_S, MasterOptions, run_system  # noqa: E402
 from orchestrator.reference import run_reference  # noqa: E402
 from orchestrator.run import reference_errors  # noqa: E402
 from orchestrator.system import vehicle_system  # noqa: E402
 
-STEP_S = 0.02  # the command line's default communication step
 
-
-def cosim(cycle: str, step: float, stop: float | None = None):
-    return run_system(vehicle_system(cycle), DEFAULT_OUT, MasterOptions(step_s=step, stop_time_s=stop,
+def cosim(cycle: str, stop: float | None = None):
+    return run_system(vehicle_system(cycle), DEFAULT_OUT, MasterOptions(step_s=DEFAULT_STEP_S, stop_time_s=stop,
                                                                          monitor=MONITORED))
+
+
+def whole_command(cycle: str, out: Path) -> tuple[float, int]:
+    """Wall time (s) of one ``run`` command in a fresh process, and the largest peak resident memory
+    (MB) of the children run so far (run FTP, the longest, first to read its own)."""
+    started = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--cycle", cycle, "--out", str(out)],
+                          capture_output=True, text=True, cwd=REPO)
+    wall = time.perf_counter() - started
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr[-2000:])
+    return wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss // 1024
+
+
+def spin(stop_at: float) -> None:
+    while time.perf_counter() < stop_at:
+        pass
+
+
+def spread(values: list[float]) -> str:
+    return f"median {statistics.median(values):.2f} s (min {min(values):.2f}, max {max(values):.2f}, n={len(values)})"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="first 300 s of each cycle only")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--skip-libcosim", action="store_true")
     args = parser.parse_args()
-    stop = 300.0 if args.quick else None
     ensure_built(DEFAULT_OUT)
+    print(f"default step {DEFAULT_STEP_S} s, Gauss-Seidel with one bus exchange; {os.cpu_count()} cores")
 
-    print(f"co-simulation at the default step {STEP_S * 1e3:g} ms (Gauss-Seidel, 1 algebraic exchange)")
-    print(f"{'cycle':6s} {'sim s':>7s} {'co-sim s':>9s} {'RTF':>6s} {'in-process s':>13s} {'ratio':>6s}")
-    for cycle in ("udds", "ftp", "occ"):
-        result = cosim(cycle, STEP_S, stop)
-        ref = run_reference(vehicle_system(cycle), STEP_S, result.stop_time_s)
-        print(f"{cycle:6s} {result.stop_time_s:7.0f} {result.wall_time_s:9.2f} "
-              f"{result.stop_time_s / result.wall_time_s:6.0f} {ref.wall_time_s:13.2f} "
-              f"{result.wall_time_s / ref.wall_time_s:6.2f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        ftp_wall, ftp_peak_mb = whole_command("ftp", Path(tmp) / "ftp")
+        print(f"whole 'run --cycle ftp' command: {ftp_wall:.2f} s, peak memory {ftp_peak_mb} MB")
+        walls = [whole_command("udds", Path(tmp) / f"udds{k}")[0] for k in range(args.repeats)]
+        print(f"whole 'run --cycle udds' command: {spread(walls)}")
 
-    print("\nUDDS error against the in-process reference at 1 ms (exact bus)")
+    loops = [cosim("udds") for _ in range(args.repeats)]
+    loop = statistics.median(r.wall_time_s for r in loops)
+    stop = loops[0].stop_time_s
+    print(f"UDDS stepping loop: {spread([r.wall_time_s for r in loops])}, real-time factor {stop / loop:.0f}, "
+          f"{1e6 * loop * DEFAULT_STEP_S / stop:.0f} us per step")
+
+    busy = multiprocessing.get_context("fork").Process(target=spin, args=(time.perf_counter() + 60.0,))
+    busy.start()
+    try:
+        loaded = statistics.median(cosim("udds").wall_time_s for _ in range(3))
+    finally:
+        busy.terminate()
+        busy.join()
+    print(f"UDDS stepping loop with the other core busy: {loaded:.2f} s (x{loaded / loop:.2f} the quiet loop)")
+
+    ref = statistics.median(run_reference(vehicle_system("udds"), DEFAULT_STEP_S, stop).wall_time_s
+                            for _ in range(3))
+    print(f"in-process model at the same step: {ref:.2f} s; co-simulation / in-process = {loop / ref:.2f}")
+
+    if not args.skip_libcosim:
+        from orchestrator.libcosim_master import run_ssp_isolated
+        from orchestrator.ssp import write_ssp
+
+        with tempfile.TemporaryDirectory() as tmp:
+            ssp = write_ssp(vehicle_system("udds"), DEFAULT_OUT, Path(tmp) / "vehicle.ssp", DEFAULT_STEP_S, stop)
+            lib = run_ssp_isolated(ssp, stop, ())
+        print(f"libcosim, same SSP and step, nothing observed: {lib.wall_time_s:.2f} s; libcosim / ours = "
+              f"{lib.wall_time_s / loop:.1f}")
+
+    for cycle in ("ftp", "occ"):
+        try:
+            result = cosim(cycle)
+        except Exception as exc:  # OCC needs ADVISOR's file
+            print(f"{cycle}: not run ({exc})")
+            continue
+        per_s = result.wall_time_s / result.stop_time_s
+        print(f"{cycle}: {result.stop_time_s:.0f} s simulated in {result.wall_time_s:.2f} s; loop per simulated "
+              f"second x{per_s / (loop / stop):.2f} UDDS's")
+
     fine = run_reference(vehicle_system("udds"), 1e-3, stop, record_every=10)
-    print(f"  reference: {fine.wall_time_s:.1f} s wall")
-    print(f"{'step ms':>8s} {'wall s':>7s} {'v_bus max V':>12s} {'v_bus RMS V':>12s} {'SOC max pp':>11s} "
-          f"{'H2 %':>8s}")
-    for step in (0.001, 0.005, 0.01, 0.02):
-        result = cosim("udds", step, stop)
-        err = reference_errors(result.steps, fine.steps, 1e-3)
-        print(f"{step * 1e3:8g} {result.wall_time_s:7.2f} {err['v_bus_max_v']:12.3f} {err['v_bus_rms_v']:12.4f} "
-              f"{err['soc_bat_max_pp']:11.4f} {100 * err['h2_relative']:8.4f}")
-
-    print("\nwhere the time goes (UDDS, 300 s at the default step, cProfile, top 15 by own time)")
-    profiler = cProfile.Profile()
-    profiler.enable()
-    cosim("udds", STEP_S, 300.0)
-    profiler.disable()
-    text = io.StringIO()
-    pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(15)
-    print("\n".join(line for line in text.getvalue().splitlines() if line.strip())[:6000])
+    err = reference_errors(loops[0].steps, fine.steps, 1e-3)
+    claims = evaluate_claims(loops[0].steps)
+    print(f"error against the 1 ms exact-bus reference ({fine.wall_time_s:.0f} s to compute): bus RMS "
+          f"{err['v_bus_rms_v']:.3f} V, largest {err['v_bus_max_v']:.2f} V; SOC {err['soc_bat_max_pp']:.3f} pp; "
+          f"H2 {100 * err['h2_relative']:+.3f} %; claims {sum(c.holds for c in claims)}/{len(claims)} hold")
+    print(f"this process's peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024} MB")
 
 
 if __name__ == "__main__":
