@@ -458,18 +458,23 @@ static int bind_python(const char *resources, char *why, size_t n)
     int ok = 0;
     void *handle = NULL;
     int in_process = interpreter_in_process(&handle);
-    if (in_process && resolve(handle, why, n) && py.Py_IsInitialized()) {
+    if (in_process) {
+        /* a Python is in this process: use it or fail, never load a second one beside it */
+        const char *(*get_version)(void) = (const char *(*)(void))dlsym(handle, "Py_GetVersion");
+        const char *version = get_version ? get_version() : "unknown";
         int major = 0, minor = 0;
-        const char *version = py.Py_GetVersion();
         sscanf(version, "%d.%d", &major, &minor);
         snprintf(py.version, sizeof py.version, "%.*s", (int)strcspn(version, " "), version);
-        if (major == 3 && minor >= MIN_PY_MINOR)
-            ok = 1;
-        else
+        if (major != 3 || minor < MIN_PY_MINOR)
             snprintf(why, n, "this process runs Python %s; the FMU needs Python 3.%d or newer (run it in a "
                      "newer Python host)", py.version, MIN_PY_MINOR);
-    } else if (in_process && !py.Py_IsInitialized) {
-        /* symbols of a Python found but incomplete: `why` says which */
+        else if (!resolve(handle, why, n))
+            ; /* `why` names the missing function */
+        else if (!py.Py_IsInitialized())
+            snprintf(why, n, "a libpython %s is loaded in this process but not initialised; the FMU uses the "
+                     "interpreter of its host and will not start a second one", py.version);
+        else
+            ok = 1;
     } else {
         char tried[8192] = "";
         const char *env = getenv("FCHEV_FMU_PYTHON");
@@ -836,6 +841,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     if (!bind_python(c->resources, why, sizeof why)) {
         logf_cb(functions, name, "fmi2Instantiate: %s", why);
         return NULL; /* c is left allocated: it never reached the host */
+    }
+    if (loggingOn) {
+        char text[4400];
+        if (py.owned)
+            snprintf(text, sizeof text, "Python %s started by this FMU's runtime from %s", py.version, py.executable);
+        else
+            snprintf(text, sizeof text, "Python %s, already running in this process", py.version);
+        send_log(functions, name, fmi2OK, "logAll", text);
     }
     PyGILState_STATE g = py.PyGILState_Ensure();
     int ok = create_slave(c);

@@ -1,8 +1,12 @@
 /* A minimal FMI 2.0 co-simulation host in C, for the tests: it loads an FMU's extracted library
  * with dlopen(RTLD_NOW | RTLD_LOCAL), instantiates, initialises, sets one input, steps and prints
- * one output, then the load time (dlopen + fmi2Instantiate, s).
+ * one output, then the load time (dlopen + fmi2Instantiate, s). It leaves through a normal return
+ * from main, so the process's exit handlers and library destructors all run.
  *
- *   c_host LIBRARY GUID RESOURCE_URI INPUT_VR INPUT_VALUE OUTPUT_VR STEPS STEP_S */
+ *   c_host LIBRARY GUID RESOURCE_URI INPUT_VR INPUT_VALUE OUTPUT_VR STEPS STEP_S
+ *
+ * Environment: C_HOST_FREE=0 skips fmi2Terminate/fmi2FreeInstance before exit; C_HOST_LOGGING=1
+ * instantiates with loggingOn (default off: errors must reach the logger anyway). */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -75,7 +79,8 @@ int main(int argc, char **argv)
     void (*free_instance)(fmi2Component) = load(lib, "fmi2FreeInstance");
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = instantiate("c_host", 1, argv[2], argv[3], &callbacks, 0, 0);
+    const char *logging = getenv("C_HOST_LOGGING"), *do_free = getenv("C_HOST_FREE");
+    fmi2Component c = instantiate("c_host", 1, argv[2], argv[3], &callbacks, 0, logging && *logging == '1');
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 5;
@@ -91,9 +96,10 @@ int main(int argc, char **argv)
             return 7;
     if (get_real(c, &out_vr, 1, &out_value) > 1)
         return 8;
-    terminate(c);
-    free_instance(c);
+    if (!do_free || *do_free != '0') {
+        terminate(c);
+        free_instance(c);
+    }
     printf("%.10g %.6f\n", out_value, load_s);
-    fflush(stdout);
-    _exit(0); /* no interpreter teardown at exit: the host owns no Python state */
+    return 0;
 }

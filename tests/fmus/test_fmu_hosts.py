@@ -1,0 +1,266 @@
+"""The FMUs in the hosts a colleague on another machine has: Python 3.11, 3.12 and 3.13 processes
+(fmpy), one where the building interpreter's libpython is hidden, C hosts with a plain environment,
+a C host that exits without freeing, a Python without numpy and a Python 3.10 host.
+
+The runtime binds to an interpreter when an FMU is instantiated (``fmus/native/fmi2_runtime.c``):
+the one already in the process, else $FCHEV_FMU_PYTHON, the interpreter recorded at build, or
+python3 on PATH. Interpreters that are not on this machine are skipped with a reason; a present
+interpreter whose host environment (fmpy, numpy, scipy) has not been made is skipped outside CI
+(``python tests/fmus/host_venvs.py`` makes them; ``.ci/run`` does) and fails in CI.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy
+import pytest
+from fmpy import read_model_description
+from host_venvs import HOST_VERSIONS, find_interpreter, host_python  # beside this file (pytest puts it on sys.path)
+
+HERE = Path(__file__).parent
+HOST_SOURCE = HERE / "native" / "c_host.c"
+SITE_PACKAGES = str(Path(numpy.__file__).resolve().parents[1])
+NAMES = ("EMS", "Battery", "Converters", "DriveCycle", "FuelCell", "Ultracapacitor")
+PLAIN_PATH = "/usr/bin:/bin"
+
+FMPY_SCRIPT = """
+import sys
+from fmpy import simulate_fmu
+for name in sys.argv[2:]:
+    result = simulate_fmu(f"{sys.argv[1]}/{name}.fmu", stop_time=1.0, output_interval=0.1)
+    print(name, result.dtype.names[1], float(result[-1][1]))
+mapped = sorted({line.split()[-1] for line in open("/proc/self/maps") if "libpython3" in line})
+print("libpython", sys.version_info[1], *mapped)
+"""
+EXPECTED = {"FuelCell": 52.5, "Ultracapacitor": 300.0, "Converters": 0.0, "DriveCycle": 0.0}
+
+
+def _check_fmpy_output(stdout: str, minor: int) -> None:
+    lines = stdout.strip().splitlines()
+    assert [line.split()[0] for line in lines[:-1]] == list(NAMES)
+    for line in lines[:-1]:
+        name, _, value = line.split()
+        if name in EXPECTED:
+            assert abs(float(value) - EXPECTED[name]) < 0.01, line
+    libpython = lines[-1].split()
+    assert libpython[0] == "libpython" and int(libpython[1]) == minor
+    mapped = libpython[2:]
+    # never a second interpreter: at most the host's own libpython (none for a static build)
+    assert all(f"libpython3.{minor}" in m for m in mapped), f"foreign libpython mapped: {mapped}"
+
+
+def _host_or_skip(minor: int) -> Path:
+    exe = find_interpreter(minor)
+    if exe is None:
+        pytest.skip(f"Python 3.{minor} is not on this machine")
+    host = host_python(minor)
+    if host is None:
+        message = (f"Python 3.{minor} is here ({exe}) but its host environment is not made: "
+                   "python tests/fmus/host_venvs.py")
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    return host
+
+
+@pytest.mark.parametrize("minor", HOST_VERSIONS)
+def test_fmus_run_under_fmpy_in_each_python(fmu_dir, minor):
+    host = _host_or_skip(minor)
+    proc = subprocess.run([str(host), "-c", FMPY_SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    _check_fmpy_output(proc.stdout, minor)
+
+
+def test_a_python_3_12_host_runs_the_fmus_where_the_building_libpython_is_hidden(fmu_dir, tmp_path):
+    """The build's libpython3.11 replaced by an empty file in a private mount namespace."""
+    if shutil.which("unshare") is None:
+        pytest.skip("unshare (util-linux) is not on this machine")
+    host = _host_or_skip(12)
+    import sysconfig
+
+    building = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    assert building.is_file(), f"the building interpreter's libpython {building} is missing"
+    script = tmp_path / "hosts.py"
+    script.write_text(FMPY_SCRIPT)
+    shell = (f"mount --bind /dev/null {building} && test ! -s {building} && "
+             f"exec {host} {script} {fmu_dir} {' '.join(NAMES)}")
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", shell], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": ""})
+    if proc.returncode != 0 and "unshare failed" in proc.stderr:
+        pytest.skip(f"no mount namespace here: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    _check_fmpy_output(proc.stdout, 12)
+
+
+# -- C hosts ------------------------------------------------------------------------------------
+# FMU: (input, value, output, expected, tolerance) after 100 steps of 10 ms
+C_CASES = {
+    "FuelCell": ("i_fc_a", 0.0, "v_fc_v", 52.5, 1e-9),
+    "Battery": ("i_bat_a", 0.0, "soc", 0.70, 1e-9),
+    "Ultracapacitor": ("i_load_a", 0.0, "v_bus_v", 300.0, 1e-2),
+    "DriveCycle": ("v_bus_v", 300.0, "speed_mps", 0.0, 1e-12),
+    "Converters": ("v_bus_v", 300.0, "i_bat_a", 0.0, 1e-9),
+    "EMS": ("p_load_w", 1000.0, "p_load_filtered_w", 1000.0, 1e-6),
+}
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory) -> Path:
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    assert gcc, "gcc is needed to build the C host"
+    exe = tmp_path_factory.mktemp("host") / "c_host"
+    subprocess.run([gcc, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    return exe
+
+
+def plain_env(**extra: str) -> dict[str, str]:
+    """What a C host started from a desktop has: no Python variables, no pyenv on PATH."""
+    return {"PATH": PLAIN_PATH, "HOME": os.environ.get("HOME", "/root"), **extra}
+
+
+def extract(fmu: Path, where: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(where)
+    return where
+
+
+def run_c_host(host: Path, fmu_dir: Path, name: str, folder: Path, env: dict, steps: int = 100):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inp, value, out, _, _ = C_CASES[name]
+    return subprocess.run([str(host), str(folder / "binaries" / "linux64" / f"{name}.so"), md.guid,
+                           (folder / "resources").as_uri(), str(vr[inp]), str(value), str(vr[out]), str(steps),
+                           "0.01"], capture_output=True, text=True, timeout=120, env=env)
+
+
+def _assert_ran(proc, name):
+    assert proc.returncode == 0, proc.stderr
+    assert "corrupted" not in proc.stderr and "double free" not in proc.stderr, proc.stderr
+    result, _ = map(float, proc.stdout.split())
+    _, _, _, expected, tol = C_CASES[name]
+    assert result == pytest.approx(expected, abs=tol)
+
+
+@pytest.mark.parametrize("name", list(C_CASES))
+def test_fmu_runs_in_a_c_host_with_a_plain_environment(fmu_dir, tmp_path, c_host, name):
+    """PATH=/usr/bin:/bin and HOME only: the runtime starts the interpreter recorded at build."""
+    proc = run_c_host(c_host, fmu_dir, name, extract(fmu_dir / f"{name}.fmu", tmp_path), plain_env())
+    _assert_ran(proc, name)
+
+
+@pytest.mark.parametrize("name", ["Converters", "EMS", "DriveCycle", "Battery"])
+def test_a_c_host_that_exits_without_freeing_exits_cleanly(fmu_dir, tmp_path, c_host, name):
+    """No fmi2FreeInstance, a normal return from main with numpy and scipy imported: nothing runs at
+    exit (pythonfmu's runtime aborted here with "corrupted unsorted chunks")."""
+    env = plain_env(C_HOST_FREE="0", PYTHONMALLOC="malloc", MALLOC_PERTURB_="165")
+    proc = run_c_host(c_host, fmu_dir, name, extract(fmu_dir / f"{name}.fmu", tmp_path), env)
+    _assert_ran(proc, name)
+
+
+def _without_recorded_interpreter(folder: Path) -> Path:
+    description = folder / "resources" / "fmu_runtime.txt"
+    lines = [line for line in description.read_text().splitlines() if not line.startswith("built_with=")]
+    description.write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_fchev_fmu_python_names_a_venv_whose_packages_are_used(fmu_dir, tmp_path, c_host):
+    """A venv made from the building interpreter, with system site-packages: the runtime starts it
+    as the venv (its pyvenv.cfg is read) without PYTHONHOME or PYTHONPATH."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
+    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
+    proc = run_c_host(c_host, fmu_dir, "Battery", folder,
+                      plain_env(FCHEV_FMU_PYTHON=str(venv), C_HOST_LOGGING="1"))
+    _assert_ran(proc, "Battery")
+    assert f"started by this FMU's runtime from {venv}/bin/python3" in proc.stderr, proc.stderr
+
+
+def test_python3_on_path_is_the_last_choice(fmu_dir, tmp_path, c_host):
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "python3").symlink_to(sys.executable)
+    folder = _without_recorded_interpreter(extract(fmu_dir / "FuelCell.fmu", tmp_path / "fmu"))
+    proc = run_c_host(c_host, fmu_dir, "FuelCell", folder,
+                      plain_env(PATH=f"{bin_dir}:{PLAIN_PATH}", C_HOST_LOGGING="1"))
+    _assert_ran(proc, "FuelCell")
+    assert "started by this FMU's runtime" in proc.stderr
+
+
+def test_a_python_without_numpy_is_named_with_what_to_do_through_the_logger(fmu_dir, tmp_path, c_host):
+    """loggingOn is false: the failure must still reach the logger."""
+    venv = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
+    proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(FCHEV_FMU_PYTHON=str(venv)))
+    assert proc.returncode == 5, proc.stderr  # fmi2Instantiate returned NULL
+    assert f"numpy scipy is not importable by {venv}/bin/python3" in proc.stderr, proc.stderr
+    assert "pip install numpy scipy" in proc.stderr and "FCHEV_FMU_PYTHON" in proc.stderr
+
+
+def test_no_python_at_all_is_named_through_the_logger(fmu_dir, tmp_path, c_host):
+    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
+    proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(PATH=str(tmp_path)))
+    assert proc.returncode == 5, proc.stderr
+    assert "no usable Python found" in proc.stderr and "FCHEV_FMU_PYTHON" in proc.stderr, proc.stderr
+
+
+CTYPES_HOST = """
+import ctypes, sys
+lib = ctypes.CDLL(sys.argv[1])
+LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
+class Callbacks(ctypes.Structure):
+    _fields_ = [("logger", LOGGER), ("allocate", ctypes.c_void_p), ("free", ctypes.c_void_p),
+                ("step_finished", ctypes.c_void_p), ("env", ctypes.c_void_p)]
+def log(env, name, status, category, message):
+    print("LOG", status, message.decode())
+callbacks = Callbacks(LOGGER(log), None, None, None, None)
+lib.fmi2Instantiate.restype = ctypes.c_void_p
+c = lib.fmi2Instantiate(b"host", 1, sys.argv[2].encode(), sys.argv[3].encode(), ctypes.byref(callbacks), 0, 0)
+print("INSTANCE", c)
+"""
+
+
+def test_a_python_3_10_host_gets_a_clear_message_through_the_logger(fmu_dir, tmp_path):
+    exe = find_interpreter(10)
+    if exe is None:
+        pytest.skip("Python 3.10 is not on this machine")
+    folder = extract(fmu_dir / "Battery.fmu", tmp_path)
+    md = read_model_description(str(fmu_dir / "Battery.fmu"))
+    proc = subprocess.run([str(exe), "-c", CTYPES_HOST, str(folder / "binaries" / "linux64" / "Battery.so"),
+                           md.guid, (folder / "resources").as_uri()], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "INSTANCE None" in proc.stdout
+    assert "this process runs Python 3.10" in proc.stdout and "needs Python 3.11 or newer" in proc.stdout
+
+
+@pytest.mark.slow
+def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
+    """memcheck on a C host stepping the Battery FMU (numpy imported by the battery model), exiting without freeing: no
+    invalid read, write or free anywhere in the process (pythonfmu's runtime showed six invalid
+    reads at every exit). Checks of uninitialised values are off: CPython built without
+    --with-valgrind reports its own frame and GC internals there."""
+    if shutil.which("valgrind") is None:
+        pytest.fail("valgrind is needed for this test (apt-get install valgrind)")
+    folder = extract(fmu_dir / "Battery.fmu", tmp_path)
+    md = read_model_description(str(fmu_dir / "Battery.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    log = tmp_path / "valgrind.log"
+    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--errors-for-leak-kinds=none", "--undef-value-errors=no",
+                           f"--suppressions={HERE / 'native' / 'ld-so.supp'}", f"--log-file={log}",
+                           str(c_host), str(folder / "binaries" / "linux64" / "Battery.so"), md.guid,
+                           (folder / "resources").as_uri(), str(vr["i_bat_a"]), "10.0", str(vr["soc"]), "20",
+                           "0.01"], capture_output=True, text=True, timeout=1200,
+                          env=plain_env(PYTHONMALLOC="malloc", C_HOST_FREE="0"))
+    text = log.read_text()
+    assert proc.returncode == 0, text[-5000:]
+    for kind in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
+        assert kind not in text, text[-5000:]
+    assert "ERROR SUMMARY: 0 errors" in text, text[-5000:]
