@@ -94,6 +94,11 @@ class Converters(ComponentSlave):
             inputs.validate()
         except ValueError as exc:
             raise ValueError(f"{self.instance_name} at t = {current_time:.6g} s: {exc}") from None
+        for name in ("v_bus_v", "v_fc_v", "v_bat_v"):
+            value = getattr(inputs, name)
+            self.warn_while(name, not value > 0, f"input '{name}' = {value:g} V is not up: "
+                            f"{'both converters' if name == 'v_bus_v' else 'that converter'} idle until it is",
+                            current_time)
         self.publish(self.model.step(self.state, inputs, step_size))
         return True
 

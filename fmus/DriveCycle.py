@@ -56,15 +56,13 @@ class DriveCycle(ComponentSlave):
         self.register_output("cycle_finished", "The speed trace has ended", kind=Boolean)
 
     def _load_current(self) -> float:
-        if not self.v_bus_v > 0:
-            raise ValueError(f"{self.instance_name}: input 'v_bus_v' = {self.v_bus_v!r} V; the bus "
-                             "voltage must be positive to draw a load current")
-        return self.p_load_w / self.v_bus_v
+        """p_load / v_bus; nothing while the bus is not up (a master starting its inputs at 0)."""
+        return self.p_load_w / self.v_bus_v if self.v_bus_v > 0 else 0.0
 
     def set_real(self, vrs, values):
         super().set_real(vrs, values)
-        if self.profile is not None:  # a bad voltage is reported by the next step, not here
-            self.i_load_a = self.p_load_w / self.v_bus_v if self.v_bus_v > 0 else float("nan")
+        if self.profile is not None:
+            self.i_load_a = self._load_current()
 
     def exit_initialization_mode(self):
         if self.after_end not in AFTER_END_MODES:
@@ -89,6 +87,7 @@ class DriveCycle(ComponentSlave):
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self._load_current()
+        self.warn_while("bus down", not self.v_bus_v > 0, f"input 'v_bus_v' = {self.v_bus_v:g} V: the bus is "
+                        "not up, the load draws no current until it is", current_time)
         self._update(current_time + step_size, step_size)
         return True

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
 
 from components.parameters import load_table
 
@@ -54,6 +55,7 @@ class ComponentSlave(Fmi2Slave):
         self._output_names: list[str] = []
         self._real_getters: dict[int, object] | None = None
         self._published: dict[type, tuple[str, ...]] = {}
+        self._warning_active: set[str] = set()
 
     # -- declaration ------------------------------------------------------------------------
     def register_datasheet(self, datasheet_cls, data_file: str):
@@ -122,6 +124,14 @@ class ComponentSlave(Fmi2Slave):
             if not math.isfinite(value):
                 raise ValueError(f"{self.instance_name}: input '{name}' is {value!r} at "
                                  f"t = {time_s:.6g} s; inputs must be finite")
+
+    def warn_while(self, condition: str, active: bool, message: str, time_s: float) -> None:
+        """Log ``message`` as a warning when ``condition`` becomes active (once per episode)."""
+        if not active:
+            self._warning_active.discard(condition)
+        elif condition not in self._warning_active:
+            self._warning_active.add(condition)
+            self.log(f"{self.instance_name} at t = {time_s:.6g} s: {message}", Fmi2Status.warning)
 
     def publish(self, outputs) -> None:
         """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""

@@ -232,13 +232,11 @@ class ConverterInputs:
     i_bat_chg_max_a: float
 
     def validate(self) -> None:
+        """Non-finite values and negative limits are errors. A voltage at or below zero is not: it
+        is a bus or source that is not up yet (a master that starts its inputs at 0), and the
+        converter concerned stays idle (:meth:`ConverterPair.step`)."""
         for name in ConverterInputs.__slots__:
             require_finite_input(name, getattr(self, name))
-        if self.v_bus_v <= 0:
-            raise ValueError(f"input 'v_bus_v' must be positive, got {self.v_bus_v}")
-        if self.v_fc_v < 0 or self.v_bat_v <= 0:
-            name = "v_fc_v" if self.v_fc_v < 0 else "v_bat_v"
-            raise ValueError(f"input '{name}' must be positive, got {getattr(self, name)}")
         for name in ("i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"):
             if getattr(self, name) < 0:
                 raise ValueError(f"input '{name}' is a limit and must not be negative, got "
@@ -409,13 +407,19 @@ class ConverterPair:
         return i, z
 
     def step(self, state: ConverterState, inputs: ConverterInputs, dt_s: float) -> ConverterOutputs:
-        """Advance both converters over ``dt_s`` with the inputs held; outputs at the end."""
+        """Advance both converters over ``dt_s`` with the inputs held; outputs at the end.
+
+        With the bus voltage at or below zero (not up yet) both converters are idle and their
+        controllers hold; with a source voltage at or below zero that converter is idle."""
         ds = self.datasheet
         v_bus, v_fc, v_bat = inputs.v_bus_v, inputs.v_fc_v, inputs.v_bat_v
+        if v_bus <= 0.0:
+            state.fc_i_a = state.fc_z = state.bat_i_a = state.bat_z = 0.0
+            return ConverterOutputs(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, MODE_IDLE, 0.0, 0.0)
         e = ds.v_bus_ref_v - v_bus
 
         # FC: outer PI limited to [0, i_fc_max]; the boost only conducts forward
-        fc_high = inputs.i_fc_max_a
+        fc_high = inputs.i_fc_max_a if v_fc > 0.0 else 0.0
         e_fc = e + ds.fc_v_ref_offset_v
         state.fc_zv, fc_pieces = output_segments(self.fc_outer, e_fc, state.fc_zv, dt_s, 0.0, fc_high)
         fc_ref = fc_pieces[-1][1] + fc_pieces[-1][2] * fc_pieces[-1][0]
@@ -431,15 +435,16 @@ class ConverterPair:
                                       v_fc, v_bus), 0.0, ds.duty_max)
 
         # BAT: selectable outer loop limited to the EMS limits and its own saturation
-        bat_low = max(ds.bat_ref_min_a, -inputs.i_bat_chg_max_a)
-        bat_high = min(ds.bat_ref_max_a, inputs.i_bat_max_a)
+        bat_up = v_bat > 0.0
+        bat_low = max(ds.bat_ref_min_a, -inputs.i_bat_chg_max_a) if bat_up else 0.0
+        bat_high = min(ds.bat_ref_max_a, inputs.i_bat_max_a) if bat_up else 0.0
         offset = self.bat_outer.network_output(e, state, dt_s)
         state.bat_zv, bat_pieces = output_segments(self.bat_outer.pi, e, state.bat_zv, dt_s,
                                                    bat_low, bat_high, offset)
         bat_ref = bat_pieces[-1][1] + bat_pieces[-1][2] * bat_pieces[-1][0]
         mode = (MODE_BOOST if bat_ref > ds.idle_current_a else
                 MODE_BUCK if bat_ref < -ds.idle_current_a else MODE_IDLE)
-        if mode == MODE_IDLE and abs(state.bat_i_a) <= ds.idle_current_a:
+        if not bat_up or (mode == MODE_IDLE and abs(state.bat_i_a) <= ds.idle_current_a):
             state.bat_i_a, state.bat_z = 0.0, 0.0
             d1 = d2 = 0.0
         else:

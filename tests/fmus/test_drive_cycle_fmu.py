@@ -81,10 +81,24 @@ def test_bad_parameters_fail_initialisation_clearly(fmu_dir, params, message):
             fmu.initialize(params)
 
 
-@pytest.mark.parametrize("v_bus", [0.0, -10.0, float("nan")])
-def test_non_positive_bus_voltage_is_an_error(fmu_dir, v_bus):
+def test_a_non_finite_bus_voltage_is_an_error(fmu_dir):
     with FmuInstance(fmu_dir / "DriveCycle.fmu", "drive_cycle") as fmu:
         fmu.initialize()
-        fmu.set_values({"v_bus_v": v_bus})
+        fmu.set_values({"v_bus_v": float("nan")})
         with pytest.raises(FmuError, match="v_bus_v"):
             fmu.do_step(0.0, 0.1)
+
+
+@pytest.mark.parametrize("v_bus", [0.0, -10.0])
+def test_a_bus_that_is_not_up_draws_no_load_current_with_one_warning(fmu_dir, v_bus):
+    """fmpy's simulate_ssp and a Simulink Unit Delay start inputs at 0: not fatal."""
+    with FmuInstance(fmu_dir / "DriveCycle.fmu", "drive_cycle") as fmu:
+        fmu.initialize({"cycle": "udds"}, {"v_bus_v": v_bus})
+        for k in range(300):  # into the first acceleration
+            fmu.do_step(0.1 * k, 0.1)
+        p, i = fmu.get_real(["p_load_w", "i_load_a"])
+        assert p > 0 and i == 0.0
+        fmu.set_values({"v_bus_v": 300.0})
+        assert fmu.get_real(["i_load_a"])[0] == pytest.approx(p / 300.0)
+    warnings = [m for m in fmu.log if m.status == "WARNING"]
+    assert len(warnings) == 1 and "the bus is not up" in warnings[0].message

@@ -249,3 +249,16 @@ def test_a_zip_without_an_ssd_and_an_ssp_without_a_stop_time(fmu_dir, tmp_path):
     open_ended = write_ssp(vehicle_system(), fmu_dir, tmp_path / "open.ssp", 0.02)
     proc = _cli("libcosim", "--ssp", str(open_ended), "--out", str(tmp_path / "out"))
     assert proc.returncode == 1 and "states no stop time; give --stop-time" in proc.stderr
+
+
+def test_fmpy_simulate_ssp_runs_the_exported_ssp_to_the_end(fmu_dir, tmp_path):
+    """fmpy starts every connected input at 0.0 (bus, stack and battery voltages included): the
+    FMUs treat a voltage that is not up as idle, with a warning, instead of failing."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp = write_ssp(vehicle_system(), fmu_dir, tmp_path / "vehicle.ssp", 0.02, 30.0)
+    result = simulate_ssp(str(ssp), stop_time=30.0, step_size=0.02)
+    assert result["time"][-1] == pytest.approx(30.0)
+    v_bus = result["ultracapacitor.v_bus_v"]
+    assert 290.0 < v_bus[-1] < 325.0
+    assert result["drive_cycle.p_load_w"].max() > 1000.0  # it drove: the first hill of UDDS

@@ -240,13 +240,33 @@ def test_saturation_limits_that_contradict_each_other_are_rejected():
 
 
 @pytest.mark.parametrize("field, value", [
-    ("i_bat_chg_max_a", -5.0), ("i_fc_max_a", -1.0), ("v_bus_v", 0.0), ("v_bat_v", math.nan)])
+    ("i_bat_chg_max_a", -5.0), ("i_fc_max_a", -1.0), ("v_bus_v", math.inf), ("v_bat_v", math.nan)])
 def test_bad_inputs_are_named(field, value):
     values = dict(v_bus_v=300.0, v_fc_v=45.0, v_bat_v=50.0, i_fc_max_a=10.0, i_bat_max_a=80.0,
                   i_bat_chg_max_a=20.0)
     values[field] = value
     with pytest.raises(ValueError, match=field):
         ConverterInputs(**values).validate()
+
+
+@pytest.mark.parametrize("down", ["v_bus_v", "v_fc_v", "v_bat_v"])
+def test_a_voltage_that_is_not_up_idles_its_converter(down):
+    """A master that starts its inputs at 0: no current is drawn where a voltage is not up yet,
+    and the controllers do not wind up meanwhile."""
+    pair = ConverterPair()
+    state = pair.initial_state()
+    values = dict(v_bus_v=295.0, v_fc_v=45.0, v_bat_v=50.0, i_fc_max_a=40.0, i_bat_max_a=80.0, i_bat_chg_max_a=20.0)
+    values[down] = 0.0
+    for _ in range(50):
+        out = pair.step(state, ConverterInputs(**values), 0.02)
+    if down in ("v_bus_v", "v_fc_v"):
+        assert out.i_fc_a == 0.0 and out.d_fc == 0.0
+    if down in ("v_bus_v", "v_bat_v"):
+        assert out.i_bat_a == 0.0 and out.d_bat_boost == out.d_bat_buck == 0.0
+    if down != "v_bus_v":  # the other converter works on
+        assert (out.i_fc_a if down == "v_bat_v" else out.i_bat_a) > 0.0
+    else:
+        assert state.bat_zv == 0.0 and state.fc_zv == 0.0  # held, not wound up
 
 
 @pytest.mark.parametrize("control", ["wnn_pi", "rwnn_pi"])

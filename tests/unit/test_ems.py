@@ -142,8 +142,7 @@ def test_fc_current_limit_is_the_power_over_voltage_and_efficiency():
     assert out.i_fc_max_a == pytest.approx(out.p_fc_ref_w / (44.0 * 0.88))
     capped = EnergyManager(EmsParameters.default(i_fc_limit_a=20.0)).outputs(state, 0.7, 44.0)
     assert capped.i_fc_max_a == 20.0
-    with pytest.raises(ValueError, match="v_fc_v"):
-        ems.outputs(state, 0.7, 0.0)
+    assert ems.outputs(state, 0.7, 0.0).i_fc_max_a == 0.0  # the stack is not up yet: no FC current
 
 
 def test_rule_strategy_is_a_thermostat():

@@ -136,14 +136,12 @@ class EnergyManager:
 
     def outputs(self, state: EmsState, soc_bat: float, v_fc_v: float) -> EmsOutputs:
         p = self.params
-        if not v_fc_v > 0:
-            raise ValueError(f"input 'v_fc_v' = {v_fc_v!r} V; the FC voltage must be positive to "
-                             "turn the power reference into a current limit")
         p_fc = self.fc_power_w(state, soc_bat)
         if state.mode == MODE_RECHARGING:
             p_fc += p.charging_power_w
         p_fc = min(max(p_fc, 0.0), p.p_fc_max_w)
-        i_fc_max = min(p_fc / (v_fc_v * p.converter_efficiency), p.i_fc_limit_a)
+        # a stack voltage that is not up yet (a master starting its inputs at 0) allows no FC current
+        i_fc_max = min(p_fc / (v_fc_v * p.converter_efficiency), p.i_fc_limit_a) if v_fc_v > 0 else 0.0
         charge_limit = 0.0 if state.mode == MODE_FULL else p.i_bat_charge_max_a
         return EmsOutputs(p_fc_ref_w=p_fc, i_fc_max_a=i_fc_max, i_bat_max_a=p.i_bat_discharge_max_a,
                           i_bat_chg_max_a=charge_limit, p_load_filtered_w=state.p_load_filtered_w,
