@@ -27,8 +27,8 @@ from components.ems.strategies import EnergyManager  # noqa: E402
 from components.fuel_cell import FuelCell  # noqa: E402
 from components.ultracapacitor import Ultracapacitor  # noqa: E402
 from components.vehicle import LoadProfile, load_vehicle  # noqa: E402
-from orchestrator.fmu_build import build_all  # noqa: E402
-from orchestrator.fmu_instance import FmuInstance  # noqa: E402
+from orchestrator.exchange.build import build_all  # noqa: E402
+from orchestrator.masters.fmu_instance import FmuInstance  # noqa: E402
 
 DT = 0.01
 CASES = {

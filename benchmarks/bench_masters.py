@@ -26,10 +26,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from orchestrator.crosscheck import compare_masters  # noqa: E402
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
-from orchestrator.libcosim_master import run_ssp_isolated  # noqa: E402
-from orchestrator.ssp import write_ssp  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.exchange.ssp import write_ssp  # noqa: E402
+from orchestrator.masters.compare import compare_masters  # noqa: E402
+from orchestrator.masters.libcosim import run_ssp_isolated  # noqa: E402
 from orchestrator.system import vehicle_system  # noqa: E402
 
 STEP_S = 0.02

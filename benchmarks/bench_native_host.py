@@ -27,7 +27,7 @@ from fmpy import read_model_description
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 
 CASES = {"FuelCell": ("i_fc_a", 100.0, "v_fc_v"), "Battery": ("i_bat_a", 20.0, "soc"),
          "Ultracapacitor": ("i_load_a", 40.0, "v_bus_v"), "DriveCycle": ("v_bus_v", 300.0, "speed_mps"),

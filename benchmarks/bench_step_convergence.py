@@ -4,7 +4,7 @@
 
 For each communication step from 1 ms to 0.5 s: the UDDS co-simulation (EMS every 0.1 s, or every
 step when the step is longer) against the in-process reference at 1 ms with the bus solved exactly
-(``orchestrator.reference``): the bus voltage's largest and RMS error, the battery SOC's largest
+(``orchestrator.masters.reference``): the bus voltage's largest and RMS error, the battery SOC's largest
 error, the hydrogen used (relative), whether every claim holds, the bus's extremes, and the stepping
 loop's wall time. The default step of the command line is chosen from this table
 (``docs/cosimulation.md``).
@@ -21,10 +21,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
-from orchestrator.claims import MONITORED, evaluate_claims  # noqa: E402
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
-from orchestrator.master import EMS_PERIOD_S, MasterOptions, run_system  # noqa: E402
-from orchestrator.reference import run_reference  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.masters.master import EMS_PERIOD_S, MasterOptions, run_system  # noqa: E402
+from orchestrator.masters.reference import run_reference  # noqa: E402
+from orchestrator.results.claims import MONITORED, evaluate_claims  # noqa: E402
 from orchestrator.run import reference_errors  # noqa: E402
 from orchestrator.system import vehicle_system  # noqa: E402
 

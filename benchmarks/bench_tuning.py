@@ -16,7 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 from orchestrator.tuning.fitness import FitnessSetup, evaluate_candidate  # noqa: E402
 from orchestrator.tuning.tune import TuneConfig, run_tuning  # noqa: E402
 

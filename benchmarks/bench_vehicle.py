@@ -35,10 +35,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
-from orchestrator.claims import MONITORED, evaluate_claims  # noqa: E402
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built  # noqa: E402
-from orchestrator.master import DEFAULT_STEP_S, MasterOptions, run_system  # noqa: E402
-from orchestrator.reference import run_reference  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system  # noqa: E402
+from orchestrator.masters.reference import run_reference  # noqa: E402
+from orchestrator.results.claims import MONITORED, evaluate_claims  # noqa: E402
 from orchestrator.run import reference_errors  # noqa: E402
 from orchestrator.system import vehicle_system  # noqa: E402
 
@@ -103,8 +103,8 @@ def main() -> None:
     print(f"in-process model at the same step: {ref:.2f} s; co-simulation / in-process = {loop / ref:.2f}")
 
     if not args.skip_libcosim:
-        from orchestrator.libcosim_master import run_ssp_isolated
-        from orchestrator.ssp import write_ssp
+        from orchestrator.exchange.ssp import write_ssp
+        from orchestrator.masters.libcosim import run_ssp_isolated
 
         with tempfile.TemporaryDirectory() as tmp:
             ssp = write_ssp(vehicle_system("udds"), DEFAULT_OUT, Path(tmp) / "vehicle.ssp", DEFAULT_STEP_S, stop)

@@ -22,6 +22,10 @@ from components.drive_cycle import load_cycle  # noqa: E402
 from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle  # noqa: E402
 
 
+DIRECT_FEEDTHROUGH = {"i_load_a": ("v_bus_v",)}
+"""Outputs that follow an input within a step: the load current is p_load_w / v_bus_v."""
+
+
 class DriveCycle(ComponentSlave):
     description = "Drive-cycle load: road-load power and bus current of a vehicle on a speed trace"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1369.0, step_size=0.01)

@@ -14,6 +14,11 @@ from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa
 from components.ultracapacitor import Ultracapacitor as UltracapacitorModel  # noqa: E402
 
 
+DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a") for name in ("v_bus_v", "i_uc_a", "p_uc_w")}
+"""Outputs that follow the inputs within a step: the node current and the terminal voltage through
+the ESR."""
+
+
 class Ultracapacitor(ComponentSlave):
     description = "Ultracapacitor module on the DC bus, MathWorks Supercapacitor block (Stern), 10 F"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)

@@ -8,11 +8,11 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from orchestrator.fmu_build import DEFAULT_OUT, FmuBuildError, build_all
+from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
 
 
 def _standalone(args: argparse.Namespace) -> int:
-    from orchestrator.standalone import run_all
+    from orchestrator.masters.standalone import run_all
 
     start = time.perf_counter()
     paths = build_all(args.fmu_dir)
@@ -90,7 +90,7 @@ def _progress_bar(label: str):
 
 def _config(args: argparse.Namespace, cycle: str, ems: str, control: str, ssp: Path | None = None,
             overrides: dict | None = None):
-    from orchestrator.master import DEFAULT_STEP_S
+    from orchestrator.masters.master import DEFAULT_STEP_S
     from orchestrator.run import RunConfig
 
     step = args.step if args.step is not None else (None if ssp else DEFAULT_STEP_S)
@@ -158,7 +158,7 @@ def _batch(args: argparse.Namespace) -> int:
 
 
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
-    from orchestrator.master import ALGORITHMS, DEFAULT_STEP_S
+    from orchestrator.masters.master import ALGORITHMS, DEFAULT_STEP_S
 
     parser.add_argument("--step", type=float, default=None,
                         help=f"communication step in s (default {DEFAULT_STEP_S}, or an SSP's base step)")
@@ -206,9 +206,9 @@ def _train_ann(args: argparse.Namespace) -> int:
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    from orchestrator.fmu_build import ensure_built
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.exchange.ssp import write_ssp
     from orchestrator.run import cycle_parameter
-    from orchestrator.ssp import write_ssp
     from orchestrator.system import vehicle_system
 
     cycle, found = cycle_parameter(args.cycle)
@@ -222,10 +222,10 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 
 def _libcosim(args: argparse.Namespace) -> int:
-    from orchestrator.claims import MONITORED, claims_summary
-    from orchestrator.libcosim_master import LibcosimError, run_ssp_isolated
-    from orchestrator.report import write_summary
-    from orchestrator.ssp import read_experiment
+    from orchestrator.exchange.ssp import read_experiment
+    from orchestrator.masters.libcosim import LibcosimError, run_ssp_isolated
+    from orchestrator.results.claims import MONITORED, claims_summary
+    from orchestrator.results.report import write_summary
 
     experiment = read_experiment(args.ssp)
     stop = args.stop_time if args.stop_time is not None else experiment.stop_time_s
@@ -257,7 +257,7 @@ def _libcosim(args: argparse.Namespace) -> int:
 
 
 def _compare_masters(args: argparse.Namespace) -> int:
-    from orchestrator.crosscheck import CrosscheckError, compare_masters
+    from orchestrator.masters.compare import CrosscheckError, compare_masters
 
     try:
         compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations, args.step)
@@ -269,7 +269,7 @@ def _compare_masters(args: argparse.Namespace) -> int:
 
 
 def _fmu_docs(args: argparse.Namespace) -> int:
-    from orchestrator.fmu_docs import write_docs
+    from orchestrator.exchange.fmu_pages import write_docs
 
     build_all(args.fmu_dir)
     for page in write_docs(args.fmu_dir, args.out):
@@ -278,7 +278,7 @@ def _fmu_docs(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orchestrator.master import ALGORITHMS, DEFAULT_STEP_S
+    from orchestrator.masters.master import ALGORITHMS, DEFAULT_STEP_S
 
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
                                      description="Fuel-cell hybrid vehicle co-simulation")
@@ -397,7 +397,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv is None:
         import os
 
-        from orchestrator.fmu_instance import remove_extracted
+        from orchestrator.masters.fmu_instance import remove_extracted
 
         sys.stdout.flush()
         sys.stderr.flush()

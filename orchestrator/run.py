@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 
 from components.drive_cycle import DriveCycle, load_cycle
-from orchestrator.claims import MONITORED, claims_summary, energy_audit
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
-from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
-from orchestrator.report import (
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.exchange.ssp import SspExperiment, read_ssp
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
+from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
+from orchestrator.results.report import (
     report_markdown,
     start_figures,
     table_values,
     thesis_values,
     write_summary,
 )
-from orchestrator.ssp import SspExperiment, read_ssp
 from orchestrator.system import SystemDescription, vehicle_system
 
 DEFAULT_REFERENCE_STEP_S = 1e-3
@@ -149,7 +149,7 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
         if config.reference:
-            from orchestrator.reference import run_reference
+            from orchestrator.masters.reference import run_reference
 
             ref = run_reference(system, config.reference_step_s, simulated,
                                 record_every=max(1, round(0.01 / config.reference_step_s)))

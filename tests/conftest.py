@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.fmu_build import build_all
+from orchestrator.exchange.build import build_all
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 

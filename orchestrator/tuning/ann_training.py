@@ -19,9 +19,9 @@ import pandas as pd
 from components.drive_cycle import CycleError, load_cycle
 from components.ems.ann import train
 from components.ems.fuzzy import default_surface
-from orchestrator.claims import MONITORED, evaluate_claims
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
-from orchestrator.master import DEFAULT_STEP_S, MasterOptions, run_system
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
+from orchestrator.results.claims import MONITORED, evaluate_claims
 from orchestrator.system import vehicle_system
 
 CYCLES = ("udds", "ftp", "occ")

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.claims import MONITORED
-from orchestrator.fmu_build import ensure_built
-from orchestrator.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
+from orchestrator.exchange.build import ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
+from orchestrator.results.claims import MONITORED
 from orchestrator.system import vehicle_system
 
 LOOP_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a")

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from orchestrator.fmu_build import DEFAULT_OUT, ensure_built
-from orchestrator.master import DEFAULT_STEP_S
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
@@ -116,8 +116,8 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     """The tuned controller beside the thesis preset and the untuned default on the cycles."""
     from components.converters import load_preset
     from components.drive_cycle import CycleError, load_cycle
-    from orchestrator.claims import MONITORED, evaluate_claims
-    from orchestrator.master import MasterOptions, run_system
+    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.results.claims import MONITORED, evaluate_claims
     from orchestrator.system import vehicle_system
     from orchestrator.tuning.fitness import LOOP_SIGNALS, fitness_of_run
 

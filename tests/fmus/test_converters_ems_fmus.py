@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from orchestrator.fmu_instance import FmuError, FmuInstance
+from orchestrator.masters.fmu_instance import FmuError, FmuInstance
 
 
 def _table(**columns):

@@ -6,7 +6,7 @@ from fmpy import simulate_fmu
 
 from components.drive_cycle import load_cycle
 from components.vehicle import LoadProfile, load_vehicle
-from orchestrator.fmu_instance import FmuError, FmuInstance
+from orchestrator.masters.fmu_instance import FmuError, FmuInstance
 
 
 def _load_energy_j(fmu_dir, step_s, stop_s=1369.0, params=None):

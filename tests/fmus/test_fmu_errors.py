@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from orchestrator.fmu_instance import FmuError, FmuInstance
+from orchestrator.masters.fmu_instance import FmuError, FmuInstance
 
 # pythonfmu 0.7 reports an exception raised in the model as fmi2Fatal; both mean "failed".
 FAILED = {"ERROR", "FATAL"}

@@ -2,7 +2,7 @@
 
 import pytest
 
-from orchestrator.fmu_instance import FmuInstance
+from orchestrator.masters.fmu_instance import FmuInstance
 
 CASES = {
     "FuelCell": ({"flow_regulator_time_constant_s": 0.5}, {"i_fc_a": 180.0},

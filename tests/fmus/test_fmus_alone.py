@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
+from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from orchestrator.fmu_build import available_fmus
+from orchestrator.exchange.build import available_fmus
 
 SOURCES = ["FuelCell", "Battery", "Ultracapacitor", "DriveCycle", "Converters", "EMS"]
 
@@ -19,6 +20,41 @@ def test_every_fmu_source_is_built(fmu_dir):
 @pytest.mark.parametrize("name", SOURCES)
 def test_fmu_passes_fmpy_validation(fmu_dir, name):
     assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_fmu_passes_the_fmu_manipulation_toolbox_check(fmu_dir, name):
+    """An independent checker of the modelDescription against the FMI 2.0 schema and its rules."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox", "-input", str(fmu_dir / f"{name}.fmu"),
+                           "-check"], capture_output=True, text=True, timeout=120)
+    assert "No semantic error against the FMI-2 standard" in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("name", SOURCES)
+def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    reals = [v for v in md.modelVariables if v.type == "Real"]
+    assert all(v.unit for v in reals), [v.name for v in reals if not v.unit]
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert all(v.initial == "calculated" and v.start is None for v in outputs)
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+    feedthrough = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs if u.dependencies}
+    expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
+                "Ultracapacitor": {n: ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"] for n in ("v_bus_v", "i_uc_a", "p_uc_w")}}
+    assert feedthrough == expected.get(name, {})
+
+
+def test_the_same_sources_give_the_same_fmus_and_guids(fmu_dir, tmp_path):
+    from orchestrator.exchange.build import build_all
+
+    again = build_all(tmp_path)
+    for path in again:
+        assert path.read_bytes() == (fmu_dir / path.name).read_bytes(), f"{path.name} differs between builds"
+    guids = {read_model_description(str(p)).guid for p in again}
+    assert len(guids) == len(again)
 
 
 def _inputs(**columns):
@@ -97,7 +133,7 @@ def test_model_description_carries_units_and_descriptions(fmu_dir, name):
 def test_the_fmu_pages_in_docs_are_up_to_date(fmu_dir, tmp_path):
     from pathlib import Path
 
-    from orchestrator.fmu_docs import write_docs
+    from orchestrator.exchange.fmu_pages import write_docs
 
     committed = Path(__file__).resolve().parents[2] / "docs" / "fmus"
     for page in write_docs(fmu_dir, tmp_path):

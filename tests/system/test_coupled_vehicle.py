@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator.claims import MONITORED, energy_audit, evaluate_claims
-from orchestrator.master import MasterError, MasterOptions, run_system
-from orchestrator.reference import run_reference
+from orchestrator.masters.master import MasterError, MasterOptions, run_system
+from orchestrator.masters.reference import run_reference
+from orchestrator.results.claims import MONITORED, energy_audit, evaluate_claims
 from orchestrator.run import reference_errors
 from orchestrator.system import SystemDescriptionError, vehicle_system
 

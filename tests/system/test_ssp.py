@@ -11,11 +11,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.claims import MONITORED
-from orchestrator.crosscheck import compare_masters
-from orchestrator.libcosim_master import LibcosimError, run_ssp_isolated
-from orchestrator.master import MasterOptions, run_system
-from orchestrator.ssp import SSD, SSV, SspError, read_ssp, write_ssp
+from orchestrator.exchange.ssp import SSD, SSV, SspError, read_ssp, write_ssp
+from orchestrator.masters.compare import compare_masters
+from orchestrator.masters.libcosim import LibcosimError, run_ssp_isolated
+from orchestrator.masters.master import MasterOptions, run_system
+from orchestrator.results.claims import MONITORED
 from orchestrator.system import vehicle_system
 
 REPO = Path(__file__).resolve().parents[2]

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator.fmu_instance import FmuInstance
+from orchestrator.masters.fmu_instance import FmuInstance
 from orchestrator.tuning.distributed import ClusterError, connect
 from orchestrator.tuning.tune import TuneConfig, run_tuning
 

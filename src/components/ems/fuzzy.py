@@ -17,6 +17,8 @@ from __future__ import annotations
 import bisect
 import functools
 import hashlib
+import io
+import zipfile
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -238,7 +240,14 @@ def write_surface_cache(rules_path: str | Path) -> Path:
     text = Path(rules_path).read_text(encoding="utf-8")
     surface = FuzzySurface(load_system(text=text))
     target = surface_cache_file(rules_path)
-    np.savez_compressed(target, key=np.array(surface_key(text)), x1=surface.x1, x2=surface.x2, table=surface.table)
+    # an .npz written with fixed member dates, so that the same rules give the same bytes
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, array in (("key", np.array(surface_key(text))), ("x1", surface.x1), ("x2", surface.x2),
+                            ("table", surface.table)):
+            buffer = io.BytesIO()
+            np.lib.format.write_array(buffer, np.asarray(array), allow_pickle=False)
+            z.writestr(zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)), buffer.getvalue(),
+                       compress_type=zipfile.ZIP_DEFLATED)
     return target
 
 

@@ -18,7 +18,7 @@ import time
 import zipfile
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_SOURCES = REPO_ROOT / "fmus"
 COMPONENTS_SOURCE = REPO_ROOT / "src" / "components"
 CYCLES_SOURCE = REPO_ROOT / "cycles"
@@ -60,7 +60,7 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: Runt
     try:
         path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
                                          **FMU_OPTIONS))
-        _post_process(path, runtime)
+        _post_process(path, runtime, _direct_feedthrough(script))
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
     return path
@@ -118,27 +118,40 @@ def runtime_description() -> str:
             f"built_with_version={'.'.join(map(str, sys.version_info[:3]))}\n")
 
 
-def _post_process(fmu: Path, runtime: RuntimeLibrary) -> None:
-    """One rewrite of the built FMU: the modelDescription completed (:mod:`orchestrator.units`),
-    this project's runtime as the Linux binary, and the runtime's description in the resources."""
-    from orchestrator.units import add_units
+def _direct_feedthrough(script: Path) -> dict[str, tuple[str, ...]]:
+    """The wrapper's DIRECT_FEEDTHROUGH (output -> the inputs it follows within a step); {} if none."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"_fchev_build_{script.stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return dict(getattr(module, "DIRECT_FEEDTHROUGH", {}))
+
+
+FIXED_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tuple[str, ...]]) -> None:
+    """One rewrite of the built FMU: the modelDescription completed
+    (:mod:`orchestrator.exchange.model_description`), this project's runtime as the Linux binary,
+    the runtime's description in the resources, and a GUID from the contents. Entries are written
+    in name order with a fixed date, so the same sources give the same file."""
+    from orchestrator.exchange.model_description import complete, content_guid, with_guid
 
     binary = f"binaries/linux64/{fmu.stem}.so"
     with zipfile.ZipFile(fmu) as src:
-        entries = [(info, src.read(info.filename)) for info in src.infolist()]
-    names = {info.filename for info, _ in entries}
-    if f"binaries/win64/{fmu.stem}.dll" not in names:
+        files = {info.filename: src.read(info.filename) for info in src.infolist() if not info.is_dir()}
+    if f"binaries/win64/{fmu.stem}.dll" not in files:
         raise FmuBuildError(f"{fmu.name}: pythonfmu wrote no win64 binary (is the pythonfmu in use the "
                             "installed package, not a copy from an FMU's resources?)")
+    files[binary] = runtime.data
+    files[f"resources/{RUNTIME_DESCRIPTION}"] = runtime_description().encode("utf-8")
+    files["modelDescription.xml"] = complete(files["modelDescription.xml"], feedthrough,
+                                             f">={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}", FMU_REQUIREMENTS.split())
+    files["modelDescription.xml"] = with_guid(files["modelDescription.xml"], content_guid(files))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
-        for info, data in entries:
-            if info.filename == binary:
-                continue
-            if info.filename == "modelDescription.xml":
-                data = add_units(data)
-            dst.writestr(info, data)
-        dst.writestr(binary, runtime.data)
-        dst.writestr(f"resources/{RUNTIME_DESCRIPTION}", runtime_description())
+        for name in sorted(files):
+            dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
 
 
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
@@ -163,7 +176,7 @@ def _newest_source_mtime() -> float:
     build with its unit table."""
     sources = [p for folder in (FMU_SOURCES, COMPONENTS_SOURCE, CYCLES_SOURCE) for p in folder.rglob("*")
                if p.is_file() and "__pycache__" not in p.parts]
-    sources += [Path(__file__), Path(__file__).with_name("units.py")]
+    sources += [Path(__file__), Path(__file__).with_name("units.py"), Path(__file__).with_name("model_description.py")]
     return max(p.stat().st_mtime for p in sources)
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from orchestrator.ssp import read_experiment
+from orchestrator.exchange.ssp import read_experiment
 
 COMPARED = ("ultracapacitor.v_bus_v", "battery.soc", "ultracapacitor.soc", "fuel_cell.h2_used_g",
             "fuel_cell.h2_flow_lpm", "converters.i_fc_a", "converters.i_bat_a", "drive_cycle.i_load_a")

@@ -72,7 +72,7 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-    from orchestrator.ssp import read_ssp
+    from orchestrator.exchange.ssp import read_ssp
 
     ssp_path = Path(ssp_path)
     _, experiment = read_ssp(ssp_path)  # the same checks as our master before libcosim sees the file
@@ -164,7 +164,7 @@ def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[
     FMU's message and the steps recorded until then."""
     with tempfile.TemporaryDirectory(prefix="libcosim_") as folder:
         rows_path = Path(folder) / "rows.npy"
-        command = [sys.executable, "-m", "orchestrator.libcosim_master", str(Path(ssp_path).resolve()),
+        command = [sys.executable, "-m", "orchestrator.masters.libcosim", str(Path(ssp_path).resolve()),
                    repr(float(stop_time_s)), repr(float(step_s)) if step_s else "-", str(rows_path), *record]
         child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         while child.poll() is None:

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.fmu_instance import STATUS_NAMES, FmuError, FmuInstance
-from orchestrator.recorder import Recorder
+from orchestrator.masters.fmu_instance import STATUS_NAMES, FmuError, FmuInstance
+from orchestrator.results.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
 
 ALGORITHMS = ("gauss_seidel", "jacobi")

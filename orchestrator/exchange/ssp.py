@@ -32,8 +32,8 @@ from typing import Any
 
 from fmpy import read_model_description
 
+from orchestrator.exchange.units import unit_element
 from orchestrator.system import Component, SystemDescription, SystemDescriptionError
-from orchestrator.units import unit_element, unit_of
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -128,7 +128,7 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     elements = ET.SubElement(ssd_system, _q(SSD, "Elements"))
     units: set[str] = set()
     for c in system.components:
-        elements.append(_component(c, archived[fmus[c.name]], descriptions[c.name], step_s, units))
+        elements.append(_component(c, archived[fmus[c.name]], descriptions[c.name], step_s, units, system.name))
     connections = ET.SubElement(ssd_system, _q(SSD, "Connections"))
     for dst, src in system.connections.items():
         ends = []
@@ -158,6 +158,7 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     partial = out.with_name(out.name + ".partial")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+        archive.writestr(f"resources/{system.name}.ssv", _system_parameter_set(root, system.name))
         for path, name in archived.items():
             archive.write(path, name, compress_type=zipfile.ZIP_STORED)
     partial.replace(out)
@@ -169,7 +170,7 @@ def _annotation(parent: ET.Element, kind: str) -> ET.Element:
     return ET.SubElement(annotations, _q(SSC, "Annotation"), type=kind)
 
 
-def _component(c: Component, source: str, md, step_s: float, units: set[str]) -> ET.Element:
+def _component(c: Component, source: str, md, step_s: float, units: set[str], set_name: str) -> ET.Element:
     """The ssd:Component of one instance: a connector per input, output and parameter, and one
     inline binding with a value for every parameter (set in the system, else the FMU's start)."""
     element = ET.Element(_q(SSD, "Component"), name=c.name, type=FMU_TYPE, source=source)
@@ -187,7 +188,7 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str]) ->
         if v.description:
             connector.set("description", v.description)
         typed = ET.SubElement(connector, _q(SSC, v.type))
-        unit = unit_of(v.name) if v.type == "Real" else None
+        unit = v.unit if v.type == "Real" else None
         if unit:
             typed.set("unit", unit)
             units.add(unit)
@@ -195,8 +196,10 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str]) ->
             value = _coerce(v.type, c.parameters.get(v.name, v.start), f"instance '{c.name}' parameter {v.name}")
             values.append((v, unit, value))
     binding = ET.SubElement(ET.SubElement(element, _q(SSD, "ParameterBindings")), _q(SSD, "ParameterBinding"))
+    # every component's set carries the system's name: ecos applies one named set
+    # (``ecos simulate --parameterSet <system>``), and so gets all of them
     parameter_set = ET.SubElement(ET.SubElement(binding, _q(SSD, "ParameterValues")), _q(SSV, "ParameterSet"),
-                                  version="1.0", name=c.name)
+                                  version="1.0", name=set_name)
     parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
     for v, unit, value in values:
         typed = ET.SubElement(ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, v.type),
@@ -207,6 +210,21 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str]) ->
         ET.SubElement(_annotation(element, OSP_ANNOTATION), _q(OSP, "StepSizeHint"),
                       value=repr(step_s * c.multiple_at(step_s)))
     return element
+
+
+def _system_parameter_set(root: ET.Element, name: str) -> bytes:
+    """Every component's parameters in one ``.ssv``, named ``<instance>.<parameter>``: the form
+    fmpy's ``simulate_ssp(..., parameter_set=read_ssv(ssp, 'resources/<system>.ssv'))`` applies (it
+    ignores inline bindings). The SSD itself does not reference it."""
+    out = ET.Element(_q(SSV, "ParameterSet"), version="1.0", name=name)
+    parameters = ET.SubElement(out, _q(SSV, "Parameters"))
+    for component in root.iter(_q(SSD, "Component")):
+        for parameter in component.iter(_q(SSV, "Parameter")):
+            full_name = f"{component.get('name')}.{parameter.get('name')}"
+            copy = ET.SubElement(parameters, _q(SSV, "Parameter"), name=full_name)
+            copy.extend(list(parameter))
+    ET.indent(out)
+    return ET.tostring(out, encoding="UTF-8", xml_declaration=True)
 
 
 # -- reading --------------------------------------------------------------------------------------

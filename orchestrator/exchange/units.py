@@ -7,6 +7,7 @@ importing tools (OpenModelica, Simulink, other masters) show and check units.
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 
 # unit name -> (SI base-unit exponents, factor, offset)
@@ -39,7 +40,26 @@ UNITS: dict[str, tuple[dict[str, int], float, float]] = {
     "atm": ({"kg": 1, "m": -1, "s": -2}, 101325.0, 0.0),
     "degC": ({"K": 1}, 1.0, 273.15),
     "K": ({"K": 1}, 1.0, 0.0),
+    "A/V": ({"kg": -1, "m": -2, "s": 3, "A": 2}, 1.0, 0.0),
+    "A/(V.s)": ({"kg": -1, "m": -2, "s": 2, "A": 2}, 1.0, 0.0),
+    "V/(A.s)": ({"kg": 1, "m": 2, "s": -4, "A": -2}, 1.0, 0.0),
+    "A.s": ({"A": 1, "s": 1}, 1.0, 0.0),
+    "V.s": ({"kg": 1, "m": 2, "s": -2, "A": -1}, 1.0, 0.0),
+    "1": ({}, 1.0, 0.0),
 }
+
+# names without a unit suffix: the converters' loop gains (A/V on the bus-voltage error, V/A on
+# the current error) and their integrator states
+NAMED = {
+    "fc_kpv": "A/V", "fc_kiv": "A/(V.s)", "fc_kpc": "V/A", "fc_kic": "V/(A.s)",
+    "bat_kpc": "V/A", "bat_kic": "V/(A.s)",
+    "pi_kp": "A/V", "pi_ki": "A/(V.s)", "wnn_kp": "A/V", "wnn_ki": "A/(V.s)", "rwnn_kp": "A/V", "rwnn_ki": "A/(V.s)",
+    "state.fc_z": "A.s", "state.bat_z": "A.s", "state.fc_zv": "V.s", "state.bat_zv": "V.s", "state.rwnn_y": "A",
+}
+NAMED_PATTERNS = (
+    (re.compile(r"r?wnn_[ab]_\d+$"), "V"),  # a wavelon's dilation and translation act on the error in V
+    (re.compile(r"r?wnn_w_\d+$"), "A"),  # its weight scales its output to a current
+)
 
 # name suffix -> unit; the longest matching suffix wins
 SUFFIXES = {
@@ -52,6 +72,12 @@ SUFFIXES = {
 
 
 def unit_of(name: str) -> str | None:
+    """The unit of a variable from its name; None when the name says none (see :func:`real_unit`)."""
+    if name in NAMED:
+        return NAMED[name]
+    for pattern, unit in NAMED_PATTERNS:
+        if pattern.fullmatch(name):
+            return unit
     local = name.rsplit(".", 1)[-1]
     best = None
     for suffix, unit in SUFFIXES.items():
@@ -81,10 +107,10 @@ def add_units(xml_text: bytes) -> bytes:
         real = var.find("Real")
         if real is None:
             continue
-        unit = unit_of(var.get("name", ""))
-        if unit:
-            real.set("unit", unit)
-            used.add(unit)
+        # a Real whose name carries no unit is a ratio (efficiency, duty cycle, SOC, coefficient)
+        unit = unit_of(var.get("name", "")) or "1"
+        real.set("unit", unit)
+        used.add(unit)
     if used:
         definitions = ET.Element("UnitDefinitions")
         for unit in sorted(used):
