@@ -21,7 +21,6 @@ forget_vanished_packages()  # before importing components: see fmu_support
 from components.drive_cycle import load_cycle  # noqa: E402
 from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle  # noqa: E402
 
-
 DIRECT_FEEDTHROUGH = {"i_load_a": ("v_bus_v",)}
 """Outputs that follow an input within a step: the load current is p_load_w / v_bus_v."""
 

@@ -13,7 +13,6 @@ forget_vanished_packages()  # before importing components: see fmu_support
 from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa: E402
 from components.ultracapacitor import Ultracapacitor as UltracapacitorModel  # noqa: E402
 
-
 DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a") for name in ("v_bus_v", "i_uc_a", "p_uc_w")}
 """Outputs that follow the inputs within a step: the node current and the terminal voltage through
 the ESR."""

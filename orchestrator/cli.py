@@ -221,11 +221,15 @@ def _export_ssp(args: argparse.Namespace) -> int:
     return 0
 
 
-def _libcosim(args: argparse.Namespace) -> int:
+def _external_master(args: argparse.Namespace) -> int:
+    """``libcosim`` and ``ecos``: run an SSP in that master (in a child process), write its steps,
+    claims and energy audit like ``run`` does."""
     from orchestrator.exchange.ssp import read_experiment
-    from orchestrator.masters.libcosim import LibcosimError, run_ssp_isolated
+    from orchestrator.masters.external import ExternalMasterError, run_isolated
     from orchestrator.results.claims import MONITORED, claims_summary
     from orchestrator.results.report import write_summary
+
+    master = args.command
 
     experiment = read_experiment(args.ssp)
     stop = args.stop_time if args.stop_time is not None else experiment.stop_time_s
@@ -236,11 +240,11 @@ def _libcosim(args: argparse.Namespace) -> int:
     summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
                "completed": True, "error": None}
     try:
-        with _progress_bar(f"libcosim {args.ssp.name}") as update:
-            result = run_ssp_isolated(args.ssp, stop, MONITORED, args.step, update)
+        with _progress_bar(f"{master} {args.ssp.name}") as update:
+            result = run_isolated(master, args.ssp, stop, MONITORED, args.step, update)
         steps = result.steps
         summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
-    except LibcosimError as exc:
+    except ExternalMasterError as exc:
         steps = exc.steps
         summary.update(completed=False, error=str(exc))
     steps.to_parquet(args.out / "steps.parquet", index=False)
@@ -251,7 +255,7 @@ def _libcosim(args: argparse.Namespace) -> int:
         print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
         return 1
     held = sum(c["holds"] for c in summary["claims"])
-    print(f"{stop:g} s simulated by libcosim in {result.wall_time_s:.1f} s (loading {result.load_time_s:.1f} s); "
+    print(f"{stop:g} s simulated by {master} in {result.wall_time_s:.1f} s (loading {result.load_time_s:.1f} s); "
           f"{held}/{len(summary['claims'])} claims hold; steps: {args.out / 'steps.parquet'}")
     return 0
 
@@ -260,7 +264,8 @@ def _compare_masters(args: argparse.Namespace) -> int:
     from orchestrator.masters.compare import CrosscheckError, compare_masters
 
     try:
-        compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations, args.step)
+        compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations, args.step,
+                        tuple(m.strip() for m in args.masters.split(",") if m.strip()))
     except CrosscheckError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -362,22 +367,25 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
     export.set_defaults(func=_export_ssp)
 
-    libcosim = commands.add_parser("libcosim", help="run an .ssp in libcosim (Open Simulation Platform)")
-    libcosim.add_argument("--ssp", type=Path, required=True)
-    libcosim.add_argument("--stop-time", type=float, default=None, help="default: the SSP's stop time")
-    libcosim.add_argument("--step", type=float, default=None, help="default: the SSP's base step")
-    libcosim.add_argument("--out", type=Path, required=True,
-                          help="folder for steps.parquet (every step) and summary.json")
-    libcosim.set_defaults(func=_libcosim)
+    for master, text in (("libcosim", "run an .ssp in libcosim (Open Simulation Platform)"),
+                         ("ecos", "run an .ssp in ecos (ecospy), applying its components' parameter set")):
+        external = commands.add_parser(master, help=text)
+        external.add_argument("--ssp", type=Path, required=True)
+        external.add_argument("--stop-time", type=float, default=None, help="default: the SSP's stop time")
+        external.add_argument("--step", type=float, default=None, help="default: the SSP's base step")
+        external.add_argument("--out", type=Path, required=True,
+                              help="folder for steps.parquet (every step) and summary.json")
+        external.set_defaults(func=_external_master)
 
-    compare = commands.add_parser("compare-masters", help="run an .ssp in this master and in libcosim "
-                                                          "and compare them step by step")
+    compare = commands.add_parser("compare-masters", help="run an .ssp in this master, in libcosim and in "
+                                                          "ecos, and compare them step by step")
     compare.add_argument("--ssp", type=Path, required=True)
     compare.add_argument("--stop-time", type=float, default=300.0, help="default 300 s")
     compare.add_argument("--step", type=float, default=None, help="default: the SSP's base step")
     compare.add_argument("--algorithm", choices=ALGORITHMS, default="gauss_seidel",
                          help="our master's scheme (jacobi with --algebraic-iterations 0 is libcosim's)")
     compare.add_argument("--algebraic-iterations", type=int, default=1)
+    compare.add_argument("--masters", default="libcosim,ecos", help="the others, comma-separated (default both)")
     compare.add_argument("--out", type=Path, required=True)
     compare.set_defaults(func=_compare_masters)
 

@@ -330,6 +330,17 @@ def read_experiment(path: str | Path) -> SspExperiment:
         return _experiment(_ssd_root(ssd, path))
 
 
+def parameter_set_names(path: str | Path) -> list[str]:
+    """The names of the inline parameter sets of an SSP's components, in order, once each (an SSP
+    written here has one: the system's name)."""
+    path = Path(path)
+    _check_archive(path)
+    with zipfile.ZipFile(path) as archive, archive.open(SSD_NAME) as ssd:
+        root = _ssd_root(ssd, path)
+    names = [s.get("name") for s in root.iter(_q(SSV, "ParameterSet")) if s.get("name")]
+    return list(dict.fromkeys(names))
+
+
 def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
     """The system described by an SSP file or unpacked folder, with its FMUs extracted, and the
     experiment its SSD states."""

@@ -1,14 +1,23 @@
-"""This project's master against libcosim on the same ``.ssp``: run both, compare step by step.
+"""This project's master against libcosim and ecos on the same ``.ssp``: run each, compare step by step.
 
-Each master runs in a child process of its own (``python -m orchestrator run --ssp`` and
-``python -m orchestrator libcosim``): libcosim may abort its process when an FMU fails, and two
-masters in one interpreter would load two copies of every FMU's runtime. Both write their
-per-step signals to ``steps.parquet``; the comparison aligns them on the step index.
+Each master runs in a child process of its own (``python -m orchestrator run --ssp``,
+``python -m orchestrator libcosim`` and ``python -m orchestrator ecos``): the others may abort their
+process when an FMU fails. All write their per-step signals to ``steps.parquet``; the comparison
+aligns them on the step index.
 
-With ``algorithm="jacobi"`` and no algebraic-loop iteration our master uses libcosim's scheme
-(every instance steps from the outputs at the start of the step; multi-rate outputs handed on at
-the end of the longer step), so the two must agree to rounding. The default Gauss-Seidel scheme
-with one bus exchange per step differs from it by the scheme's own error.
+How the schemes differ, and so what must agree:
+
+- libcosim: Jacobi (every instance steps from the values transferred at the end of the previous
+  step), no algebraic-loop iteration, an instance with a step-size hint stepped at that longer
+  step with its outputs handed on at its end. Our master with ``algorithm="jacobi"`` and no loop
+  iteration is that scheme, so the two agree to rounding.
+- ecos: Jacobi without loop iteration too, but every instance at the base step (it ignores the
+  hints), and its recorded outputs are read after the step's values have been transferred, so an
+  output with direct feedthrough (the bus voltage, the load current) shows the value for the
+  next step's inputs. With no multi-rate instance (a base step of 0.1 s or more here) the states
+  agree with libcosim's to rounding and only those outputs differ, by what one transfer changes.
+- our default, Gauss-Seidel with one bus exchange per step, differs from both by its own (smaller)
+  coupling error.
 """
 
 from __future__ import annotations
@@ -48,7 +57,7 @@ def differences(ours: pd.DataFrame, theirs: pd.DataFrame, step_s: float,
         result["signals"][column] = {"max_abs": float(abs(d[k])), "at_s": float(a["time"].iloc[k]),
                                      "rms": float(np.sqrt(np.mean(d * d)))}
     h2_ours, h2_theirs = float(a["fuel_cell.h2_used_g"].iloc[-1]), float(b["fuel_cell.h2_used_g"].iloc[-1])
-    result["h2_used_g"] = {"ours": h2_ours, "libcosim": h2_theirs,
+    result["h2_used_g"] = {"ours": h2_ours, "theirs": h2_theirs,
                            "relative": h2_ours / h2_theirs - 1 if h2_theirs > 0 else 0.0}
     return result
 
@@ -63,49 +72,61 @@ def _child(label: str, argv: list[str]) -> None:
         raise CrosscheckError(f"{label} {how}:\n{tail}")
 
 
+OTHER_MASTERS = ("libcosim", "ecos")
+
+
 def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
                     algorithm: str = "gauss_seidel", algebraic_iterations: int = 1,
-                    step_s: float | None = None) -> dict:
-    """Run ``ssp`` for ``stop_time_s`` in both masters (results under ``out_dir/ours`` and
-    ``out_dir/libcosim``) and write ``out_dir/comparison.json`` and ``comparison.md``."""
+                    step_s: float | None = None, others: tuple[str, ...] = OTHER_MASTERS) -> dict:
+    """Run ``ssp`` for ``stop_time_s`` in our master and in each of ``others`` (results under
+    ``out_dir/ours`` and ``out_dir/<master>``), and write ``out_dir/comparison.json`` and
+    ``comparison.md``: per other master, the differences against ours."""
     ssp, out_dir = Path(ssp).resolve(), Path(out_dir)
-    read_experiment(ssp)  # a missing or broken file is named here, before either master starts
+    read_experiment(ssp)  # a missing or broken file is named here, before any master starts
+    unknown = sorted(set(others) - set(OTHER_MASTERS))
+    if unknown:
+        raise CrosscheckError(f"unknown master '{unknown[0]}'; valid: {', '.join(OTHER_MASTERS)}")
     out_dir.mkdir(parents=True, exist_ok=True)
     common = ["--ssp", str(ssp), "--stop-time", repr(float(stop_time_s))]
     if step_s is not None:
         common += ["--step", repr(float(step_s))]
-    ours_dir, theirs_dir = out_dir / "ours", out_dir / "libcosim"
+    ours_dir = out_dir / "ours"
     _child("our master", ["run", *common, "--algorithm", algorithm, "--algebraic-iterations",
                           str(algebraic_iterations), "--out", str(ours_dir)])
-    _child("libcosim", ["libcosim", *common, "--out", str(theirs_dir)])
     ours_summary = json.loads((ours_dir / "summary.json").read_text())
-    theirs_summary = json.loads((theirs_dir / "summary.json").read_text())
+    ours_steps = pd.read_parquet(ours_dir / "steps.parquet")
     step = ours_summary["config"]["step_s"]
-    result = differences(pd.read_parquet(ours_dir / "steps.parquet"),
-                         pd.read_parquet(theirs_dir / "steps.parquet"), step)
-    result.update(ssp=str(ssp), step_s=step, algorithm=algorithm, algebraic_iterations=algebraic_iterations,
-                  wall_time_s={"ours": ours_summary["run_wall_time_s"], "libcosim": theirs_summary["run_wall_time_s"]},
-                  load_time_s={"libcosim": theirs_summary["load_time_s"]},
-                  claims_hold={"ours": ours_summary["all_claims_hold"], "libcosim": theirs_summary["all_claims_hold"]})
-    result["wall_time_ratio"] = result["wall_time_s"]["libcosim"] / result["wall_time_s"]["ours"]
+    result = {"ssp": str(ssp), "step_s": step, "algorithm": algorithm, "algebraic_iterations": algebraic_iterations,
+              "ours": {"wall_time_s": ours_summary["run_wall_time_s"], "claims_hold": ours_summary["all_claims_hold"]},
+              "against": {}}
+    for master in others:
+        theirs_dir = out_dir / master
+        _child(master, [master, *common, "--out", str(theirs_dir)])
+        theirs_summary = json.loads((theirs_dir / "summary.json").read_text())
+        compared = differences(ours_steps, pd.read_parquet(theirs_dir / "steps.parquet"), step)
+        compared.update(wall_time_s=theirs_summary["run_wall_time_s"], load_time_s=theirs_summary["load_time_s"],
+                        claims_hold=theirs_summary["all_claims_hold"],
+                        wall_time_ratio=theirs_summary["run_wall_time_s"] / ours_summary["run_wall_time_s"])
+        result["against"][master] = compared
     (out_dir / "comparison.json").write_text(json.dumps(result, indent=2))
     (out_dir / "comparison.md").write_text(comparison_markdown(result))
     return result
 
 
 def comparison_markdown(result: dict) -> str:
-    lines = [f"# Our master against libcosim on {Path(result['ssp']).name}", "",
-             f"{result['steps_compared']} steps of {result['step_s'] * 1e3:g} ms compared "
-             f"(to {result['until_s']:g} s); our master: {result['algorithm']}, "
-             f"{result['algebraic_iterations']} bus exchange(s) per step.", "",
-             "| signal | largest difference | at | RMS difference |", "|---|---|---|---|"]
-    for name, d in result["signals"].items():
-        lines.append(f"| {name} | {d['max_abs']:.3g} | {d['at_s']:g} s | {d['rms']:.3g} |")
-    h2, wall = result["h2_used_g"], result["wall_time_s"]
-    lines += ["", f"Hydrogen used: {h2['ours']:.6g} g (ours) and {h2['libcosim']:.6g} g (libcosim), "
-                  f"relative difference {h2['relative']:.3g}.",
-              f"Wall time of the stepping loop, per-step recording included: ours {wall['ours']:.2f} s, "
-              f"libcosim {wall['libcosim']:.2f} s (ratio {result['wall_time_ratio']:.2f}).",
-              f"All claims hold: ours {result['claims_hold']['ours']}, libcosim {result['claims_hold']['libcosim']}.",
-              ""]
+    lines = [f"# Our master against {', '.join(result['against'])} on {Path(result['ssp']).name}", "",
+             f"Step {result['step_s'] * 1e3:g} ms; our master: {result['algorithm']}, "
+             f"{result['algebraic_iterations']} bus exchange(s) per step; stepping loop "
+             f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); all claims hold: "
+             f"{result['ours']['claims_hold']}.", ""]
+    for master, d in result["against"].items():
+        lines += [f"## {master}", "", f"{d['steps_compared']} steps compared (to {d['until_s']:g} s).", "",
+                  "| signal | largest difference | at | RMS difference |", "|---|---|---|---|"]
+        for name, s in d["signals"].items():
+            lines.append(f"| {name} | {s['max_abs']:.3g} | {s['at_s']:g} s | {s['rms']:.3g} |")
+        h2 = d["h2_used_g"]
+        lines += ["", f"Hydrogen used: {h2['ours']:.6g} g (ours) and {h2['theirs']:.6g} g ({master}), relative "
+                      f"difference {h2['relative']:.3g}. Stepping loop: {d['wall_time_s']:.2f} s "
+                      f"(x{d['wall_time_ratio']:.2f} ours), loading {d['load_time_s']:.2f} s. "
+                      f"All claims hold: {d['claims_hold']}.", ""]
     return "\n".join(lines)

@@ -18,39 +18,24 @@ done until the failure.
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from orchestrator.masters.external import ExternalMasterError, ExternalResult, child_main, frame, rows_for, run_isolated
+
 NANOSECONDS = 1_000_000_000
 
 
-class LibcosimError(RuntimeError):
+class LibcosimError(ExternalMasterError):
     """libcosim could not load or step the system; the message says where and when."""
 
-    def __init__(self, message: str, steps: pd.DataFrame | None = None):
-        super().__init__(message)
-        self.steps = steps if steps is not None else pd.DataFrame(columns=["time"])
-        """The steps done before the failure (none if it failed before the first)."""
 
-
-@dataclass
-class LibcosimResult:
-    steps: pd.DataFrame
-    """Every step's recorded signals, ``time`` first (the initial state is not observable)."""
-    wall_time_s: float
-    """The stepping loop, reading the recorded signals after each step included."""
-    load_time_s: float
-    """Reading the SSP and loading and instantiating its FMUs."""
-    step_s: float
+LibcosimResult = ExternalResult
 
 
 def _last_error() -> str:
@@ -99,7 +84,7 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         if not execution.simulate_until(round(n_steps * step * NANOSECONDS)):
             raise LibcosimError(f"libcosim: the run to {stop_time_s:g} s failed: {_last_error()}")
         return LibcosimResult(pd.DataFrame(columns=["time"]), time.perf_counter() - started, load_time, step)
-    values = _rows(n_steps, len(record), record_to)
+    values = rows_for(n_steps, len(record), record_to)
     report_every = max(1, n_steps // 100)
     started = time.perf_counter()
     done = 0
@@ -115,7 +100,7 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         row[0] = (k + 1) * step
         done = k + 1
     wall = time.perf_counter() - started
-    steps = _frame(values[:done], record)
+    steps = frame(values[:done], record)
     if isinstance(values, np.memmap):
         values.flush()
     if done < n_steps:
@@ -144,72 +129,15 @@ def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[in
     return reads
 
 
-def _rows(n_steps: int, n_signals: int, record_to: str | Path | None) -> np.ndarray:
-    if record_to is None:
-        return np.full((n_steps, 1 + n_signals), np.nan)
-    rows = np.lib.format.open_memmap(str(record_to), mode="w+", dtype=np.float64, shape=(n_steps, 1 + n_signals))
-    rows[:] = np.nan
-    return rows
-
-
-def _frame(rows: np.ndarray, record: Sequence[str]) -> pd.DataFrame:
-    done = rows[~np.isnan(rows[:, 0])]
-    return pd.DataFrame(done, columns=["time", *record])
-
-
 def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
                      step_s: float | None = None, progress=None) -> LibcosimResult:
-    """:func:`run_ssp` in a child process: an FMU failure that aborts libcosim (it does so when
-    an FMU raises during initialisation or a step) becomes a :class:`LibcosimError` that carries the
-    FMU's message and the steps recorded until then."""
-    with tempfile.TemporaryDirectory(prefix="libcosim_") as folder:
-        rows_path = Path(folder) / "rows.npy"
-        command = [sys.executable, "-m", "orchestrator.masters.libcosim", str(Path(ssp_path).resolve()),
-                   repr(float(stop_time_s)), repr(float(step_s)) if step_s else "-", str(rows_path), *record]
-        child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        while child.poll() is None:
-            time.sleep(0.25)
-            if progress is not None and rows_path.is_file():
-                try:
-                    rows = np.load(rows_path, mmap_mode="r")
-                    progress(float(np.count_nonzero(~np.isnan(rows[:, 0]))) / max(1, len(rows)))
-                except (ValueError, OSError):  # the header is still being written
-                    pass
-        out, err = child.communicate()
-        steps = _frame(np.load(rows_path), record) if rows_path.is_file() else pd.DataFrame(columns=["time"])
-        if child.returncode != 0:
-            how = (f"aborted (signal {-child.returncode})" if child.returncode < 0
-                   else f"failed (exit status {child.returncode})")
-            when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else \
-                " during loading or initialisation"
-            raise LibcosimError(f"libcosim {how}{when}: {_failure_message(err)}", steps)
-        timing = json.loads(out.strip().splitlines()[-1])
-        return LibcosimResult(steps, timing["wall_time_s"], timing["load_time_s"], timing["step_s"])
-
-
-def _failure_message(stderr: str) -> str:
-    """The FMU's or libcosim's own words from a child's error output."""
-    lines = [line.strip() for line in stderr.strip().splitlines() if line.strip()]
-    for k, line in enumerate(lines):
-        if line.startswith("what():"):
-            return " ".join([line[len("what():"):].strip(), *lines[k + 1:k + 3]])
-    for line in reversed(lines):
-        if "error" in line.lower():
-            return line
-    return lines[-1] if lines else "no message"
-
-
-def _worker(argv: list[str]) -> int:
-    ssp, stop, step, rows, *record = argv
+    """:func:`run_ssp` in a child process (:mod:`orchestrator.masters.external`): an FMU failure that
+    aborts libcosim becomes a :class:`LibcosimError` with the FMU's message and the steps done."""
     try:
-        result = run_ssp(ssp, float(stop), record, None if step == "-" else float(step), record_to=rows)
-    except LibcosimError as exc:
-        print(str(exc), file=sys.stderr)
-        return 1
-    print(json.dumps({"wall_time_s": result.wall_time_s, "load_time_s": result.load_time_s,
-                      "step_s": result.step_s}))
-    return 0
+        return run_isolated("libcosim", ssp_path, stop_time_s, record, step_s, progress)
+    except ExternalMasterError as exc:
+        raise LibcosimError(str(exc), exc.steps) from None
 
 
 if __name__ == "__main__":
-    sys.exit(_worker(sys.argv[1:]))
+    sys.exit(child_main(run_ssp, sys.argv[1:]))

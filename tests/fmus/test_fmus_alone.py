@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
-from fmpy import read_model_description
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from orchestrator.exchange.build import available_fmus

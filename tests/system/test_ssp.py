@@ -41,8 +41,12 @@ def test_the_ssd_is_valid_ssp_1_0(vehicle_ssp):
     with zipfile.ZipFile(vehicle_ssp) as archive:
         document = lxml.fromstring(archive.read("SystemStructure.ssd"))
         assert sorted(n for n in archive.namelist() if n.startswith("resources/")) == [
-            f"resources/{n}.fmu" for n in ("Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "Ultracapacitor")]
+            f"resources/{n}.fmu" for n in ("Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "Ultracapacitor")
+        ] + ["resources/fchev.ssv"]
+        parameters = lxml.fromstring(archive.read("resources/fchev.ssv"))
     assert schema.validate(document), schema.error_log
+    ssv_schema = lxml.XMLSchema(lxml.parse(str(schema_dir / "SystemStructureParameterValues.xsd")))
+    assert ssv_schema.validate(parameters), ssv_schema.error_log
 
 
 def test_the_ssp_carries_every_parameter_with_units_and_the_run_selectors(vehicle_ssp):
@@ -142,7 +146,7 @@ def comparisons(vehicle_ssp, tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
     return {
         "libcosim_scheme": compare_masters(vehicle_ssp, out / "jacobi", COMPARE_S, "jacobi", 0),
-        "default": compare_masters(vehicle_ssp, out / "gauss_seidel", COMPARE_S),
+        "default": compare_masters(vehicle_ssp, out / "gauss_seidel", COMPARE_S, others=("libcosim",)),
     }
 
 
@@ -150,13 +154,68 @@ def test_libcosim_and_our_master_with_its_scheme_agree_to_rounding(comparisons):
     """Same FMUs, same SSP, same scheme (Jacobi, loop closed with a one-step delay, multi-rate
     outputs handed on at the end of the longer step): the two masters must give the same numbers."""
     result = comparisons["libcosim_scheme"]
-    assert result["steps_compared"] == round(COMPARE_S / 0.02)
-    signals = result["signals"]
+    libcosim = result["against"]["libcosim"]
+    assert libcosim["steps_compared"] == round(COMPARE_S / 0.02)
+    signals = libcosim["signals"]
     assert signals["ultracapacitor.v_bus_v"]["max_abs"] < 1e-6
     assert signals["battery.soc"]["max_abs"] < 1e-9
     assert signals["fuel_cell.h2_used_g"]["max_abs"] < 1e-6
-    assert abs(result["h2_used_g"]["relative"]) < 1e-9
-    assert result["claims_hold"] == {"ours": True, "libcosim": True}
+    assert abs(libcosim["h2_used_g"]["relative"]) < 1e-9
+    assert result["ours"]["claims_hold"] and libcosim["claims_hold"]
+
+
+def test_ecos_joins_the_comparison_and_differs_by_its_scheme_only(comparisons):
+    """At 20 ms the EMS steps every 0.1 s in the SSP; ecos ignores the step-size hint and steps it
+    at 20 ms, and it records feedthrough outputs after transferring the next inputs. So its
+    states differ from ours by the EMS's rate only (a small amount of SOC and hydrogen) and the
+    bus voltage by one transfer; every claim holds."""
+    ecos = comparisons["libcosim_scheme"]["against"]["ecos"]
+    assert ecos["steps_compared"] == round(COMPARE_S / 0.02)
+    assert ecos["signals"]["battery.soc"]["max_abs"] < 1e-4
+    assert abs(ecos["h2_used_g"]["relative"]) < 1e-2
+    assert ecos["signals"]["ultracapacitor.v_bus_v"]["rms"] < 0.5
+    assert ecos["claims_hold"]
+
+
+def test_ecos_and_libcosim_agree_to_rounding_on_states_without_multi_rate(fmu_dir, tmp_path):
+    """With a base step of 0.1 s the EMS steps every step in all masters: ecos's and libcosim's
+    schemes are then the same, and their states agree to rounding; only the feedthrough outputs
+    differ by the moment ecos reads them."""
+    from orchestrator.masters.ecos import run_ssp_isolated as run_ecos
+
+    ssp = write_ssp(vehicle_system(), fmu_dir, tmp_path / "coarse.ssp", 0.1, 60.0)
+    ecos, libcosim = run_ecos(ssp, 60.0, MONITORED), run_ssp_isolated(ssp, 60.0, MONITORED)
+    for column in ("battery.soc", "ultracapacitor.soc", "fuel_cell.h2_used_g", "converters.i_bat_a",
+                   "converters.i_fc_a"):
+        difference = (ecos.steps[column] - libcosim.steps[column]).abs().max()
+        assert difference < 1e-8, f"{column}: {difference}"
+
+
+def test_ecos_applies_every_components_parameters(fmu_dir, tmp_path):
+    from orchestrator.masters.ecos import run_ssp_isolated as run_ecos
+
+    system = vehicle_system(ems="rule", overrides={"battery.soc_init": 0.55, "ultracapacitor.v_init_v": 290.0})
+    ssp = write_ssp(system, fmu_dir, tmp_path / "set.ssp", 0.1, 1.0)
+    steps = run_ecos(ssp, 1.0, ["battery.soc", "ultracapacitor.v_oc_v", "ems.p_fc_ref_w"]).steps
+    assert steps["battery.soc"].iloc[0] == pytest.approx(0.55, abs=1e-3)
+    assert steps["ultracapacitor.v_oc_v"].iloc[0] == pytest.approx(290.0, abs=1.0)
+    assert steps["ems.p_fc_ref_w"].iloc[-1] > 1000.0  # rule's thermostat is on below its SOC threshold
+
+
+def test_fmpy_applies_the_parameters_from_the_system_parameter_file(fmu_dir, tmp_path):
+    """fmpy 0.3's simulate_ssp ignores inline bindings and takes one parameter set with full
+    names; it cannot set String variables ("Unsupported type: String"), so the selectors are left
+    to the FMUs' defaults there and every other parameter is applied."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssv
+
+    system = vehicle_system(overrides={"battery.soc_init": 0.55})
+    ssp = write_ssp(system, fmu_dir, tmp_path / "fmpy.ssp", 0.1, 2.0)
+    parameters = read_ssv(str(ssp), "resources/fchev.ssv")
+    assert len(parameters.parameters) > 150  # every parameter of the six FMUs
+    parameters.parameters = [p for p in parameters.parameters if p.type != "String"]
+    result = simulate_ssp(str(ssp), stop_time=2.0, step_size=0.1, parameter_set=parameters)
+    assert result["battery.soc"][-1] == pytest.approx(0.55, abs=1e-3)
 
 
 def test_libcosim_and_our_default_master_agree_within_the_scheme_error(comparisons):
@@ -164,13 +223,14 @@ def test_libcosim_and_our_default_master_agree_within_the_scheme_error(compariso
     difference is the coupling scheme's, the size of our master's own error against the exact bus
     (about 1.3 V at the sharpest load steps, 0.05 V RMS)."""
     result = comparisons["default"]
-    signals = result["signals"]
+    libcosim = result["against"]["libcosim"]
+    signals = libcosim["signals"]
     assert signals["ultracapacitor.v_bus_v"]["max_abs"] < 2.0
     assert signals["ultracapacitor.v_bus_v"]["rms"] < 0.1
     assert signals["battery.soc"]["max_abs"] < 1e-4
-    assert abs(result["h2_used_g"]["relative"]) < 1e-3
-    assert result["h2_used_g"]["libcosim"] > 5.0  # the fuel cell did work in these 300 s
-    assert result["claims_hold"] == {"ours": True, "libcosim": True}
+    assert abs(libcosim["h2_used_g"]["relative"]) < 1e-3
+    assert libcosim["h2_used_g"]["theirs"] > 5.0  # the fuel cell did work in these 300 s
+    assert result["ours"]["claims_hold"] and libcosim["claims_hold"]
 
 
 def test_an_fmu_failing_under_libcosim_is_reported_with_the_steps_done(fmu_dir, tmp_path):
@@ -222,10 +282,12 @@ def test_compare_masters_command(vehicle_ssp, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "| ultracapacitor.v_bus_v |" in proc.stdout
     result = json.loads((tmp_path / "comparison.json").read_text())
-    assert result["steps_compared"] == 200 and result["wall_time_ratio"] > 0
+    assert set(result["against"]) == {"libcosim", "ecos"}
+    assert all(r["steps_compared"] == 200 and r["wall_time_ratio"] > 0 for r in result["against"].values())
 
 
-@pytest.mark.parametrize("command", [["run", "--out"], ["libcosim", "--out"], ["compare-masters", "--out"]])
+@pytest.mark.parametrize("command", [["run", "--out"], ["libcosim", "--out"], ["ecos", "--out"],
+                                     ["compare-masters", "--out"]])
 def test_a_missing_ssp_is_named_by_every_command(tmp_path, command):
     missing = tmp_path / "missing.ssp"
     proc = _cli(command[0], "--ssp", str(missing), command[1], str(tmp_path / "out"))

@@ -18,8 +18,8 @@ import bisect
 import functools
 import hashlib
 import io
-import zipfile
 import tomllib
+import zipfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path

@@ -1,0 +1,107 @@
+"""Run an ``.ssp`` in ecos (PyPI ``ecospy``), a third, independent master for the same FMUs.
+
+ecos reads the SSD itself and applies one named parameter set to every component that has a set of
+that name; an SSP written by this project names every component's set after the system (``fchev``),
+so ``ecos simulate --path vehicle.ssp --parameterSet fchev`` and ``init(parameter_set="fchev")``
+apply them all. Its fixed-step algorithm steps every instance from the same time with the values
+transferred at the end of the previous step (Jacobi) and does not iterate the bus's algebraic loop,
+like libcosim's; unlike libcosim it steps every instance at the base step (it does not read the
+OSP step-size hints), so an EMS given a longer step in the SSP runs at the base step under ecos.
+
+The signals named in ``record`` are read after every step (``instance::variable`` in ecos's
+naming). ecos segfaults when an FMU cannot be loaded, so :func:`run_ssp_isolated` runs it in a child
+process (:mod:`orchestrator.masters.external`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from orchestrator.masters.external import ExternalMasterError, ExternalResult, child_main, frame, rows_for, run_isolated
+
+
+class EcosError(ExternalMasterError):
+    """ecos could not load or step the system; the message says where and when."""
+
+
+def _last_error() -> str:
+    try:
+        from ecospy.lib import EcosLib
+
+        return EcosLib.get_last_error() or "no message"
+    except Exception:  # the helper is not documented API
+        return "no message"
+
+
+def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
+            progress=None, record_to: str | Path | None = None) -> ExternalResult:
+    """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in ecos, in this process, recording
+    ``record`` (``instance.variable`` Real signals) at every step."""
+    from ecospy import EcosSimulation
+
+    from orchestrator.exchange.ssp import parameter_set_names, read_ssp
+
+    ssp_path = Path(ssp_path)
+    _, experiment = read_ssp(ssp_path)  # the same checks as our master before ecos sees the file
+    step = step_s if step_s is not None else experiment.step_s
+    if step is None:
+        raise EcosError(f"{ssp_path}: no base step in the SSP; give one")
+    if stop_time_s <= 0:
+        raise EcosError(f"stop time {stop_time_s} s must be positive")
+    sets = parameter_set_names(ssp_path)
+    if len(sets) > 1:
+        raise EcosError(f"{ssp_path}: ecos applies one named parameter set, and the components' sets have "
+                        f"different names ({', '.join(sets)}); export the SSP with this project's export-ssp")
+    started = time.perf_counter()
+    try:
+        sim = EcosSimulation(step_size=step, ssp_path=str(ssp_path))
+        sim.init(parameter_set=sets[0] if sets else None)
+    except Exception as exc:
+        raise EcosError(f"ecos cannot load or initialise {ssp_path}: {exc} ({_last_error()})") from None
+    identifiers = []
+    for name in record:
+        instance, _, variable = name.partition(".")
+        identifiers.append(f"{instance}::{variable}")
+    load_time = time.perf_counter() - started
+    n_steps = int(round(stop_time_s / step))
+    values = rows_for(n_steps, len(record), record_to)
+    report_every = max(1, n_steps // 100)
+    started = time.perf_counter()
+    done = 0
+    failure = None
+    for k in range(n_steps):
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        try:
+            sim.step()
+            values[k, 1:] = [sim.get_real(i) for i in identifiers]
+        except Exception as exc:
+            failure = f"ecos: the step from t = {k * step:.6g} s failed: {exc} ({_last_error()})"
+            break
+        values[k, 0] = (k + 1) * step
+        done = k + 1
+    wall = time.perf_counter() - started
+    sim.terminate()
+    steps = frame(values[:done], record)
+    if hasattr(values, "flush"):
+        values.flush()
+    if failure is not None:
+        raise EcosError(failure, steps)
+    return ExternalResult(steps, wall, load_time, step)
+
+
+def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
+                     step_s: float | None = None, progress=None) -> ExternalResult:
+    """:func:`run_ssp` in a child process: a crash of ecos becomes an :class:`EcosError` with the
+    steps done."""
+    try:
+        return run_isolated("ecos", ssp_path, stop_time_s, record, step_s, progress)
+    except ExternalMasterError as exc:
+        raise EcosError(str(exc), exc.steps) from None
+
+
+if __name__ == "__main__":
+    sys.exit(child_main(run_ssp, sys.argv[1:]))
