@@ -41,8 +41,9 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
     assert all(v.initial == "calculated" and v.start is None for v in outputs)
     assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
     feedthrough = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs if u.dependencies}
+    bus_currents = ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"]
     expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
-                "Ultracapacitor": {n: ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"] for n in ("v_bus_v", "i_uc_a", "p_uc_w")}}
+                "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w")}}
     assert feedthrough == expected.get(name, {})
 
 
