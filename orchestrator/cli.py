@@ -260,6 +260,18 @@ def _external_master(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cross_check(args: argparse.Namespace) -> int:
+    from importlib.metadata import version
+
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.exchange.cross_check import write_cross_check
+
+    ensure_built(args.fmu_dir)
+    for folder in write_cross_check(args.fmu_dir, args.out, version("fchev-cosim")):
+        print(f"wrote {folder}")
+    return 0
+
+
 def _compare_masters(args: argparse.Namespace) -> int:
     from orchestrator.masters.compare import CrosscheckError, compare_masters
 
@@ -388,6 +400,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--masters", default="libcosim,ecos", help="the others, comma-separated (default both)")
     compare.add_argument("--out", type=Path, required=True)
     compare.set_defaults(func=_compare_masters)
+
+    check = commands.add_parser("cross-check", help="the FMUs with inputs, reference results and options in "
+                                                    "the FMI cross-check repository's layout")
+    check.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    check.add_argument("--out", type=Path, required=True)
+    check.set_defaults(func=_cross_check)
 
     docs = commands.add_parser("fmu-docs", help="a documentation page per FMU from its modelDescription")
     docs.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
