@@ -38,6 +38,7 @@ class Ultracapacitor(ComponentSlave):
             ("v_oc_v", "Open-circuit voltage of the module (V)"),
         ):
             self.register_output(name, text)
+        self._stale = False
         self._refresh()
 
     def _node_current(self) -> float:
@@ -45,10 +46,22 @@ class Ultracapacitor(ComponentSlave):
 
     def _refresh(self) -> None:
         self.publish(self.model.outputs(self.state, self._node_current()))
+        self._stale = False
 
     def set_real(self, vrs, values):
+        """New currents: the outputs follow them, recomputed when next read (or stepped)."""
         super().set_real(vrs, values)
-        self._refresh()
+        self._stale = True
+
+    def get_real(self, vrs):
+        if self._stale:
+            self._refresh()
+        return super().get_real(vrs)
+
+    def _get_fmu_state(self):
+        if self._stale:
+            self._refresh()
+        return super()._get_fmu_state()
 
     def exit_initialization_mode(self):
         self.model = UltracapacitorModel(self.datasheet_values(UltracapacitorDatasheet))

@@ -53,8 +53,9 @@ class ComponentSlave(Fmi2Slave):
         self._parameter_names: list[str] = []
         self._input_names: list[str] = []
         self._output_names: list[str] = []
-        self._real_getters: dict[int, object] | None = None
-        self._published: dict[type, tuple[str, ...]] = {}
+        self._real_names: dict[int, str] | None = None
+        self._published: dict[type, tuple] = {}
+        self._input_getter = None
         self._warning_active: set[str] = set()
 
     # -- declaration ------------------------------------------------------------------------
@@ -119,6 +120,12 @@ class ComponentSlave(Fmi2Slave):
                                 for f in dataclasses.fields(datasheet_cls)})
 
     def check_inputs(self, time_s: float) -> None:
+        if self._input_getter is None:
+            names = self._input_names
+            self._input_getter = (operator.attrgetter(*names) if len(names) > 1 else
+                                  (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+        if all(map(math.isfinite, self._input_getter(self))):
+            return
         for name in self._input_names:
             value = getattr(self, name)
             if not math.isfinite(value):
@@ -135,35 +142,79 @@ class ComponentSlave(Fmi2Slave):
 
     def publish(self, outputs) -> None:
         """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""
-        names = self._published.get(type(outputs))
-        if names is None:
-            names = self._published[type(outputs)] = tuple(
-                n for n in self._output_names if hasattr(outputs, n))
-        for name in names:
-            setattr(self, name, getattr(outputs, name))
+        known = self._published.get(type(outputs))
+        if known is None:
+            names = tuple(n for n in self._output_names if hasattr(outputs, n))
+            getter = (operator.attrgetter(*names) if len(names) > 1 else
+                      (lambda o, g=operator.attrgetter(names[0]): (g(o),)))
+            known = self._published[type(outputs)] = (names, getter)
+        names, getter = known
+        self.__dict__.update(zip(names, getter(outputs), strict=True))
 
     # -- faster Real access (the importer calls these every step) ----------------------------
+    # A master asks for the same value references step after step: for each list of them the
+    # wrapper keeps one attrgetter (all values in one call) and, for setting, the attribute names
+    # (one dict update). pythonfmu's generic path looks every variable up on every call.
     def _index_reals(self) -> None:
-        self._real_getters = {vr: operator.attrgetter(v.name) for vr, v in self.vars.items()
-                              if isinstance(v, Real)}
-        self._real_setters = {vr: v.name for vr, v in self.vars.items()
-                              if isinstance(v, Real) and v.setter is not None and "." not in v.name}
+        self._real_names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
+        self._discrete_names = {vr: (v.name, int if isinstance(v, Integer) else bool)
+                                for vr, v in self.vars.items() if isinstance(v, Integer | Boolean)}
+        plain = {vr: v.name for vr, v in self.vars.items()
+                 if isinstance(v, Real) and v.setter is not None and "." not in v.name}
+        self._plain_settable = {vr: name for vr, name in plain.items()
+                                if not isinstance(getattr(type(self), name, None), property)}
+        self._getters_for: dict[tuple, object] = {}
+        self._setters_for: dict[tuple, tuple | None] = {}
 
     def get_real(self, vrs):
-        if self._real_getters is None:
+        if self._real_names is None:
             self._index_reals()
-        getters = self._real_getters
-        try:
-            return [float(getters[vr](self)) for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)  # not a Real: pythonfmu raises its TypeError
+        key = vrs if isinstance(vrs, tuple) else tuple(vrs)
+        getter = self._getters_for.get(key)
+        if getter is None:
+            try:
+                names = [self._real_names[vr] for vr in key]
+            except KeyError:
+                return super().get_real(vrs)  # not a Real: pythonfmu raises its TypeError
+            getter = (operator.attrgetter(*names) if len(names) > 1 else
+                      (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+            self._getters_for[key] = getter
+        return getter(self)
+
+    def _get_discrete(self, vrs, kind, fallback):
+        if self._real_names is None:
+            self._index_reals()
+        key = ("discrete", vrs if isinstance(vrs, tuple) else tuple(vrs))
+        getter = self._getters_for.get(key)
+        if getter is None:
+            found = [self._discrete_names.get(vr) for vr in key[1]]
+            if any(f is None or f[1] is not kind for f in found):
+                return fallback(vrs)  # not of this type: pythonfmu raises its TypeError
+            names = [f[0] for f in found]
+            getter = (operator.attrgetter(*names) if len(names) > 1 else
+                      (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+            self._getters_for[key] = getter
+        return getter(self)
+
+    def get_integer(self, vrs):
+        return self._get_discrete(vrs, int, super().get_integer)
+
+    def get_boolean(self, vrs):
+        return self._get_discrete(vrs, bool, super().get_boolean)
 
     def set_real(self, vrs, values):
-        if self._real_getters is None:
+        if self._real_names is None:
             self._index_reals()
-        setters = self._real_setters
+        key = vrs if isinstance(vrs, tuple) else tuple(vrs)
+        if key not in self._setters_for:
+            names = [self._plain_settable.get(vr) for vr in key]
+            self._setters_for[key] = None if None in names else tuple(names)
+        names = self._setters_for[key]
+        if names is not None:
+            self.__dict__.update(zip(names, values, strict=True))
+            return
         for vr, value in zip(vrs, values, strict=False):
-            name = setters.get(vr)
+            name = self._plain_settable.get(vr)
             if name is None:
                 super().set_real([vr], [value])
             else:

@@ -415,21 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run a command. Used as the console entry point, it leaves the process with ``os._exit``
-    once the outputs are flushed: the pythonfmu runtimes loaded into this interpreter are then not
-    torn down, a teardown seen to abort ("corrupted double-linked list") after several runs in one
-    process. All results are on disk by then."""
-    code = _main(argv)
-    if argv is None:
-        import os
-
-        from orchestrator.masters.fmu_instance import remove_extracted
-
-        sys.stdout.flush()
-        sys.stderr.flush()
-        remove_extracted()
-        os._exit(code)
-    return code
+    """Run a command; the process then exits normally (the FMUs' runtime does nothing at exit)."""
+    return _main(argv)
 
 
 def _main(argv: list[str] | None = None) -> int:

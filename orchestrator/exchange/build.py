@@ -172,7 +172,7 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
 
 
 def _newest_source_mtime() -> float:
-    """Everything that goes into an FMU: wrappers, native shim, physics and data, cycles, and this
+    """Everything that goes into an FMU: wrappers, native runtime, physics and data, cycles, and this
     build with its unit table."""
     sources = [p for folder in (FMU_SOURCES, COMPONENTS_SOURCE, CYCLES_SOURCE) for p in folder.rglob("*")
                if p.is_file() and "__pycache__" not in p.parts]

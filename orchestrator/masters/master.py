@@ -127,14 +127,21 @@ class _Slot:
         self.in_vr = None
         self.n_in = 0
         self.col0 = 0
-        raw = fmu.slave._functions  # the ctypes functions themselves: status codes, no wrapper
-        self.component = fmu.slave.component
-        self._set = raw["fmi2SetReal"]
-        self._get = raw["fmi2GetReal"]
-        self._step = raw["fmi2DoStep"]
-        self._discrete = [(raw["fmi2GetInteger"] if v.type == "Integer" else raw["fmi2GetBoolean"],
-                           (ctypes.c_uint * 1)(v.valueReference), (ctypes.c_int * 1)())
-                          for v in self.discrete_outputs]
+        # The library's functions without argument types (``dll[name]`` is a fresh pointer; fmpy's
+        # carry argtypes that convert every argument on every call) and with their arguments built
+        # once: the instance pointer and the array lengths as the C types they are.
+        dll = fmu.slave.dll
+        self.component = ctypes.c_void_p(fmu.slave.component)
+        self._set, self._get, self._step = dll["fmi2SetReal"], dll["fmi2GetReal"], dll["fmi2DoStep"]
+        self._n_all = ctypes.c_size_t(n)
+        self._discrete = []  # one untyped call per type: (function, value references, count, buffer)
+        for kind in ("Integer", "Boolean"):
+            refs = [v.valueReference for v in self.discrete_outputs if v.type == kind]
+            if refs:
+                self._discrete.append((dll[f"fmi2Get{kind}"], (ctypes.c_uint * len(refs))(*refs),
+                                       ctypes.c_size_t(len(refs)), (ctypes.c_int * len(refs))()))
+        self.discrete_outputs = [v for kind in ("Integer", "Boolean") for v in self.discrete_outputs
+                                 if v.type == kind]  # in the order they are read
 
     def use_output(self, variable: str) -> int:
         """Index of ``variable`` among this instance's Real outputs; marks it as recorded every step."""
@@ -156,6 +163,7 @@ class _Slot:
     def bind_inputs(self, names: list[str], sources: list[int], values_view: np.ndarray) -> None:
         """``sources``: the place of each input's source in the shared value buffer."""
         self.n_in = len(names)
+        self._n_in = ctypes.c_size_t(self.n_in)
         self.in_vr = (ctypes.c_uint * self.n_in)(*[self.fmu.vr(n) for n in names])
         self.in_buf = (ctypes.c_double * self.n_in)()
         self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
@@ -167,8 +175,8 @@ class _Slot:
         """Inputs from the sources' published outputs, sent to the FMU; the FMI status."""
         if not self.n_in:
             return 0
-        np.take(self._values, self.src_idx, out=self.in_view)
-        return self._set(self.component, self.in_vr, self.n_in, self.in_buf)
+        self._values.take(self.src_idx, out=self.in_view)
+        return self._set(self.component, self.in_vr, self._n_in, self.in_buf)
 
     def pull_from(self, ready: set[str], owners: list[str]) -> int:
         """Like :meth:`pull`, for the inputs whose source instance (``owners[k]``) is in ``ready``."""
@@ -177,14 +185,14 @@ class _Slot:
             return 0
         vr = (ctypes.c_uint * len(picked))(*[self.in_vr[k] for k in picked])
         values = (ctypes.c_double * len(picked))(*[float(self._values[self.src_idx[k]]) for k in picked])
-        return self._set(self.component, vr, len(picked), values)
+        return self._set(self.component, vr, ctypes.c_size_t(len(picked)), values)
 
     def read(self) -> int:
         """All Real outputs into the shared buffer."""
-        return self._get(self.component, self.all_vr, self.n_all, self.public)
+        return self._get(self.component, self.all_vr, self._n_all, self.public)
 
     def read_step(self) -> int:
-        return self._get(self.component, self.all_vr, self.n_all, self.held)
+        return self._get(self.component, self.all_vr, self._n_all, self.held)
 
     def publish_held(self) -> None:
         ctypes.memmove(self.public, self.held, ctypes.sizeof(self.public))
@@ -192,9 +200,9 @@ class _Slot:
     def read_discrete(self) -> tuple[int, list[float]]:
         """The Integer and Boolean outputs (worst status, values)."""
         worst, values = 0, []
-        for get, vr, buf in self._discrete:
-            worst = max(worst, get(self.component, vr, 1, buf))
-            values.append(float(buf[0]))
+        for get, vr, n, buf in self._discrete:
+            worst = max(worst, get(self.component, vr, n, buf))
+            values.extend(buf)
         return worst, values
 
 
@@ -335,7 +343,8 @@ class CoSimulation:
                         continue
                     if not jacobi and (status := slot.pull()) > 1:
                         check(slot, status, "fmi2SetReal", t)
-                    if (status := slot._step(slot.component, t, h * slot.multiple, 1)) > 1:
+                    if (status := slot._step(slot.component, ctypes.c_double(t), ctypes.c_double(h * slot.multiple),
+                                             1)) > 1:
                         check(slot, status, "fmi2DoStep", t)
                     if (status := slot.read_step()) > 1:
                         check(slot, status, "fmi2GetReal", t)
@@ -376,7 +385,7 @@ class CoSimulation:
 
     def _record(self, rec: Recorder, row: int, t: float) -> None:
         rec.time[row] = t
-        np.take(self.values_view, self.hot_idx, out=rec.real[row])
+        self.values_view.take(self.hot_idx, out=rec.real[row])
         rec.rows = row + 1
 
     def _record_interval(self, rec: Recorder, t: float, every: int) -> None:

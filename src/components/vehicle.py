@@ -21,6 +21,7 @@ Vehicles are data: ``vehicle_thesis.toml`` (the thesis' 11 kW small car, the def
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -106,6 +107,16 @@ class LoadSummary:
     braking_energy_j: float
 
 
+def _interp(x: float, xs: list[float], ys: list[float]) -> float:
+    """Linear interpolation in increasing ``xs``, held at the ends (numpy's ``interp`` on a scalar)."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    k = bisect.bisect_right(xs, x) - 1
+    return ys[k] + (ys[k + 1] - ys[k]) * (x - xs[k]) / (xs[k + 1] - xs[k])
+
+
 class LoadProfile:
     """The load power and speed of a cycle driven by a vehicle, queried at any time."""
 
@@ -122,6 +133,11 @@ class LoadProfile:
         self._period = float(self._t[-1] - self._t[0])
         self._energy = np.concatenate([[0.0], np.cumsum(self.power_w * np.diff(self._t))])
         self._standing_w = vehicle.power_scale * vehicle.aux_power_w
+        # plain lists for the per-step scalar look-ups (numpy's per-call cost is ten times theirs)
+        self._t_list = self._t.tolist()
+        self._energy_list = self._energy.tolist()
+        self._speed_list = np.asarray(cycle.speed_mps, dtype=float).tolist()
+        self._power_list = np.asarray(self.power_w, dtype=float).tolist()
 
     @property
     def end_time_s(self) -> float:
@@ -143,7 +159,7 @@ class LoadProfile:
     def energy_j(self, t: float) -> float:
         """Load energy from the start of the cycle to t."""
         extra, tc = self._cycle_time(t)
-        return extra + float(np.interp(tc, self._t, self._energy))
+        return extra + _interp(tc, self._t_list, self._energy_list)
 
     def mean_power_w(self, t_start: float, t_end: float) -> float:
         """Exact mean load power over [t_start, t_end]; the instantaneous power if they coincide."""
@@ -156,14 +172,14 @@ class LoadProfile:
         _, tc = self._cycle_time(t)
         if tc >= self._t[-1]:
             return self._standing_w if self.after_end == "stop" else float(self.power_w[0])
-        k = int(np.searchsorted(self._t, tc, side="right")) - 1
-        return float(self.power_w[max(k, 0)])
+        k = bisect.bisect_right(self._t_list, tc) - 1
+        return self._power_list[max(k, 0)]
 
     def speed_mps(self, t: float) -> float:
         _, tc = self._cycle_time(t)
         if self.after_end == "stop" and t - self._t0 > self._period:
             return 0.0
-        return float(np.interp(tc, self._t, self.cycle.speed_mps))
+        return _interp(tc, self._t_list, self._speed_list)
 
     def finished(self, t: float) -> bool:
         return t - self._t0 >= self._period

@@ -1,7 +1,7 @@
 """The FMUs in Python hosts other than this project's environment: an interpreter that does not
 have the project installed (the FMUs then run their own embedded ``components``), and Debian's
-statically linked python3.11, which must run the FMUs whose library was linked against a shared
-libpython (the shim) without harm."""
+statically linked python3.11, whose C-API lives in the executable rather than in a libpython: the
+FMUs' runtime finds it there and uses it."""
 
 import os
 import subprocess
@@ -31,7 +31,7 @@ EXPECTED = {"FuelCell": 52.5, "Ultracapacitor": 300.0, "Converters": 0.0, "Drive
 
 
 def _run(interpreter: list[str], fmu_dir: Path) -> str:
-    env = {**os.environ, "PYTHONPATH": str(SITE_PACKAGES), "PYTHONMALLOC": "malloc"}
+    env = {**os.environ, "PYTHONPATH": str(SITE_PACKAGES)}
     proc = subprocess.run([*interpreter, "-c", SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True,
                           env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -55,7 +55,7 @@ def test_fmus_run_one_after_another_where_the_project_is_not_installed(fmu_dir):
     _check(_run([sys.executable, "-S"], fmu_dir))
 
 
-def test_a_statically_linked_interpreter_runs_the_patched_fmus(fmu_dir):
+def test_a_statically_linked_interpreter_runs_the_fmus(fmu_dir):
     static = Path(f"/usr/bin/python{sys.version_info.major}.{sys.version_info.minor}")
     assert static.is_file(), f"{static} (Debian's interpreter, part of this machine kind) is missing"
     linked = subprocess.run(["ldd", str(static)], capture_output=True, text=True).stdout
