@@ -24,8 +24,8 @@ def fmu_page(fmu: Path) -> str:
     if md.defaultExperiment is not None:
         d = md.defaultExperiment
         lines.append(f"Default experiment: start {d.startTime} s, stop {d.stopTime} s, step {d.stepSize} s.")
-    lines += ["", "The FMU runs in the importing tool's Python 3 interpreter, which needs numpy and scipy "
-                  "(see `resources/requirements.txt`).", ""]
+    lines += ["", "The FMU runs Python 3.11 or newer with numpy and scipy: the importing tool's own, or one its "
+                  "runtime finds and starts (see `docs/using-the-fmus.md` and `resources/fmu_runtime.txt`).", ""]
     for causality in ORDER:
         variables = [v for v in md.modelVariables if v.causality == causality]
         if not variables:
@@ -33,7 +33,8 @@ def fmu_page(fmu: Path) -> str:
         lines += [f"## {causality.capitalize()}s", "", "| name | type | unit | start | description |",
                   "|---|---|---|---|---|"]
         for v in variables:
-            lines.append(f"| `{v.name}` | {v.type} | {_cell(v.unit)} | {_cell(v.start)} | {_cell(v.description)} |")
+            start = _cell(v.start) if v.initial != "calculated" else "calculated"
+            lines.append(f"| `{v.name}` | {v.type} | {_cell(v.unit)} | {start} | {_cell(v.description)} |")
         lines.append("")
     return "\n".join(lines)
 
