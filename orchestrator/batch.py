@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from orchestrator.results.output_folder import OutputFolderError
 from orchestrator.run import RunFailed, run_vehicle
 
 COLUMNS = ("cycle", "ems", "battery_control", "completed", "claims_hold", "v_bus_min_v", "v_bus_max_v",
@@ -31,16 +32,21 @@ def _row(cycle, ems, control, summary) -> dict:
     }
 
 
-def run_batch(matrix, make_config, out_dir: Path, progress=None) -> pd.DataFrame:
+def run_batch(matrix, make_config, out_dir: Path, progress=None, replace: bool = False,
+              stop_requested=None) -> pd.DataFrame:
     """Run each (cycle, ems, control) into ``out_dir/<cycle>_<ems>_<control>/`` and write
-    ``comparison.csv`` and ``comparison.md``."""
+    ``comparison.csv`` and ``comparison.md``. When ``stop_requested()`` turns true the run under
+    way ends as interrupted, no further run starts, and the table holds the runs done."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for k, (cycle, ems, control) in enumerate(matrix):
+        if stop_requested is not None and stop_requested():
+            break
         run_dir = out_dir / f"{Path(cycle).stem}_{ems}_{control}"
         try:
-            summary = run_vehicle(make_config(cycle, ems, control), run_dir)
-        except (RunFailed, ValueError) as exc:  # a failed run, or a combination that cannot be configured
+            summary = run_vehicle(make_config(cycle, ems, control), run_dir, replace=replace,
+                                  stop_requested=stop_requested)
+        except (RunFailed, ValueError, OutputFolderError) as exc:  # failed, or cannot be configured
             summary = {"completed": False, "error": str(exc).splitlines()[0]}
         rows.append(_row(Path(cycle).stem, ems, control, summary))
         if progress:

@@ -112,21 +112,42 @@ SELECTORS = {"cycle": "drive_cycle.cycle", "ems": "ems.strategy", "battery_contr
 """Run options that set an FMU parameter, and that parameter."""
 
 
+def _selectors(args: argparse.Namespace) -> dict:
+    """The selector options, reconciled with ``--set`` on the parameters they set: naming one both
+    ways with different values is an error, and a selector given only by ``--set`` is the run's."""
+    overrides = _parse_overrides(args.set)
+    chosen = {}
+    for option, parameter in SELECTORS.items():
+        given, via_set = getattr(args, option), overrides.get(parameter)
+        if given is not None and via_set is not None and str(via_set) != given:
+            raise SystemExit(f"error: --{option.replace('_', '-')} {given} and --set {parameter}={via_set} "
+                             "contradict each other; give one")
+        chosen[option] = given if given is not None else (str(via_set) if via_set is not None else None)
+    return chosen
+
+
 def _run(args: argparse.Namespace) -> int:
+    from orchestrator.interrupts import StopRequest
     from orchestrator.run import RunFailed, run_vehicle
 
+    chosen = _selectors(args)
     if args.ssp is None:
-        config = _config(args, args.cycle or "udds", args.ems or "flc", args.battery_control or "wnn_pi")
+        config = _config(args, chosen["cycle"] or "udds", chosen["ems"] or "flc", chosen["battery_control"] or "wnn_pi")
     else:  # the SSP's selectors, unless the command line names others
         config = _config(args, "", "", "", ssp=args.ssp, overrides={
-            SELECTORS[k]: getattr(args, k) for k in SELECTORS if getattr(args, k) is not None})
+            SELECTORS[k]: chosen[k] for k in SELECTORS if chosen[k] is not None})
     label = args.ssp.name if args.ssp else f"{config.cycle} {config.ems} {config.battery_control}"
-    try:
-        with _progress_bar(label) as update:
-            summary = run_vehicle(config, args.out, update)
-    except RunFailed as exc:
-        print(f"error: {exc}\npartial results in {args.out}", file=sys.stderr)
-        return 1
+    with StopRequest() as stop:
+        try:
+            with _progress_bar(label) as update:
+                summary = run_vehicle(config, args.out, update, replace=args.replace, stop_requested=stop)
+        except RunFailed as exc:
+            print(f"{'stopped by ' + stop.name + ': ' if exc.interrupted else 'error: '}{exc}\n"
+                  f"partial results in {args.out}", file=sys.stderr)
+            return stop.exit_code if exc.interrupted else 1
+    if stop():  # the signal came after the last step: the results are whole
+        print(f"stopped by {stop.name} after the run; results in {args.out}", file=sys.stderr)
+        return stop.exit_code
     failed = [c for c in summary["claims"] if not c["holds"]]
     print(f"{summary['simulated_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s "
           f"(real-time factor {summary['real_time_factor']:.0f}); "
@@ -140,20 +161,24 @@ def _run(args: argparse.Namespace) -> int:
 def _batch(args: argparse.Namespace) -> int:
     from components.drive_cycle import CycleError, load_cycle
     from orchestrator.batch import run_batch
+    from orchestrator.interrupts import StopRequest
 
-    cycles = []
-    for cycle in args.cycles:
+    for cycle in args.cycles:  # every cycle is found before the first run starts
         try:
             load_cycle(cycle)
-            cycles.append(cycle)
         except CycleError as exc:
-            print(f"warning: cycle '{cycle}' left out: {exc}", file=sys.stderr)
-    matrix = [(c, e, b) for c in cycles for e in args.ems for b in args.battery_control]
-    with _progress_bar(f"batch of {len(matrix)}") as update:
+            print(f"error: --cycles: {exc}", file=sys.stderr)
+            return 1
+    matrix = [(c, e, b) for c in args.cycles for e in args.ems for b in args.battery_control]
+    with StopRequest() as stop, _progress_bar(f"batch of {len(matrix)}") as update:
         table = run_batch(matrix, lambda c, e, b: _config(args, c, e, b), Path(args.out),
-                          lambda k: update(k / len(matrix)))
+                          lambda k: update(k / len(matrix)), replace=args.replace, stop_requested=stop)
     print(table.to_string(index=False))
     print(f"comparison: {Path(args.out) / 'comparison.md'}")
+    if stop():
+        print(f"stopped by {stop.name} after {int(table['completed'].sum())} complete runs of {len(matrix)}",
+              file=sys.stderr)
+        return stop.exit_code
     return 0 if table["completed"].all() else 1
 
 
@@ -174,6 +199,8 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT,
                         help="where the FMUs are (built there if missing or stale)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--replace", action="store_true",
+                        help="replace an existing non-empty output folder (whole, once the run ends)")
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -423,9 +450,10 @@ def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from components.drive_cycle import CycleError
     from components.parameters import ParameterError
+    from orchestrator.results.output_folder import OutputFolderError
 
     try:
         return args.func(args)
-    except (FmuBuildError, CycleError, ParameterError, ValueError) as exc:
+    except (FmuBuildError, CycleError, ParameterError, ValueError, OutputFolderError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -11,7 +11,7 @@ import numpy as np
 from components.drive_cycle import DriveCycle, load_cycle
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.exchange.ssp import SspExperiment, read_ssp
-from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterInterrupted, MasterOptions, run_system
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.report import (
     report_markdown,
@@ -83,6 +83,51 @@ class RunConfig:
 class RunFailed(RuntimeError):
     """The run stopped early; its partial results and summary are on disk."""
 
+    def __init__(self, message: str, interrupted: bool = False):
+        super().__init__(message)
+        self.interrupted = interrupted
+
+
+class ConfigurationError(ValueError):
+    """The run's configuration is wrong; found before any FMU starts, the message names what."""
+
+
+def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
+    """Every parameter value of the system (the description's, the selectors', ``--set``'s) against
+    the FMU that takes it: the name must be a parameter of that FMU and the value of its type (an
+    Integer a whole number, a Real a finite number). Ranges are the FMUs' own checks, made when
+    they initialise, before the first step."""
+    import difflib
+    import math
+
+    from fmpy import read_model_description
+
+    for component in system.components:
+        path = Path(component.fmu) if component.fmu.endswith(".fmu") else Path(fmu_dir) / f"{component.fmu}.fmu"
+        if not path.is_file():
+            continue  # the master names a missing FMU
+        variables = {v.name: v for v in read_model_description(str(path)).modelVariables}
+        for name, value in component.parameters.items():
+            where = f"{component.name}.{name}"
+            var = variables.get(name)
+            if var is None or var.causality != "parameter":
+                parameters = [n for n, v in variables.items() if v.causality == "parameter"]
+                close = difflib.get_close_matches(name, parameters, n=3)
+                hint = f"; did you mean {', '.join(close)}?" if close else ""
+                raise ConfigurationError(f"'{where}' is not a parameter of {path.name}{hint}")
+            if var.type in ("Real", "Integer"):
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    try:
+                        value = float(value)
+                    except (TypeError, ValueError):
+                        raise ConfigurationError(f"'{where}' = {value!r}: a number is needed ({var.type})") from None
+                if not math.isfinite(value):
+                    raise ConfigurationError(f"'{where}' = {value!r}: must be finite")
+                if var.type == "Integer" and float(value) != int(value):
+                    raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter needs a whole number")
+            elif var.type == "Boolean" and not isinstance(value, bool | int | float):
+                raise ConfigurationError(f"'{where}' = {value!r}: a Boolean parameter needs true or false (1 or 0)")
+
 
 def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     t = reference_steps["time"].to_numpy()
@@ -104,37 +149,59 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     return errors
 
 
-def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
+def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool = False,
+                stop_requested=None) -> dict:
     """Run, write timeseries.csv/.parquet, summary.json, the figures and report.md; return the summary.
 
-    Raises RunFailed (after writing what was recorded) when an FMU fails."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    Everything that can be checked before simulating is (the cycle, the step and stop time, every
+    parameter by name and type, that ``out_dir`` can be written and is not another run's); the
+    outputs are written into a fresh folder moved to ``out_dir`` at the end (see
+    :mod:`orchestrator.results.output_folder`). Raises RunFailed (after writing what was recorded)
+    when an FMU fails or ``stop_requested()`` turns true."""
+    from orchestrator.results.output_folder import OutputFolder
+
     system, experiment = config.system()
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
-    step_s = config.step_s or experiment.step_s or DEFAULT_STEP_S
+    step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
     options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
                             algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
                             output_interval_s=config.output_interval_s, monitor=MONITORED)
+    try:
+        options.validate()
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
+    check_parameters(system, config.fmu_dir)
+    folder = OutputFolder(out_dir, replace)
+    try:
+        return _run_into(config, system, options, folder.path, progress, stop_requested)
+    finally:
+        folder.commit()
+
+
+def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,
+              progress, stop_requested) -> dict:
+    step_s, stop_time_s = options.step_s, options.stop_time_s
     started = time.perf_counter()
     error = None
+    interrupted = False
     try:
-        result = run_system(system, config.fmu_dir, options, progress)
+        result = run_system(system, config.fmu_dir, options, progress, stop_requested)
     except MasterError as exc:
         result = getattr(exc, "result", None)
         error = str(exc)
+        interrupted = isinstance(exc, MasterInterrupted)
     summary = {
         "config": {"cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
                    "step_s": step_s, "algorithm": config.algorithm,
                    "algebraic_iterations": config.algebraic_iterations,
                    "stop_time_s": stop_time_s, "overrides": config.overrides,
                    "ssp": str(config.ssp) if config.ssp else None},
-        "completed": error is None, "error": error,
+        "completed": error is None, "error": error, "interrupted": interrupted,
         "wall_time_s": time.perf_counter() - started,
     }
     if result is None:
         write_summary(out_dir, summary)
-        raise RunFailed(error)
+        raise RunFailed(error, interrupted)
     steps = result.steps
     draw = start_figures(result.frame, out_dir) if len(steps) > 1 else None  # in parallel with the writing
     try:
@@ -161,5 +228,5 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None) -> dict:
         (out_dir / "report.md").write_text(report_markdown(summary, thesis, names))
     write_summary(out_dir, summary)
     if error is not None:
-        raise RunFailed(error)
+        raise RunFailed(error, interrupted)
     return summary

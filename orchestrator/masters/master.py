@@ -27,6 +27,7 @@ FMU's message, and the results recorded until then stay available.
 from __future__ import annotations
 
 import ctypes
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +39,12 @@ from orchestrator.results.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
 
 ALGORITHMS = ("gauss_seidel", "jacobi")
+MAX_RECORD_BYTES = 4 * 2**30
+"""The most memory a run's records may take (every step's monitored signals, all outputs at the
+output interval); a longer run is refused before it starts."""
+ESTIMATED_BYTES_PER_STEP = 8 * 80
+"""The vehicle records about 25 signals every step and 50 at the output interval: 80 values a step
+is an upper estimate for the check before the FMUs are loaded."""
 EMS_PERIOD_S = 0.1
 """The EMS's own step in the vehicle description (``orchestrator/data/vehicle.toml``)."""
 DEFAULT_STEP_S = 0.2
@@ -65,6 +72,15 @@ class MasterOptions:
     def validate(self) -> None:
         if not 0 < self.step_s <= 1.0:
             raise ValueError(f"step {self.step_s} s: the communication step must lie in (0, 1] s")
+        if self.stop_time_s is not None:
+            if not math.isfinite(self.stop_time_s) or self.stop_time_s <= 0:
+                raise ValueError(f"stop time {self.stop_time_s} s must be finite and positive")
+            steps = self.stop_time_s / self.step_s
+            need = steps * ESTIMATED_BYTES_PER_STEP
+            if need > MAX_RECORD_BYTES:
+                raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps, "
+                                 f"about {need / 2**30:.1f} GiB of records (the limit is "
+                                 f"{MAX_RECORD_BYTES / 2**30:.0f} GiB): use a longer step or a shorter run")
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm '{self.algorithm}'; valid: {', '.join(ALGORITHMS)}")
         if self.algebraic_iterations < 0:
@@ -72,8 +88,6 @@ class MasterOptions:
         if self.output_interval_s is not None and self.output_interval_s < self.step_s:
             raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
                              f"{self.step_s} s")
-        if self.stop_time_s is not None and self.stop_time_s <= 0:
-            raise ValueError(f"stop time {self.stop_time_s} s must be positive")
 
 
 class MasterError(RuntimeError):
@@ -82,6 +96,14 @@ class MasterError(RuntimeError):
     def __init__(self, message: str, fmu_error: FmuError | None = None):
         super().__init__(message)
         self.fmu_error = fmu_error
+
+
+class MasterInterrupted(MasterError):
+    """The run was asked to stop (a signal); ``time_s`` is where it stopped."""
+
+    def __init__(self, message: str, time_s: float):
+        super().__init__(message)
+        self.time_s = time_s
 
 
 @dataclass
@@ -307,8 +329,9 @@ class CoSimulation:
         return float(experiment.stopTime)
 
     # -- the run ------------------------------------------------------------------------------
-    def run(self, progress=None) -> RunResult:
-        """Step to the stop time; ``progress(fraction)`` is called about a hundred times."""
+    def run(self, progress=None, stop_requested=None) -> RunResult:
+        """Step to the stop time; ``progress(fraction)`` is called about a hundred times, and
+        ``stop_requested()`` before every step (true: the run ends as :class:`MasterInterrupted`)."""
         opts = self.options
         h = opts.step_s
         stop = self.stop_time()
@@ -334,6 +357,8 @@ class CoSimulation:
                 t = k * h
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
+                if stop_requested is not None and stop_requested():
+                    raise MasterInterrupted(f"interrupted at t = {t:.6g} s", t)
                 if jacobi:
                     for slot in slots:
                         if k % slot.multiple == 0:
@@ -411,7 +436,7 @@ class CoSimulation:
 
 
 def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOptions,
-               progress=None) -> RunResult:
+               progress=None, stop_requested=None) -> RunResult:
     """Instantiate, initialise and run; an FMU failure raises MasterError with ``.result`` set
     (None if it failed before the first step)."""
     with CoSimulation(system, fmu_dir, options) as sim:
@@ -421,4 +446,4 @@ def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOp
             error = MasterError(str(exc), exc)
             error.result = None
             raise error from exc
-        return sim.run(progress)
+        return sim.run(progress, stop_requested)

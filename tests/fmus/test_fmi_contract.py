@@ -1,0 +1,123 @@
+"""The FMUs' runtime guards the FMI 2.0 contract: misuse gets fmi2Error and a message, never a
+crash; the instance stays usable where the standard allows."""
+
+import ctypes
+import math
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+OK, ERROR = 0, 3
+
+
+class Raw:
+    """An instance driven through the library's functions directly (fmpy's wrapper would raise on
+    the statuses this test wants to see), with every log message kept."""
+
+    def __init__(self, fmu_dir, name: str, instance: str = "contract"):
+        path = str(fmu_dir / f"{name}.fmu")
+        self.md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(path),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+        self.log = []
+        self._logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: self.log.append((status, msg.decode())))
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = self._logger
+        self.slave.instantiate(loggingOn=False, callbacks=callbacks)
+        self.dll, self.c = self.slave.dll, ctypes.c_void_p(self.slave.component)
+
+    def call(self, name: str, *args) -> int:
+        return self.dll[name](self.c, *args)
+
+    def init(self) -> None:
+        assert self.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
+                         ctypes.c_double(0.0)) == OK
+        assert self.call("fmi2EnterInitializationMode") == OK
+        assert self.call("fmi2ExitInitializationMode") == OK
+
+    def step(self, t: float, h: float) -> int:
+        return self.call("fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
+
+    def last_error(self) -> str:
+        return next((m for s, m in reversed(self.log) if s >= ERROR), "")
+
+
+@pytest.mark.parametrize("h, text", [(math.nan, "finite and positive"), (-0.1, "finite and positive"),
+                                     (0.0, "finite and positive"), (math.inf, "finite and positive")])
+def test_a_step_that_is_not_finite_and_positive_is_an_error_and_harms_nothing(fmu_dir, h, text):
+    fmu = Raw(fmu_dir, "Battery")
+    fmu.init()
+    assert fmu.step(0.0, h) == ERROR and text in fmu.last_error()
+    assert fmu.step(0.0, 0.1) == OK  # the instance is intact
+
+
+def test_a_communication_point_that_is_not_the_fmus_time_is_an_error(fmu_dir):
+    fmu = Raw(fmu_dir, "FuelCell")
+    fmu.init()
+    assert fmu.step(0.0, 0.1) == OK
+    assert fmu.step(0.05, 0.1) == ERROR and "is not the FMU's time" in fmu.last_error()
+    assert fmu.step(0.1, 0.1) == OK
+
+
+def test_calls_out_of_order_are_errors(fmu_dir):
+    fmu = Raw(fmu_dir, "Ultracapacitor")
+    assert fmu.step(0.0, 0.1) == ERROR and "not allowed in state 'instantiated'" in fmu.last_error()
+    assert fmu.call("fmi2ExitInitializationMode") == ERROR
+    assert fmu.call("fmi2Terminate") == ERROR
+    fmu.init()
+    assert fmu.call("fmi2EnterInitializationMode") == ERROR
+    assert fmu.step(0.0, 0.1) == OK
+
+
+def test_a_foreign_fmu_state_is_refused(fmu_dir):
+    battery, uc = Raw(fmu_dir, "Battery", "battery"), Raw(fmu_dir, "Ultracapacitor", "uc")
+    battery.init()
+    uc.init()
+    state = ctypes.c_void_p()
+    assert uc.call("fmi2GetFMUstate", ctypes.byref(state)) == OK
+    assert battery.call("fmi2SetFMUstate", state) == ERROR
+    assert "belongs to another FMU" in battery.last_error()
+    soc = (ctypes.c_double * 1)()
+    assert battery.call("fmi2GetReal", (ctypes.c_uint * 1)(battery.vr["soc"]), ctypes.c_size_t(1), soc) == OK
+    assert soc[0] == pytest.approx(0.7)  # not the ultracapacitor's 0.85
+    assert uc.call("fmi2FreeFMUstate", ctypes.byref(state)) == OK
+
+
+def test_failed_calls_then_terminate_and_free_do_not_crash(fmu_dir):
+    fmu = Raw(fmu_dir, "Converters")
+    fmu.init()
+    nan = (ctypes.c_double * 1)(math.nan)
+    assert fmu.call("fmi2SetReal", (ctypes.c_uint * 1)(fmu.vr["v_bus_v"]), ctypes.c_size_t(1), nan) == OK
+    assert fmu.step(0.0, 0.1) == ERROR and "input 'v_bus_v'" in fmu.last_error()
+    assert fmu.step(0.0, 0.1) == ERROR and "an earlier call failed" in fmu.last_error()
+    assert fmu.call("fmi2Terminate") == OK
+    fmu.dll["fmi2FreeInstance"](fmu.c)
+    fmu.dll["fmi2FreeInstance"](fmu.c)  # a second free: ignored
+    assert fmu.step(0.0, 0.1) == ERROR  # a call on a freed instance
+
+
+def test_a_bad_input_is_an_error_the_instance_recovers_from_through_a_saved_state(fmu_dir):
+    fmu = Raw(fmu_dir, "Battery")
+    fmu.init()
+    assert fmu.step(0.0, 1.0) == OK
+    state = ctypes.c_void_p()
+    assert fmu.call("fmi2GetFMUstate", ctypes.byref(state)) == OK
+    vr = (ctypes.c_uint * 1)(fmu.vr["i_bat_a"])
+    assert fmu.call("fmi2SetReal", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(math.inf)) == OK
+    assert fmu.step(1.0, 1.0) == ERROR  # fmi2Error, not fmi2Fatal: the standard's way back is a saved state
+    assert fmu.call("fmi2SetFMUstate", state) == OK
+    assert fmu.call("fmi2SetReal", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(10.0)) == OK
+    assert fmu.step(1.0, 1.0) == OK
+
+
+def test_errors_reach_the_logger_with_logging_off(fmu_dir):
+    fmu = Raw(fmu_dir, "EMS")
+    vr = (ctypes.c_uint * 1)(fmu.vr["soc_min"])
+    assert fmu.call("fmi2SetReal", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(-1.0)) == OK
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
+                    ctypes.c_double(0.0)) == OK
+    assert fmu.call("fmi2EnterInitializationMode") == OK
+    assert fmu.call("fmi2ExitInitializationMode") == ERROR
+    assert "soc_min" in fmu.last_error()
