@@ -34,6 +34,8 @@ class Battery(ComponentSlave):
         ):
             self.register_output(name, text)
         self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)
+        self.register_output("limit_active", "Full and charged, or empty and discharged: the charge stays at its "
+                                             "bound and the current is not stored", kind=Boolean)
         self.publish(self.model.outputs(self.state, 0.0))
 
     def exit_initialization_mode(self):
@@ -54,4 +56,6 @@ class Battery(ComponentSlave):
             self.log(f"{self.instance_name}: current {self.i_bat_a:.6g} A at t = "
                      f"{current_time + step_size:.6g} s exceeds the pack's limits", Fmi2Status.warning)
         self._violating = not out.within_limits
+        self.warn_while("charge limit", out.limit_active, f"the pack is {'full' if out.soc >= 0.5 else 'empty'} "
+                        f"and current {self.i_bat_a:.6g} A still flows: it is not stored", current_time)
         return True

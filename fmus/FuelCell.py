@@ -5,7 +5,7 @@ to zero (the stack's diode) and logged.
 """
 
 from fmu_support import ComponentSlave, forget_vanished_packages
-from pythonfmu import DefaultExperiment
+from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 forget_vanished_packages()  # before importing components: see fmu_support
@@ -37,6 +37,8 @@ class FuelCell(ComponentSlave):
             ("air_flow_lpm", "Air flow from the regulator (l/min)"),
         ):
             self.register_output(name, text)
+        self.register_output("limit_active", "Current above the stack's maximum operating point i_max_a",
+                             kind=Boolean)
         self.publish(self.model.outputs(self.model.initial_state(), 0.0))
 
     def exit_initialization_mode(self):
@@ -67,4 +69,6 @@ class FuelCell(ComponentSlave):
         i = self._current(current_time)
         self.model.step(self.state, i, step_size)
         self._update_outputs(i)
+        self.warn_while("current limit", self.limit_active, f"stack current {i:.6g} A is above the maximum "
+                        f"operating point {self.model.datasheet.i_max_a:g} A", current_time)
         return True

@@ -7,7 +7,7 @@ inputs are set, so a master can iterate the bus node within a step without stepp
 """
 
 from fmu_support import ComponentSlave, forget_vanished_packages
-from pythonfmu import DefaultExperiment
+from pythonfmu import Boolean, DefaultExperiment
 
 forget_vanished_packages()  # before importing components: see fmu_support
 from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa: E402
@@ -38,6 +38,8 @@ class Ultracapacitor(ComponentSlave):
             ("v_oc_v", "Open-circuit voltage of the module (V)"),
         ):
             self.register_output(name, text)
+        self.register_output("limit_active", "Empty and discharged, or at the surge voltage and charged: the charge "
+                                             "stays at its bound and the current is not stored", kind=Boolean)
         self._stale = False
         self._refresh()
 
@@ -74,4 +76,7 @@ class Ultracapacitor(ComponentSlave):
         self.check_inputs(current_time)
         self.model.step(self.state, self._node_current(), step_size)
         self._refresh()
+        where = "at its surge voltage" if self.soc > 0.5 else "empty"
+        self.warn_while("charge limit", self.limit_active, f"the module is {where} and current {self.i_uc_a:.6g} A "
+                        "still flows: it is not stored", current_time)
         return True

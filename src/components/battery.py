@@ -163,6 +163,10 @@ class BatteryOutputs:
     it_ah: float
     i_filtered_a: float
     within_limits: bool
+    limit_active: bool = False
+    """Full and charged further, or empty and discharged further: the extracted charge stays at its
+    bound (the pack takes no more charge, gives no more), and the current that still flows is
+    not stored."""
 
 
 class Battery:
@@ -215,7 +219,9 @@ class Battery:
 
     def outputs(self, state: BatteryState, i_bat_a: float) -> BatteryOutputs:
         v = self.voltage(state.it_ah, state.i_filtered_a, i_bat_a)
+        empty_ah = _MAX_EXTRACTED_FRACTION * self.constants.q_max_ah
+        at_limit = (state.it_ah <= 0.0 and i_bat_a < 0.0) or (state.it_ah >= empty_ah and i_bat_a > 0.0)
         return BatteryOutputs(v_bat_v=v, p_bat_w=v * i_bat_a,
                               soc=1.0 - state.it_ah / self.constants.q_max_ah,
                               it_ah=state.it_ah, i_filtered_a=state.i_filtered_a,
-                              within_limits=self.within_limits(state, i_bat_a))
+                              within_limits=self.within_limits(state, i_bat_a), limit_active=at_limit)

@@ -221,6 +221,9 @@ class FuelCellOutputs:
     efficiency: float
     """Stack efficiency: electric power over the lower heating value of the H2 supplied."""
     e_oc_v: float
+    limit_active: bool = False
+    """The current is above the stack's maximum operating point (``i_max_a``): the polarisation
+    curve is extrapolated there and the stack would be damaged."""
 
 
 class FuelCell:
@@ -310,4 +313,5 @@ class FuelCell:
         efficiency = p / h2_power_w if h2_power_w > 0 else 0.0
         return FuelCellOutputs(v_fc_v=v, p_fc_w=p, h2_flow_lpm=h2_lpm,
                                fuel_flow_lpm=state.fuel_flow_lpm, air_flow_lpm=state.air_flow_lpm,
-                               u_h2=u_h2, u_o2=u_o2, efficiency=efficiency, e_oc_v=e_oc)
+                               u_h2=u_h2, u_o2=u_o2, efficiency=efficiency, e_oc_v=e_oc,
+                               limit_active=i > self.datasheet.i_max_a)

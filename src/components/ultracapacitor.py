@@ -49,6 +49,7 @@ class UltracapacitorDatasheet:
     esr_ohm: float
     v_rated_v: float
     v_max_v: float
+    v_surge_v: float
     n_series: int
     n_parallel: int
     temperature_c: float
@@ -92,6 +93,8 @@ def _validate(ds: UltracapacitorDatasheet) -> None:
         raise ParameterError("temperature_c", f"below absolute zero: {ds.temperature_c}")
     if ds.v_init_v > ds.v_max_v:
         raise ParameterError("v_init_v", f"{ds.v_init_v} V exceeds v_max_v {ds.v_max_v} V")
+    if ds.v_surge_v < ds.v_max_v:
+        raise ParameterError("v_surge_v", f"{ds.v_surge_v} V is below v_max_v {ds.v_max_v} V")
 
 
 def extract_constants(ds: UltracapacitorDatasheet) -> UltracapacitorConstants:
@@ -137,6 +140,9 @@ class UltracapacitorOutputs:
     soc: float
     v_oc_v: float
     p_uc_w: float
+    limit_active: bool = False
+    """Empty and discharged further, or at its surge voltage and charged further: the charge stays
+    at its bound and the current that still flows is not stored."""
 
 
 class Ultracapacitor:
@@ -145,6 +151,7 @@ class Ultracapacitor:
         self.constants = extract_constants(self.datasheet)
         self._tau_leak_s = max(self.datasheet.esr_ohm * self.datasheet.c_rated_f, 1e-12)
         self._q_full_c = self.datasheet.c_rated_f * self.datasheet.v_max_v
+        self._q_surge_c = charge_at_voltage(self.constants, self.datasheet.v_surge_v)
 
     def initial_state(self, v_init_v: float | None = None) -> UltracapacitorState:
         if v_init_v is None:
@@ -176,10 +183,11 @@ class Ultracapacitor:
             state.rest_time_s = 0.0
             state.i_leak_a = 0.0
             drain = i_uc_a
-        state.q_c = max(state.q_c - drain * dt_s, 0.0)
+        state.q_c = min(max(state.q_c - drain * dt_s, 0.0), self._q_surge_c)
 
     def outputs(self, state: UltracapacitorState, i_uc_a: float) -> UltracapacitorOutputs:
         v_oc = open_circuit_voltage(self.constants, state.q_c)
         v = v_oc - self.datasheet.esr_ohm * i_uc_a
+        at_limit = (state.q_c <= 0.0 and i_uc_a > 0.0) or (state.q_c >= self._q_surge_c and i_uc_a < 0.0)
         return UltracapacitorOutputs(v_bus_v=v, i_uc_a=i_uc_a, soc=state.q_c / self._q_full_c,
-                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a)
+                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a, limit_active=at_limit)

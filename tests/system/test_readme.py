@@ -18,9 +18,11 @@ def _commands():
 def test_readme_names_the_two_commands():
     main, tests = _commands()[0], _commands()[1]
     assert "python3 -m orchestrator run --cycle udds --out out/udds" in main
-    assert tests == "python3 -m pip install -e '.[test]' && python3 -m pytest"
+    assert tests == "python3 -m pip install -e '.[test]' && python3 tests/fmus/host_venvs.py && python3 -m pytest"
     ci = (REPO / ".ci" / "run").read_text()
-    assert "python3 -m pytest" in ci and "pip install" in ci
+    for part in tests.split(" && "):  # .ci/run runs the same steps
+        assert part.replace("python3 -m pip install", "python3 -m pip install --quiet --disable-pip-version-check") in ci \
+            or part in ci, part
 
 
 def test_main_job_command_runs(tmp_path):
