@@ -92,6 +92,20 @@ class ConfigurationError(ValueError):
     """The run's configuration is wrong; found before any FMU starts, the message names what."""
 
 
+def limits_hit(frame) -> list[dict]:
+    """Each source's physical limit (its ``limit_active`` output) that was active during the run:
+    when it first was, and for how long in all (from the output-interval records)."""
+    time_s = frame["time"].to_numpy()
+    dt = np.diff(time_s, append=time_s[-1]) if len(time_s) else time_s
+    hits = []
+    for column in [c for c in frame.columns if c.endswith(".limit_active")]:
+        active = frame[column].to_numpy() > 0.5
+        if active.any():
+            hits.append({"limit": column, "first_time_s": float(time_s[active.argmax()]),
+                         "duration_s": float(dt[active].sum())})
+    return hits
+
+
 def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
     """Every parameter value of the system (the description's, the selectors', ``--set``'s) against
     the FMU that takes it: the name must be a parameter of that FMU and the value of its type (an
@@ -213,6 +227,7 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
+    summary["limits"] = limits_hit(result.frame)
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
         if config.reference:

@@ -16,6 +16,7 @@ import sys
 import tempfile
 import time
 import zipfile
+from contextlib import contextmanager
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -154,12 +155,44 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
             dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
 
 
+ISOLATED_PACKAGES = ("pythonfmu", "fmu_support", "components")
+
+
+@contextmanager
+def _isolated_imports():
+    """The installed pythonfmu and the staged wrapper support and physics, for the length of a build.
+
+    After an FMU ran in this process, ``import pythonfmu`` (and ``fmu_support``, ``components``)
+    finds that FMU's own copies: they come first on ``sys.path`` and are in ``sys.modules``, and
+    its pythonfmu has no binaries, so a build with it would write FMUs without their Windows
+    library, or fail to see the wrappers' slave classes. The build gets fresh imports, the installed
+    pythonfmu first on ``sys.path``; the process's own modules are put back afterwards."""
+    import importlib.metadata
+
+    def ours(name: str) -> bool:
+        return any(name == p or name.startswith(p + ".") for p in ISOLATED_PACKAGES)
+
+    installed = Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu/__init__.py")).resolve()
+    saved = {n: m for n, m in sys.modules.items() if ours(n)}
+    for name in saved:
+        del sys.modules[name]
+    site = str(installed.parent.parent)
+    sys.path.insert(0, site)
+    try:
+        yield
+    finally:
+        sys.path.remove(site)
+        for name in [n for n in sys.modules if ours(n)]:
+            del sys.modules[name]
+        sys.modules.update(saved)
+
+
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
     """Build the named FMUs (default: all) into ``out_dir`` and return their paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = names or available_fmus()
-    with tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
+    with _isolated_imports(), tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
         project_files = _stage_resources(Path(tmp))
         # pythonfmu imports each script in this process to read its variables: make the staged
         # copy of the physics importable for that.

@@ -29,21 +29,34 @@ from fmpy.fmi2 import free as _free
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
-_EXTRACTED: dict[str, str] = {}
+_EXTRACTED: dict[str, tuple[str, dict[str, int]]] = {}
 """One extraction per FMU content per process (keyed by the file's SHA-256, so the same FMU met
-under two paths, say in the FMU folder and inside an SSP, is one). Every instance of the same FMU
-then loads the same shared library: a pythonfmu binary loaded again from a new folder is a second
-copy of its runtime inside the one Python interpreter, and such copies were seen to corrupt the
-heap when the process exits."""
+under two paths, say in the FMU folder and inside an SSP, is one), with the size of every file in
+it. Every instance of the same FMU then loads the same shared library, and an extraction folder
+that lost files since (a temporary-file cleaner, a test's teardown) is extracted anew instead of
+giving an FMU without its slave module."""
+
+
+def _intact(folder: str, manifest: dict[str, int]) -> bool:
+    root = Path(folder)
+    try:
+        return all((root / name).stat().st_size == size for name, size in manifest.items())
+    except OSError:
+        return False
 
 
 def _extracted(path: Path) -> str:
+    import zipfile
+
     key = hashlib.sha256(path.read_bytes()).hexdigest()
-    folder = _EXTRACTED.get(key)
-    if folder is None or not Path(folder).is_dir():
-        folder = tempfile.mkdtemp(prefix=f"{path.stem}_")
-        extract(str(path), folder)
-        _EXTRACTED[key] = folder
+    known = _EXTRACTED.get(key)
+    if known is not None and _intact(*known):
+        return known[0]
+    folder = tempfile.mkdtemp(prefix=f"{path.stem}_")
+    extract(str(path), folder)
+    with zipfile.ZipFile(path) as archive:
+        manifest = {i.filename: i.file_size for i in archive.infolist() if not i.is_dir()}
+    _EXTRACTED[key] = (folder, manifest)
     return folder
 
 
@@ -54,7 +67,7 @@ still hold the pointer after the instance is gone (a failed pythonfmu instance i
 
 @atexit.register
 def remove_extracted() -> None:
-    for folder in _EXTRACTED.values():
+    for folder, _ in _EXTRACTED.values():
         shutil.rmtree(folder, ignore_errors=True)
 
 

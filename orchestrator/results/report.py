@@ -217,6 +217,15 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
               f"traction energy ({a['traction_energy_j'] / 3.6e3:.2f} Wh): "
               f"{'closes' if a['closes'] else '**does not close**'} (tolerance 0.5 %). H2 used "
               f"{a['h2_used_g']:.2f} g ({a['h2_lhv_energy_j'] / 3.6e3:.1f} Wh LHV).", ""]
+    limits = summary.get("limits", [])
+    lines += ["## Physical limits", ""]
+    if limits:
+        lines += ["| limit | first active at | active in all |", "|---|---|---|"]
+        lines += [f"| {h['limit']} | {h['first_time_s']:.1f} s | {h['duration_s']:.1f} s |" for h in limits]
+    else:
+        lines.append("No source reached a physical limit (battery full or empty, ultracapacitor empty or at "
+                     "its surge voltage, stack above its maximum current).")
+    lines.append("")
     table = thesis["table"] if thesis else "no thesis table for this combination"
     lines += [f"## Results beside the thesis (Table {table})", "",
               table_markdown(summary["table"], thesis), ""]

@@ -1,5 +1,10 @@
 """Evaluating a swarm serially or on Dask: a local cluster (one single-threaded worker process per
-core: pythonfmu FMUs hold the GIL, so threads would not help) or an existing scheduler."""
+core: the FMUs run Python and hold the GIL, so threads would not help) or an existing scheduler.
+
+Either way a candidate whose evaluation crashes its process costs that candidate (fitness inf),
+not the run: serially the candidates are evaluated in one child process that is replaced when it
+dies; on Dask a worker that dies is replaced by the cluster, and a candidate that keeps killing
+workers is given up on."""
 
 from __future__ import annotations
 
@@ -16,10 +21,44 @@ class ClusterError(RuntimeError):
     """The Dask cluster cannot be started or reached."""
 
 
-def serial_evaluator(setup: FitnessSetup, space: Space) -> Callable[[np.ndarray], list[float]]:
-    def evaluate(positions: np.ndarray) -> list[float]:
-        return [evaluate_candidate(setup, space.preset(p)) for p in positions]
-    return evaluate
+class SerialEvaluator:
+    """Candidates one after another in a child process (``spawn``: it starts clean), replaced when
+    a candidate crashes it. Call :meth:`close` at the end."""
+
+    def __init__(self, setup: FitnessSetup, space: Space):
+        self.setup, self.space = setup, space
+        self._pool = None
+        self.crashes = 0
+
+    def _executor(self):
+        if self._pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def __call__(self, positions: np.ndarray) -> list[float]:
+        from concurrent.futures.process import BrokenProcessPool
+
+        values = []
+        for p in positions:
+            try:
+                values.append(self._executor().submit(evaluate_candidate, self.setup, self.space.preset(p)).result())
+            except BrokenProcessPool:
+                self.crashes += 1
+                self._pool = None
+                values.append(math.inf)
+        return values
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+
+def serial_evaluator(setup: FitnessSetup, space: Space) -> SerialEvaluator:
+    return SerialEvaluator(setup, space)
 
 
 def connect(workers: int | None = None, scheduler: str | None = None, timeout_s: float = 10.0):
@@ -41,6 +80,12 @@ def dask_evaluator(client, setup: FitnessSetup, space: Space) -> Callable[[np.nd
     def evaluate(positions: np.ndarray) -> list[float]:
         futures = client.map(evaluate_candidate, [setup] * len(positions),
                              [space.preset(p) for p in positions], pure=False)
-        values = client.gather(futures)
-        return [v if v is not None else math.inf for v in values]
+        values = []
+        for future in futures:
+            try:
+                value = future.result()
+            except Exception:  # KilledWorker: the candidate crashed every worker it was given to
+                value = None
+            values.append(value if value is not None else math.inf)
+        return values
     return evaluate

@@ -90,6 +90,8 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print) -> PsoResult:
                           checkpoint=out_dir / "checkpoint.json", resume=config.resume,
                           on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
     finally:
+        if hasattr(evaluate, "close"):
+            evaluate.close()
         if client is not None:
             cluster = client.cluster
             client.close()

@@ -20,9 +20,9 @@ def test_readme_names_the_two_commands():
     assert "python3 -m orchestrator run --cycle udds --out out/udds" in main
     assert tests == "python3 -m pip install -e '.[test]' && python3 tests/fmus/host_venvs.py && python3 -m pytest"
     ci = (REPO / ".ci" / "run").read_text()
+    quiet = "python3 -m pip install --quiet --disable-pip-version-check"
     for part in tests.split(" && "):  # .ci/run runs the same steps
-        assert part.replace("python3 -m pip install", "python3 -m pip install --quiet --disable-pip-version-check") in ci \
-            or part in ci, part
+        assert part.replace("python3 -m pip install", quiet) in ci or part in ci, part
 
 
 def test_main_job_command_runs(tmp_path):
