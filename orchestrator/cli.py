@@ -36,11 +36,13 @@ def _cycles(args: argparse.Namespace) -> int:
     vehicle = load_vehicle(args.vehicle)
     header = ("duration s", "distance mi", "max mph", "mean mph", "max accel ft/s2",
               "max decel ft/s2", "idle s", "stops")
+    failed = 0
     for name in args.cycles:
         try:
             cycle = load_cycle(name)
         except CycleError as exc:
-            print(f"{name}: {exc}", file=sys.stderr)
+            print(f"error: {exc}", file=sys.stderr)
+            failed += 1
             continue
         stats = list(cycle.statistics().as_dict().values())
         print(f"\n{cycle.name} ({cycle.source})")
@@ -53,7 +55,7 @@ def _cycles(args: argparse.Namespace) -> int:
               f"{load.peak_time_s:.0f} s, mean {load.mean_power_w / 1e3:.3f} kW signed, "
               f"{load.mean_positive_power_w / 1e3:.3f} kW positive part, traction "
               f"{load.traction_energy_j / 3.6e6:.3f} kWh, braking {load.braking_energy_j / 3.6e6:.3f} kWh")
-    return 0
+    return 1 if failed else 0
 
 
 def _parse_overrides(items: list[str]) -> dict:
@@ -162,7 +164,12 @@ def _batch(args: argparse.Namespace) -> int:
     from components.drive_cycle import CycleError, load_cycle
     from orchestrator.batch import run_batch
     from orchestrator.interrupts import StopRequest
+    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions
 
+    # the options every run shares are checked once, before the first run starts
+    MasterOptions(step_s=args.step if args.step is not None else DEFAULT_STEP_S, stop_time_s=args.stop_time,
+                  algorithm=args.algorithm, algebraic_iterations=args.algebraic_iterations,
+                  output_interval_s=args.output_interval).validate()
     for cycle in args.cycles:  # every cycle is found before the first run starts
         try:
             load_cycle(cycle)
@@ -204,10 +211,26 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    from components.drive_cycle import load_cycle
     from orchestrator.tuning.distributed import ClusterError
     from orchestrator.tuning.pso import PsoError
     from orchestrator.tuning.tune import TuneConfig, run_tuning
 
+    problems = [(args.workers is not None and args.workers < 1, f"--workers {args.workers}: at least 1"),
+                (args.particles < 1, f"--particles {args.particles}: at least 1"),
+                (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
+                (args.stop_time is not None and not 0 < args.stop_time < float("inf"),
+                 f"--stop-time {args.stop_time}: a positive number of seconds"),
+                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s"),
+                (args.out.exists() and not args.out.is_dir(), f"--out {args.out} is a file, not a folder"),
+                (args.resume and not (args.out / "checkpoint.json").is_file(),
+                 f"--resume: no checkpoint {args.out / 'checkpoint.json'} to resume from")]
+    for wrong, message in problems:
+        if wrong:
+            print(f"error: {message}", file=sys.stderr)
+            return 1
+    load_cycle(args.cycle)  # an unknown cycle is named before any worker starts
+    _writable_folder(args.out)
     config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
                         iterations=args.iterations, seed=args.seed, cycle=args.cycle,
                         stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
@@ -223,9 +246,30 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable_folder(out: Path) -> None:
+    """Create ``out`` (so that a folder that cannot be written is named before any work starts)."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot create it ({exc.strerror})") from None
+    probe = out / f".write-test-{__import__('os').getpid()}"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot write into it ({exc.strerror})") from None
+
+
 def _train_ann(args: argparse.Namespace) -> int:
     from orchestrator.tuning.ann_training import train_ann
 
+    if any(n < 1 for n in args.hidden):
+        raise ValueError(f"--hidden {' '.join(map(str, args.hidden))}: every layer needs at least one neuron")
+    if not 0 < args.step <= 1.0:
+        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
+    _writable_folder(args.out)
     record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
                        compare=not args.no_compare)
     print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
@@ -238,6 +282,14 @@ def _export_ssp(args: argparse.Namespace) -> int:
     from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
 
+    if args.out.is_dir():
+        raise ValueError(f"--out {args.out} is a folder; give the .ssp file to write")
+    if not 0 < args.step <= 1.0:
+        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out {args.out}: cannot write there ({exc.strerror})") from None
     cycle, found = cycle_parameter(args.cycle)
     system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set))
     ensure_built(args.fmu_dir)
@@ -455,5 +507,8 @@ def _main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (FmuBuildError, CycleError, ParameterError, ValueError, OutputFolderError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a path that cannot be read or written, named by the system's message
         print(f"error: {exc}", file=sys.stderr)
         return 1

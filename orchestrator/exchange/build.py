@@ -165,12 +165,16 @@ def _isolated_imports():
     After an FMU ran in this process, ``import pythonfmu`` (and ``fmu_support``, ``components``)
     finds that FMU's own copies: they come first on ``sys.path`` and are in ``sys.modules``, and
     its pythonfmu has no binaries, so a build with it would write FMUs without their Windows
-    library, or fail to see the wrappers' slave classes. The build gets fresh imports, the installed
-    pythonfmu first on ``sys.path``; the process's own modules are put back afterwards."""
+    library, or fail to see the wrappers' slave classes (as would a wrapper module left in
+    ``sys.modules`` by an earlier build, whose classes derive from that build's pythonfmu). The
+    build gets fresh imports, the installed pythonfmu first on ``sys.path``; the process's own
+    modules are put back afterwards."""
     import importlib.metadata
 
+    scripts = set(available_fmus())  # pythonfmu imports each wrapper by its bare name
+
     def ours(name: str) -> bool:
-        return any(name == p or name.startswith(p + ".") for p in ISOLATED_PACKAGES)
+        return name in scripts or any(name == p or name.startswith(p + ".") for p in ISOLATED_PACKAGES)
 
     installed = Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu/__init__.py")).resolve()
     saved = {n: m for n, m in sys.modules.items() if ours(n)}
@@ -190,6 +194,8 @@ def _isolated_imports():
 def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
     """Build the named FMUs (default: all) into ``out_dir`` and return their paths."""
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FmuBuildError(f"the FMU folder {out_dir} is a file")
     out_dir.mkdir(parents=True, exist_ok=True)
     names = names or available_fmus()
     with _isolated_imports(), tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:

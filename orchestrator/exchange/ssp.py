@@ -22,6 +22,7 @@ inline or ``.ssv`` parameter bindings, connections without transformations) back
 from __future__ import annotations
 
 import atexit
+import math
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -248,6 +249,9 @@ def unpack_ssp(path: str | Path) -> Path:
     _UNPACKED.append(folder)
     with zipfile.ZipFile(path) as archive:
         archive.extractall(folder)
+        for name in archive.namelist():
+            if name.lower().endswith(".fmu") and not zipfile.is_zipfile(Path(folder) / name):
+                raise SspError(f"{path}: {name} is not an FMU (not a zip archive)")
     return Path(folder)
 
 
@@ -315,9 +319,22 @@ def _experiment(root: ET.Element) -> SspExperiment:
     if default is None:
         return SspExperiment()
     fixed = default.find(f".//{_q(OSP, 'FixedStepAlgorithm')}")
-    stop = default.get("stopTime")
-    return SspExperiment(float(default.get("startTime", 0.0)), float(stop) if stop else None,
-                         float(fixed.get("baseStepSize")) if fixed is not None else None)
+
+    def number(text: str | None, what: str, positive: bool) -> float | None:
+        if text is None or text == "":
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            raise SspError(f"DefaultExperiment {what}={text!r} is not a number") from None
+        if not math.isfinite(value) or (positive and value <= 0) or value < 0:
+            raise SspError(f"DefaultExperiment {what}={text!r} must be a finite{' positive' if positive else ''} "
+                           "number of seconds")
+        return value
+
+    return SspExperiment(number(default.get("startTime", "0.0"), "startTime", False),
+                         number(default.get("stopTime"), "stopTime", True),
+                         number(fixed.get("baseStepSize") if fixed is not None else None, "baseStepSize", True))
 
 
 def read_experiment(path: str | Path) -> SspExperiment:
@@ -376,6 +393,10 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
                                     step_multiple=multiple))
         connectors[name] = {c.get("name") for c in element.iterfind(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}")}
+        declared = {v.name for v in read_model_description(str(fmu)).modelVariables}
+        unknown = sorted(connectors[name] - declared)
+        if unknown:
+            raise SspError(f"{where}: connector '{unknown[0]}' is not a variable of {Path(str(fmu)).name}")
 
     connections = {}
     for connection in ssd_system.iterfind(f"{_q(SSD, 'Connections')}/{_q(SSD, 'Connection')}"):

@@ -117,6 +117,9 @@ def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise CycleError(f"cycle '{name}': time is not finite at sample {k}")
+    if t[0] != 0.0:
+        raise CycleError(f"cycle '{name}': the trace starts at t = {t[0]:g} s; a drive cycle must start at "
+                         "t = 0 s (shift its time column)")
     dt = np.diff(t)
     if np.any(dt == 0):
         k = int(np.flatnonzero(dt == 0)[0]) + 1

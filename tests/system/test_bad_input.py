@@ -1,0 +1,237 @@
+"""Bad input, one row each: the command line answers with a named error (exit status 1 or 2, the
+text below on stderr), never a traceback, and loses nothing (no output folder half written, an
+existing one untouched).
+
+Each row runs the command in this process through ``orchestrator.cli.main``; every one fails before
+any simulating starts, so the table is quick.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator import cli
+from orchestrator.exchange.ssp import write_ssp
+from orchestrator.system import vehicle_system
+
+OLD_REPORT = "# an earlier run's report\n"
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, fmu_dir):
+    """Bad input files, made once."""
+    root = tmp_path_factory.mktemp("bad_input")
+
+    def text(name: str, content: str) -> str:
+        path = root / name
+        path.write_text(content)
+        return str(path)
+
+    ssp = write_ssp(vehicle_system(), fmu_dir, root / "good.ssp", 0.2, 20.0)
+    with zipfile.ZipFile(ssp) as archive:
+        entries = {i.filename: archive.read(i.filename) for i in archive.infolist()}
+
+    def ssp_variant(name: str, change) -> str:
+        out = root / name
+        with zipfile.ZipFile(out, "w") as archive:
+            for entry, data in change(dict(entries)).items():
+                archive.writestr(entry, data)
+        return str(out)
+
+    def zero_step(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b'baseStepSize="0.2"', b'baseStepSize="0"')
+        return e
+
+    def corrupt_fmu(e):
+        e["resources/Battery.fmu"] = b"not a zip file"
+        return e
+
+    def unknown_parameter(e):  # the binding's value names a parameter the FMU does not have
+        head, _, tail = e["SystemStructure.ssd"].rpartition(b'name="soc_init"')
+        e["SystemStructure.ssd"] = head + b'name="soc_initial"' + tail
+        return e
+
+    def unknown_connector(e):  # a connector the FMU does not have
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b'name="soc_init"', b'name="soc_start"', 1)
+        return e
+
+    def no_stop(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b' stopTime="20.0"', b"")
+        return e
+
+    existing = root / "existing"
+    existing.mkdir()
+    (existing / "report.md").write_text(OLD_REPORT)
+    return {
+        "late_start": text("late.csv", "time_s,speed_mps\n10,0\n11,3\n12,0\n"),
+        "decreasing": text("decreasing.csv", "time_s,speed_mps\n0,0\n2,3\n1,0\n"),
+        "negative": text("negative.csv", "time_s,speed_mps\n0,0\n1,-3\n2,0\n"),
+        "bad_columns": text("columns.csv", "t,v\n0,0\n1,3\n"),
+        "empty_cycle": text("empty.csv", "time_s,speed_mps\n"),
+        "not_zip": text("not.ssp", "this is not an SSP"),
+        "zero_step": ssp_variant("zero_step.ssp", zero_step),
+        "corrupt_fmu": ssp_variant("corrupt.ssp", corrupt_fmu),
+        "unknown_parameter": ssp_variant("unknown.ssp", unknown_parameter),
+        "unknown_connector": ssp_variant("connector.ssp", unknown_connector),
+        "no_stop": ssp_variant("no_stop.ssp", no_stop),
+        "good_ssp": str(ssp),
+        "a_file": text("a_file.txt", "x"),
+        "existing": str(existing),
+        "missing": str(root / "missing.ssp"),
+        "unwritable": "/proc/fchev/out",
+        "dir": str(root),
+    }
+
+
+def fill(args: list[str], files: dict, out: Path) -> list[str]:
+    return [str(out) if a == "{out}" else files.get(a[1:-1], a) if a.startswith("{") else a for a in args]
+
+
+ROWS = [  # (command line, text the error must contain)
+    (["run", "--step", "0", "--out", "{out}"], "communication step must lie in (0, 1] s"),
+    (["run", "--step", "-1", "--out", "{out}"], "communication step must lie in (0, 1] s"),
+    (["run", "--step", "nan", "--out", "{out}"], "communication step must lie in (0, 1] s"),
+    (["run", "--step", "2", "--out", "{out}"], "communication step must lie in (0, 1] s"),
+    (["run", "--stop-time", "0", "--out", "{out}"], "must be finite and positive"),
+    (["run", "--stop-time", "-5", "--out", "{out}"], "must be finite and positive"),
+    (["run", "--stop-time", "inf", "--out", "{out}"], "must be finite and positive"),
+    (["run", "--stop-time", "nan", "--out", "{out}"], "must be finite and positive"),
+    (["run", "--stop-time", "1e8", "--out", "{out}"], "GiB of records"),
+    (["run", "--cycle", "bogus", "--out", "{out}"], "bogus"),
+    (["run", "--cycle", "/nonexistent/cycle.csv", "--out", "{out}"], "cycle.csv"),
+    (["run", "--cycle", "{late_start}", "--out", "{out}"], "starts at t = 10 s"),
+    (["run", "--cycle", "{decreasing}", "--out", "{out}"], "time"),
+    (["run", "--cycle", "{negative}", "--out", "{out}"], "negative"),
+    (["run", "--cycle", "{bad_columns}", "--out", "{out}"], "time_s"),
+    (["run", "--cycle", "{empty_cycle}", "--out", "{out}"], "empty.csv"),
+    (["run", "--ems", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
+    (["run", "--battery-control", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
+    (["run", "--algorithm", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
+    (["run", "--algebraic-iterations", "-1", "--out", "{out}"], "must not be negative"),
+    (["run", "--output-interval", "0.01", "--out", "{out}"], "shorter than the step"),
+    (["run", "--set", "fuel_cell.n_cells=2.5", "--out", "{out}"], "needs a whole number"),
+    (["run", "--set", "battery.capacity=3", "--out", "{out}"], "'battery.capacity' is not a parameter of Battery.fmu"),
+    (["run", "--set", "battery.soc_intt=0.5", "--out", "{out}"], "did you mean soc_init"),
+    (["run", "--set", "nosuch.x=1", "--out", "{out}"], "no instance 'nosuch'"),
+    (["run", "--set", "battery.soc_init=abc", "--out", "{out}"], "a number is needed"),
+    (["run", "--set", "battery.soc_init=inf", "--out", "{out}"], "must be finite"),
+    (["run", "--set", "noequals", "--out", "{out}"], "expected instance.parameter=value"),
+    (["run", "--set", "battery=3", "--out", "{out}"], "expected instance.parameter=value"),
+    (["run", "--ems", "flc", "--set", "ems.strategy=rule", "--out", "{out}"], "contradict each other"),
+    (["run", "--cycle", "udds", "--set", "drive_cycle.cycle=ftp", "--out", "{out}"], "contradict each other"),
+    (["run", "--out", "{existing}"], "is not empty"),
+    (["run", "--out", "{a_file}"], "is a file, not a folder"),
+    (["run", "--out", "{unwritable}"], "cannot create"),
+    (["run", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),
+    (["run", "--ssp", "{not_zip}", "--out", "{out}"], "not.ssp"),
+    (["run", "--ssp", "{zero_step}", "--out", "{out}"], "baseStepSize"),
+    (["run", "--ssp", "{corrupt_fmu}", "--out", "{out}"], "Battery.fmu"),
+    (["run", "--ssp", "{unknown_parameter}", "--out", "{out}"], "soc_initial"),
+    (["run", "--ssp", "{unknown_connector}", "--out", "{out}"], "soc_start"),
+    (["run", "--fmu-dir", "{a_file}", "--out", "{out}"], "a_file.txt"),
+    (["batch", "--cycles", "bogus", "--out", "{out}"], "bogus"),
+    (["batch", "--ems", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
+    (["batch", "--cycles", "udds", "--step", "0", "--out", "{out}"], "communication step must lie in (0, 1] s"),
+    (["tune", "--battery-control", "pi", "--workers", "-1", "--out", "{out}"], "--workers"),
+    (["tune", "--battery-control", "pi", "--particles", "0", "--out", "{out}"], "--particles"),
+    (["tune", "--battery-control", "pi", "--iterations", "0", "--out", "{out}"], "--iterations"),
+    (["tune", "--battery-control", "pi", "--stop-time", "-1", "--out", "{out}"], "--stop-time"),
+    (["tune", "--battery-control", "pi", "--step", "0", "--out", "{out}"], "--step"),
+    (["tune", "--battery-control", "pi", "--cycle", "bogus", "--out", "{out}"], "bogus"),
+    (["tune", "--battery-control", "pi", "--resume", "--out", "{out}"], "no checkpoint"),
+    (["tune", "--battery-control", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
+    (["tune", "--battery-control", "pi", "--out", "{a_file}"], "is a file"),
+    (["train-ann", "--out", "{unwritable}"], "cannot create"),
+    (["train-ann", "--hidden", "0", "--out", "{out}"], "--hidden"),
+    (["train-ann", "--step", "0", "--out", "{out}"], "--step"),
+    (["export-ssp", "--out", "{dir}"], "is a folder"),
+    (["export-ssp", "--out", "/proc/fchev/vehicle.ssp"], "cannot write"),
+    (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "capacity"),
+    (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step"),
+    (["export-ssp", "--cycle", "bogus", "--out", "{out}.ssp"], "bogus"),
+    (["libcosim", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),
+    (["libcosim", "--ssp", "{no_stop}", "--out", "{out}"], "no stop time"),
+    (["ecos", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),
+    (["ecos", "--ssp", "{not_zip}", "--out", "{out}"], "not.ssp"),
+    (["compare-masters", "--ssp", "{good_ssp}", "--masters", "bogus", "--out", "{out}"], "unknown master 'bogus'"),
+    (["compare-masters", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),
+    (["cycles", "bogus"], "bogus"),
+    (["cross-check", "--out", "{a_file}"], "a_file.txt"),
+    (["fmu-docs", "--fmu-dir", "{a_file}", "--out", "{out}"], "a_file.txt"),
+    (["standalone", "--out", "{a_file}"], "a_file.txt"),
+]
+
+
+@pytest.mark.parametrize("args, message", ROWS, ids=[" ".join(a) for a, _ in ROWS])
+def test_bad_input_is_a_named_error_and_loses_nothing(files, tmp_path, args, message):
+    out = tmp_path / "out"
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = cli.main(fill(args, files, out))
+        except SystemExit as exc:  # argparse and the --set parser leave this way
+            code = exc.code if isinstance(exc.code, int) else (print(exc.code, file=stderr) or 1)
+    text = stderr.getvalue()
+    assert code in (1, 2), f"exit status {code}; stderr: {text}"
+    assert "Traceback" not in text, text
+    assert message in text, text
+    assert not out.exists() or not any(out.iterdir()), f"{out} was written: {list(out.iterdir())}"
+    assert (Path(files["existing"]) / "report.md").read_text() == OLD_REPORT
+    assert not list(tmp_path.glob(".*partial*")), "a partial folder was left behind"
+
+
+def test_a_second_run_into_the_same_folder_at_the_same_time_is_refused(tmp_path):
+    from orchestrator.results.output_folder import OutputFolder, OutputFolderError
+
+    with OutputFolder(tmp_path / "out") as first:
+        (first.path / "steps.parquet").write_text("first run")
+        with pytest.raises(OutputFolderError, match="being written by another run"):
+            OutputFolder(tmp_path / "out")
+    assert (tmp_path / "out" / "steps.parquet").read_text() == "first run"
+
+
+def test_a_failed_run_replaces_an_old_folder_whole(tmp_path, fmu_dir):
+    """The old report must not survive beside a new failed run's summary."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.md").write_text(OLD_REPORT)
+    code = cli.main(["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out),
+                     "--replace"])
+    assert code == 1
+    assert not (out / "report.md").exists()
+    assert "soc_init" in (out / "summary.json").read_text()
+
+
+@pytest.mark.parametrize("signal_name, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_an_interrupt_stops_the_run_and_keeps_what_was_done(tmp_path, fmu_dir, signal_name, code):
+    """Ctrl-C or SIGTERM during the run: "interrupted at t = ...", the partial results written like a
+    failed run's, exit 128 + the signal (no FMU is blamed)."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--cycle", "ftp", "--step", "0.05",
+                             "--fmu-dir", str(fmu_dir), "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".run.partial-*")) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the output folder is made once the configuration is checked
+    time.sleep(2.0)  # into the stepping loop (FTP at 50 ms takes about 5 s)
+    proc.send_signal(getattr(signal, signal_name))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    assert f"stopped by {signal_name}: interrupted at t = " in err
+    assert "FMU '" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and not summary["completed"]
+    assert 0 < summary["simulated_time_s"] < 2477
+    assert (out / "steps.parquet").is_file() and (out / "report.md").is_file()
