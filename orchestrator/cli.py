@@ -236,11 +236,18 @@ def _tune(args: argparse.Namespace) -> int:
                         stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
                         scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
                         fmu_dir=args.fmu_dir)
-    try:
-        result = run_tuning(config, args.out)
-    except (ClusterError, PsoError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    from orchestrator.interrupts import StopRequest
+    from orchestrator.tuning.tune import TuningInterrupted
+
+    with StopRequest() as stop:
+        try:
+            result = run_tuning(config, args.out, stop_requested=stop)
+        except (ClusterError, PsoError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        except TuningInterrupted as exc:
+            print(f"stopped by {stop.name}: {exc}", file=sys.stderr)
+            return stop.exit_code
     print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
           f"preset: {Path(args.out) / 'preset.toml'}")
     return 0

@@ -20,7 +20,14 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from orchestrator.masters.external import ExternalMasterError, ExternalResult, child_main, frame, rows_for, run_isolated
+from orchestrator.masters.external import (
+    ExternalMasterError,
+    ExternalResult,
+    StepFailed,
+    child_main,
+    run_isolated,
+    step_and_record,
+)
 
 
 class EcosError(ExternalMasterError):
@@ -67,29 +74,17 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         identifiers.append(f"{instance}::{variable}")
     load_time = time.perf_counter() - started
     n_steps = int(round(stop_time_s / step))
-    values = rows_for(n_steps, len(record), record_to)
-    report_every = max(1, n_steps // 100)
-    started = time.perf_counter()
-    done = 0
-    failure = None
-    for k in range(n_steps):
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
+    def advance() -> list[float]:
         try:
             sim.step()
-            values[k, 1:] = [sim.get_real(i) for i in identifiers]
-        except Exception as exc:
-            failure = f"ecos: the step from t = {k * step:.6g} s failed: {exc} ({_last_error()})"
-            break
-        values[k, 0] = (k + 1) * step
-        done = k + 1
-    wall = time.perf_counter() - started
+            return [sim.get_real(i) for i in identifiers]
+        except Exception as exc:  # ecospy raises its own Exception with ecos's last error
+            raise StepFailed(f"{exc} ({_last_error()})") from None
+
+    steps, wall, failure = step_and_record(n_steps, step, record, record_to, advance, progress)
     sim.terminate()
-    steps = frame(values[:done], record)
-    if hasattr(values, "flush"):
-        values.flush()
     if failure is not None:
-        raise EcosError(failure, steps)
+        raise EcosError(f"ecos: {failure}", steps)
     return ExternalResult(steps, wall, load_time, step)
 
 

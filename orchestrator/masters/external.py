@@ -54,6 +54,36 @@ def rows_for(n_steps: int, n_signals: int, record_to: str | Path | None) -> np.n
     return rows
 
 
+class StepFailed(Exception):
+    """Raised by a master's ``advance`` when its step failed; the message says how."""
+
+
+def step_and_record(n_steps: int, step_s: float, record: Sequence[str], record_to, advance,
+                    progress=None) -> tuple[pd.DataFrame, float, str | None]:
+    """Step ``n_steps`` times through ``advance()``, which steps the master once and returns the
+    recorded signals (raising StepFailed when the step failed). Returns the steps done, the wall
+    time of the loop, and the failure's message (None if every step was done)."""
+    values = rows_for(n_steps, len(record), record_to)
+    report_every = max(1, n_steps // 100)
+    started = time.perf_counter()
+    failure = None
+    done = 0
+    for k in range(n_steps):
+        if progress is not None and k % report_every == 0:
+            progress(k / n_steps)
+        try:
+            values[k, 1:] = advance()
+        except StepFailed as exc:
+            failure = f"the step from t = {k * step_s:.6g} s failed: {exc}"
+            break
+        values[k, 0] = (k + 1) * step_s
+        done = k + 1
+    wall = time.perf_counter() - started
+    if isinstance(values, np.memmap):
+        values.flush()
+    return frame(values[:done], record), wall, failure
+
+
 def frame(rows: np.ndarray, record: Sequence[str]) -> pd.DataFrame:
     done = rows[~np.isnan(rows[:, 0])]
     return pd.DataFrame(done, columns=["time", *record])

@@ -23,10 +23,16 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from orchestrator.masters.external import ExternalMasterError, ExternalResult, child_main, frame, rows_for, run_isolated
+from orchestrator.masters.external import (
+    ExternalMasterError,
+    ExternalResult,
+    StepFailed,
+    child_main,
+    run_isolated,
+    step_and_record,
+)
 
 NANOSECONDS = 1_000_000_000
 
@@ -84,27 +90,17 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         if not execution.simulate_until(round(n_steps * step * NANOSECONDS)):
             raise LibcosimError(f"libcosim: the run to {stop_time_s:g} s failed: {_last_error()}")
         return LibcosimResult(pd.DataFrame(columns=["time"]), time.perf_counter() - started, load_time, step)
-    values = rows_for(n_steps, len(record), record_to)
-    report_every = max(1, n_steps // 100)
-    started = time.perf_counter()
-    done = 0
-    for k in range(n_steps):
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
+    def advance() -> list[float]:
         if not execution.step():
-            break
-        row, column = values[k], 1
+            raise StepFailed(_last_error())
+        row = []
         for index, references in reads:
-            row[column:column + len(references)] = observer.last_real_values(index, references)
-            column += len(references)
-        row[0] = (k + 1) * step
-        done = k + 1
-    wall = time.perf_counter() - started
-    steps = frame(values[:done], record)
-    if isinstance(values, np.memmap):
-        values.flush()
-    if done < n_steps:
-        raise LibcosimError(f"libcosim: the step from t = {done * step:.6g} s failed: {_last_error()}", steps)
+            row.extend(observer.last_real_values(index, references))
+        return row
+
+    steps, wall, failure = step_and_record(n_steps, step, record, record_to, advance, progress)
+    if failure is not None:
+        raise LibcosimError(f"libcosim: {failure}", steps)
     return LibcosimResult(steps, wall, load_time, step)
 
 

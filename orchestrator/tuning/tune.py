@@ -67,7 +67,11 @@ def _history_plot(history: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def run_tuning(config: TuneConfig, out_dir: Path, log=print) -> PsoResult:
+class TuningInterrupted(RuntimeError):
+    """A stop was asked for; the checkpoint of the last whole iteration is kept for --resume."""
+
+
+def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None) -> PsoResult:
     out_dir.mkdir(parents=True, exist_ok=True)
     space = space_for(config.battery_control)
     ensure_built(config.fmu_dir)
@@ -82,6 +86,20 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print) -> PsoResult:
         client = connect(config.workers, config.scheduler)
         evaluate = dask_evaluator(client, setup, space)
         where = f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
+    inner = evaluate
+
+    def guarded(positions):
+        """Stop before a swarm's evaluation, or after it (its iteration is then not kept)."""
+        if stop_requested is not None and stop_requested():
+            raise TuningInterrupted(f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
+                                    "last whole iteration: continue with --resume")
+        values = inner(positions)
+        if stop_requested is not None and stop_requested():
+            raise TuningInterrupted(f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
+                                    "last whole iteration: continue with --resume")
+        return values
+
+    evaluate = guarded
     log(f"tuning {space.name} (dimension {space.dimension}) with {config.particles} particles x "
         f"{config.iterations} iterations {where}")
     started = time.perf_counter()
@@ -90,8 +108,8 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print) -> PsoResult:
                           checkpoint=out_dir / "checkpoint.json", resume=config.resume,
                           on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
     finally:
-        if hasattr(evaluate, "close"):
-            evaluate.close()
+        if hasattr(inner, "close"):
+            inner.close()
         if client is not None:
             cluster = client.cluster
             client.close()

@@ -119,6 +119,11 @@ def _nernst_voltage(temperature_k: float, p_h2_atm: float, p_o2_atm: float) -> f
     )
 
 
+CELL_OPEN_CIRCUIT_RANGE_V = (0.6, 1.23)
+"""Where a PEM cell's voltage at no load lies: above the 0.6 V a loaded cell falls to, below the
+1.23 V reversible potential of hydrogen and oxygen."""
+
+
 def _validate(ds: FuelCellDatasheet) -> None:
     require_count("n_cells", ds.n_cells)
     for name in ("v_0a_v", "v_1a_v", "i_nom_a", "v_nom_v", "i_max_a", "v_at_i_max_v",
@@ -136,6 +141,14 @@ def _validate(ds: FuelCellDatasheet) -> None:
     if not 1.0 < ds.i_nom_a < ds.i_max_a:
         raise ParameterError("i_nom_a", f"must satisfy 1 A < i_nom_a < i_max_a, got {ds.i_nom_a} "
                                         f"and i_max_a = {ds.i_max_a}")
+    per_cell = ds.v_0a_v / ds.n_cells
+    if not CELL_OPEN_CIRCUIT_RANGE_V[0] <= per_cell <= CELL_OPEN_CIRCUIT_RANGE_V[1]:
+        # the stack voltages come from the datasheet's stack-level points, so n_cells enters only
+        # the utilisations and the per-cell undershoot; a count that does not fit those points
+        # would give a plausible voltage with impossible utilisations
+        raise ParameterError("n_cells", f"{ds.n_cells} cells give {per_cell:.3f} V per cell at 0 A (v_0a_v "
+                             f"{ds.v_0a_v} V); a PEM cell's open-circuit voltage lies in "
+                             f"{CELL_OPEN_CIRCUIT_RANGE_V[0]}-{CELL_OPEN_CIRCUIT_RANGE_V[1]} V")
     if not ds.v_0a_v > ds.v_1a_v > ds.v_nom_v > ds.v_at_i_max_v:
         raise ParameterError("v_nom_v", "the polarisation points must fall with current: "
                              f"v_0a_v {ds.v_0a_v} > v_1a_v {ds.v_1a_v} > v_nom_v {ds.v_nom_v} "
