@@ -216,7 +216,7 @@ def _tune(args: argparse.Namespace) -> int:
     from orchestrator.tuning.pso import PsoError
     from orchestrator.tuning.tune import TuneConfig, run_tuning
 
-    problems = [(args.workers is not None and args.workers < 1, f"--workers {args.workers}: at least 1"),
+    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
                 (args.particles < 1, f"--particles {args.particles}: at least 1"),
                 (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
                 (args.stop_time is not None and not 0 < args.stop_time < float("inf"),

@@ -324,3 +324,26 @@ def test_fmpy_simulate_ssp_runs_the_exported_ssp_to_the_end(fmu_dir, tmp_path):
     v_bus = result["ultracapacitor.v_bus_v"]
     assert 290.0 < v_bus[-1] < 325.0
     assert result["drive_cycle.p_load_w"].max() > 1000.0  # it drove: the first hill of UDDS
+
+
+def test_the_ecos_command_line_applies_every_components_parameters(fmu_dir, tmp_path):
+    """ecospy's native ``ecos`` program (shipped without its execute bit: run from a copy) with
+    ``--parameterSet fchev``: every component's parameters, as through the Python API."""
+    import os
+    import shutil
+
+    import ecospy
+
+    binaries = Path(ecospy.__file__).parent / "binaries"
+    for name in ("ecos", "proxyfmu"):
+        shutil.copy2(binaries / name, tmp_path / name)
+        os.chmod(tmp_path / name, 0o755)
+    system = vehicle_system(ems="rule", overrides={"battery.soc_init": 0.55})
+    ssp = write_ssp(system, fmu_dir, tmp_path / "cli.ssp", 0.1, 1.0)
+    proc = subprocess.run([str(tmp_path / "ecos"), "simulate", "--path", str(ssp), "--stopTime", "1",
+                           "--stepSize", "0.1", "--parameterSet", "fchev"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    csv = pd.read_csv(tmp_path / "cli.csv", skipinitialspace=True)
+    assert csv["battery::soc[REAL]"].iloc[0] == pytest.approx(0.55, abs=1e-3)
+    assert csv["ems::p_fc_ref_w[REAL]"].iloc[-1] > 1000.0  # rule's thermostat on below its SOC threshold
