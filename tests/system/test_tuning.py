@@ -85,3 +85,28 @@ def test_ann_strategy_runs_in_the_ems_fmu(fmu_dir):
             fmu.do_step(k * 0.1, 0.1)
         flc = fmu.get("p_fc_ref_w")
     assert ann == pytest.approx(flc, abs=150.0)
+
+
+def test_an_interrupted_tuning_keeps_its_checkpoint_and_resumes(fmu_dir, tmp_path):
+    """SIGTERM while the swarm is being evaluated: the tuning stops at the end of that swarm with
+    exit 143, and the checkpoint of the last whole iteration continues with --resume."""
+    import json
+    import signal
+    import time
+
+    out = tmp_path / "tune"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "tune", "--battery-control", "pi", "--particles",
+                             "2", "--iterations", "50", "--stop-time", "20", "--workers", "0", "--no-compare",
+                             "--fmu-dir", str(fmu_dir), "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "checkpoint.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 143, err
+    assert "stopped by SIGTERM: tuning interrupted" in err and "--resume" in err
+    done = json.loads((out / "checkpoint.json").read_text())["iteration"]
+    assert done < 50
+    resumed = _tune_cli(fmu_dir, out, done + 1, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
