@@ -160,8 +160,9 @@ class _Slot:
         for kind in ("Integer", "Boolean"):
             refs = [v.valueReference for v in self.discrete_outputs if v.type == kind]
             if refs:
+                buf = (ctypes.c_int * len(refs))()
                 self._discrete.append((dll[f"fmi2Get{kind}"], (ctypes.c_uint * len(refs))(*refs),
-                                       ctypes.c_size_t(len(refs)), (ctypes.c_int * len(refs))()))
+                                       ctypes.c_size_t(len(refs)), buf, np.frombuffer(buf, dtype=np.intc)))
         self.discrete_outputs = [v for kind in ("Integer", "Boolean") for v in self.discrete_outputs
                                  if v.type == kind]  # in the order they are read
 
@@ -219,13 +220,15 @@ class _Slot:
     def publish_held(self) -> None:
         ctypes.memmove(self.public, self.held, ctypes.sizeof(self.public))
 
-    def read_discrete(self) -> tuple[int, list[float]]:
-        """The Integer and Boolean outputs (worst status, values)."""
-        worst, values = 0, []
-        for get, vr, n, buf in self._discrete:
+    def read_discrete_into(self, row: np.ndarray, col: int) -> int:
+        """The Integer and Boolean outputs into ``row[col:]``; the worst status."""
+        worst = 0
+        for get, vr, n, buf, view in self._discrete:
             worst = max(worst, get(self.component, vr, n, buf))
-            values.extend(buf)
-        return worst, values
+            end = col + len(view)
+            row[col:end] = view
+            col = end
+        return worst
 
 
 class CoSimulation:
@@ -414,15 +417,17 @@ class CoSimulation:
         rec.rows = row + 1
 
     def _record_interval(self, rec: Recorder, t: float, every: int) -> None:
-        """All Real outputs (the step's own reads), then the Integer and Boolean ones."""
-        values = list(self.values_view)
+        """All Real outputs (the step's own reads), then the Integer and Boolean ones, straight
+        into the recorder's next row."""
+        row = rec.next_interval_row(t)
+        n_real = len(self.values_view)
+        row[:n_real] = self.values_view
+        col = n_real
         for slot in self.slots:
             if slot.discrete_outputs:
-                status, discrete = slot.read_discrete()
-                if status > 1:
+                if (status := slot.read_discrete_into(row, col)) > 1:
                     self._check(slot, status, "fmi2GetInteger/fmi2GetBoolean", t)
-                values.extend(discrete)
-        rec.record_interval(t, values)
+                col += len(slot.discrete_outputs)
 
     def free(self) -> None:
         for slot in self.slots:

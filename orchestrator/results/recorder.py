@@ -32,10 +32,14 @@ class Recorder:
         self.interval_rows = 0
 
     def record_interval(self, time_s: float, values: list[float]) -> None:
+        self.next_interval_row(time_s)[:] = values
+
+    def next_interval_row(self, time_s: float) -> np.ndarray:
+        """The next output-interval row (at ``time_s``), to be filled in place."""
         k = self.interval_rows
         self.interval_time[k] = time_s
-        self.interval[k, :] = values
         self.interval_rows += 1
+        return self.interval[k]
 
     def steps(self) -> pd.DataFrame:
         """Every recorded communication step (connected and monitored outputs)."""
