@@ -56,6 +56,7 @@ class Battery(ComponentSlave):
             self.log(f"{self.instance_name}: current {self.i_bat_a:.6g} A at t = "
                      f"{current_time + step_size:.6g} s exceeds the pack's limits", Fmi2Status.warning)
         self._violating = not out.within_limits
-        self.warn_while("charge limit", out.limit_active, f"the pack is {'full' if out.soc >= 0.5 else 'empty'} "
-                        f"and current {self.i_bat_a:.6g} A still flows: it is not stored", current_time)
+        self.warn_while("charge limit", out.limit_active, lambda: (
+            f"the pack is {'full' if out.soc >= 0.5 else 'empty'} and current {self.i_bat_a:.6g} A still flows: it is "
+            "not stored"), current_time)
         return True

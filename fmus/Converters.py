@@ -94,11 +94,12 @@ class Converters(ComponentSlave):
             inputs.validate()
         except ValueError as exc:
             raise ValueError(f"{self.instance_name} at t = {current_time:.6g} s: {exc}") from None
-        for name in ("v_bus_v", "v_fc_v", "v_bat_v"):
-            value = getattr(inputs, name)
-            self.warn_while(name, not value > 0, f"input '{name}' = {value:g} V is not up: "
-                            f"{'both converters' if name == 'v_bus_v' else 'that converter'} idle until it is",
-                            current_time)
+        if not (inputs.v_bus_v > 0 and inputs.v_fc_v > 0 and inputs.v_bat_v > 0) or self._warning_active:
+            for name in ("v_bus_v", "v_fc_v", "v_bat_v"):
+                value = getattr(inputs, name)
+                self.warn_while(name, not value > 0, lambda n=name, v=value: (
+                    f"input '{n}' = {v:g} V is not up: "
+                    f"{'both converters' if n == 'v_bus_v' else 'that converter'} idle until it is"), current_time)
         self.publish(self.model.step(self.state, inputs, step_size))
         return True
 

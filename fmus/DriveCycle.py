@@ -90,7 +90,7 @@ class DriveCycle(ComponentSlave):
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self.warn_while("bus down", not self.v_bus_v > 0, f"input 'v_bus_v' = {self.v_bus_v:g} V: the bus is "
-                        "not up, the load draws no current until it is", current_time)
+        self.warn_while("bus down", not self.v_bus_v > 0, lambda: f"input 'v_bus_v' = {self.v_bus_v:g} V: the bus "
+                        "is not up, the load draws no current until it is", current_time)
         self._update(current_time + step_size, step_size)
         return True

@@ -70,8 +70,8 @@ class EMS(ComponentSlave):
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self.warn_while("fc down", not self.v_fc_v > 0, f"input 'v_fc_v' = {self.v_fc_v:g} V: the stack is not "
-                        "up, no FC current is allowed until it is", current_time)
+        self.warn_while("fc down", not self.v_fc_v > 0, lambda: f"input 'v_fc_v' = {self.v_fc_v:g} V: the stack is "
+                        "not up, no FC current is allowed until it is", current_time)
         self.model.step(self.state, self.p_load_w, self.soc_bat, step_size)
         self._publish()
         return True

@@ -69,6 +69,6 @@ class FuelCell(ComponentSlave):
         i = self._current(current_time)
         self.model.step(self.state, i, step_size)
         self._update_outputs(i)
-        self.warn_while("current limit", self.limit_active, f"stack current {i:.6g} A is above the maximum "
+        self.warn_while("current limit", self.limit_active, lambda: f"stack current {i:.6g} A is above the maximum "
                         f"operating point {self.model.datasheet.i_max_a:g} A", current_time)
         return True

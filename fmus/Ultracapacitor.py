@@ -76,7 +76,7 @@ class Ultracapacitor(ComponentSlave):
         self.check_inputs(current_time)
         self.model.step(self.state, self._node_current(), step_size)
         self._refresh()
-        where = "at its surge voltage" if self.soc > 0.5 else "empty"
-        self.warn_while("charge limit", self.limit_active, f"the module is {where} and current {self.i_uc_a:.6g} A "
-                        "still flows: it is not stored", current_time)
+        self.warn_while("charge limit", self.limit_active, lambda: (
+            f"the module is {'at its surge voltage' if self.soc > 0.5 else 'empty'} and current {self.i_uc_a:.6g} A "
+            "still flows: it is not stored"), current_time)
         return True

@@ -132,13 +132,15 @@ class ComponentSlave(Fmi2Slave):
                 raise ValueError(f"{self.instance_name}: input '{name}' is {value!r} at "
                                  f"t = {time_s:.6g} s; inputs must be finite")
 
-    def warn_while(self, condition: str, active: bool, message: str, time_s: float) -> None:
-        """Log ``message`` as a warning when ``condition`` becomes active (once per episode)."""
+    def warn_while(self, condition: str, active: bool, message, time_s: float) -> None:
+        """Log ``message()`` as a warning when ``condition`` becomes active (once per episode). The
+        message is a function, so that it is formatted only when it is logged (this runs every step)."""
         if not active:
-            self._warning_active.discard(condition)
+            if self._warning_active:
+                self._warning_active.discard(condition)
         elif condition not in self._warning_active:
             self._warning_active.add(condition)
-            self.log(f"{self.instance_name} at t = {time_s:.6g} s: {message}", Fmi2Status.warning)
+            self.log(f"{self.instance_name} at t = {time_s:.6g} s: {message()}", Fmi2Status.warning)
 
     def publish(self, outputs) -> None:
         """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""

@@ -68,3 +68,13 @@ def test_unknown_variable_is_named(fmu_dir):
     with FmuInstance(fmu_dir / "Battery.fmu", "battery") as fmu:
         with pytest.raises(KeyError, match="no variable 'capacity'"):
             fmu.set_values({"capacity": 3.0})
+
+
+def test_a_full_battery_fmu_signals_its_limit_with_one_warning(fmu_dir):
+    with FmuInstance(fmu_dir / "Battery.fmu", "battery") as fmu:
+        fmu.initialize({"soc_init": 1.0}, {"i_bat_a": -15.0})
+        for k in range(30):
+            fmu.do_step(float(k), 1.0)
+        assert fmu.get("limit_active") and fmu.get("soc") == pytest.approx(1.0)
+        warnings = [m for m in fmu.log if m.status == "WARNING" and "full" in m.message]
+    assert len(warnings) == 1 and "not stored" in warnings[0].message
