@@ -92,8 +92,10 @@ class RuntimeLibrary:
         header = work_dir / "fmi2_helper.h"
         header.write_text(f"#define FCHEV_HELPER_SOURCE {_c_string(HELPER_SOURCE.read_text())}\n")
         self.path = work_dir / "fmi2_runtime.so"
+        # messages are cut to their buffers on purpose: -Wno-format-truncation
         command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
-                   "-Wno-unused-parameter", f"-I{Path(fmpy.__file__).parent / 'c-code'}", f"-I{work_dir}",
+                   "-Wno-unused-parameter", "-Wno-format-truncation",
+                   f"-I{Path(fmpy.__file__).parent / 'c-code'}", f"-I{work_dir}",
                    str(RUNTIME_SOURCE), "-o", str(self.path), "-ldl", "-lpthread", "-lm"]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:

@@ -56,9 +56,13 @@ def make() -> None:
             print(f"Python 3.{minor}: {HOSTS / f'py3.{minor}'} is ready")
             continue
         venv = HOSTS / f"py3.{minor}"
-        subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True)
-        subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-                        *HOST_PACKAGES], check=True)
+        try:
+            subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True)
+            subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet",
+                            "--disable-pip-version-check", *HOST_PACKAGES], check=True)
+        except subprocess.CalledProcessError as exc:  # the tests then say which host is missing
+            print(f"Python 3.{minor}: could not make {venv} ({exc})", file=sys.stderr)
+            continue
         print(f"Python 3.{minor}: made {venv}")
 
 
