@@ -17,7 +17,7 @@ Why this is exact at communication steps of 1-50 ms: over a step the FMU's input
 the limits) are held. The outer PI's output is then piecewise linear in time (a ramp that may stop
 at a limit; see :func:`components.control.pi.output_segments`), and the inner loop with its plant
 is linear, so each piece is propagated by the exact transition matrix of the 2-state inner loop
-(cached per piece length). Only when the duty cycle a current step demands leaves [0, duty_max]
+(in closed form, :mod:`components.control.propagator`; cached per piece length). Only when the duty cycle a current step demands leaves [0, duty_max]
 (a large jump of the reference) is the step integrated in substeps with the duty clamped and the
 inner integrator held (anti-windup). The RWNN runs at its own sample time; the WNN and RWNN
 outputs are held over a step like the error they see.
