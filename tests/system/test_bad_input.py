@@ -235,3 +235,30 @@ def test_an_interrupt_stops_the_run_and_keeps_what_was_done(tmp_path, fmu_dir, s
     assert summary["interrupted"] and not summary["completed"]
     assert 0 < summary["simulated_time_s"] < 2477
     assert (out / "steps.parquet").is_file() and (out / "report.md").is_file()
+
+
+def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
+    """SIGINT during a batch: the run under way ends as interrupted, no further run starts, the table
+    holds the runs done, exit 130."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "batch"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "batch", "--cycles", "udds", "ftp", "--ems", "flc",
+                             "--battery-control", "pi", "wnn_pi", "--fmu-dir", str(fmu_dir), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    deadline = time.monotonic() + 120
+    while not (out / "udds_flc_pi" / "report.md").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first run is done
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "stopped by SIGINT after" in err
+    table = (out / "comparison.csv").read_text().splitlines()
+    assert 2 <= len(table) <= 3  # the header, the first run, perhaps the interrupted second
+    assert not (out / "ftp_flc_wnn_pi").exists()  # no run started after the signal
