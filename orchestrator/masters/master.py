@@ -65,6 +65,9 @@ class MasterOptions:
     algebraic_iterations: int = 1
     output_interval_s: float | None = None
     """None: every :data:`DEFAULT_OUTPUT_INTERVAL_S`, or every step when the step is longer."""
+    native_loop: bool = True
+    """Step with the loop in C (``step_loop.c``) where a C compiler is found; the Python loop
+    otherwise, or with False (the same steps: tested equal)."""
     monitor: tuple[str, ...] = ()
     """``instance.variable`` outputs recorded at every step (besides the connected ones, which
     always are); all Real outputs are recorded at the output interval."""
@@ -355,8 +358,26 @@ class CoSimulation:
         iterations = opts.algebraic_iterations
         check = self._check
         report_every = max(1, n_steps // 100)
+        native = None
+        if opts.native_loop:
+            from orchestrator.masters.native_loop import CHUNK_STEPS, NativeLoop, library
+
+            if library() is not None:
+                native = NativeLoop(self, rec, every, iterations, jacobi)
         try:
-            for k in range(n_steps):
+            k = 0
+            while native is not None and k < n_steps:
+                if progress is not None:
+                    progress(k / n_steps)
+                if stop_requested is not None and stop_requested():
+                    raise MasterInterrupted(f"interrupted at t = {k * h:.6g} s", k * h)
+                k_end = min(n_steps, k + CHUNK_STEPS)
+                failed = native.run(k, k_end, h)
+                if failed is not None:
+                    slot, call, status, t = failed
+                    check(slot, status, call, t)
+                k = k_end
+            for k in range(n_steps if native is None else 0):
                 t = k * h
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
