@@ -92,10 +92,7 @@ def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[
                      step_s: float | None = None, progress=None) -> ExternalResult:
     """:func:`run_ssp` in a child process: a crash of ecos becomes an :class:`EcosError` with the
     steps done."""
-    try:
-        return run_isolated("ecos", ssp_path, stop_time_s, record, step_s, progress)
-    except ExternalMasterError as exc:
-        raise EcosError(str(exc), exc.steps) from None
+    return run_isolated("ecos", ssp_path, stop_time_s, record, step_s, progress, EcosError)
 
 
 if __name__ == "__main__":

@@ -90,8 +90,10 @@ def frame(rows: np.ndarray, record: Sequence[str]) -> pd.DataFrame:
 
 
 def run_isolated(master: str, ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
-                 step_s: float | None = None, progress=None) -> ExternalResult:
-    """Run ``master`` (``libcosim`` or ``ecos``) on ``ssp_path`` in a child process."""
+                 step_s: float | None = None, progress=None,
+                 error: type[ExternalMasterError] = ExternalMasterError) -> ExternalResult:
+    """Run ``master`` (``libcosim`` or ``ecos``) on ``ssp_path`` in a child process; a failure is
+    raised as ``error``."""
     with tempfile.TemporaryDirectory(prefix=f"{master}_") as folder:
         rows_path = Path(folder) / "rows.npy"
         command = [sys.executable, "-m", MODULES[master], str(Path(ssp_path).resolve()),
@@ -112,7 +114,7 @@ def run_isolated(master: str, ssp_path: str | Path, stop_time_s: float, record: 
                    else f"failed (exit status {child.returncode})")
             when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else \
                 " during loading or initialisation"
-            raise ExternalMasterError(f"{master} {how}{when}: {failure_message(err)}", steps)
+            raise error(f"{master} {how}{when}: {failure_message(err)}", steps)
         timing = json.loads(out.strip().splitlines()[-1])
         return ExternalResult(steps, timing["wall_time_s"], timing["load_time_s"], timing["step_s"])
 

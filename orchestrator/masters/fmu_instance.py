@@ -62,7 +62,8 @@ def _extracted(path: Path) -> str:
 
 _CALLBACKS: list = []
 """Every logger callback handed to an FMU, kept for the life of the process: an FMU's runtime may
-still hold the pointer after the instance is gone (a failed pythonfmu instance is never freed)."""
+still hold the pointer after the instance is gone (the runtime keeps a freed instance as a
+tombstone, and an FMU of another runtime may log late)."""
 
 
 @atexit.register

@@ -129,10 +129,7 @@ def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[
                      step_s: float | None = None, progress=None) -> LibcosimResult:
     """:func:`run_ssp` in a child process (:mod:`orchestrator.masters.external`): an FMU failure that
     aborts libcosim becomes a :class:`LibcosimError` with the FMU's message and the steps done."""
-    try:
-        return run_isolated("libcosim", ssp_path, stop_time_s, record, step_s, progress)
-    except ExternalMasterError as exc:
-        raise LibcosimError(str(exc), exc.steps) from None
+    return run_isolated("libcosim", ssp_path, stop_time_s, record, step_s, progress, LibcosimError)
 
 
 if __name__ == "__main__":

@@ -31,9 +31,6 @@ class Recorder:
         self.rows = 0
         self.interval_rows = 0
 
-    def record_interval(self, time_s: float, values: list[float]) -> None:
-        self.next_interval_row(time_s)[:] = values
-
     def next_interval_row(self, time_s: float) -> np.ndarray:
         """The next output-interval row (at ``time_s``), to be filled in place."""
         k = self.interval_rows

@@ -13,14 +13,15 @@ the current sets the duty cycle. The inner PI commands the inductor voltage u, a
 realises it with the measured voltages (feed-forward), d = 1 - (V_in - u)/V_bus, so the current
 loop sees the plant 1/(L s) of eq. 3.24 at any operating point.
 
-Why this is exact at communication steps of 1-50 ms: over a step the FMU's inputs (the voltages,
+Why this is exact at any communication step (validated from 1 ms to 0.5 s): over a step the FMU's inputs (the voltages,
 the limits) are held. The outer PI's output is then piecewise linear in time (a ramp that may stop
 at a limit; see :func:`components.control.pi.output_segments`), and the inner loop with its plant
 is linear, so each piece is propagated by the exact transition matrix of the 2-state inner loop
-(in closed form, :mod:`components.control.propagator`; cached per piece length). Only when the duty cycle a current step demands leaves [0, duty_max]
-(a large jump of the reference) is the step integrated in substeps with the duty clamped and the
-inner integrator held (anti-windup). The RWNN runs at its own sample time; the WNN and RWNN
-outputs are held over a step like the error they see.
+(in closed form, :mod:`components.control.propagator`; cached per piece length). Only when the
+duty cycle a current step demands leaves [0, duty_max] (a large jump of the reference) is the
+step integrated in substeps with the duty clamped and the inner integrator held (anti-windup).
+The RWNN runs at its own sample time; the WNN and RWNN outputs are held over a step like the
+error they see.
 """
 
 from __future__ import annotations

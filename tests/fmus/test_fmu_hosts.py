@@ -26,7 +26,9 @@ from host_venvs import HOST_VERSIONS, find_interpreter, host_python  # beside th
 HERE = Path(__file__).parent
 HOST_SOURCE = HERE / "native" / "c_host.c"
 SITE_PACKAGES = str(Path(numpy.__file__).resolve().parents[1])
-NAMES = ("EMS", "Battery", "Converters", "DriveCycle", "FuelCell", "Ultracapacitor")
+NAMES = ("EMS", "Battery", "Converters", "DriveCycle", "FuelCell", "Ultracapacitor", "EMS")
+"""EMS twice: fmpy's simulate_fmu deletes each FMU's extraction folder after its run, so the second
+EMS must not find the first one's (vanished) ``components``."""
 PLAIN_PATH = "/usr/bin:/bin"
 
 FMPY_SCRIPT = """
@@ -37,18 +39,24 @@ for name in sys.argv[2:]:
     print(name, result.dtype.names[1], float(result[-1][1]))
 mapped = sorted({line.split()[-1] for line in open("/proc/self/maps") if "libpython3" in line})
 print("libpython", sys.version_info[1], *mapped)
+import components
+print("components", components.__file__)
 """
 EXPECTED = {"FuelCell": 52.5, "Ultracapacitor": 300.0, "Converters": 0.0, "DriveCycle": 0.0}
 
 
-def _check_fmpy_output(stdout: str, minor: int) -> None:
+def _check_fmpy_output(stdout: str, minor: int, embedded: bool = False) -> None:
+    """Every FMU ran with its expected output, only the host's libpython is mapped, and with
+    ``embedded`` the ``components`` in use is an FMU's own copy (the project not installed)."""
     lines = stdout.strip().splitlines()
-    assert [line.split()[0] for line in lines[:-1]] == list(NAMES)
-    for line in lines[:-1]:
+    assert [line.split()[0] for line in lines[:-2]] == list(NAMES)
+    for line in lines[:-2]:
         name, _, value = line.split()
         if name in EXPECTED:
             assert abs(float(value) - EXPECTED[name]) < 0.01, line
-    libpython = lines[-1].split()
+    if embedded:
+        assert "/resources/components/" in lines[-1], lines[-1]
+    libpython = lines[-2].split()
     assert libpython[0] == "libpython" and int(libpython[1]) == minor
     mapped = libpython[2:]
     # never a second interpreter: at most the host's own libpython (none for a static build)
@@ -69,13 +77,35 @@ def _host_or_skip(minor: int) -> Path:
     return host
 
 
+def _run_fmpy_host(interpreter: list[str], fmu_dir: Path, env: dict) -> str:
+    proc = subprocess.run([*interpreter, "-c", FMPY_SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_fmus_run_one_after_another_where_the_project_is_not_installed(fmu_dir):
+    """``-S``: no site hooks, so not the editable install either; the FMUs use their own copies."""
+    stdout = _run_fmpy_host([sys.executable, "-S"], fmu_dir, {**os.environ, "PYTHONPATH": SITE_PACKAGES})
+    _check_fmpy_output(stdout, sys.version_info[1], embedded=True)
+
+
+def test_a_statically_linked_interpreter_runs_the_fmus(fmu_dir):
+    """Debian's /usr/bin/python3.X keeps the C-API in the executable, not in a libpython: the runtime
+    finds it there."""
+    static = Path(f"/usr/bin/python{sys.version_info.major}.{sys.version_info.minor}")
+    if not static.is_file():
+        pytest.skip(f"{static} is not on this machine")
+    linked = subprocess.run(["ldd", str(static)], capture_output=True, text=True).stdout
+    assert "libpython" not in linked, f"{static} is not statically linked:\n{linked}"
+    stdout = _run_fmpy_host([str(static)], fmu_dir, {**os.environ, "PYTHONPATH": SITE_PACKAGES})
+    _check_fmpy_output(stdout, sys.version_info[1], embedded=True)
+
+
 @pytest.mark.parametrize("minor", HOST_VERSIONS)
 def test_fmus_run_under_fmpy_in_each_python(fmu_dir, minor):
     host = _host_or_skip(minor)
-    proc = subprocess.run([str(host), "-c", FMPY_SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True,
-                          timeout=300, env={**os.environ, "PYTHONPATH": ""})
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    _check_fmpy_output(proc.stdout, minor)
+    _check_fmpy_output(_run_fmpy_host([str(host)], fmu_dir, {**os.environ, "PYTHONPATH": ""}), minor)
 
 
 def test_a_python_3_12_host_runs_the_fmus_where_the_building_libpython_is_hidden(fmu_dir, tmp_path):
