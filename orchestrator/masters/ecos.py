@@ -24,6 +24,7 @@ from orchestrator.masters.external import (
     ExternalMasterError,
     ExternalResult,
     StepFailed,
+    checked_step,
     child_main,
     run_isolated,
     step_and_record,
@@ -49,15 +50,10 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     ``record`` (``instance.variable`` Real signals) at every step."""
     from ecospy import EcosSimulation
 
-    from orchestrator.exchange.ssp import parameter_set_names, read_ssp
+    from orchestrator.exchange.ssp import parameter_set_names
 
     ssp_path = Path(ssp_path)
-    _, experiment = read_ssp(ssp_path)  # the same checks as our master before ecos sees the file
-    step = step_s if step_s is not None else experiment.step_s
-    if step is None:
-        raise EcosError(f"{ssp_path}: no base step in the SSP; give one")
-    if stop_time_s <= 0:
-        raise EcosError(f"stop time {stop_time_s} s must be positive")
+    step = checked_step(ssp_path, stop_time_s, step_s, EcosError)
     sets = parameter_set_names(ssp_path)
     if len(sets) > 1:
         raise EcosError(f"{ssp_path}: ecos applies one named parameter set, and the components' sets have "

@@ -45,6 +45,21 @@ class ExternalResult:
     step_s: float
 
 
+def checked_step(ssp_path: Path, stop_time_s: float, step_s: float | None,
+                 error: type[ExternalMasterError]) -> float:
+    """The SSP read with the same checks as our master's before the other master sees it, and the
+    step to use (``step_s``, else the SSP's base step)."""
+    from orchestrator.exchange.ssp import read_ssp
+
+    _, experiment = read_ssp(ssp_path)
+    step = step_s if step_s is not None else experiment.step_s
+    if step is None:
+        raise error(f"{ssp_path}: no base step in the SSP; give one")
+    if not 0 < stop_time_s < float("inf"):
+        raise error(f"stop time {stop_time_s} s must be finite and positive")
+    return step
+
+
 def rows_for(n_steps: int, n_signals: int, record_to: str | Path | None) -> np.ndarray:
     """The table a run records into: in memory, or in a ``.npy`` file that outlives the process."""
     if record_to is None:

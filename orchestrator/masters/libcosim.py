@@ -29,6 +29,7 @@ from orchestrator.masters.external import (
     ExternalMasterError,
     ExternalResult,
     StepFailed,
+    checked_step,
     child_main,
     run_isolated,
     step_and_record,
@@ -63,15 +64,8 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-    from orchestrator.exchange.ssp import read_ssp
-
     ssp_path = Path(ssp_path)
-    _, experiment = read_ssp(ssp_path)  # the same checks as our master before libcosim sees the file
-    step = step_s if step_s is not None else experiment.step_s
-    if step is None:
-        raise LibcosimError(f"{ssp_path}: no base step in the SSP; give one")
-    if stop_time_s <= 0:
-        raise LibcosimError(f"stop time {stop_time_s} s must be positive")
+    step = checked_step(ssp_path, stop_time_s, step_s, LibcosimError)
     log_output_level(CosimLogLevel.ERROR)
     started = time.perf_counter()
     try:
