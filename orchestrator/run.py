@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,9 +12,17 @@ import numpy as np
 from components.drive_cycle import DriveCycle, load_cycle
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.exchange.ssp import SspExperiment, read_ssp
-from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterInterrupted, MasterOptions, run_system
+from orchestrator.masters.master import (
+    DEFAULT_STEP_S,
+    ESTIMATED_BYTES_PER_STEP,
+    MasterError,
+    MasterInterrupted,
+    MasterOptions,
+    run_system,
+)
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.report import (
+    FIGURE_COLUMNS,
     report_markdown,
     start_figures,
     table_values,
@@ -163,6 +172,29 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     return errors
 
 
+DISK_BYTES_PER_RECORDED_BYTE = 3.0
+"""The output files of a run take at most this many times its raw records: the Parquet copies
+about once, the CSV text about twice less what the MATLAB file's compression saves (measured on a
+24-hour run: docs/robustness.md)."""
+
+
+def check_disk_space(out_dir: Path, options: MasterOptions) -> None:
+    """Refuse, before simulating, a run whose output files would not fit the output folder's disk."""
+    import shutil
+
+    if options.stop_time_s is None:
+        return
+    folder = out_dir.absolute()
+    while not folder.exists():
+        folder = folder.parent
+    need = options.stop_time_s / options.step_s * ESTIMATED_BYTES_PER_STEP * DISK_BYTES_PER_RECORDED_BYTE
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise ConfigurationError(f"stop time {options.stop_time_s:g} s at a {options.step_s:g} s step needs about "
+                                 f"{need / 2**30:.1f} GiB for its output files; {folder} has "
+                                 f"{free / 2**30:.1f} GiB free")
+
+
 def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool = False,
                 stop_requested=None) -> dict:
     """Run, write timeseries.csv/.parquet, summary.json, the figures and report.md; return the summary.
@@ -185,8 +217,10 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
     check_parameters(system, config.fmu_dir)
+    check_disk_space(Path(out_dir), options)
     folder = OutputFolder(out_dir, replace)
     try:
+        options = dataclasses.replace(options, record_dir=folder.path)
         return _run_into(config, system, options, folder.path, progress, stop_requested)
     finally:
         folder.commit()
@@ -217,7 +251,8 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
         write_summary(out_dir, summary)
         raise RunFailed(error, interrupted)
     steps = result.steps
-    draw = start_figures(result.frame, out_dir) if len(steps) > 1 else None  # in parallel with the writing
+    rec = result.recorder
+    draw = start_figures(rec.frame(FIGURE_COLUMNS), out_dir) if len(steps) > 1 else None  # in parallel with the writing
     try:
         result.recorder.write(out_dir)
     except BaseException:
@@ -227,7 +262,7 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
-    summary["limits"] = limits_hit(result.frame)
+    summary["limits"] = limits_hit(rec.frame([c for c in rec.interval_columns if c.endswith(".limit_active")]))
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
         if config.reference:

@@ -40,8 +40,11 @@ from orchestrator.system import SystemDescription, SystemDescriptionError
 
 ALGORITHMS = ("gauss_seidel", "jacobi")
 MAX_RECORD_BYTES = 4 * 2**30
-"""The most memory a run's records may take (every step's monitored signals, all outputs at the
-output interval); a longer run is refused before it starts."""
+"""The most memory a run's records may take when they are held in memory (every step's monitored
+signals, all outputs at the output interval); a longer run is refused before it starts. Records
+streamed to a folder (:attr:`MasterOptions.record_dir`) are bounded by its free space instead."""
+RESERVE_STEPS = 100
+"""The Python loop makes room in the record buffers for this many steps at a time."""
 ESTIMATED_BYTES_PER_STEP = 8 * 80
 """The vehicle records about 25 signals every step and 50 at the output interval: 80 values a step
 is an upper estimate for the check before the FMUs are loaded."""
@@ -71,6 +74,9 @@ class MasterOptions:
     monitor: tuple[str, ...] = ()
     """``instance.variable`` outputs recorded at every step (besides the connected ones, which
     always are); all Real outputs are recorded at the output interval."""
+    record_dir: Path | None = None
+    """None: the records are held in memory. A folder: they are streamed to ``steps.parquet`` and
+    ``timeseries.parquet`` there as the run goes (memory bounded whatever the run's length)."""
 
     def validate(self) -> None:
         if not 0 < self.step_s <= 1.0:
@@ -80,7 +86,7 @@ class MasterOptions:
                 raise ValueError(f"stop time {self.stop_time_s} s must be finite and positive")
             steps = self.stop_time_s / self.step_s
             need = steps * ESTIMATED_BYTES_PER_STEP
-            if need > MAX_RECORD_BYTES:
+            if self.record_dir is None and need > MAX_RECORD_BYTES:
                 raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps, "
                                  f"about {need / 2**30:.1f} GiB of records (the limit is "
                                  f"{MAX_RECORD_BYTES / 2**30:.0f} GiB): use a longer step or a shorter run")
@@ -347,7 +353,7 @@ class CoSimulation:
         hot = [f"{s.name}.{v}" for s in self.slots for v in s.hot_outputs]
         columns = [f"{s.name}.{v}" for s in self.slots for v in s.real_outputs]
         discrete = [f"{s.name}.{v.name}" for s in self.slots for v in s.discrete_outputs]
-        rec = Recorder(hot, columns, discrete, n_steps, every)
+        rec = Recorder(hot, columns, discrete, n_steps, every, opts.record_dir)
         started = time.perf_counter()
         error = None
         self._record(rec, 0, 0.0)
@@ -372,6 +378,7 @@ class CoSimulation:
                 if stop_requested is not None and stop_requested():
                     raise MasterInterrupted(f"interrupted at t = {k * h:.6g} s", k * h)
                 k_end = min(n_steps, k + CHUNK_STEPS)
+                rec.reserve(k_end - k)
                 failed = native.run(k, k_end, h)
                 if failed is not None:
                     slot, call, status, t = failed
@@ -381,6 +388,8 @@ class CoSimulation:
                 t = k * h
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
+                if k % RESERVE_STEPS == 0:
+                    rec.reserve(RESERVE_STEPS)
                 if stop_requested is not None and stop_requested():
                     raise MasterInterrupted(f"interrupted at t = {t:.6g} s", t)
                 if jacobi:
@@ -415,6 +424,7 @@ class CoSimulation:
         else:
             failure = None
         wall = time.perf_counter() - started
+        rec.finish()
         result = RunResult(rec, stop, error is None, error, wall, h,
                            logs={s.name: list(s.fmu.log) for s in self.slots})
         if failure is not None:
@@ -433,9 +443,7 @@ class CoSimulation:
         raise MasterError(str(err), err)
 
     def _record(self, rec: Recorder, row: int, t: float) -> None:
-        rec.time[row] = t
-        self.values_view.take(self.hot_idx, out=rec.real[row])
-        rec.rows = row + 1
+        self.values_view.take(self.hot_idx, out=rec.step_row(row, t))
 
     def _record_interval(self, rec: Recorder, t: float, every: int) -> None:
         """All Real outputs (the step's own reads), then the Integer and Boolean ones, straight

@@ -129,12 +129,13 @@ class NativeLoop:
             self.hot.ctypes.data_as(_c_long_p), ctypes.c_size_t(len(self.hot)),
             rec.time.ctypes.data_as(_c_double_p), rec.real.ctypes.data_as(_c_double_p), ctypes.c_long(self.every),
             rec.interval_time.ctypes.data_as(_c_double_p), rec.interval.ctypes.data_as(_c_double_p),
-            ctypes.c_size_t(rec.interval.shape[1]), ctypes.byref(self.count), ctypes.c_long(k0), ctypes.c_long(k1),
+            ctypes.c_size_t(rec.interval.shape[1]), ctypes.byref(self.count), ctypes.c_long(rec.row0),
+            ctypes.c_long(k0), ctypes.c_long(k1),
             ctypes.c_double(h), ctypes.byref(self.failure))
         rec.interval_rows = self.count.value
         if code == 0:
-            rec.rows = k1 + 1
+            rec.rows = k1 + 1 - rec.row0
             return None
         f = self.failure
-        rec.rows = f.step + 1
+        rec.rows = f.step + 1 - rec.row0
         return self.sim.slots[f.slot], CALLS[f.call], f.status, f.time

@@ -8,7 +8,8 @@
  * (k % multiple == 0) in order: inputs (Gauss-Seidel), fmi2DoStep(t, h*multiple), all its Real
  * outputs into `dest` (the shared buffer, or its held copy when multi-rate); multi-rate outputs
  * published at the end of their step; the algebraic-loop instances exchanged `iterations` times;
- * the per-step record; at the output interval the interval record with the discrete outputs. */
+ * the per-step record (step row k+1 at buffer row k+1-row0: the buffer holds the rows from row0 on);
+ * at the output interval the interval record with the discrete outputs. */
 #include <stddef.h>
 #include <string.h>
 
@@ -72,7 +73,8 @@ static int pull(Slot *s, const double *values)
 int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int iterations, int jacobi,
                     double *values, size_t n_values, const long *hot, size_t n_hot, double *step_time,
                     double *step_rows, long every, double *interval_time, double *interval_rows,
-                    size_t interval_width, long *interval_count, long k0, long k1, double h, Failure *failure)
+                    size_t interval_width, long *interval_count, long row0, long k0, long k1, double h,
+                    Failure *failure)
 {
     for (long k = k0; k < k1; k++) {
         double t = k * h;
@@ -100,8 +102,8 @@ int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int i
                 if (s->n_out)
                     CHECK(s->get_real(s->component, s->out_vr, s->n_out, s->public_), loop[j], 2, t + h);
             }
-        step_time[k + 1] = t + h;
-        double *row = step_rows + (size_t)(k + 1) * n_hot;
+        step_time[k + 1 - row0] = t + h;
+        double *row = step_rows + (size_t)(k + 1 - row0) * n_hot;
         for (size_t j = 0; j < n_hot; j++)
             row[j] = values[hot[j]];
         if ((k + 1) % every == 0) {

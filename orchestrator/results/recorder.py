@@ -7,6 +7,12 @@ and energies are evaluated on every step, so no extreme falls between samples), 
 interval with columns ``time`` and ``<instance>.<variable>``; :meth:`Recorder.steps` the per-step
 signals. :meth:`Recorder.write` saves the first as ``timeseries.csv``, ``.parquet`` and ``.mat``, the
 second as ``steps.parquet``.
+
+Two ways to hold the records. In memory (no ``spill_dir``): buffers for the whole run, for the
+short runs of tuning and tests. Streamed (a ``spill_dir``): buffers of :data:`CHUNK_ROWS` rows that
+are appended to ``steps.parquet`` and ``timeseries.parquet`` in that folder whenever they fill, so a
+run of any length holds at most one chunk of each while it steps; the CSV and MATLAB files are then
+converted from the Parquet files a row group or an instance at a time.
 """
 
 from __future__ import annotations
@@ -16,20 +22,50 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+CHUNK_ROWS = 1 << 15
+"""Rows of a streamed buffer: 6,554 s of steps at the default 0.2 s step, about 6 MB for the
+vehicle's 25 per-step signals and 14 MB for its 55 outputs."""
+STEPS_FILE, TIMESERIES_FILE = "steps.parquet", "timeseries.parquet"
+
 
 class Recorder:
-    def __init__(self, step_columns: list[str], real_columns: list[str],
-                 discrete_columns: list[str], n_steps: int, output_every: int):
+    def __init__(self, step_columns: list[str], real_columns: list[str], discrete_columns: list[str],
+                 n_steps: int, output_every: int, spill_dir: Path | None = None):
         self.step_columns = step_columns
         self.interval_columns = real_columns + discrete_columns
         self.output_every = max(1, output_every)
-        self.time = np.zeros(n_steps + 1)
-        self.real = np.full((n_steps + 1, len(step_columns)), np.nan)
-        n_out = n_steps // self.output_every + 2
+        n_rows, n_out = n_steps + 1, n_steps // self.output_every + 2
+        self.spill_dir = Path(spill_dir) if spill_dir is not None else None
+        if self.spill_dir is not None:
+            n_rows, n_out = min(n_rows, CHUNK_ROWS), min(n_out, CHUNK_ROWS)
+            self.spill_dir.mkdir(parents=True, exist_ok=True)
+        self.time = np.zeros(n_rows)
+        self.real = np.full((n_rows, len(step_columns)), np.nan)
         self.interval_time = np.zeros(n_out)
         self.interval = np.full((n_out, len(self.interval_columns)), np.nan)
         self.rows = 0
+        """Step rows in the buffer (the absolute row of buffer row 0 is :attr:`row0`)."""
+        self.row0 = 0
         self.interval_rows = 0
+        self._writers: dict[str, object] = {}
+        self._finished = False
+
+    # -- filling ------------------------------------------------------------------------------
+    def reserve(self, n_steps: int) -> None:
+        """Make room for the next ``n_steps`` steps (and their interval rows) in the buffers,
+        appending full buffers to the files when streaming."""
+        if self.spill_dir is None:
+            return
+        if (self.rows + n_steps > len(self.time)
+                or self.interval_rows + n_steps // self.output_every + 1 > len(self.interval_time)):
+            self.flush()
+
+    def step_row(self, row: int, time_s: float) -> np.ndarray:
+        """The buffer row for absolute step row ``row`` (at ``time_s``), to be filled in place."""
+        k = row - self.row0
+        self.time[k] = time_s
+        self.rows = k + 1
+        return self.real[k]
 
     def next_interval_row(self, time_s: float) -> np.ndarray:
         """The next output-interval row (at ``time_s``), to be filled in place."""
@@ -38,31 +74,94 @@ class Recorder:
         self.interval_rows += 1
         return self.interval[k]
 
-    def steps(self) -> pd.DataFrame:
-        """Every recorded communication step (connected and monitored outputs)."""
+    def flush(self) -> None:
+        """Append the buffered rows to the Parquet files and empty the buffers."""
+        self._append(STEPS_FILE, self.step_columns, self.time[:self.rows], self.real[:self.rows])
+        self._append(TIMESERIES_FILE, self.interval_columns, self.interval_time[:self.interval_rows],
+                     self.interval[:self.interval_rows])
+        self.row0 += self.rows
+        self.rows = self.interval_rows = 0
+
+    def _append(self, name: str, columns: list[str], time_s: np.ndarray, rows: np.ndarray) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        arrays = [pa.array(time_s)] + [pa.array(rows[:, j]) for j in range(rows.shape[1])]
+        table = pa.Table.from_arrays(arrays, names=["time", *columns])
+        if name not in self._writers:
+            self._writers[name] = pq.ParquetWriter(self.spill_dir / name, table.schema)
+        if len(time_s):
+            self._writers[name].write_table(table)
+
+    def finish(self) -> None:
+        """The run is over: when streaming, the last rows are appended and the files closed."""
+        if self.spill_dir is None or self._finished:
+            return
+        self.flush()
+        for writer in self._writers.values():
+            writer.close()
+        self._finished = True
+
+    @property
+    def total_rows(self) -> int:
+        return self.row0 + self.rows
+
+    # -- reading ------------------------------------------------------------------------------
+    def steps(self, columns: list[str] | None = None) -> pd.DataFrame:
+        """Every recorded communication step (connected and monitored outputs, or ``columns``)."""
+        if self.spill_dir is not None:
+            return self._read(STEPS_FILE, columns)
         frame = pd.DataFrame(self.real[:self.rows], columns=self.step_columns)
         frame.insert(0, "time", self.time[:self.rows])
-        return frame
+        return frame if columns is None else frame[["time", *columns]]
 
-    def frame(self) -> pd.DataFrame:
-        """Every output at the output interval."""
+    def frame(self, columns: list[str] | None = None) -> pd.DataFrame:
+        """Every output at the output interval (or ``columns`` of them)."""
+        if self.spill_dir is not None:
+            return self._read(TIMESERIES_FILE, columns)
         n = self.interval_rows
         frame = pd.DataFrame(self.interval[:n], columns=self.interval_columns)
         frame.insert(0, "time", self.interval_time[:n])
-        return frame
+        return frame if columns is None else frame[["time", *columns]]
 
+    def _read(self, name: str, columns: list[str] | None) -> pd.DataFrame:
+        import pyarrow.parquet as pq
+
+        self.finish()
+        source = pq.ParquetFile(self.spill_dir / name)
+        names = ["time", *(source.schema_arrow.names[1:] if columns is None else columns)]
+        # filled a row group at a time into one array: the table costs its own size, not the two
+        # or three copies of Arrow's decoding buffers and pandas' conversion
+        values = np.empty((source.metadata.num_rows, len(names)))
+        row = 0
+        for group in range(source.num_row_groups):
+            table = source.read_row_group(group, columns=names)
+            for j, column in enumerate(table.columns):
+                values[row:row + len(table), j] = column.to_numpy()
+            row += len(table)
+        return pd.DataFrame(values, columns=names, copy=False)
+
+    # -- files --------------------------------------------------------------------------------
     def write(self, out_dir: Path) -> list[Path]:
+        out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        csv, parquet = out_dir / "timeseries.csv", out_dir / TIMESERIES_FILE
+        mat, steps = out_dir / "timeseries.mat", out_dir / STEPS_FILE
+        if self.spill_dir is not None and self.spill_dir.resolve() == out_dir.resolve():
+            self.finish()
+            write_csv_from_parquet(parquet, csv)
+            write_mat_from_parquet(parquet, mat)
+            return [csv, parquet, mat, steps]
         frame = self.frame()
-        csv = out_dir / "timeseries.csv"
         write_csv(frame, csv)
-        parquet = out_dir / "timeseries.parquet"
         frame.to_parquet(parquet, index=False)
-        mat = out_dir / "timeseries.mat"
         write_mat(frame, mat)
-        steps = out_dir / "steps.parquet"
         self.steps().to_parquet(steps, index=False)
         return [csv, parquet, mat, steps]
+
+
+def _csv_header(columns) -> bytes:
+    return (",".join(columns) + "\n").encode("utf-8")
 
 
 def write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -72,9 +171,33 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
     import pyarrow.csv as pa_csv
 
     with open(path, "wb") as f:
-        f.write((",".join(frame.columns) + "\n").encode("utf-8"))
+        f.write(_csv_header(frame.columns))
         pa_csv.write_csv(pa.Table.from_pandas(frame, preserve_index=False), f,
                          pa_csv.WriteOptions(include_header=False))
+
+
+def write_csv_from_parquet(parquet: Path, path: Path) -> None:
+    """The same CSV as :func:`write_csv`, converted one row group at a time."""
+    import pyarrow.csv as pa_csv
+    import pyarrow.parquet as pq
+
+    source = pq.ParquetFile(parquet)
+    with open(path, "wb") as f:
+        f.write(_csv_header(source.schema_arrow.names))
+        with pa_csv.CSVWriter(f, source.schema_arrow, write_options=pa_csv.WriteOptions(include_header=False)) as w:
+            for batch in source.iter_batches(batch_size=8192):
+                w.write_batch(batch)
+
+
+def _mat_variables(frame: pd.DataFrame) -> dict:
+    data: dict = {}
+    for column in frame.columns:
+        if column == "time":
+            data["time"] = frame[column].to_numpy()
+            continue
+        instance, _, variable = column.partition(".")
+        data.setdefault(instance, {})[variable] = frame[column].to_numpy()
+    return data
 
 
 def write_mat(frame: pd.DataFrame, path: Path) -> None:
@@ -82,8 +205,21 @@ def write_mat(frame: pd.DataFrame, path: Path) -> None:
     variables (``ultracapacitor.v_bus_v`` is ``ultracapacitor.v_bus_v`` in MATLAB too)."""
     from scipy.io import savemat
 
-    data: dict = {"time": frame["time"].to_numpy()}
-    for column in frame.columns[1:]:
-        instance, _, variable = column.partition(".")
-        data.setdefault(instance, {})[variable] = frame[column].to_numpy()
-    savemat(str(path), data, long_field_names=True, do_compression=True)
+    savemat(str(path), _mat_variables(frame), long_field_names=True, do_compression=True)
+
+
+def write_mat_from_parquet(parquet: Path, path: Path) -> None:
+    """The same MATLAB file as :func:`write_mat`, written one variable (``time``, then each
+    instance's struct) at a time: :func:`scipy.io.savemat` given an open file writes the file
+    header only at its start, so each call appends its variables."""
+    import pyarrow.parquet as pq
+    from scipy.io import savemat
+
+    names = pq.ParquetFile(parquet).schema_arrow.names
+    groups: dict[str, list[str]] = {"time": []}
+    for column in names[1:]:
+        groups.setdefault(column.partition(".")[0], []).append(column)
+    with open(path, "wb") as f:
+        for columns in groups.values():
+            frame = pq.read_table(parquet, columns=columns or ["time"]).to_pandas()
+            savemat(f, _mat_variables(frame), long_field_names=True, do_compression=True)

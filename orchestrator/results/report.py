@@ -92,6 +92,36 @@ FIGURE_NAMES = ("power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.pn
                 "converter_currents.png", "hydrogen.png")
 
 
+FIGURE_COLUMNS = [f"{instance}.{variable}" for instance, variables in {
+    "drive_cycle": ["p_load_w"], "ultracapacitor": ["v_bus_v", "i_uc_a", "soc"], "battery": ["soc"],
+    "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
+    "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"]}.items() for variable in variables]
+"""The outputs :func:`figures` draws (a long run's records are read back for these only)."""
+
+
+PLOT_BUCKETS = 2000
+"""A curve longer than twice this is drawn as its minimum and maximum in this many equal runs of
+samples: at the figures' 1,100 pixels' width that is the same picture, every peak kept, for a
+24-hour run as for one cycle."""
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """The samples to draw for ``y(t)``: all of them, or each bucket's minimum and maximum in the
+    order they occur."""
+    n = len(y) // buckets
+    if n < 2:
+        return t, y
+    m = n * buckets
+    runs = y[:m].reshape(buckets, n)
+    gaps = np.isnan(runs)
+    lo = np.argmin(np.where(gaps, np.inf, runs), axis=1)
+    hi = np.argmax(np.where(gaps, -np.inf, runs), axis=1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    index = (np.arange(buckets) * n)[:, None] + np.stack([first, second], axis=1)
+    index = np.concatenate([index.ravel(), np.arange(m, len(y))])
+    return t[index], y[index]
+
+
 def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
     """The figures of thesis Figures IV-20...IV-44 for this run, as PNG."""
     import matplotlib
@@ -132,7 +162,7 @@ def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
     for name, title, ylabel, series in specs:
         ax.clear()
         for label, values in series:
-            ax.plot(t, values, label=label, linewidth=0.8)
+            ax.plot(*envelope(t.to_numpy(), np.asarray(values)), label=label, linewidth=0.8)
         ax.set_title(title)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
