@@ -31,6 +31,8 @@ class Battery(ComponentSlave):
             ("p_bat_w", "Pack terminal power, positive when discharging (W)"),
             ("it_ah", "Extracted charge (Ah)"),
             ("i_filtered_a", "Current through the response-time filter, i* (A)"),
+            ("v_oc_v", "Equilibrium open-circuit voltage at the extracted charge (V)"),
+            ("p_ohmic_w", "Loss in the internal resistance R*i^2 (W)"),
         ):
             self.register_output(name, text)
         self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)

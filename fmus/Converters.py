@@ -3,9 +3,11 @@
 Selectors (String parameters): ``battery_control`` (``pi``, ``wnn_pi``, ``rwnn_pi``) chooses the
 BAT converter's outer loop; ``mother_wavelet`` (``mexican_hat``, ``mexican_hat_derivative``,
 ``morlet``) the wavelet of the networks; ``preset`` ("" for the parameters as set, ``thesis`` for
-the thesis' PSO-tuned gains, or the path of a preset file) overrides the parameters it names.
-Default gains come from pole placement (eq. 3.23-3.24); the wavelet-network shapes default to
-the thesis' Tables IV-12 and IV-18.
+the thesis' PSO-tuned gains, ``tuned`` for this project's controller study's preset of the selected
+controller, or the path of a preset file) overrides the parameters it names. Default gains come
+from pole placement (eq. 3.23-3.24); the wavelet-network shapes default to the thesis' Tables
+IV-12 and IV-18. The vehicle (``orchestrator/data/vehicle.toml``) runs the tuned presets, set as
+parameters.
 """
 
 from fmu_support import ComponentSlave, forget_vanished_packages
@@ -41,6 +43,8 @@ OUTPUTS = (
     ("d_bat_buck", "BAT converter buck-switch duty cycle d2 (1)"),
     ("i_fc_ref_a", "FC current reference from the outer voltage loop (A)"),
     ("i_bat_ref_a", "Battery current reference from the outer voltage loop (A)"),
+    ("p_fc_loss_w", "FC converter loss: input power at the switch less output (W)"),
+    ("p_bat_loss_w", "BAT converter loss: input power at the switch less output (W)"),
 )
 
 
@@ -60,7 +64,8 @@ class Converters(ComponentSlave):
                                 "Mother wavelet: mexican_hat, mexican_hat_derivative or morlet",
                                 kind=String)
         self.register_parameter("preset", "", "Gain preset overriding the parameters it names: "
-                                              "'' (none), 'thesis', or a preset file", kind=String)
+                                              "'' (none), 'thesis', 'tuned' (the controller study's preset of "
+                                              "the selected battery_control), or a preset file", kind=String)
         for name, start, text in INPUTS:
             self.register_input(name, start, text)
         self.model = None
@@ -73,7 +78,7 @@ class Converters(ComponentSlave):
     def exit_initialization_mode(self):
         values = {name: getattr(self, name) for name in self._parameter_names}
         if self.preset:
-            values.update(load_preset(self.preset, str(self.data_dir)))
+            values.update(load_preset(self.preset, str(self.data_dir), self.battery_control))
         datasheet = ConverterDatasheet(**{f: values[f] for f in ConverterDatasheet.__dataclass_fields__})
         self.model = ConverterPair(datasheet, {n: values[n] for n in gain_parameter_names()},
                                    battery_control=self.battery_control,

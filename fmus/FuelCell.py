@@ -35,6 +35,11 @@ class FuelCell(ComponentSlave):
             ("u_o2", "O2 utilisation (1)"),
             ("fuel_flow_lpm", "Fuel flow from the regulator (l/min)"),
             ("air_flow_lpm", "Air flow from the regulator (l/min)"),
+            ("e_oc_v", "Open-circuit voltage E_oc = K_c*E_n (V)"),
+            ("v_act_v", "Activation drop N*A*ln(i/i0), after its lag (V)"),
+            ("v_ohm_v", "Ohmic drop R_ohm*i (V)"),
+            ("h2_stoich_lpm", "Stoichiometric H2 consumption N*i/(2F) (normal l/min: 0 degC, 101.325 kPa)"),
+            ("h2_consumed_g", "Cumulative stoichiometric H2 consumption (g); h2_used_g less this left unreacted"),
         ):
             self.register_output(name, text)
         self.register_output("limit_active", "Current above the stack's maximum operating point i_max_a",
@@ -46,7 +51,7 @@ class FuelCell(ComponentSlave):
         self.check_inputs(0.0)
         i = self._current(0.0)
         settled = self.model.initial_state(i)
-        for name in ("v_act_v", "fuel_flow_lpm", "air_flow_lpm", "h2_used_g"):
+        for name in ("v_act_v", "fuel_flow_lpm", "air_flow_lpm", "h2_used_g", "h2_consumed_g"):
             setattr(self.state, name, getattr(settled, name))
         self._update_outputs(i)
 

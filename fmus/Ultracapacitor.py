@@ -13,7 +13,8 @@ forget_vanished_packages()  # before importing components: see fmu_support
 from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa: E402
 from components.ultracapacitor import Ultracapacitor as UltracapacitorModel  # noqa: E402
 
-DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a") for name in ("v_bus_v", "i_uc_a", "p_uc_w")}
+DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a")
+                      for name in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")}
 """Outputs that follow the inputs within a step: the node current and the terminal voltage through
 the ESR."""
 
@@ -36,6 +37,10 @@ class Ultracapacitor(ComponentSlave):
             ("p_uc_w", "Module terminal power, positive when discharging (W)"),
             ("soc", "State of charge, Q_T / (C * V_max) (1)"),
             ("v_oc_v", "Open-circuit voltage of the module (V)"),
+            ("e_stored_j", "Energy stored: the open-circuit voltage integrated over the charge (J)"),
+            ("p_loss_w", "Loss in the ESR plus the self-discharge (W)"),
+            ("e_terminal_j", "Energy delivered at the terminals so far, with the current each step held (J)"),
+            ("e_loss_j", "ESR and self-discharge loss so far (J)"),
         ):
             self.register_output(name, text)
         self.register_output("limit_active", "Empty and discharged, or at the surge voltage and charged: the charge "
@@ -70,6 +75,7 @@ class Ultracapacitor(ComponentSlave):
         self.check_inputs(0.0)
         initial = self.model.initial_state()
         self.state.q_c, self.state.rest_time_s, self.state.i_leak_a = initial.q_c, 0.0, 0.0
+        self.state.e_terminal_j = self.state.e_loss_j = 0.0
         self._refresh()
 
     def do_step(self, current_time, step_size):

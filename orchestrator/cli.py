@@ -128,6 +128,20 @@ def _selectors(args: argparse.Namespace) -> dict:
     return chosen
 
 
+def _claims_line(summary: dict) -> str:
+    """'thesis claims 13/13 hold (9 enforced by saturations); added: 2/4 hold' from the counts."""
+    counts = summary.get("claim_counts", {})
+
+    def held(prefix):
+        groups = [v for k, v in counts.items() if k.startswith(prefix)]
+        return sum(g["hold"] for g in groups), sum(g["of"] for g in groups)
+
+    thesis, added = held("thesis_"), held("added_")
+    enforced = counts.get("thesis_enforced", {}).get("of", 0)
+    return (f"thesis claims {thesis[0]}/{thesis[1]} hold ({enforced} enforced by saturations); "
+            f"added emergent claims and first-law audit {added[0]}/{added[1]} hold")
+
+
 def _run(args: argparse.Namespace) -> int:
     from orchestrator.interrupts import StopRequest
     from orchestrator.run import RunFailed, run_vehicle
@@ -152,10 +166,10 @@ def _run(args: argparse.Namespace) -> int:
         return stop.exit_code
     failed = [c for c in summary["claims"] if not c["holds"]]
     print(f"{summary['simulated_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s "
-          f"(real-time factor {summary['real_time_factor']:.0f}); "
-          f"{len(summary['claims']) - len(failed)}/{len(summary['claims'])} claims hold")
+          f"(real-time factor {summary['real_time_factor']:.0f}); {_claims_line(summary)}")
     for c in failed:
-        print(f"  claim fails: {c['name']} (extreme {c['value']:.6g} at {c['time_s']} s)")
+        at = "" if c["time_s"] is None or c["time_s"] != c["time_s"] else f" at {c['time_s']:.1f} s"
+        print(f"  claim fails ({c.get('kind', 'emergent')}): {c['name']} ({c['value']:.6g}{at})")
     print(f"report: {Path(args.out) / 'report.md'}")
     return 0
 
@@ -250,6 +264,55 @@ def _tune(args: argparse.Namespace) -> int:
             return stop.exit_code
     print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
           f"preset: {Path(args.out) / 'preset.toml'}")
+    return 0
+
+
+def _controller_study(args: argparse.Namespace) -> int:
+    from orchestrator.interrupts import StopRequest
+    from orchestrator.tuning.controller_study import StudyConfig, run_study
+    from orchestrator.tuning.distributed import ClusterError
+    from orchestrator.tuning.pso import PsoError
+    from orchestrator.tuning.tune import TuningInterrupted
+
+    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
+                (args.particles < 1, f"--particles {args.particles}: at least 1"),
+                (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
+                (not args.seeds, "--seeds: at least one seed"),
+                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s")]
+    problems += [(t is not None and not 0 < t < float("inf"), f"{flag} {t}: a positive number of seconds")
+                 for flag, t in (("--tune-stop-time", args.tune_stop_time),
+                                 ("--judge-stop-time", args.judge_stop_time))]
+    for wrong, message in problems:
+        if wrong:
+            print(f"error: {message}", file=sys.stderr)
+            return 1
+    _writable_folder(args.out)
+    config = StudyConfig(controllers=tuple(args.controllers), seeds=tuple(args.seeds), tune_cycle=args.tune_cycle,
+                         cycles=tuple(args.cycles), ems=tuple(args.ems), particles=args.particles,
+                         iterations=args.iterations, step_s=args.step, tune_stop_time_s=args.tune_stop_time,
+                         judge_stop_time_s=args.judge_stop_time, workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, fmu_dir=args.fmu_dir)
+    with StopRequest() as stop:
+        try:
+            study = run_study(config, args.out, stop_requested=stop)
+        except (ClusterError, PsoError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        except TuningInterrupted as exc:
+            print(f"stopped by {stop.name}: {exc}", file=sys.stderr)
+            return stop.exit_code
+    for cycle, v in study["verdict"].items():
+        print(f"{cycle}: RWNN-PI > WNN-PI > PI {'holds' if v['ordering_holds'] else 'does not hold'} "
+              f"(mean bus ISE {', '.join(f'{c} {m:.5g}' for c, m in v['mean_ise_v2s'].items())} V² s)")
+    if args.install:
+        import shutil
+
+        from components.converters import TUNED_PRESET_FILE
+
+        target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / TUNED_PRESET_FILE
+        shutil.copyfile(args.out / "presets.toml", target)
+        print(f"installed the tuned presets as {target}")
+    print(f"report: {args.out / 'study.md'}")
     return 0
 
 
@@ -440,6 +503,32 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     tune.add_argument("--out", type=Path, required=True)
     tune.set_defaults(func=_tune)
+
+    study = commands.add_parser("controller-study", help="tune pi, wnn_pi and rwnn_pi alike by PSO from several "
+                                "seeds, judge them and the EMS strategies on every cycle, on Dask")
+    study.add_argument("--controllers", nargs="+", default=list(BATTERY_CONTROLS), choices=BATTERY_CONTROLS)
+    study.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    study.add_argument("--tune-cycle", default="udds", choices=("udds", "ftp", "occ"))
+    study.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"),
+                       help="cycles the tuned controllers are judged on")
+    study.add_argument("--ems", nargs="+", default=list(EMS_STRATEGIES), choices=EMS_STRATEGIES)
+    study.add_argument("--particles", type=int, default=10)
+    study.add_argument("--iterations", type=int, default=10)
+    study.add_argument("--step", type=float, default=DEFAULT_STEP_S)
+    study.add_argument("--tune-stop-time", type=float, default=None, help="simulated time of each tuning run "
+                       "(default: the whole cycle)")
+    study.add_argument("--judge-stop-time", type=float, default=None, help="simulated time of each judged run "
+                       "(default: each whole cycle)")
+    where = study.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="local Dask workers (default: one per core; 0: serial, no Dask)")
+    where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    study.add_argument("--resume", action="store_true", help="continue the swarms from their checkpoints in OUT/pso")
+    study.add_argument("--install", action="store_true", help="make the presets the package's tuned presets "
+                       "(src/components/data/battery_control_tuned.toml)")
+    study.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    study.add_argument("--out", type=Path, required=True)
+    study.set_defaults(func=_controller_study)
 
     ann = commands.add_parser("train-ann", help="train the ANN EMS from flc runs on the three cycles")
     ann.add_argument("--hidden", type=int, nargs="+", default=[10, 10], help="hidden layer sizes")

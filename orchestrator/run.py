@@ -262,6 +262,9 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
+    duration = rec.frame(["drive_cycle.cycle_duration_s"]) if "drive_cycle.cycle_duration_s" in rec.interval_columns \
+        else None
+    summary["cycle_duration_s"] = float(duration.iloc[-1, 1]) if duration is not None and len(duration) else None
     summary["limits"] = limits_hit(rec.frame([c for c in rec.interval_columns if c.endswith(".limit_active")]))
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))

@@ -105,13 +105,34 @@ def load_system(path: str | Path | None = None) -> SystemDescription:
     return _from_dict(tomllib.loads(text))
 
 
+def tuned_parameters(battery_control: str) -> dict[str, float]:
+    """The tuned preset of a battery controller, or nothing for a name the Converters FMU will
+    refuse with its own message."""
+    from components.converters import BATTERY_CONTROLS, TUNED_PRESET_FILE, load_tuned_preset
+
+    if battery_control not in BATTERY_CONTROLS:
+        return {}
+    try:
+        return load_tuned_preset(battery_control)
+    except FileNotFoundError:
+        raise SystemDescriptionError(f"the tuned controller presets ({TUNED_PRESET_FILE}) are missing: "
+                                     "reinstall the package or run controller-study --install") from None
+
+
 def vehicle_system(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi",
-                   overrides: dict[str, Any] | None = None) -> SystemDescription:
-    """The vehicle with the run's selectors set; ``overrides`` maps ``instance.parameter`` to a value."""
+                   overrides: dict[str, Any] | None = None, tuned: bool = True) -> SystemDescription:
+    """The vehicle with the run's selectors set; ``overrides`` maps ``instance.parameter`` to a value.
+
+    The battery controller runs with its tuned preset (the controller study's, shipped as
+    ``components/data/battery_control_tuned.toml``), its values set as the converters' parameters
+    so that an override of one of them is simply that parameter's value; with ``tuned=False`` it
+    runs with the FMU's own defaults (the untuned design), as the tuner starts from."""
     system = load_system()
     system.set_parameter("drive_cycle", "cycle", str(cycle))
     system.set_parameter("ems", "strategy", ems)
     system.set_parameter("converters", "battery_control", battery_control)
+    for name, value in (tuned_parameters(battery_control) if tuned else {}).items():
+        system.set_parameter("converters", name, value)
     for key, value in (overrides or {}).items():
         instance, _, name = key.partition(".")
         if not name:

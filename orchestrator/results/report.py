@@ -30,8 +30,10 @@ ROWS = (  # key, label, unit, how it is computed
     ("soc_bat_pct", "Battery SOC", "%", "range"),
     ("soc_uc_pct", "UC SOC", "%", "range"),
     ("fc_efficiency_mean_pct", "Average FC stack efficiency (while conducting)", "%", "mean"),
-    ("h2_flow_max_lpm", "Maximum H2 flow", "l/min", "max"),
-    ("h2_flow_mean_lpm", "Mean H2 flow", "l/min", "mean"),
+    ("h2_flow_max_lpm", "Maximum H2 flow (supplied, stack conditions)", "l/min", "max"),
+    ("h2_flow_mean_lpm", "Mean H2 flow (supplied, stack conditions)", "l/min", "mean"),
+    ("h2_stoich_max_lpm", "Maximum H2 flow (stoichiometric, normal litres)", "l/min", "max"),
+    ("h2_stoich_mean_lpm", "Mean H2 flow (stoichiometric, normal litres)", "l/min", "mean"),
     ("h2_used_g", "H2 used", "g", "max"),
 )
 
@@ -63,8 +65,81 @@ def table_values(steps: pd.DataFrame) -> dict[str, float | list[float]]:
         "fc_efficiency_mean_pct": float(100 * efficiency.mean()) if len(efficiency) else math.nan,
         "h2_flow_max_lpm": float(steps["fuel_cell.h2_flow_lpm"].max()),
         "h2_flow_mean_lpm": float(steps["fuel_cell.h2_flow_lpm"].mean()),
+        "h2_stoich_max_lpm": float(steps["fuel_cell.h2_stoich_lpm"].max()),
+        "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()),
+        "fc_lhv_efficiency_pct": _lhv_efficiency_pct(steps),
+        "p_load_mean_w": float(steps["drive_cycle.p_load_w"].mean()),
+        "p_traction_mean_w": float(steps["drive_cycle.p_load_w"].clip(lower=0).mean()),
+        "p_load_driving_mean_w": _driving_mean_w(steps),
         "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
     }
+
+
+def _lhv_efficiency_pct(steps: pd.DataFrame) -> float:
+    """The stack's electric energy over the LHV of the hydrogen supplied, over the run."""
+    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+
+    t = steps["time"].to_numpy()
+    electric = float(np.sum((steps["fuel_cell.v_fc_v"] * steps["converters.i_fc_a"]).to_numpy()[1:] * np.diff(t)))
+    h2 = float(steps["fuel_cell.h2_used_g"].iloc[-1] - steps["fuel_cell.h2_used_g"].iloc[0])
+    return 100 * electric / (h2 / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL) if h2 > 0 else math.nan
+
+
+def _driving_mean_w(steps: pd.DataFrame) -> float:
+    """Mean load power over the steps that draw power (braking steps left out)."""
+    p = steps["drive_cycle.p_load_w"]
+    drawing = p > 0
+    return float(p[drawing].mean()) if drawing.any() else 0.0
+
+
+def supplied_lpm(i_a: float) -> float:
+    """H2 the stack's regulator supplies at ``i_a`` at nominal utilisation (l/min, stack conditions)."""
+    from components.fuel_cell import FuelCell
+
+    model = FuelCell()
+    return model.constants.fuel_flow_per_a_lpm * model.datasheet.x_h2 * i_a
+
+
+def stoichiometric_lpm(i_a: float) -> float:
+    """Stoichiometric H2 consumption of the stack at ``i_a``, normal l/min."""
+    from components.constants import FARADAY_C_PER_MOL, NORMAL_MOLAR_VOLUME_L_PER_MOL
+    from components.fuel_cell import ELECTRONS_PER_H2, FuelCellDatasheet
+
+    n_cells = FuelCellDatasheet.default().n_cells
+    return n_cells * i_a / (ELECTRONS_PER_H2 * FARADAY_C_PER_MOL) * NORMAL_MOLAR_VOLUME_L_PER_MOL * 60.0
+
+
+def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
+    """What each compared quantity means here and in the thesis (SYSTEM.md: known differences)."""
+    v = summary["table"]
+    lines = ["## What the compared quantities mean", ""]
+    cycle_s = summary.get("cycle_duration_s")
+    if cycle_s and summary["simulated_time_s"] < cycle_s - 1e-6:
+        lines.append(f"- **A partial run**: {summary['simulated_time_s']:.0f} s of the cycle's {cycle_s:.0f} s; the "
+                     "thesis' table is for the whole cycle, so its ranges and maxima are not comparable with "
+                     "this run's.")
+    eff = thesis.get("fc_efficiency_mean_pct") if thesis else None
+    lines.append(f"- **FC efficiency**: here the stack's electric power over the LHV of the hydrogen supplied: "
+                 f"{v['fc_efficiency_mean_pct']:.1f} % on average while conducting, {v['fc_lhv_efficiency_pct']:.1f} % "
+                 "as electric energy over the hydrogen's LHV energy for the run (about 50 % at the nominal point, "
+                 "Table IV-2). "
+                 + (f"The thesis' {eff:g} % is not an LHV stack efficiency (no PEM stack reaches it; its own "
+                    "datasheet gives 50 % at the nominal point) and the thesis does not define it." if eff else ""))
+    if thesis and thesis.get("h2_flow_max_lpm") and thesis.get("i_fc_max_a"):
+        i_th, q_th = float(thesis["i_fc_max_a"]), float(thesis["h2_flow_max_lpm"])
+        stoich = stoichiometric_lpm(i_th)
+        lines.append(f"- **H2 flow**: `h2_flow_lpm` is the hydrogen the regulator supplies at nominal utilisation, "
+                     "in litres at the stack's temperature and fuel pressure; `h2_stoich_lpm` the stoichiometric "
+                     "consumption N·i/(2F) in normal litres (0 °C, 101.325 kPa). At the thesis' own peak current "
+                     f"({i_th:g} A) the stoichiometric flow is {stoich:.2f} l/min and the supplied flow "
+                     f"{supplied_lpm(i_th):.2f} l/min, against its {q_th:g} l/min ({100 * (q_th / stoich - 1):+.2f} % "
+                     f"and {100 * (q_th / supplied_lpm(i_th) - 1):+.2f} %). This run: supplied max "
+                     f"{v['h2_flow_max_lpm']:.2f}, stoichiometric max {v['h2_stoich_max_lpm']:.2f} l/min.")
+    lines.append(f"- **Load power**: mean over the run {v['p_load_mean_w'] / 1e3:.2f} kW (braking counted negative), "
+                 f"of the traction power alone {v['p_traction_mean_w'] / 1e3:.2f} kW, over the steps that draw power "
+                 f"{v['p_load_driving_mean_w'] / 1e3:.2f} kW, against the thesis' stated \"7 kW average\" (listed "
+                 "among its inconsistencies in SYSTEM.md: it says neither over what nor whether braking counts).")
+    return lines + [""]
 
 
 def thesis_values(ems: str, battery_control: str, cycle: str) -> dict | None:
@@ -224,6 +299,53 @@ def write_summary(out_dir: Path, summary: dict) -> Path:
     return path
 
 
+def _number(x) -> str:
+    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.6g}"
+
+
+def claims_markdown(summary: dict) -> list[str]:
+    """The claims by group: the thesis' (each enforced one with how long its saturation was
+    active: the design's margin, not a finding) and the emergent ones added here."""
+    counts = summary.get("claim_counts", {})
+
+    def count(key):
+        c = counts.get(key)
+        return f"{c['hold']}/{c['of']}" if c else "0/0"
+
+    lines = ["## Claims", "",
+             f"The thesis' own: {count('thesis_enforced')} enforced by a saturation (they cannot fail while it is "
+             f"there), {count('thesis_emergent')} emergent, {count('thesis_audit')} audit. Added emergent claims: "
+             f"{count('added_emergent')}; first-law audit: {count('added_audit')}.", "",
+             "| claim | kind | holds | value | at (s) | saturation active (s) | kept by / source |",
+             "|---|---|---|---|---|---|---|"]
+    for c in summary["claims"]:
+        kind = c.get("kind", "emergent")
+        why = c.get("enforced_by") or c.get("source") or ""
+        lines.append(f"| {c['name']} | {kind} | {'yes' if c['holds'] else '**no**'} | {_number(c['value'])} | "
+                     f"{_number(c['time_s'])} | {_number(c.get('limit_active_s')) if kind == 'enforced' else ''} | "
+                     f"{why} |")
+    return lines + [""]
+
+
+def first_law_markdown(balances: list[dict]) -> list[str]:
+    if not balances:
+        return []
+    lines = ["## First-law audit, component by component", "",
+             "Each from the FMUs' own outputs (orchestrator/results/energy_audit.py); residual relative to the "
+             "component's throughput; the storage elements also per direction.", "",
+             "| component | source (Wh) | terms (Wh) | residual (Wh) | residual | by direction | closes |",
+             "|---|---|---|---|---|---|---|"]
+    skip = {"source_j", "residual_j", "throughput_j"}
+    for b in balances:
+        terms = ", ".join(f"{k[:-2].replace('_', ' ')} {v / 3600:.3f}" for k, v in b.items()
+                          if k.endswith("_j") and k not in skip)
+        phases = "; ".join(f"{name} {100 * p['residual_fraction']:+.3f} %" for name, p in b.get("phases", {}).items())
+        lines.append(f"| {b['component']} | {b['source_j'] / 3600:.3f} | {terms} | {b['residual_j'] / 3600:.4f} | "
+                     f"{100 * b['residual_fraction']:+.4f} % (tolerance {100 * b['tolerance']:g} %) | {phases} | "
+                     f"{'yes' if b['closes'] else '**no**'} |")
+    return lines + [""]
+
+
 def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str]) -> str:
     cfg = summary["config"]
     lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control "
@@ -232,12 +354,7 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
     lines += [f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "
               f"communication step ({cfg['algorithm']}) in {summary['wall_time_s']:.1f} s "
               f"(real-time factor {summary['real_time_factor']:.0f})", ""]
-    lines += ["## The thesis' claims", "", "| claim | holds | extreme | at (s) |", "|---|---|---|---|"]
-    for c in summary["claims"]:
-        at = "" if c["time_s"] is None or (isinstance(c["time_s"], float) and math.isnan(c["time_s"])) \
-            else f"{c['time_s']:.2f}"
-        value = c["value"] if c["value"] is not None else float("nan")
-        lines.append(f"| {c['name']} | {'yes' if c['holds'] else '**no**'} | {value:.6g} | {at} |")
+    lines += claims_markdown(summary)
     a = summary["energy_audit"]
     lines += ["", "## Energy audit", "",
               f"Sources at their terminals: FC {a['fc_stack_j'] / 3.6e3:.2f} Wh, battery "
@@ -247,6 +364,7 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
               f"traction energy ({a['traction_energy_j'] / 3.6e3:.2f} Wh): "
               f"{'closes' if a['closes'] else '**does not close**'} (tolerance 0.5 %). H2 used "
               f"{a['h2_used_g']:.2f} g ({a['h2_lhv_energy_j'] / 3.6e3:.1f} Wh LHV).", ""]
+    lines += first_law_markdown(summary.get("first_law_audit", []))
     limits = summary.get("limits", [])
     lines += ["## Physical limits", ""]
     if limits:
@@ -259,6 +377,7 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
     table = thesis["table"] if thesis else "no thesis table for this combination"
     lines += [f"## Results beside the thesis (Table {table})", "",
               table_markdown(summary["table"], thesis), ""]
+    lines += definitions_markdown(summary, thesis)
     if "reference_error" in summary:
         r = summary["reference_error"]
         lines += ["## Error against the in-process reference", "",

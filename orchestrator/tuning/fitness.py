@@ -1,11 +1,13 @@
-"""The tuner's fitness (thesis eq. 3.1-3.4): the integral of the squared control-loop errors over a
-co-simulation plus the bus voltage's overshoot above 300 V,
+"""The tuner's fitness (thesis eq. 3.1-3.4, the bus-voltage loop the battery controller closes): the
+integral of the squared bus-voltage error over a co-simulation plus the bus voltage's overshoot
+above 300 V,
 
-    F = int (300 - v_bus)^2 dt + int (i_bat,ref - i_bat)^2 dt + int (i_fc,ref - i_fc)^2 dt
-        + max(0, max v_bus - 300)
+    F = int (300 - v_bus)^2 dt + max(0, max v_bus - 300)
 
-(V^2 s, A^2 s and V, summed with unit weights as the thesis sums its loops' errors). A candidate
-whose run fails (an FMU error) gets an infinite fitness.
+(V^2 s and V, summed with unit weights as the thesis does). The inner current loops are not in it:
+they are the same for the three controllers, and their error would reward a battery controller
+for asking less of them rather than for holding the bus. A candidate whose run fails (an FMU
+error) gets an infinite fitness.
 
 :func:`evaluate_candidate` is a plain function of picklable arguments, so Dask workers run it;
 each worker process builds its own FMUs once if the given folder is not there.
@@ -48,11 +50,8 @@ def _fmu_dir(setup: FitnessSetup) -> Path:
 
 def fitness_of_run(steps, v_ref: float = 300.0) -> float:
     t = steps["time"].to_numpy()
-    dt = np.diff(t)
     e_v = v_ref - steps["ultracapacitor.v_bus_v"].to_numpy()[1:]
-    e_bat = (steps["converters.i_bat_ref_a"] - steps["converters.i_bat_a"]).to_numpy()[1:]
-    e_fc = (steps["converters.i_fc_ref_a"] - steps["converters.i_fc_a"]).to_numpy()[1:]
-    ise = float(np.sum(e_v**2 * dt) + np.sum(e_bat**2 * dt) + np.sum(e_fc**2 * dt))
+    ise = float(np.sum(e_v**2 * np.diff(t)))
     overshoot = max(0.0, float(steps["ultracapacitor.v_bus_v"].max()) - v_ref)
     return ise + overshoot
 
@@ -60,7 +59,7 @@ def fitness_of_run(steps, v_ref: float = 300.0) -> float:
 def evaluate_candidate(setup: FitnessSetup, parameters: dict[str, float]) -> float:
     """Fitness of one candidate: converter parameters set, one co-simulation."""
     overrides = {f"converters.{k}": v for k, v in parameters.items()}
-    system = vehicle_system(setup.cycle, "flc", setup.battery_control, overrides)
+    system = vehicle_system(setup.cycle, "flc", setup.battery_control, overrides, tuned=False)
     options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s,
                             monitor=MONITORED + LOOP_SIGNALS)
     try:

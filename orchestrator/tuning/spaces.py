@@ -1,6 +1,7 @@
 """The parameter spaces the tuner searches (SYSTEM.md 6): names of Converters FMU parameters and
-their bounds. The upper bounds of the proportional gains respect the sampled ESR bound of the
-voltage loops (docs/control.md): beyond about 80 A/V the bus oscillates at the step rate."""
+their bounds, alike for the three battery controllers so that a comparison of the tuned ones is
+fair. The upper bound of the proportional gains respects the sampled ESR bound of the voltage loops
+(docs/control.md): beyond about 80 A/V the bus oscillates at the step rate."""
 
 from __future__ import annotations
 
@@ -30,16 +31,31 @@ def _space(name, entries) -> Space:
     return Space(name, tuple(e[0] for e in entries), tuple(e[1] for e in entries), tuple(e[2] for e in entries))
 
 
-WNN_PI = _space("wnn_pi", [("wnn_kp", 0.0, 60.0), ("wnn_ki", 0.0, 50.0)]
-                + [(f"wnn_a_{k}", 0.1, 10.0) for k in range(1, 9)]
-                + [(f"wnn_b_{k}", -5.0, 5.0) for k in range(1, 9)]
-                + [(f"wnn_w_{k}", -10.0, 10.0) for k in range(1, 9)]
-                + [("bat_ref_max_a", 40.0, 80.0), ("bat_ref_min_a", -20.0, -5.0)])
-RWNN_PI = _space("rwnn_pi", [("rwnn_kp", 0.0, 60.0), ("rwnn_ki", 0.0, 50.0)]
-                 + [(f"rwnn_{p}_{k}", lo, hi) for k in range(1, 5)
-                    for p, lo, hi in (("a", 0.5, 25.0), ("b", -10.0, 10.0), ("w", -30.0, 30.0))])
-PI = _space("pi", [("fc_kpv", 1.0, 40.0), ("fc_kiv", 0.1, 10.0), ("pi_kp", 1.0, 60.0), ("pi_ki", 0.1, 50.0)])
-SPACES = {"wnn_pi": WNN_PI, "rwnn_pi": RWNN_PI, "pi": PI}
+def _gains(prefix: str) -> list[tuple[str, float, float]]:
+    """Kp up to the stability bound of the sampled bus loop, Ki to 50 A/(V s): the same for all three."""
+    return [(f"{prefix}_kp", 0.0, 60.0), (f"{prefix}_ki", 0.0, 50.0)]
+
+
+SATURATION = [("bat_ref_max_a", 40.0, 80.0), ("bat_ref_min_a", -20.0, -5.0)]
+"""The battery controller's output limits, searched within the battery's rated current
+(Table IV-11: 80 A discharge, 20 A charge)."""
+
+
+def _wavelons(prefix: str, n: int) -> list[tuple[str, float, float]]:
+    """Dilation (V of bus error), translation (V) and weight (A) of each wavelon: the same bounds
+    for the feed-forward and the recurrent network."""
+    return [(f"{prefix}_{p}_{k}", lo, hi) for p, lo, hi in (("a", 0.2, 20.0), ("b", -10.0, 10.0), ("w", -40.0, 40.0))
+            for k in range(1, n + 1)]
+
+
+PI = _space("pi", _gains("pi") + SATURATION)
+WNN_PI = _space("wnn_pi", _gains("wnn") + _wavelons("wnn", 8) + SATURATION)
+RWNN_PI = _space("rwnn_pi", _gains("rwnn") + _wavelons("rwnn", 4)
+                 + [("rwnn_phi", -1.0, 1.0), ("rwnn_r", -0.2, 0.2)] + SATURATION)
+SPACES = {"pi": PI, "wnn_pi": WNN_PI, "rwnn_pi": RWNN_PI}
+"""Every parameter of each battery controller: its PI gains, its output saturation and, for the
+networks, every wavelon's dilation, translation and weight and the RWNN's self- and output
+feedback (eq. 3.13, 3.15)."""
 
 
 def space_for(battery_control: str) -> Space:

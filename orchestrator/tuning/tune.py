@@ -58,7 +58,7 @@ def _history_plot(history: pd.DataFrame, path: Path) -> None:
     ax.plot(history["iteration"], history["best_fitness"], "o-", label="best")
     ax.plot(history["iteration"], history["mean_fitness"], "s--", label="swarm mean", alpha=0.6)
     ax.set_xlabel("iteration")
-    ax.set_ylabel("fitness (ISE + overshoot)")
+    ax.set_ylabel("fitness (bus ISE + overshoot)")
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend()
@@ -167,7 +167,7 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     table = pd.DataFrame(rows)
     (out_dir / "tuning_report.md").write_text(
         f"# Tuned {config.battery_control} against the thesis preset and the default\n\n"
-        f"Fitness: ISE of the loop errors plus the bus overshoot over 300 V (lower is better); each run "
+        f"Fitness: ISE of the bus voltage plus the bus overshoot over 300 V (lower is better); each run "
         f"{f'{config.stop_time_s:g} s of the cycle' if config.stop_time_s else 'the full cycle'} at "
         f"{config.step_s * 1e3:g} ms.\n\n"
         + table.to_markdown(index=False) + "\n\n![convergence](history.png)\n")

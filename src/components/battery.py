@@ -164,6 +164,11 @@ class BatteryOutputs:
     i_filtered_a: float
     within_limits: bool
     limit_active: bool = False
+    v_oc_v: float = 0.0
+    """Equilibrium open-circuit voltage at the extracted charge, E0 - K*Q/(Q-it)*it + A*exp(-B*it)
+    (the voltage with no current and the filter settled)."""
+    p_ohmic_w: float = 0.0
+    """Loss in the internal resistance, R*i^2."""
     """Full and charged further, or empty and discharged further: the extracted charge stays at its
     bound (the pack takes no more charge, gives no more), and the current that still flows is
     not stored."""
@@ -194,6 +199,10 @@ class Battery:
              - self.datasheet.r_internal_ohm * i_a)
         return v if v > 0 else 0.0
 
+    def open_circuit_voltage(self, it_ah: float) -> float:
+        """Equilibrium voltage at an extracted charge (no current, filter settled)."""
+        return self.voltage(it_ah, 0.0, 0.0)
+
     def steady_state_voltage(self, it_ah: float, i_a: float) -> float:
         """Voltage with the filter settled (i* = i)."""
         return self.voltage(it_ah, i_a, i_a)
@@ -221,7 +230,8 @@ class Battery:
         v = self.voltage(state.it_ah, state.i_filtered_a, i_bat_a)
         empty_ah = _MAX_EXTRACTED_FRACTION * self.constants.q_max_ah
         at_limit = (state.it_ah <= 0.0 and i_bat_a < 0.0) or (state.it_ah >= empty_ah and i_bat_a > 0.0)
-        return BatteryOutputs(v_bat_v=v, p_bat_w=v * i_bat_a,
+        return BatteryOutputs(v_bat_v=v, p_bat_w=v * i_bat_a, v_oc_v=self.open_circuit_voltage(state.it_ah),
+                              p_ohmic_w=self.datasheet.r_internal_ohm * i_bat_a * i_bat_a,
                               soc=1.0 - state.it_ah / self.constants.q_max_ah,
                               it_ah=state.it_ah, i_filtered_a=state.i_filtered_a,
                               within_limits=self.within_limits(state, i_bat_a), limit_active=at_limit)

@@ -53,6 +53,9 @@ from components.parameters import (
 
 DATA_FILE = "converters.toml"
 THESIS_PRESET_FILE = "battery_control_thesis.toml"
+TUNED_PRESET_FILE = "battery_control_tuned.toml"
+"""Each battery controller tuned by the controller study (``python -m orchestrator controller-study``):
+one table per controller with its parameters and their provenance (cycle, seed, fitness history)."""
 BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
 WNN_SIZE = 8
 RWNN_SIZE = 4
@@ -135,24 +138,43 @@ def thesis_network_defaults(data_dir: str | None = None) -> dict[str, float]:
                                                               "rwnn_a", "rwnn_b", "rwnn_w"))}
 
 
-def load_preset(preset: str, data_dir: str | None = None) -> dict[str, float]:
-    """Parameter values of a named preset (``thesis``) or a preset file (TOML with a
-    ``[parameters]`` table of ``name = {value = ...}``, as the tuner writes). The keys must be
-    converter parameters."""
+def load_tuned_preset(battery_control: str, data_dir: str | None = None) -> dict[str, float]:
+    """The study-tuned parameters of ``battery_control`` (:data:`TUNED_PRESET_FILE`)."""
+    import tomllib
+    from importlib import resources
+    from pathlib import Path
+
+    if data_dir is None:
+        text = resources.files("components.data").joinpath(TUNED_PRESET_FILE).read_text(encoding="utf-8")
+    else:
+        text = (Path(data_dir) / TUNED_PRESET_FILE).read_text(encoding="utf-8")
+    raw = tomllib.loads(text)
+    if battery_control not in raw:
+        held = ", ".join(k for k in raw if isinstance(raw[k], dict))
+        raise ParameterError("preset", f"no tuned preset for battery control '{battery_control}' in "
+                                       f"{TUNED_PRESET_FILE}; it holds {held}")
+    return {name: float(entry["value"]) for name, entry in raw[battery_control]["parameters"].items()}
+
+
+def load_preset(preset: str, data_dir: str | None = None, battery_control: str = "wnn_pi") -> dict[str, float]:
+    """Parameter values of a named preset (``thesis``; ``tuned``, the study's preset of
+    ``battery_control``) or a preset file (TOML with a ``[parameters]`` table of
+    ``name = {value = ...}``, as the tuner writes). The keys must be converter parameters."""
     from pathlib import Path
 
     if preset == "thesis":
-        table = load_table(THESIS_PRESET_FILE, data_dir)
+        values = load_table(THESIS_PRESET_FILE, data_dir).values()
+    elif preset == "tuned":
+        values = load_tuned_preset(battery_control, data_dir)
     else:
         path = Path(preset)
         if not path.is_file():
-            raise ParameterError("preset", f"'{preset}' is neither 'thesis' nor an existing preset file")
+            raise ParameterError("preset", f"'{preset}' is neither 'thesis', 'tuned' nor an existing preset file")
         try:
-            table = load_table(path.name, path.parent)
+            values = load_table(path.name, path.parent).values()
         except Exception as exc:
             raise ParameterError("preset", f"{path}: not a preset file ({exc})") from None
     known = set(gain_parameter_names()) | {f for f in ConverterDatasheet.__dataclass_fields__}
-    values = table.values()
     unknown = sorted(set(values) - known)
     if unknown:
         raise ParameterError("preset", f"unknown parameter '{unknown[0]}' in preset '{preset}'")
@@ -256,6 +278,10 @@ class ConverterOutputs:
     bat_mode: int
     i_fc_ref_a: float
     i_bat_ref_a: float
+    p_fc_loss_w: float = 0.0
+    """FC converter loss: its input power at the switch less its output, (1 - eta)*(1 - d)*V_bus*i."""
+    p_bat_loss_w: float = 0.0
+    """BAT converter loss: (1 - eta)*(1 - d1)*V_bus*i boosting, (1/eta - 1)*d2*V_bus*|i| bucking."""
 
 
 @dataclass
@@ -462,7 +488,10 @@ class ConverterPair:
         i_bat = state.bat_i_a
         eta = ds.efficiency
         i_bat_bus = eta * (1.0 - d1) * i_bat if i_bat >= 0 else d2 * i_bat / eta
+        p_bat_loss = ((1.0 - eta) * (1.0 - d1) * v_bus * i_bat if i_bat >= 0
+                      else (1.0 / eta - 1.0) * d2 * v_bus * -i_bat)
         return ConverterOutputs(
             i_fc_a=state.fc_i_a, i_bat_a=i_bat, i_fc_bus_a=eta * (1.0 - d_fc) * state.fc_i_a,
             i_bat_bus_a=i_bat_bus, d_fc=d_fc, d_bat_boost=d1, d_bat_buck=d2,
-            bat_mode=mode if i_bat != 0.0 else MODE_IDLE, i_fc_ref_a=fc_ref, i_bat_ref_a=bat_ref)
+            bat_mode=mode if i_bat != 0.0 else MODE_IDLE, i_fc_ref_a=fc_ref, i_bat_ref_a=bat_ref,
+            p_fc_loss_w=(1.0 - eta) * (1.0 - d_fc) * v_bus * state.fc_i_a, p_bat_loss_w=p_bat_loss)

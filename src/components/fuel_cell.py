@@ -35,6 +35,7 @@ from components.constants import (
     H2_LHV_J_PER_MOL,
     H2_MOLAR_MASS_G_PER_MOL,
     LPM_PER_M3_PER_S,
+    NORMAL_MOLAR_VOLUME_L_PER_MOL,
     ZERO_CELSIUS_K,
 )
 from components.parameters import (
@@ -219,6 +220,8 @@ class FuelCellState:
     fuel_flow_lpm: float = 0.0
     air_flow_lpm: float = 0.0
     h2_used_g: float = 0.0
+    h2_consumed_g: float = 0.0
+    """H2 the reaction consumed (stoichiometric, N*i/(2F)); the rest of ``h2_used_g`` leaves unreacted."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,6 +237,13 @@ class FuelCellOutputs:
     efficiency: float
     """Stack efficiency: electric power over the lower heating value of the H2 supplied."""
     e_oc_v: float
+    v_act_v: float = 0.0
+    """Activation drop N*A*ln(i/i0) (after its lag)."""
+    v_ohm_v: float = 0.0
+    """Ohmic drop R_ohm*i."""
+    h2_stoich_lpm: float = 0.0
+    """Stoichiometric H2 consumption N*i/(2F), normal l/min (0 degC, 101.325 kPa)."""
+    h2_consumed_g: float = 0.0
     limit_active: bool = False
     """The current is above the stack's maximum operating point (``i_max_a``): the polarisation
     curve is extrapolated there and the stack would be damaged."""
@@ -248,6 +258,7 @@ class FuelCell:
         c = self.constants
         self._tau_act_s = self.datasheet.response_time_s / 3.0
         self._tau_flow_s = self.datasheet.flow_regulator_time_constant_s
+        self._h2_stoich_mol_per_a_s = self.datasheet.n_cells / (ELECTRONS_PER_H2 * FARADAY_C_PER_MOL)
         self._h2_g_per_lpm_s = (self.datasheet.x_h2 * self.datasheet.p_fuel_atm * ATM_PA
                                 / (LPM_PER_M3_PER_S * GAS_CONSTANT_J_PER_MOL_K * c.temperature_k)
                                 * H2_MOLAR_MASS_G_PER_MOL)
@@ -307,6 +318,7 @@ class FuelCell:
         state.v_act_v += (target - state.v_act_v) * -math.expm1(-dt_s / self._tau_act_s)
         mean_flow = 0.5 * (flow_before + state.fuel_flow_lpm) if self._tau_flow_s > 0 else fuel_ref
         state.h2_used_g += self._h2_g_per_lpm_s * mean_flow * dt_s
+        state.h2_consumed_g += self._h2_stoich_mol_per_a_s * H2_MOLAR_MASS_G_PER_MOL * i * dt_s
 
     def outputs(self, state: FuelCellState, i_fc_a: float) -> FuelCellOutputs:
         """Terminal quantities at the state and present current."""
@@ -327,4 +339,7 @@ class FuelCell:
         return FuelCellOutputs(v_fc_v=v, p_fc_w=p, h2_flow_lpm=h2_lpm,
                                fuel_flow_lpm=state.fuel_flow_lpm, air_flow_lpm=state.air_flow_lpm,
                                u_h2=u_h2, u_o2=u_o2, efficiency=efficiency, e_oc_v=e_oc,
+                               v_act_v=state.v_act_v, v_ohm_v=c.r_ohm * i,
+                               h2_stoich_lpm=self._h2_stoich_mol_per_a_s * i * NORMAL_MOLAR_VOLUME_L_PER_MOL * 60.0,
+                               h2_consumed_g=state.h2_consumed_g,
                                limit_active=i > self.datasheet.i_max_a)

@@ -116,6 +116,14 @@ def open_circuit_voltage(c: UltracapacitorConstants, q_c: float) -> float:
     return c.alpha_v_per_c * q_c + c.beta_v * math.asinh(c.lambda_per_c * q_c)
 
 
+def stored_energy_j(c: UltracapacitorConstants, q_c: float) -> float:
+    """Energy stored at charge ``q_c``: the integral of V(Q) dQ from 0, in closed form,
+    alpha*Q^2/2 + beta*(Q*asinh(lambda*Q) - (sqrt(1 + (lambda*Q)^2) - 1)/lambda)."""
+    x = c.lambda_per_c * q_c
+    return (0.5 * c.alpha_v_per_c * q_c * q_c
+            + c.beta_v * (q_c * math.asinh(x) - (math.sqrt(1.0 + x * x) - 1.0) / c.lambda_per_c))
+
+
 def charge_at_voltage(c: UltracapacitorConstants, v_oc_v: float) -> float:
     """Invert the (strictly increasing) open-circuit voltage V(Q_T)."""
     if v_oc_v <= 0:
@@ -131,6 +139,11 @@ class UltracapacitorState:
     """Time since the current stopped (0 while current flows)."""
     i_leak_a: float = 0.0
     """Self-discharge current after its R*C lag."""
+    e_terminal_j: float = 0.0
+    """Energy delivered at the terminals so far (the open-circuit voltage at the step's mean of the
+    charge's two ends, less the ESR drop, times the current held over each step)."""
+    e_loss_j: float = 0.0
+    """ESR and self-discharge loss so far."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,6 +154,12 @@ class UltracapacitorOutputs:
     v_oc_v: float
     p_uc_w: float
     limit_active: bool = False
+    e_stored_j: float = 0.0
+    """Energy stored, the integral of the open-circuit voltage over the charge."""
+    p_loss_w: float = 0.0
+    """Loss in the ESR (ESR*i^2) plus the self-discharge (V_oc*i_leak)."""
+    e_terminal_j: float = 0.0
+    e_loss_j: float = 0.0
     """Empty and discharged further, or at its surge voltage and charged further: the charge stays
     at its bound and the current that still flows is not stored."""
 
@@ -183,11 +202,20 @@ class Ultracapacitor:
             state.rest_time_s = 0.0
             state.i_leak_a = 0.0
             drain = i_uc_a
+        q_before = state.q_c
         state.q_c = min(max(state.q_c - drain * dt_s, 0.0), self._q_surge_c)
+        v_mean = 0.5 * (open_circuit_voltage(self.constants, q_before)
+                        + open_circuit_voltage(self.constants, state.q_c))
+        esr = self.datasheet.esr_ohm
+        state.e_terminal_j += (v_mean - esr * i_uc_a) * i_uc_a * dt_s
+        state.e_loss_j += (esr * i_uc_a * i_uc_a + v_mean * (drain - i_uc_a)) * dt_s
 
     def outputs(self, state: UltracapacitorState, i_uc_a: float) -> UltracapacitorOutputs:
         v_oc = open_circuit_voltage(self.constants, state.q_c)
         v = v_oc - self.datasheet.esr_ohm * i_uc_a
         at_limit = (state.q_c <= 0.0 and i_uc_a > 0.0) or (state.q_c >= self._q_surge_c and i_uc_a < 0.0)
         return UltracapacitorOutputs(v_bus_v=v, i_uc_a=i_uc_a, soc=state.q_c / self._q_full_c,
-                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a, limit_active=at_limit)
+                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a, limit_active=at_limit,
+                                     e_stored_j=stored_energy_j(self.constants, state.q_c),
+                                     p_loss_w=self.datasheet.esr_ohm * i_uc_a * i_uc_a + v_oc * state.i_leak_a,
+                                     e_terminal_j=state.e_terminal_j, e_loss_j=state.e_loss_j)

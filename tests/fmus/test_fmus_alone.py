@@ -43,7 +43,7 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
     feedthrough = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs if u.dependencies}
     bus_currents = ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"]
     expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
-                "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w")}}
+                "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")}}
     assert feedthrough == expected.get(name, {})
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from orchestrator.masters.master import MasterError, MasterOptions, run_system
 from orchestrator.masters.reference import run_reference
-from orchestrator.results.claims import MONITORED, energy_audit, evaluate_claims
+from orchestrator.results.claims import MONITORED, THESIS_CLAIMS, claims_summary, energy_audit
 from orchestrator.run import reference_errors
 from orchestrator.system import SystemDescriptionError, vehicle_system
 
@@ -26,10 +26,12 @@ def udds_run(fmu_dir):
                       MasterOptions(step_s=0.02, stop_time_s=WINDOW_S, monitor=MONITORED))
 
 
-def test_short_run_keeps_every_claim_and_closes_the_audit(udds_run):
+def test_short_run_keeps_the_thesis_claims_and_closes_the_audits(udds_run):
     assert udds_run.completed
-    claims = evaluate_claims(udds_run.steps)
-    assert [c.name for c in claims if not c.holds] == []
+    summary = claims_summary(udds_run.steps)
+    thesis = summary["claims"][:THESIS_CLAIMS]
+    assert [c["name"] for c in thesis if not c["holds"]] == []
+    assert [b["component"] for b in summary["first_law_audit"] if not b["closes"]] == []
     audit = energy_audit(udds_run.steps)
     assert audit["closes"] and abs(audit["residual_fraction_of_traction"]) < 0.005
     assert audit["traction_energy_j"] > 0
@@ -138,10 +140,14 @@ def test_batch_command_writes_one_comparison_table(fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("control", ["wnn_pi", "rwnn_pi"])
 @pytest.mark.parametrize("cycle", ["udds", "ftp", "occ"])
-def test_every_claim_holds_on_the_full_cycles(fmu_dir, shared_dir, cycle, control):
+def test_the_thesis_claims_and_the_audits_hold_on_the_full_cycles(fmu_dir, shared_dir, cycle, control):
+    """The thesis' own claims and every first-law balance; the added emergent claims are findings,
+    reported by every run (and broken and kept on purpose in test_claims.py)."""
     source = str(shared_dir / "cycles" / "CYC_OCC.mat") if cycle == "occ" else cycle
     result = run_system(vehicle_system(source, "flc", control), fmu_dir,
                         MasterOptions(step_s=0.02, monitor=MONITORED))
-    claims = evaluate_claims(result.steps)
-    assert [f"{c.name}: {c.value:.4g} at {c.time_s:.1f} s" for c in claims if not c.holds] == []
+    summary = claims_summary(result.steps)
+    thesis = summary["claims"][:THESIS_CLAIMS]
+    assert [f"{c['name']}: {c['value']:.4g} at {c['time_s']} s" for c in thesis if not c["holds"]] == []
+    assert [b["component"] for b in summary["first_law_audit"] if not b["closes"]] == []
     assert energy_audit(result.steps)["closes"]

@@ -34,7 +34,7 @@ def test_main_job_command_runs(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "orchestrator", *args, "--fmu-dir", str(tmp_path / "fmus")],
                           cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    assert "13/13 claims hold" in proc.stdout
+    assert "thesis claims 13/13 hold" in proc.stdout
     assert (tmp_path / "udds" / "report.md").is_file()
 
 

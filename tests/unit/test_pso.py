@@ -80,9 +80,9 @@ def test_a_corrupted_checkpoint_is_reported(tmp_path):
         minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, checkpoint=path, resume=True)
 
 
-def test_the_thesis_dimensions_and_preset_size():
-    assert WNN_PI.dimension == 28 and RWNN_PI.dimension == 14
-    with pytest.raises(PsoError, match="needs 14 values, got 13"):
-        RWNN_PI.preset([1.0] * 13)
+def test_the_spaces_dimensions_and_preset_size():
+    assert WNN_PI.dimension == 28 and RWNN_PI.dimension == 18
+    with pytest.raises(PsoError, match="needs 18 values, got 17"):
+        RWNN_PI.preset([1.0] * 17)
     with pytest.raises(PsoError, match="no tuning space for 'fuzzy'"):
         space_for("fuzzy")

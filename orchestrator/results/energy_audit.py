@@ -1,0 +1,133 @@
+"""The first law, component by component, from the FMUs' own outputs at every step.
+
+Each balance is ``residual = source - (what it became)``, related to the component's throughput
+(the integral of |power| at its terminals) and checked against :data:`TOLERANCE` (the battery
+against :data:`BATTERY_TOLERANCE`, see below). Every power is held over the step that ends at its
+time, as the master records it, except the ultracapacitor's (held over the step it starts: see
+the code).
+
+- **Fuel cell**: the LHV energy of the H2 supplied (``h2_used_g``, the regulator's flow integrated
+  by the FMU) = electric energy (``v_fc_v * i``) + heat from the model's own voltage terms
+  ``(N*E_LHV - e_oc_v + v_act_v + v_ohm_v) * i`` (E_LHV = LHV/(2F) = 1.253 V per cell) + the LHV
+  of the H2 that leaves unreacted, ``N*i/(2F) * (1/u_h2 - 1)``. Scaling the stack voltage, dropping
+  a loss term or misreporting the hydrogen breaks it.
+- **Battery**: the energy of the model's equilibrium open-circuit voltage over the charge drawn
+  (``v_oc_v * i``) = terminal energy (``v_bat_v * i``) + ohmic loss (``p_ohmic_w``). The generic
+  Li-ion model (Tremblay and Dessaint) does not conserve energy exactly: its polarisation term
+  ``K*Q/(Q-it)*i*`` makes the terminal voltage depend on the filtered current without a state that
+  stores that energy, so this balance has a residual of the model's own; it is measured and
+  reported, and the balance fails only beyond :data:`BATTERY_TOLERANCE`.
+- **Ultracapacitor**: stored energy released (``e_stored_j``, the closed-form integral of its
+  open-circuit voltage over the charge) = terminal energy + ESR and self-discharge loss, as the
+  FMU integrated them with the current it held (``e_terminal_j``, ``e_loss_j``).
+- **Converters**: input (source side) = output (bus side) + loss (``p_fc_loss_w``,
+  ``p_bat_loss_w``); the residual is the inductors' stored energy and the duty clamp.
+- **Bus**: the sources' bus-side energy = the load's + the ultracapacitor's intake (Kirchhoff's
+  current law at one voltage: it holds exactly when the bus node is closed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from components.constants import FARADAY_C_PER_MOL, H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+
+TOLERANCE = 0.005
+ULTRACAPACITOR_TOLERANCE = 1e-4
+"""The ultracapacitor's balance is integrated in the FMU with the current it held: its only residual
+is the trapezoidal rule over a step (measured below 1e-7 of its throughput on UDDS), while its
+ESR loss is about 0.3 % of its throughput, so the tolerance is tight enough to see that loss."""
+BATTERY_TOLERANCE = 0.02
+"""The battery's balance is allowed 2 % of its throughput for the model's own non-conservation
+(measured: docs/claims.md)."""
+E_LHV_PER_CELL_V = H2_LHV_J_PER_MOL / (2 * FARADAY_C_PER_MOL)
+
+AUDIT_SIGNALS = ("fuel_cell.e_oc_v", "fuel_cell.v_act_v", "fuel_cell.v_ohm_v", "fuel_cell.u_h2",
+                 "fuel_cell.h2_consumed_g", "fuel_cell.h2_stoich_lpm", "battery.v_oc_v", "battery.p_ohmic_w",
+                 "ultracapacitor.e_stored_j", "ultracapacitor.e_terminal_j", "ultracapacitor.e_loss_j",
+                 "converters.p_fc_loss_w", "converters.p_bat_loss_w")
+"""Outputs the audit needs besides the claims' signals (recorded at every step)."""
+
+
+def _per_step(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+    """Energy of each step (the power at a step's end held over it)."""
+    return np.asarray(power_w, dtype=float)[1:] * np.diff(t)
+
+
+def _balance(name: str, source: np.ndarray, terms: dict[str, np.ndarray], throughput: np.ndarray,
+             tolerance: float = TOLERANCE, direction: np.ndarray | None = None) -> dict:
+    """``source - sum(terms)`` over the run, and, given the per-step ``direction`` (> 0
+    discharging), over the discharging and the charging steps apart: a balance of a storage element
+    over a whole cycle nets out its two directions, where an error in one would hide."""
+    def summed(mask):
+        src = float(np.sum(source[mask]))
+        parts = {k: float(np.sum(v[mask])) for k, v in terms.items()}
+        basis = float(np.sum(throughput[mask]))
+        residual = src - sum(parts.values())
+        fraction = residual / basis if basis > 0 else 0.0
+        return {"source_j": src, **parts, "residual_j": residual, "throughput_j": basis,
+                "residual_fraction": fraction, "closes": bool(abs(fraction) <= tolerance)}
+
+    everything = np.ones(len(source), dtype=bool)
+    out = {"component": name, **summed(everything), "tolerance": tolerance}
+    if direction is not None:
+        phases = {"discharging": summed(direction > 0), "charging": summed(direction < 0)}
+        out["phases"] = phases
+        out["worst_fraction"] = max((abs(p["residual_fraction"]) for p in phases.values()),
+                                    default=0.0)
+        out["closes"] = out["closes"] and all(p["closes"] for p in phases.values())
+    return out
+
+
+def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dict]:
+    """One balance per component (see the module text); ``n_cells`` defaults to the stack's datasheet."""
+    if n_cells is None:
+        from components.fuel_cell import FuelCellDatasheet
+
+        n_cells = FuelCellDatasheet.default().n_cells
+    t = steps["time"].to_numpy()
+    col = {c: steps[c].to_numpy() for c in steps.columns}
+
+    def e(power):
+        return _per_step(t, power)
+
+    v_bus = col["ultracapacitor.v_bus_v"]
+    i_fc, v_fc = col["converters.i_fc_a"], col["fuel_cell.v_fc_v"]
+    stack_lhv_v = n_cells * E_LHV_PER_CELL_V
+    u_h2 = np.where(col["fuel_cell.u_h2"] > 0, col["fuel_cell.u_h2"], 1.0)
+    supplied = np.diff(col["fuel_cell.h2_used_g"]) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    electric = e(v_fc * i_fc)
+    fc = _balance("fuel cell", supplied, {
+        "electric_j": electric,
+        "heat_j": e((stack_lhv_v - col["fuel_cell.e_oc_v"] + col["fuel_cell.v_act_v"] + col["fuel_cell.v_ohm_v"])
+                    * i_fc),
+        "unreacted_j": e(stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0))}, supplied)
+
+    i_bat, v_bat = col["converters.i_bat_a"], col["battery.v_bat_v"]
+    terminal_bat = e(v_bat * i_bat)
+    battery = _balance("battery", e(col["battery.v_oc_v"] * i_bat), {
+        "terminal_j": terminal_bat, "ohmic_j": e(col["battery.p_ohmic_w"])},
+        np.abs(terminal_bat), BATTERY_TOLERANCE, direction=i_bat[1:])
+
+    i_uc = col["ultracapacitor.i_uc_a"]
+    terminal_uc = e(v_bus * i_uc)
+    # the ultracapacitor closes the bus's algebraic loop: the current it integrates over a step
+    # is the one its inputs held then, which the per-step records (taken after the loop's
+    # exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
+    held_uc = np.diff(col["ultracapacitor.e_terminal_j"])
+    uc = _balance("ultracapacitor", -np.diff(col["ultracapacitor.e_stored_j"]), {
+        "terminal_j": held_uc, "loss_j": np.diff(col["ultracapacitor.e_loss_j"])},
+        np.abs(held_uc), ULTRACAPACITOR_TOLERANCE, direction=held_uc)
+
+    fc_conv = _balance("FC converter", electric, {
+        "output_j": e(v_bus * col["converters.i_fc_bus_a"]), "loss_j": e(col["converters.p_fc_loss_w"])},
+        np.abs(electric))
+    bat_conv = _balance("BAT converter", terminal_bat, {
+        "output_j": e(v_bus * col["converters.i_bat_bus_a"]), "loss_j": e(col["converters.p_bat_loss_w"])},
+        np.abs(terminal_bat), direction=i_bat[1:])
+
+    load = e(v_bus * col["drive_cycle.i_load_a"])
+    bus = _balance("bus", e(v_bus * (col["converters.i_fc_bus_a"] + col["converters.i_bat_bus_a"])), {
+        "load_j": load, "ultracapacitor_in_j": -terminal_uc}, np.abs(load))
+    return [fc, battery, uc, fc_conv, bat_conv, bus]

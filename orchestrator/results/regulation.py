@@ -1,0 +1,99 @@
+"""How well a run holds the bus, and what it costs: the figures the controller study compares.
+
+All from the per-step records (``Recorder.steps``), each value held over the step that ends at its
+time, against the 300 V reference:
+
+- ``ise_v2s``, ``iae_vs``: integral of the squared and of the absolute bus-voltage error;
+- ``max_deviation_v``: the largest |v_bus - 300 V|;
+- ``outside_1pct_s``, ``outside_2pct_s``: time with the bus outside 300 V +/- 1 % (3 V) and +/- 2 %;
+- ``recovery_s``: after each of the :data:`LOAD_STEPS` largest rises of the load power within one
+  step, the time until the bus is back within +/- :data:`RECOVERY_BAND` of 300 V and stays there
+  for :data:`RECOVERY_HOLD_S`; zero when it never left the band; the mean over those steps;
+- ``ripple_v``: RMS of the bus voltage about its :data:`RIPPLE_WINDOW_S` moving mean. The
+  converters are averaged models, so this is the fluctuation the control leaves at the step
+  rate and above, not switching ripple;
+- ``h2_used_g``, ``h2_soc_corrected_g`` (:func:`orchestrator.results.claims.soc_corrected_hydrogen`),
+  ``final_soc_pct``, ``soc_swing_pp``;
+- ``bat_at_limit_s``: time the battery controller's output sits on its saturation (the current
+  reference at the controller's limits, or at the EMS's charge and discharge limits).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.results.claims import soc_corrected_hydrogen
+
+V_REF = 300.0
+LOAD_STEPS = 5
+RECOVERY_BAND = 0.005
+RECOVERY_HOLD_S = 2.0
+RIPPLE_WINDOW_S = 5.0
+AT_LIMIT_A = 0.05
+"""A current reference within 50 mA of a limit counts as saturated."""
+COLUMNS = ("ise_v2s", "iae_vs", "max_deviation_v", "outside_1pct_s", "outside_2pct_s", "recovery_s", "ripple_v",
+           "h2_used_g", "h2_soc_corrected_g", "final_soc_pct", "soc_swing_pp", "bat_at_limit_s")
+
+
+def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: int = LOAD_STEPS) -> list[float]:
+    """Recovery after each of the ``n`` largest one-step rises of the load (see the module text)."""
+    band = RECOVERY_BAND * V_REF
+    outside = np.abs(error_v) > band
+    # next_out[i]: the first sample at or after i outside the band (len(t): none)
+    positions = np.where(outside, np.arange(len(t)), len(t))
+    next_out = np.minimum.accumulate(positions[::-1])[::-1]
+    t_end = np.append(t, np.inf)
+    rises = np.diff(p_load_w)
+    times = []
+    for k in np.argsort(rises)[::-1][:n]:
+        if rises[k] <= 0:
+            break
+        i = k + 1
+        if t_end[next_out[i]] - t[i] > RECOVERY_HOLD_S:
+            times.append(0.0)  # it did not leave the band
+            continue
+        while i < len(t):
+            if outside[i]:
+                i += 1
+            elif t_end[next_out[i]] - t[i] > RECOVERY_HOLD_S:
+                break
+            else:
+                i = next_out[i]
+        times.append(float(t[min(i, len(t) - 1)] - t[k]))
+    return times
+
+
+def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | None = None) -> dict[str, float]:
+    t = steps["time"].to_numpy()
+    dt = np.diff(t)
+    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    e = v - V_REF
+    e1 = e[1:]
+    outside = np.abs(e1)
+    window = max(1, int(round(RIPPLE_WINDOW_S / np.median(dt)))) if len(dt) else 1
+    mean = pd.Series(v).rolling(window, center=True, min_periods=1).mean().to_numpy()
+    soc = 100.0 * steps["battery.soc"].to_numpy()
+    metrics = {
+        "ise_v2s": float(np.sum(e1**2 * dt)),
+        "iae_vs": float(np.sum(np.abs(e1) * dt)),
+        "max_deviation_v": float(np.max(np.abs(e))),
+        "outside_1pct_s": float(np.sum(dt[outside > 0.01 * V_REF])),
+        "outside_2pct_s": float(np.sum(dt[outside > 0.02 * V_REF])),
+        "recovery_s": float(np.mean(recovery_times(t, e, steps["drive_cycle.p_load_w"].to_numpy()) or [0.0])),
+        "ripple_v": float(np.sqrt(np.mean((v - mean) ** 2))),
+        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "final_soc_pct": float(soc[-1]),
+        "soc_swing_pp": float(soc.max() - soc.min()),
+        "bat_at_limit_s": float("nan"),
+    }
+    if "converters.i_bat_ref_a" in steps and bat_limits_a is not None:
+        ref = steps["converters.i_bat_ref_a"].to_numpy()[1:]
+        low, high = bat_limits_a
+        at = (ref >= high - AT_LIMIT_A) | (ref <= low + AT_LIMIT_A)
+        if "ems.i_bat_max_a" in steps and "ems.i_bat_chg_max_a" in steps:
+            at |= ref >= steps["ems.i_bat_max_a"].to_numpy()[1:] - AT_LIMIT_A
+            at |= ref <= -steps["ems.i_bat_chg_max_a"].to_numpy()[1:] + AT_LIMIT_A
+        metrics["bat_at_limit_s"] = float(np.sum(dt[at]))
+    return metrics

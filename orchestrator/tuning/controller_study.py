@@ -1,0 +1,365 @@
+"""``python -m orchestrator controller-study``: the thesis' comparison of battery controllers, made
+fair and measured.
+
+Each battery controller (``pi``, ``wnn_pi``, ``rwnn_pi``) is tuned by the same PSO (the thesis'
+settings: 10 particles, 10 iterations, w 0.8 to 0.2, c1 = c2 = 1.4), with the same objective (bus
+ISE plus overshoot, :mod:`orchestrator.tuning.fitness`), over all of its parameters with bounds
+alike (:mod:`orchestrator.tuning.spaces`), from several seeds, on one cycle (UDDS). Every tuned
+controller, and the untuned design (pole-placement gains and the thesis' network shapes), is then
+judged on every cycle, the held-out ones included, by :mod:`orchestrator.results.regulation`; the
+EMS strategies (flc, ann, rule) are judged alike with the default controller's preset.
+
+Written into the output folder: ``pso/<controller>-seed<k>/`` (checkpoint and history of each
+swarm: ``--resume`` continues a study), ``presets.toml`` (each controller's best seed, in the
+format of ``components/data/battery_control_tuned.toml``; ``--install`` writes it there),
+``controllers.csv``, ``ems.csv``, ``study.md`` (the tables and the verdict) and the figures.
+All co-simulations run on Dask (a local cluster of one worker per core, or ``--scheduler``), or
+serially with ``--workers 0``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
+from orchestrator.tuning.fitness import FitnessSetup
+from orchestrator.tuning.pso import PsoOptions, minimize
+from orchestrator.tuning.spaces import SPACES
+from orchestrator.tuning.tune import TuningInterrupted
+
+CONTROLLERS = ("pi", "wnn_pi", "rwnn_pi")
+CYCLES = ("udds", "ftp", "occ")
+EMS_STRATEGIES = ("flc", "ann", "rule")
+DEFAULT_CONTROLLER = "wnn_pi"
+JUDGE_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a")
+
+
+@dataclass
+class StudyConfig:
+    controllers: tuple[str, ...] = CONTROLLERS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    tune_cycle: str = "udds"
+    cycles: tuple[str, ...] = CYCLES
+    ems: tuple[str, ...] = EMS_STRATEGIES
+    particles: int = 10
+    iterations: int = 10
+    step_s: float = DEFAULT_STEP_S
+    tune_stop_time_s: float | None = None
+    """None: the whole tuning cycle."""
+    judge_stop_time_s: float | None = None
+    """None: each cycle whole."""
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    fmu_dir: Path = DEFAULT_OUT
+    extra: dict = field(default_factory=dict)
+
+
+# -- one judged run (a plain function: Dask workers run it) ----------------------------------
+def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: dict[str, float] | None,
+              step_s: float, stop_time_s: float | None) -> dict:
+    """Run the vehicle with ``parameters`` as the converters' (None: the untuned design) and
+    measure it; a failed run is a row with its error."""
+    from components.converters import ConverterDatasheet
+    from components.drive_cycle import load_cycle
+    from orchestrator.masters.master import MasterError, MasterOptions, run_system
+    from orchestrator.results.claims import MONITORED, evaluate_claims
+    from orchestrator.results.regulation import regulation_metrics
+    from orchestrator.system import vehicle_system
+
+    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    overrides = {f"converters.{k}": v for k, v in (parameters or {}).items()}
+    system = vehicle_system(source, ems, controller, overrides, tuned=False)
+    options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + JUDGE_SIGNALS)
+    try:
+        result = run_system(system, fmu_dir, options)
+    except MasterError as exc:
+        return {"error": str(exc).splitlines()[0]}
+    steps = result.steps
+    ds = ConverterDatasheet.default()
+    limits = ((parameters or {}).get("bat_ref_min_a", ds.bat_ref_min_a),
+              (parameters or {}).get("bat_ref_max_a", ds.bat_ref_max_a))
+    claims = evaluate_claims(steps)
+    return {**regulation_metrics(steps, limits), "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
+            "simulated_s": float(steps["time"].iloc[-1]), "error": None,
+            "trace": _trace_near_largest_step(steps)}
+
+
+def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s: float = 25.0) -> dict:
+    """The bus voltage around the largest one-step rise of the load (for the figure)."""
+    p = steps["drive_cycle.p_load_w"].to_numpy()
+    t = steps["time"].to_numpy()
+    k = int(np.argmax(np.diff(p))) if len(p) > 1 else 0
+    window = (t >= t[k] - before_s) & (t <= t[k] + after_s)
+    return {"t_step_s": float(t[k]), "time_s": (t[window] - t[k]).tolist(),
+            "v_bus_v": steps["ultracapacitor.v_bus_v"].to_numpy()[window].tolist()}
+
+
+# -- the study ---------------------------------------------------------------------------------
+def _cycle_available(cycle: str, log) -> bool:
+    from components.drive_cycle import CycleError, load_cycle
+
+    try:
+        load_cycle(cycle)
+    except CycleError as exc:
+        log(f"  {cycle} left out: {exc}")
+        return False
+    return True
+
+
+def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None) -> dict:
+    for controller in config.controllers:
+        if controller not in SPACES:
+            raise ValueError(f"controller '{controller}': valid are {', '.join(SPACES)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fmu_dir = str(Path(config.fmu_dir).resolve())
+    ensure_built(config.fmu_dir)
+    cycles = [c for c in config.cycles if _cycle_available(c, log)]
+    options = PsoOptions(particles=config.particles, iterations=config.iterations)
+    client = None if config.workers == 0 and not config.scheduler else connect(config.workers, config.scheduler)
+    where = "serially" if client is None else f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
+    started = time.perf_counter()
+    tuned: dict[str, list[dict]] = {}
+    try:
+        for controller in config.controllers:
+            space = SPACES[controller]
+            setup = FitnessSetup(controller, config.tune_cycle, config.tune_stop_time_s, config.step_s, fmu_dir)
+            tuned[controller] = []
+            for seed in config.seeds:
+                if stop_requested is not None and stop_requested():
+                    raise TuningInterrupted(f"controller study interrupted; the swarms' checkpoints in "
+                                            f"{out_dir / 'pso'} are kept: continue with --resume")
+                folder = out_dir / "pso" / f"{controller}-seed{seed}"
+                folder.mkdir(parents=True, exist_ok=True)
+                log(f"tuning {controller} (dimension {space.dimension}), seed {seed}, {config.particles} x "
+                    f"{config.iterations} on {config.tune_cycle} {where}")
+                evaluate = (serial_evaluator(setup, space) if client is None
+                            else dask_evaluator(client, setup, space))
+                seed_options = PsoOptions(**{**options.__dict__, "seed": seed})
+                t0 = time.perf_counter()
+                try:
+                    result = minimize(evaluate, space.names, space.low, space.high, seed_options,
+                                      checkpoint=folder / "checkpoint.json", resume=config.resume)
+                finally:
+                    if hasattr(evaluate, "close"):
+                        evaluate.close()
+                pd.DataFrame(result.history).to_csv(folder / "history.csv", index=False)
+                tuned[controller].append({
+                    "seed": seed, "fitness": result.best_fitness, "parameters": space.preset(result.best_position),
+                    "history": [h["best_fitness"] for h in result.history],
+                    "evaluations": config.particles * len(result.history),
+                    "wall_time_s": time.perf_counter() - t0})
+                log(f"  best fitness {result.best_fitness:.6g} after {result.evaluations} co-simulations")
+        tuning_wall = time.perf_counter() - started
+        presets = {c: min(runs, key=lambda r: r["fitness"]) for c, runs in tuned.items()}
+        write_presets(out_dir / "presets.toml", presets, tuned, config)
+        log(f"judging on {', '.join(cycles)} {where}")
+        jobs = []
+        for controller in config.controllers:
+            for cycle in cycles:
+                jobs.append(("controllers", controller, "design", None, cycle, "flc"))
+                for run in tuned[controller]:
+                    jobs.append(("controllers", controller, f"seed {run['seed']}", run["parameters"], cycle, "flc"))
+        default = DEFAULT_CONTROLLER if DEFAULT_CONTROLLER in presets else config.controllers[0]
+        for ems in config.ems:
+            for cycle in cycles:
+                jobs.append(("ems", default, ems, presets[default]["parameters"], cycle, ems))
+        args = [(fmu_dir, j[4], j[5], j[1], j[3], config.step_s, config.judge_stop_time_s) for j in jobs]
+        t0 = time.perf_counter()
+        if client is None:
+            outcomes = [judge_run(*a) for a in args]
+        else:
+            futures = client.map(judge_run, *zip(*args, strict=True), pure=False)
+            outcomes = client.gather(futures)
+        judge_wall = time.perf_counter() - t0
+    finally:
+        if client is not None:
+            cluster = client.cluster
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    rows = {"controllers": [], "ems": []}
+    traces = {}
+    for job, outcome in zip(jobs, outcomes, strict=True):
+        table, controller, label, _, cycle, ems = job
+        trace = outcome.pop("trace", None)
+        if table == "controllers":
+            rows[table].append({"cycle": cycle, "controller": controller, "tuning": label,
+                                "held_out": cycle != config.tune_cycle, **outcome})
+            if trace is not None and label == f"seed {presets[controller]['seed']}":
+                traces[(cycle, controller)] = trace
+        else:
+            rows[table].append({"cycle": cycle, "ems": ems, "controller": controller, **outcome})
+    controllers = pd.DataFrame(rows["controllers"])
+    ems_table = pd.DataFrame(rows["ems"])
+    controllers.to_csv(out_dir / "controllers.csv", index=False)
+    ems_table.to_csv(out_dir / "ems.csv", index=False)
+    figures = study_figures(controllers, traces, out_dir)
+    verdict = ordering_verdict(controllers, config.tune_cycle)
+    info = {"where": where, "tuning_wall_s": tuning_wall, "judging_wall_s": judge_wall,
+            "co_simulations": sum(r["evaluations"] for runs in tuned.values() for r in runs) + len(jobs),
+            "config": {k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, Path) else v)
+                       for k, v in config.__dict__.items()}}
+    (out_dir / "study.json").write_text(json.dumps({**info, "verdict": verdict, "tuned": tuned}, indent=2, default=str))
+    (out_dir / "study.md").write_text(study_markdown(controllers, ems_table, tuned, verdict, info, figures))
+    return {"verdict": verdict, "controllers": controllers, "ems": ems_table, "tuned": tuned, **info}
+
+
+def write_presets(path: Path, presets: dict[str, dict], tuned: dict[str, list[dict]], config: StudyConfig) -> None:
+    """The best seed of each controller, with its provenance, as ``battery_control_tuned.toml``."""
+    lines = ['title = "Battery controllers tuned by the controller study"',
+             f'source = "python -m orchestrator controller-study: PSO {config.particles} particles x '
+             f'{config.iterations} iterations, seeds {", ".join(map(str, config.seeds))}, on {config.tune_cycle} '
+             f'({config.tune_stop_time_s or "whole cycle"}), step {config.step_s:g} s, objective bus ISE + overshoot '
+             '(docs/controller-study.md)"', ""]
+    for controller, best in presets.items():
+        lines += [f"[{controller}]", f'cycle = "{config.tune_cycle}"', f"seed = {best['seed']}",
+                  f"fitness = {best['fitness']!r}",
+                  f"fitness_history = [{', '.join(repr(float(v)) for v in best['history'])}]",
+                  "seed_fitness = { " + ", ".join(f"s{r['seed']} = {r['fitness']!r}" for r in tuned[controller])
+                  + " }", ""]
+        for name, value in best["parameters"].items():
+            lines += [f"[{controller}.parameters.{name}]", f"value = {value!r}", ""]
+    path.write_text("\n".join(lines))
+
+
+# -- the verdict and the report ----------------------------------------------------------------
+ORDER = ("rwnn_pi", "wnn_pi", "pi")
+"""The thesis' ranking, best first."""
+
+
+def ordering_verdict(controllers: pd.DataFrame, tune_cycle: str) -> dict:
+    """Whether RWNN-PI < WNN-PI < PI in bus ISE holds per cycle: for the seeds' mean, and for every
+    seed (the worst seed of the better controller still better than the best of the worse)."""
+    tuned = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()]
+    out = {}
+    for cycle, group in tuned.groupby("cycle"):
+        stats = group.groupby("controller")["ise_v2s"].agg(["mean", "min", "max"])
+        present = [c for c in ORDER if c in stats.index]
+        means = {c: float(stats.loc[c, "mean"]) for c in present}
+        pairs = []
+        for better, worse in zip(present, present[1:], strict=False):
+            pairs.append({"better": better, "worse": worse,
+                          "mean_ratio": means[better] / means[worse] if means[worse] > 0 else math.nan,
+                          "holds_on_mean": means[better] < means[worse],
+                          "holds_for_every_seed": float(stats.loc[better, "max"]) < float(stats.loc[worse, "min"])})
+        out[cycle] = {"held_out": cycle != tune_cycle, "mean_ise_v2s": means,
+                      "spread_ise_v2s": {c: [float(stats.loc[c, "min"]), float(stats.loc[c, "max"])] for c in present},
+                      "pairs": pairs, "ordering_holds": all(p["holds_on_mean"] for p in pairs),
+                      "ordering_holds_for_every_seed": all(p["holds_for_every_seed"] for p in pairs)}
+    return out
+
+
+def study_figures(controllers: pd.DataFrame, traces: dict, out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    tuned = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()]
+    if len(tuned):
+        cycles = list(dict.fromkeys(tuned["cycle"]))
+        present = [c for c in CONTROLLERS if c in set(tuned["controller"])]
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        for ax, metric, label in ((axes[0], "ise_v2s", "bus ISE (V² s)"), (axes[1], "max_deviation_v",
+                                                                             "largest bus deviation (V)")):
+            width = 0.8 / max(1, len(present))
+            for i, controller in enumerate(present):
+                stats = tuned[tuned["controller"] == controller].groupby("cycle")[metric].agg(["mean", "min", "max"])
+                stats = stats.reindex(cycles)
+                x = np.arange(len(cycles)) + (i - (len(present) - 1) / 2) * width
+                ax.bar(x, stats["mean"], width, label=controller,
+                       yerr=[stats["mean"] - stats["min"], stats["max"] - stats["mean"]], capsize=3)
+            ax.set_xticks(np.arange(len(cycles)), [c.upper() for c in cycles])
+            ax.set_ylabel(label)
+            ax.grid(True, axis="y", alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle("Tuned battery controllers: mean over seeds, bars from the best to the worst seed")
+        fig.tight_layout()
+        fig.savefig(out_dir / "controllers.png", dpi=110)
+        plt.close(fig)
+        names.append("controllers.png")
+    if traces:
+        cycles = list(dict.fromkeys(c for c, _ in traces))
+        fig, axes = plt.subplots(1, len(cycles), figsize=(4.5 * len(cycles), 3.6), squeeze=False)
+        for ax, cycle in zip(axes[0], cycles, strict=True):
+            for controller in CONTROLLERS:
+                if (cycle, controller) in traces:
+                    tr = traces[(cycle, controller)]
+                    ax.plot(tr["time_s"], tr["v_bus_v"], label=controller, linewidth=0.9)
+            step = next(tr["t_step_s"] for (c, _), tr in traces.items() if c == cycle)
+            ax.set_title(f"{cycle.upper()}: largest load step (t = {step:.1f} s)", fontsize=9)
+            ax.set_xlabel("time after the step (s)")
+            ax.set_ylabel("bus voltage (V)")
+            ax.grid(True, alpha=0.3)
+        axes[0][0].legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / "largest_load_step.png", dpi=110)
+        plt.close(fig)
+        names.append("largest_load_step.png")
+    return names
+
+
+METRIC_HEADERS = {"ise_v2s": "ISE (V² s)", "iae_vs": "IAE (V s)", "max_deviation_v": "max dev (V)",
+                  "outside_1pct_s": "> ±1 % (s)", "outside_2pct_s": "> ±2 % (s)", "recovery_s": "recovery (s)",
+                  "ripple_v": "ripple (V rms)", "h2_used_g": "H2 (g)", "h2_soc_corrected_g": "H2 at equal SOC (g)",
+                  "final_soc_pct": "final SOC (%)",
+                  "bat_at_limit_s": "BAT at limit (s)", "claims_hold": "claims"}
+
+
+def _table(frame: pd.DataFrame, keys: list[str]) -> str:
+    shown = frame[keys + [c for c in METRIC_HEADERS if c in frame]].rename(columns=METRIC_HEADERS)
+    return shown.to_markdown(index=False, floatfmt=".4g")
+
+
+def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, verdict: dict, info: dict,
+                   figures: list[str]) -> str:
+    cfg = info["config"]
+    lines = ["# Controller study", "",
+             f"Made by `python -m orchestrator controller-study` ({info['where']}): {info['co_simulations']} "
+             f"co-simulations, tuning {info['tuning_wall_s']:.0f} s, judging {info['judging_wall_s']:.0f} s.",
+             f"Each controller tuned by PSO ({cfg['particles']} particles x {cfg['iterations']} iterations, seeds "
+             f"{', '.join(map(str, cfg['seeds']))}) on {cfg['tune_cycle']} "
+             f"({cfg['tune_stop_time_s'] or 'the whole cycle'}), objective bus ISE + overshoot, "
+             f"step {cfg['step_s']} s; "
+             f"judged on {', '.join(dict.fromkeys(controllers['cycle'])) if len(controllers) else '-'} "
+             f"({cfg['judge_stop_time_s'] or 'each whole cycle'}), FLC EMS. `design`: the untuned pole-placement "
+             "gains with the thesis' network shapes.", "", "## Tuning", "",
+             "| controller | dimension | fitness per seed | best |", "|---|---|---|---|"]
+    for controller, runs in tuned.items():
+        fits = ", ".join(f"{r['seed']}: {r['fitness']:.5g}" for r in runs)
+        best = min(runs, key=lambda r: r["fitness"])
+        lines.append(f"| {controller} | {SPACES[controller].dimension} | {fits} | seed {best['seed']} |")
+    lines += ["", "## Every controller on every cycle", "", _table(controllers, ["cycle", "controller", "tuning"]), "",
+              "## Does RWNN-PI > WNN-PI > PI hold?", ""]
+    for cycle, v in verdict.items():
+        means = ", ".join(f"{c} {m:.5g}" for c, m in v["mean_ise_v2s"].items())
+        pairs = "; ".join(f"{p['better']} / {p['worse']} = {p['mean_ratio']:.4f}"
+                          f" ({'better' if p['holds_on_mean'] else 'not better'} on the mean, "
+                          f"{'for every seed' if p['holds_for_every_seed'] else 'not for every seed'})"
+                          for p in v["pairs"])
+        lines.append(f"- **{cycle.upper()}**{' (held out)' if v['held_out'] else ' (tuning cycle)'}: "
+                     f"{'holds' if v['ordering_holds'] else 'does not hold'} on the seeds' mean"
+                     f"{', and for every seed' if v['ordering_holds_for_every_seed'] else ''}. Mean ISE (V² s): "
+                     f"{means}. Ratios: {pairs}.")
+    lines += ["", "## EMS strategies (the default controller's tuned preset)", "",
+              _table(ems, ["cycle", "ems", "controller"]), ""]
+    for cycle, group in ems.groupby("cycle", sort=False) if len(ems) else []:
+        by = {r["ems"]: r for _, r in group.iterrows()}
+        if "flc" in by and "rule" in by and by["flc"].get("error") is None:
+            a, b = by["flc"]["h2_soc_corrected_g"], by["rule"]["h2_soc_corrected_g"]
+            lines.append(f"- {cycle.upper()}: flc {a:.2f} g against rule {b:.2f} g at equal final SOC "
+                         f"({100 * (a / b - 1):+.1f} %): flc uses {'less' if a < b else '**more**'} hydrogen.")
+    lines.append("")
+    lines += [f"![{name}]({name})" for name in figures]
+    return "\n".join(lines) + "\n"
