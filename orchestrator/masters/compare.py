@@ -97,7 +97,8 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
     ours_steps = pd.read_parquet(ours_dir / "steps.parquet")
     step = ours_summary["config"]["step_s"]
     result = {"ssp": str(ssp), "step_s": step, "algorithm": algorithm, "algebraic_iterations": algebraic_iterations,
-              "ours": {"wall_time_s": ours_summary["run_wall_time_s"], "claims_hold": ours_summary["all_claims_hold"]},
+              "ours": {"wall_time_s": ours_summary["run_wall_time_s"],
+                       "claims_hold": ours_summary["thesis_claims_hold"]},
               "against": {}}
     for master in others:
         theirs_dir = out_dir / master
@@ -105,7 +106,7 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
         theirs_summary = json.loads((theirs_dir / "summary.json").read_text())
         compared = differences(ours_steps, pd.read_parquet(theirs_dir / "steps.parquet"), step)
         compared.update(wall_time_s=theirs_summary["run_wall_time_s"], load_time_s=theirs_summary["load_time_s"],
-                        claims_hold=theirs_summary["all_claims_hold"],
+                        claims_hold=theirs_summary["thesis_claims_hold"],
                         wall_time_ratio=theirs_summary["run_wall_time_s"] / ours_summary["run_wall_time_s"])
         result["against"][master] = compared
     (out_dir / "comparison.json").write_text(json.dumps(result, indent=2))
@@ -117,7 +118,7 @@ def comparison_markdown(result: dict) -> str:
     lines = [f"# Our master against {', '.join(result['against'])} on {Path(result['ssp']).name}", "",
              f"Step {result['step_s'] * 1e3:g} ms; our master: {result['algorithm']}, "
              f"{result['algebraic_iterations']} bus exchange(s) per step; stepping loop "
-             f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); all claims hold: "
+             f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); the thesis claims hold: "
              f"{result['ours']['claims_hold']}.", ""]
     for master, d in result["against"].items():
         lines += [f"## {master}", "", f"{d['steps_compared']} steps compared (to {d['until_s']:g} s).", "",
@@ -128,5 +129,5 @@ def comparison_markdown(result: dict) -> str:
         lines += ["", f"Hydrogen used: {h2['ours']:.6g} g (ours) and {h2['theirs']:.6g} g ({master}), relative "
                       f"difference {h2['relative']:.3g}. Stepping loop: {d['wall_time_s']:.2f} s "
                       f"(x{d['wall_time_ratio']:.2f} ours), loading {d['load_time_s']:.2f} s. "
-                      f"All claims hold: {d['claims_hold']}.", ""]
+                      f"The thesis claims hold: {d['claims_hold']}.", ""]
     return "\n".join(lines)

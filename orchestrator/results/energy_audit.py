@@ -21,7 +21,8 @@ the code).
   open-circuit voltage over the charge) = terminal energy + ESR and self-discharge loss, as the
   FMU integrated them with the current it held (``e_terminal_j``, ``e_loss_j``).
 - **Converters**: input (source side) = output (bus side) + loss (``p_fc_loss_w``,
-  ``p_bat_loss_w``); the residual is the inductors' stored energy and the duty clamp.
+  ``p_bat_loss_w``); the residual is the records' sampling of currents that move within a step
+  (:data:`CONVERTER_TOLERANCE`), and the inductors' stored energy.
 - **Bus**: the sources' bus-side energy = the load's + the ultracapacitor's intake (Kirchhoff's
   current law at one voltage: it holds exactly when the bus node is closed).
 """
@@ -38,9 +39,16 @@ ULTRACAPACITOR_TOLERANCE = 1e-4
 """The ultracapacitor's balance is integrated in the FMU with the current it held: its only residual
 is the trapezoidal rule over a step (measured below 1e-7 of its throughput on UDDS), while its
 ESR loss is about 0.3 % of its throughput, so the tolerance is tight enough to see that loss."""
+CONVERTER_TOLERANCE = 0.02
+"""The records sample a converter's current at the step's end, while within a step its inner
+current loop may move it a long way (a battery current from -20 A to 80 A within one 0.2 s step
+when the battery controller swings between its limits): the balance from the records carries that
+discretisation residual. Measured on the first 120 s of UDDS, BAT converter: -1.08 % (RWNN-PI),
+-0.12 % (WNN-PI), -0.07 % (PI) at 0.2 s; -0.02 % at 50 ms; -0.004 % at 10 ms (docs/claims.md)."""
 BATTERY_TOLERANCE = 0.02
-"""The battery's balance is allowed 2 % of its throughput for the model's own non-conservation
-(measured: docs/claims.md)."""
+"""The battery's balance is allowed 2 % of its throughput for the model's own non-conservation:
+measured 0.62-0.72 % of the throughput per direction on the first 120 s of UDDS, the same at 0.2 s,
+50 ms and 10 ms steps, so a property of the model, not of the step (docs/claims.md)."""
 E_LHV_PER_CELL_V = H2_LHV_J_PER_MOL / (2 * FARADAY_C_PER_MOL)
 
 AUDIT_SIGNALS = ("fuel_cell.e_oc_v", "fuel_cell.v_act_v", "fuel_cell.v_ohm_v", "fuel_cell.u_h2",
@@ -122,10 +130,10 @@ def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dic
 
     fc_conv = _balance("FC converter", electric, {
         "output_j": e(v_bus * col["converters.i_fc_bus_a"]), "loss_j": e(col["converters.p_fc_loss_w"])},
-        np.abs(electric))
+        np.abs(electric), CONVERTER_TOLERANCE)
     bat_conv = _balance("BAT converter", terminal_bat, {
         "output_j": e(v_bus * col["converters.i_bat_bus_a"]), "loss_j": e(col["converters.p_bat_loss_w"])},
-        np.abs(terminal_bat), direction=i_bat[1:])
+        np.abs(terminal_bat), CONVERTER_TOLERANCE, direction=i_bat[1:])
 
     load = e(v_bus * col["drive_cycle.i_load_a"])
     bus = _balance("bus", e(v_bus * (col["converters.i_fc_bus_a"] + col["converters.i_bat_bus_a"])), {

@@ -92,7 +92,7 @@ def test_run_command_end_to_end(fmu_dir, tmp_path):
     proc = _cli("run", "--cycle", "udds", "--battery-control", "rwnn_pi", "--stop-time", "120",
                 "--fmu-dir", str(fmu_dir), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    assert "claims hold" in proc.stdout
+    assert "thesis claims 13/13 hold" in proc.stdout
     for name in ("timeseries.csv", "timeseries.parquet", "timeseries.mat", "summary.json", "report.md",
                  "power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
                  "converter_currents.png", "hydrogen.png"):
