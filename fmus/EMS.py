@@ -4,7 +4,8 @@
 the FC power from the 25 s low-pass filtered load power and the battery SOC; the SOC supervision
 adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_file`` ("" for
 the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13;
-``ann_weights_file`` ("" for the shipped ``ann_ems.json``) the network's weights.
+``ann_weights_file`` ("" for the shipped ``ann_ems.json``, ``thesis`` for the shipped (80, 60, 30)
+network, or a weights file) the network's weights.
 """
 
 from fmu_support import ComponentSlave, forget_vanished_packages
@@ -13,7 +14,7 @@ from pythonfmu import DefaultExperiment, Integer, String
 forget_vanished_packages()  # before importing components: see fmu_support
 from components.ems.ann import load_network  # noqa: E402
 from components.ems.fuzzy import default_surface  # noqa: E402
-from components.ems.strategies import ANN_WEIGHTS_FILE, DATA_FILE, EmsParameters, EmsState, EnergyManager  # noqa: E402
+from components.ems.strategies import DATA_FILE, NAMED_NETWORKS, EmsParameters, EmsState, EnergyManager  # noqa: E402
 
 
 class EMS(ComponentSlave):
@@ -27,7 +28,8 @@ class EMS(ComponentSlave):
         self.register_parameter("fuzzy_rules_file", "", "Membership functions and rules of the "
                                                         "flc strategy ('' = shipped)", kind=String)
         self.register_parameter("ann_weights_file", "", "Weights of the ann strategy's network "
-                                                        "('' = shipped)", kind=String)
+                                                        "('' = shipped, 'thesis' = the shipped (80, 60, 30) "
+                                                        "network, or a file)", kind=String)
         for name, start, text in (
             ("p_load_w", 0.0, "Load power drawn from the bus (W)"),
             ("soc_bat", 0.7, "Battery state of charge (1)"),
@@ -55,7 +57,8 @@ class EMS(ComponentSlave):
         surface = default_surface(rules) if self.strategy == "flc" else None
         network = None
         if self.strategy == "ann":
-            network = load_network(self.ann_weights_file or self.data_dir / ANN_WEIGHTS_FILE)
+            name = self.ann_weights_file
+            network = load_network(self.data_dir / NAMED_NETWORKS[name] if name in NAMED_NETWORKS else name)
         self.model = EnergyManager(params, self.strategy, surface, network)
         self.check_inputs(0.0)
         initial = self.model.initial_state(self.p_load_w, self.soc_bat)

@@ -340,8 +340,11 @@ def _train_ann(args: argparse.Namespace) -> int:
     if not 0 < args.step <= 1.0:
         raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
     _writable_folder(args.out)
+    if args.soc_inits and not all(0.0 < s < 1.0 for s in args.soc_inits):
+        raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
     record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
-                       compare=not args.no_compare)
+                       compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
+                       held_out=args.held_out)
     print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
     return 0
 
@@ -533,6 +536,11 @@ def build_parser() -> argparse.ArgumentParser:
     ann = commands.add_parser("train-ann", help="train the ANN EMS from flc runs on the three cycles")
     ann.add_argument("--hidden", type=int, nargs="+", default=[10, 10], help="hidden layer sizes")
     ann.add_argument("--seed", type=int, default=0)
+    ann.add_argument("--soc-inits", type=float, nargs="+", default=None,
+                     help="initial battery SOCs of the training runs (default: the vehicle's), "
+                          "e.g. 0.62 0.70 0.78 0.86")
+    ann.add_argument("--held-out", choices=("udds", "ftp", "occ"), default=None,
+                     help="a cycle left out of the training data and reported apart")
     ann.add_argument("--step", type=float, default=DEFAULT_STEP_S)
     ann.add_argument("--stop-time", type=float, default=None)
     ann.add_argument("--no-compare", action="store_true", help="skip the ann-vs-flc runs")

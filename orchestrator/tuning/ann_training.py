@@ -1,8 +1,10 @@
 """``python -m orchestrator train-ann``: the ANN EMS trained from the fuzzy EMS (thesis Sec. 4.7.4).
 
-Training data: co-simulations of the vehicle with the ``flc`` strategy on the three cycles; each
-second gives one sample of the EMS's inputs (battery SOC, filtered load power) and the fuzzy
-controller's FC power at them. The network (:mod:`components.ems.ann`) is fitted by
+Training data: co-simulations of the vehicle with the ``flc`` strategy on the cycles, started from
+each of ``soc_inits`` (by default the default SOC alone; ``--soc-inits 0.62 0.70 0.78 0.86`` spans
+the SOC band 60-90 %); each second gives one sample of the EMS's inputs (battery SOC, filtered load
+power) and the fuzzy controller's FC power at them. ``held_out`` leaves one cycle out of the
+training data; the comparison then reports it apart. The network (:mod:`components.ems.ann`) is fitted by
 Levenberg-Marquardt with a 70/15/15 split; its weights go to ``OUT/ann_ems.json`` and the mean
 squared errors per split to ``OUT/training.json``. Then ``ann`` and ``flc`` run on the same cycles
 and ``OUT/ann_report.md`` compares them.
@@ -44,52 +46,72 @@ def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, 
 
 
 def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAULT_STEP_S, stop_time_s=None,
-              hidden=(10, 10), seed: int = 0, compare: bool = True, log=print) -> dict:
+              hidden=(10, 10), seed: int = 0, compare: bool = True, log=print,
+              soc_inits: tuple[float, ...] | None = None, held_out: str | None = None) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(fmu_dir)
     surface = default_surface()
     cycles = _cycles(log)
+    if held_out is not None and held_out not in [name for name, _ in cycles]:
+        raise ValueError(f"--held-out {held_out}: not one of the cycles found ({', '.join(n for n, _ in cycles)})")
     socs, loads = [], []
     for name, source in cycles:
-        frame = _run(source, "flc", fmu_dir, step_s, stop_time_s).frame
-        socs.append(frame["battery.soc"].to_numpy())
-        loads.append(frame["ems.p_load_filtered_w"].to_numpy())
-        log(f"  {name}: {len(frame)} samples")
+        if name == held_out:
+            continue
+        for soc_init in soc_inits or (None,):
+            overrides = {} if soc_init is None else {"battery.soc_init": float(soc_init)}
+            frame = _run(source, "flc", fmu_dir, step_s, stop_time_s, overrides).frame
+            socs.append(frame["battery.soc"].to_numpy())
+            loads.append(frame["ems.p_load_filtered_w"].to_numpy())
+            log(f"  {name}{'' if soc_init is None else f' from SOC {soc_init:g}'}: {len(frame)} samples")
     soc, load = np.concatenate(socs), np.concatenate(loads)
     target = np.array([surface(s, p) for s, p in zip(soc, load, strict=True)])
     network = train(soc, load, target, hidden=hidden, seed=seed)
-    network.record["cycles"] = [name for name, _ in cycles]
+    network.record["cycles"] = [name for name, _ in cycles if name != held_out]
+    network.record["held_out"] = held_out
+    network.record["soc_inits"] = list(soc_inits) if soc_inits else None
     weights = out_dir / "ann_ems.json"
     network.save(weights)
     (out_dir / "training.json").write_text(json.dumps(network.record, indent=2))
     log("  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
     if compare:
-        compare_strategies(cycles, weights, fmu_dir, step_s, stop_time_s, out_dir, network.record)
+        compare_strategies(cycles, {f"ann {tuple(hidden)}": weights, "ann (shipped)": None}, fmu_dir, step_s,
+                           stop_time_s, out_dir, network.record)
     return network.record
 
 
-def compare_strategies(cycles, weights: Path, fmu_dir: Path, step_s: float, stop_time_s, out_dir: Path,
-                       record: dict) -> pd.DataFrame:
+def compare_strategies(cycles, networks: dict[str, Path | None], fmu_dir: Path, step_s: float, stop_time_s,
+                       out_dir: Path, record: dict) -> pd.DataFrame:
+    """flc and each network (None: the shipped one) on every cycle, the held-out one marked."""
+    from orchestrator.results.claims import soc_corrected_hydrogen
+
     rows = []
     for name, source in cycles:
-        runs = {"flc": _run(source, "flc", fmu_dir, step_s, stop_time_s),
-                "ann": _run(source, "ann", fmu_dir, step_s, stop_time_s,
-                            {"ems.ann_weights_file": str(weights.resolve())})}
+        runs = {"flc": _run(source, "flc", fmu_dir, step_s, stop_time_s)}
+        for label, weights in networks.items():
+            overrides = {} if weights is None else {"ems.ann_weights_file": str(Path(weights).resolve())}
+            runs[label] = _run(source, "ann", fmu_dir, step_s, stop_time_s, overrides)
+        reference = runs["flc"].steps["ems.p_fc_ref_w"].to_numpy()
         for strategy, result in runs.items():
             steps = result.steps
             claims = evaluate_claims(steps)
             v_bus, soc = steps["ultracapacitor.v_bus_v"], 100 * steps["battery.soc"]
-            rows.append({"cycle": name, "strategy": strategy,
+            diff = steps["ems.p_fc_ref_w"].to_numpy() - reference
+            rows.append({"cycle": name, "held_out": name == record.get("held_out"), "strategy": strategy,
                          "v_bus_v": f"{v_bus.min():.2f} - {v_bus.max():.2f}",
                          "soc_bat_pct": f"{soc.min():.2f} - {soc.max():.2f}",
                          "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+                         "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
                          "p_fc_ref_max_w": float(steps["ems.p_fc_ref_w"].max()),
+                         "p_fc_ref_rms_difference_w": float(np.sqrt(np.mean(diff**2))),
                          "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})
-        diff = runs["ann"].steps["ems.p_fc_ref_w"].to_numpy() - runs["flc"].steps["ems.p_fc_ref_w"].to_numpy()
-        rows[-1]["p_fc_ref_rms_difference_w"] = float(np.sqrt(np.mean(diff**2)))
     table = pd.DataFrame(rows)
     (out_dir / "ann_report.md").write_text(
         "# ANN EMS against the fuzzy EMS it was trained from\n\n"
-        f"Network {record['hidden']} hidden tanh neurons, Levenberg-Marquardt; samples "
-        f"{record['samples']}; MSE (W^2) {record['mse_w2']}.\n\n" + table.to_markdown(index=False) + "\n")
+        f"Network {record['hidden']} hidden tanh neurons ({record.get('weights')} weights), {record['method']}; "
+        f"samples {record['samples']} from {', '.join(record.get('cycles', []))}"
+        f"{' (held out: ' + record['held_out'] + ')' if record.get('held_out') else ''}, SOC "
+        f"{100 * record['domain']['soc'][0]:.1f}-{100 * record['domain']['soc'][1]:.1f} %; MSE (W^2) "
+        f"{record['mse_w2']}. `p_fc_ref_rms_difference_w`: the FC power reference's RMS difference from flc's "
+        "on the same cycle.\n\n" + table.to_markdown(index=False) + "\n")
     return table

@@ -32,6 +32,10 @@ from components.parameters import (
 DATA_FILE = "ems.toml"
 ANN_WEIGHTS_FILE = "ann_ems.json"
 """The shipped network, trained from flc by ``python -m orchestrator train-ann``."""
+NAMED_NETWORKS = {"": ANN_WEIGHTS_FILE, "thesis": "ann_ems_thesis.json"}
+"""``ann_weights_file`` values that name a shipped network: the default small one, and the
+thesis-sized (80, 60, 30) network (Sec. 4.7.4) trained over the SOC band 60-90 %
+(docs/tuning.md)."""
 STRATEGIES = ("flc", "ann", "rule")
 
 
