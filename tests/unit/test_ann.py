@@ -55,3 +55,29 @@ def test_the_shipped_ann_ems_follows_the_fuzzy_ems_on_the_cycles_operating_point
     diff = [ann.network(s, p) - flc.surface(s, p) for s, p in zip(soc, load, strict=True)]
     assert np.sqrt(np.mean(np.square(diff))) < 150.0
     assert isinstance(ann.network, FeedForwardNetwork)
+
+
+def test_levenberg_marquardt_on_the_normal_equations_finds_a_known_minimum():
+    from components.ems.ann import levenberg_marquardt
+
+    # Rosenbrock as least squares: r = (10 (y - x^2), 1 - x), minimum at (1, 1)
+    def residual(p):
+        return np.array([10.0 * (p[1] - p[0] ** 2), 1.0 - p[0]])
+
+    def jacobian(p):
+        return np.array([[-20.0 * p[0], 10.0], [-1.0, 0.0]])
+
+    fit = levenberg_marquardt(residual, jacobian, np.array([-1.2, 1.0]), max_iterations=200)
+    assert fit["x"] == pytest.approx([1.0, 1.0], abs=1e-6) and fit["cost"] < 1e-12
+
+
+def test_a_large_network_is_fitted_on_the_normal_equations(monkeypatch):
+    import components.ems.ann as ann
+
+    monkeypatch.setattr(ann, "NORMAL_EQUATIONS_ABOVE", 10)  # a small network takes the large networks' path
+    rng = np.random.default_rng(1)
+    soc, load = rng.uniform(0.6, 0.9, 600), rng.uniform(-4000.0, 10000.0, 600)
+    target = 2000.0 + 0.4 * load * (1.2 - soc)
+    net = ann.train(soc, load, target, hidden=(6,), max_iterations=80)
+    assert net.record["method"].startswith("Levenberg-Marquardt on the normal equations")
+    assert np.sqrt(net.record["mse_w2"]["test"]) < 60.0  # W, on a 0-6 kW target
