@@ -73,18 +73,30 @@ def test_tune_command_refuses_a_corrupted_checkpoint(fmu_dir, tmp_path):
     assert proc.returncode == 1 and "corrupted" in proc.stderr
 
 
-def test_ann_strategy_runs_in_the_ems_fmu(fmu_dir):
+def _ems_power(fmu_dir, parameters, soc):
     with FmuInstance(fmu_dir / "EMS.fmu", "ems") as fmu:
-        fmu.initialize({"strategy": "ann"}, {"p_load_w": 1500.0, "soc_bat": 0.7, "v_fc_v": 45.0})
+        fmu.initialize(parameters, {"p_load_w": 1500.0, "soc_bat": soc, "v_fc_v": 45.0})
         for k in range(200):
             fmu.do_step(k * 0.1, 0.1)
-        ann = fmu.get("p_fc_ref_w")
-    with FmuInstance(fmu_dir / "EMS.fmu", "ems") as fmu:
-        fmu.initialize({"strategy": "flc"}, {"p_load_w": 1500.0, "soc_bat": 0.7, "v_fc_v": 45.0})
-        for k in range(200):
-            fmu.do_step(k * 0.1, 0.1)
-        flc = fmu.get("p_fc_ref_w")
-    assert ann == pytest.approx(flc, abs=150.0)
+        return fmu.get("p_fc_ref_w")
+
+
+@pytest.mark.parametrize("weights, tolerance_w", [("", 150.0), ("thesis", 250.0)])
+@pytest.mark.parametrize("soc", [0.62, 0.7, 0.86])
+def test_both_shipped_networks_run_in_the_ems_fmu_and_follow_flc(fmu_dir, weights, tolerance_w, soc):
+    """The small network and the thesis-sized (80, 60, 30) one (trained over SOC 60-90 %; its
+    largest difference from flc on the held-out OCC is 198-221 W, docs/tuning.md)."""
+    ann = _ems_power(fmu_dir, {"strategy": "ann", "ann_weights_file": weights}, soc)
+    assert ann == pytest.approx(_ems_power(fmu_dir, {"strategy": "flc"}, soc), abs=tolerance_w)
+
+
+def test_the_thesis_sized_network_is_what_its_record_says():
+    from components.ems.ann import load_network
+
+    net = load_network(Path(__file__).parents[2] / "src" / "components" / "data" / "ann_ems_thesis.json")
+    assert net.sizes == (2, 80, 60, 30, 1) and net.record["weights"] == 6961
+    assert net.record["method"].startswith("Levenberg-Marquardt") and net.record["held_out"] == "occ"
+    assert net.record["domain"]["soc"][0] < 0.61 and net.record["domain"]["soc"][1] > 0.85
 
 
 def test_an_interrupted_tuning_keeps_its_checkpoint_and_resumes(fmu_dir, tmp_path):
