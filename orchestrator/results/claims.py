@@ -122,14 +122,14 @@ def _bound(steps: pd.DataFrame, name: str, column: str, bound: float, side: str,
 
 def high_pass(t: np.ndarray, x: np.ndarray, tau_s: float) -> np.ndarray:
     """``x`` less its first-order low-pass (time constant ``tau_s``, started at ``x[0]``): the part
-    faster than 1/tau. The master's steps are uniform, so one filter coefficient serves."""
-    from scipy.signal import lfilter
-
-    if len(x) < 2:
-        return np.zeros_like(x)
-    k = -np.expm1(-float(np.median(np.diff(t))) / tau_s)
-    low, _ = lfilter([k], [1.0, k - 1.0], x[1:], zi=[(1.0 - k) * x[0]])
-    return x - np.concatenate([[x[0]], low])
+    faster than 1/tau, each step's coefficient from its own length. A plain loop: importing
+    scipy.signal for it would cost a second of every run."""
+    k = (-np.expm1(-np.diff(t) / tau_s)).tolist()
+    values = np.asarray(x, dtype=float).tolist()
+    low = [values[0]] if values else []
+    for value, gain in zip(values[1:], k, strict=True):
+        low.append(low[-1] + (value - low[-1]) * gain)
+    return np.asarray(values) - np.asarray(low)
 
 
 def fast_load_share(steps: pd.DataFrame, tau_s: float = FAST_LOAD_TAU_S) -> float:
