@@ -22,9 +22,8 @@ from orchestrator.masters.master import (
 )
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.report import (
-    FIGURE_COLUMNS,
+    FigureDrawer,
     report_markdown,
-    start_figures,
     table_values,
     thesis_values,
     write_summary,
@@ -219,15 +218,19 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
     check_parameters(system, config.fmu_dir)
     check_disk_space(Path(out_dir), options)
     folder = OutputFolder(out_dir, replace)
+    drawer = None
     try:
         options = dataclasses.replace(options, record_dir=folder.path)
-        return _run_into(config, system, options, folder.path, progress, stop_requested)
+        drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
+        return _run_into(config, system, options, folder.path, progress, stop_requested, drawer)
     finally:
+        if drawer is not None:
+            drawer.cancel()
         folder.commit()
 
 
 def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,
-              progress, stop_requested) -> dict:
+              progress, stop_requested, drawer: FigureDrawer) -> dict:
     step_s, stop_time_s = options.step_s, options.stop_time_s
     started = time.perf_counter()
     error = None
@@ -252,7 +255,7 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
         raise RunFailed(error, interrupted)
     steps = result.steps
     rec = result.recorder
-    draw = start_figures(rec.frame(FIGURE_COLUMNS), out_dir) if len(steps) > 1 else None  # in parallel with the writing
+    draw = drawer.draw() if len(steps) > 1 else None  # in parallel with the writing
     try:
         result.recorder.write(out_dir)
     except BaseException:

@@ -251,34 +251,73 @@ def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
     return paths
 
 
-def start_figures(frame: pd.DataFrame, out_dir: Path):
-    """Draw the figures in a forked child process while this one writes the other outputs.
+class FigureDrawer:
+    """The figures drawn by a child forked before the run: it imports matplotlib (half a second)
+    while the run steps on the other core, then waits; :meth:`draw` has it read the run's
+    ``timeseries.parquet`` and draw while this process writes the other outputs, :meth:`cancel`
+    lets it go without drawing. If this process dies, the child reads end-of-file and leaves.
+    Where ``fork`` is not available the figures are drawn here, in :meth:`draw`."""
 
-    Returns a function that waits for the child and gives the figures' paths (or raises if drawing
-    failed). Where ``fork`` is not available the figures are drawn here, before returning."""
-    if not hasattr(os, "fork"):
-        paths = figures(frame, out_dir)
-        return lambda: paths
-    sys.stdout.flush()
-    sys.stderr.flush()
-    pid = os.fork()
-    if pid == 0:  # the child draws and leaves at once, running nothing of the parent's at exit
-        code = 1
-        try:
-            figures(frame, out_dir)
-            code = 0
-        except BaseException:
-            traceback.print_exc()
-        finally:
-            os._exit(code)
+    def __init__(self, out_dir: Path):
+        self.out_dir = Path(out_dir)
+        self.pid = None
+        if not hasattr(os, "fork"):
+            return
+        read_end, write_end = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the child leaves at once when done, running nothing of the parent's at exit
+            os.close(write_end)
+            code = 1
+            try:
+                import matplotlib
 
-    def wait() -> list[Path]:
+                matplotlib.use("Agg")
+                import matplotlib.pyplot  # noqa: F401  (the import is the point)
+
+                with os.fdopen(read_end, "rb") as command:
+                    if command.read(4) == b"draw":
+                        figures(pd.read_parquet(self.out_dir / "timeseries.parquet",
+                                                columns=["time", *FIGURE_COLUMNS]), self.out_dir)
+                code = 0
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                os._exit(code)
+        os.close(read_end)
+        self.pid, self._command = pid, os.fdopen(write_end, "wb")
+
+    def draw(self):
+        """Start drawing from the output folder's ``timeseries.parquet``; returns a function that
+        waits and gives the figures' paths (or raises if drawing failed)."""
+        if self.pid is None:
+            paths = figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=["time", *FIGURE_COLUMNS]),
+                            self.out_dir)
+            return lambda: paths
+        self._command.write(b"draw")
+        self._command.close()
+
+        def wait() -> list[Path]:
+            status = self._reap()
+            if status != 0:
+                raise RuntimeError(f"drawing the figures into {self.out_dir} failed (exit status {status})")
+            return [self.out_dir / name for name in FIGURE_NAMES]
+
+        return wait
+
+    def cancel(self) -> None:
+        """No figures: the child leaves (a no-op once it has drawn)."""
+        if self.pid is not None and not self._command.closed:
+            self._command.close()
+        self._reap()
+
+    def _reap(self) -> int:
+        if self.pid is None:
+            return 0
+        pid, self.pid = self.pid, None
         _, status = os.waitpid(pid, 0)
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise RuntimeError(f"drawing the figures into {out_dir} failed (exit status {status})")
-        return [out_dir / name for name in FIGURE_NAMES]
-
-    return wait
+        return os.waitstatus_to_exitcode(status)
 
 
 def write_summary(out_dir: Path, summary: dict) -> Path:
