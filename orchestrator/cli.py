@@ -340,11 +340,13 @@ def _train_ann(args: argparse.Namespace) -> int:
     if not 0 < args.step <= 1.0:
         raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
     _writable_folder(args.out)
+    if args.max_iterations < 1:
+        raise ValueError(f"--max-iterations {args.max_iterations}: at least 1")
     if args.soc_inits and not all(0.0 < s < 1.0 for s in args.soc_inits):
         raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
     record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
                        compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
-                       held_out=args.held_out)
+                       held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial)
     print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
     return 0
 
@@ -539,6 +541,9 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument("--soc-inits", type=float, nargs="+", default=None,
                      help="initial battery SOCs of the training runs (default: the vehicle's), "
                           "e.g. 0.62 0.70 0.78 0.86")
+    ann.add_argument("--max-iterations", type=int, default=60,
+                     help="Levenberg-Marquardt iterations for networks above 1,000 weights (default 60)")
+    ann.add_argument("--initial", type=Path, default=None, help="continue from this network's weights (same sizes)")
     ann.add_argument("--held-out", choices=("udds", "ftp", "occ"), default=None,
                      help="a cycle left out of the training data and reported apart")
     ann.add_argument("--step", type=float, default=DEFAULT_STEP_S)

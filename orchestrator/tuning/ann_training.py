@@ -47,7 +47,8 @@ def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, 
 
 def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAULT_STEP_S, stop_time_s=None,
               hidden=(10, 10), seed: int = 0, compare: bool = True, log=print,
-              soc_inits: tuple[float, ...] | None = None, held_out: str | None = None) -> dict:
+              soc_inits: tuple[float, ...] | None = None, held_out: str | None = None,
+              max_iterations: int = 60, initial: Path | None = None) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(fmu_dir)
     surface = default_surface()
@@ -66,7 +67,12 @@ def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAUL
             log(f"  {name}{'' if soc_init is None else f' from SOC {soc_init:g}'}: {len(frame)} samples")
     soc, load = np.concatenate(socs), np.concatenate(loads)
     target = np.array([surface(s, p) for s, p in zip(soc, load, strict=True)])
-    network = train(soc, load, target, hidden=hidden, seed=seed)
+    from components.ems.ann import load_network
+
+    start = load_network(initial) if initial is not None else None
+    network = train(soc, load, target, hidden=hidden, seed=seed, max_iterations=max_iterations, initial=start)
+    if start is not None:
+        network.record["continued_from"] = {"file": str(initial), "record": start.record}
     network.record["cycles"] = [name for name, _ in cycles if name != held_out]
     network.record["held_out"] = held_out
     network.record["soc_inits"] = list(soc_inits) if soc_inits else None

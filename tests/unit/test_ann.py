@@ -81,3 +81,15 @@ def test_a_large_network_is_fitted_on_the_normal_equations(monkeypatch):
     net = ann.train(soc, load, target, hidden=(6,), max_iterations=80)
     assert net.record["method"].startswith("Levenberg-Marquardt on the normal equations")
     assert np.sqrt(net.record["mse_w2"]["test"]) < 60.0  # W, on a 0-6 kW target
+
+
+def test_a_fit_continues_from_a_network_and_does_not_get_worse(monkeypatch, fitted):
+    import components.ems.ann as ann
+
+    net, soc, load = fitted
+    target = smooth(soc, load)
+    monkeypatch.setattr(ann, "NORMAL_EQUATIONS_ABOVE", 10)
+    again = ann.train(soc, load, target, hidden=(8,), seed=1, max_iterations=3, initial=net)
+    assert again.record["mse_w2"]["train"] <= net.record["mse_w2"]["train"] * (1 + 1e-9)
+    with pytest.raises(ann.ParameterError, match="cannot start a fit"):
+        ann.train(soc, load, target, hidden=(9,), initial=net)

@@ -209,11 +209,13 @@ def split_indices(n: int, seed: int, fractions=(0.7, 0.15, 0.15)) -> tuple[np.nd
 
 
 def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tuple[int, ...] = (10, 10),
-          seed: int = 0, max_evaluations: int = 2000, max_iterations: int = 60) -> FeedForwardNetwork:
+          seed: int = 0, max_evaluations: int = 2000, max_iterations: int = 60,
+          initial: FeedForwardNetwork | None = None) -> FeedForwardNetwork:
     """Fit a network to (soc, load) -> FC power by Levenberg-Marquardt; MSE (W^2) per split in
     ``record``. Up to :data:`NORMAL_EQUATIONS_ABOVE` weights by MINPACK (at most
     ``max_evaluations`` evaluations), above by :func:`levenberg_marquardt` (at most
-    ``max_iterations`` Jacobians)."""
+    ``max_iterations`` Jacobians). ``initial``: continue from that network's weights (same
+    sizes) instead of a seeded random start."""
     from scipy.optimize import least_squares
 
     soc, load_w, target_w = (np.asarray(v, float) for v in (soc, load_w, target_w))
@@ -228,6 +230,11 @@ def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tup
     rng = np.random.default_rng(seed)
     theta0 = np.concatenate([np.concatenate([rng.normal(0, 1 / math.sqrt(a), a * b), np.zeros(b)])
                              for a, b in zip(sizes[:-1], sizes[1:], strict=True)])
+    if initial is not None:
+        if tuple(initial.sizes) != sizes:
+            raise ParameterError("initial", f"a network of sizes {tuple(initial.sizes)} cannot start a fit of {sizes}")
+        theta0 = np.concatenate([np.concatenate([np.asarray(w).ravel(), np.asarray(b)])
+                                 for w, b in zip(initial.weights, initial.biases, strict=True)])
     x_train, y_train = x[train_idx], y[train_idx]
     residual = lambda th: _forward(th, sizes, x_train) - y_train  # noqa: E731
     jacobian = lambda th: _jacobian(th, sizes, x_train)  # noqa: E731
