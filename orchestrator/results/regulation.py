@@ -15,7 +15,9 @@ time, against the 300 V reference:
 - ``h2_used_g``, ``h2_soc_corrected_g`` (:func:`orchestrator.results.claims.soc_corrected_hydrogen`),
   ``final_soc_pct``, ``soc_swing_pp``;
 - ``bat_at_limit_s``: time the battery controller's output sits on its saturation (the current
-  reference at the controller's limits, or at the EMS's charge and discharge limits).
+  reference at the controller's limits, or at the EMS's charge and discharge limits), and
+  ``ise_at_limit_share``: the share of the bus ISE that accumulates meanwhile (what no shape of
+  battery controller can change).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ RIPPLE_WINDOW_S = 5.0
 AT_LIMIT_A = 0.05
 """A current reference within 50 mA of a limit counts as saturated."""
 COLUMNS = ("ise_v2s", "iae_vs", "max_deviation_v", "outside_1pct_s", "outside_2pct_s", "recovery_s", "ripple_v",
-           "h2_used_g", "h2_soc_corrected_g", "final_soc_pct", "soc_swing_pp", "bat_at_limit_s")
+           "h2_used_g", "h2_soc_corrected_g", "final_soc_pct", "soc_swing_pp", "bat_at_limit_s", "ise_at_limit_share")
 
 
 def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: int = LOAD_STEPS) -> list[float]:
@@ -87,6 +89,7 @@ def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | 
         "final_soc_pct": float(soc[-1]),
         "soc_swing_pp": float(soc.max() - soc.min()),
         "bat_at_limit_s": float("nan"),
+        "ise_at_limit_share": float("nan"),
     }
     if "converters.i_bat_ref_a" in steps and bat_limits_a is not None:
         ref = steps["converters.i_bat_ref_a"].to_numpy()[1:]
@@ -96,4 +99,6 @@ def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | 
             at |= ref >= steps["ems.i_bat_max_a"].to_numpy()[1:] - AT_LIMIT_A
             at |= ref <= -steps["ems.i_bat_chg_max_a"].to_numpy()[1:] + AT_LIMIT_A
         metrics["bat_at_limit_s"] = float(np.sum(dt[at]))
+        squared = e1**2 * dt
+        metrics["ise_at_limit_share"] = float(np.sum(squared[at]) / np.sum(squared)) if np.sum(squared) > 0 else 0.0
     return metrics

@@ -127,7 +127,6 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
     options = PsoOptions(particles=config.particles, iterations=config.iterations)
     client = None if config.workers == 0 and not config.scheduler else connect(config.workers, config.scheduler)
     where = "serially" if client is None else f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
-    started = time.perf_counter()
     tuned: dict[str, list[dict]] = {}
     try:
         for controller in config.controllers:
@@ -153,13 +152,14 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
                     if hasattr(evaluate, "close"):
                         evaluate.close()
                 pd.DataFrame(result.history).to_csv(folder / "history.csv", index=False)
+                wall = _swarm_wall_time(folder / "swarm.json", result.evaluations, time.perf_counter() - t0)
                 tuned[controller].append({
                     "seed": seed, "fitness": result.best_fitness, "parameters": space.preset(result.best_position),
                     "history": [h["best_fitness"] for h in result.history],
-                    "evaluations": config.particles * len(result.history),
-                    "wall_time_s": time.perf_counter() - t0})
+                    "evaluations": config.particles * len(result.history), "wall_time_s": wall})
                 log(f"  best fitness {result.best_fitness:.6g} after {result.evaluations} co-simulations")
-        tuning_wall = time.perf_counter() - started
+        walls = [r["wall_time_s"] for runs in tuned.values() for r in runs]
+        tuning_wall = math.nan if any(math.isnan(w) for w in walls) else sum(walls)
         presets = {c: min(runs, key=lambda r: r["fitness"]) for c, runs in tuned.items()}
         write_presets(out_dir / "presets.toml", presets, tuned, config)
         log(f"judging on {', '.join(cycles)} {where}")
@@ -230,6 +230,17 @@ def write_presets(path: Path, presets: dict[str, dict], tuned: dict[str, list[di
         for name, value in best["parameters"].items():
             lines += [f"[{controller}.parameters.{name}]", f"value = {value!r}", ""]
     path.write_text("\n".join(lines))
+
+
+def _swarm_wall_time(path: Path, evaluations_now: int, wall_now: float) -> float:
+    """A swarm's tuning time, kept beside its checkpoint: a resumed study adds to what the earlier
+    runs spent (NaN when an earlier run did not record it)."""
+    before = json.loads(path.read_text())["wall_time_s"] if path.is_file() else (0.0 if evaluations_now else math.nan)
+    if evaluations_now == 0:
+        return before
+    total = wall_now + (before if before == before else 0.0)
+    path.write_text(json.dumps({"wall_time_s": total}))
+    return total
 
 
 # -- the verdict and the report ----------------------------------------------------------------
@@ -327,7 +338,8 @@ def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, ve
     cfg = info["config"]
     lines = ["# Controller study", "",
              f"Made by `python -m orchestrator controller-study` ({info['where']}): {info['co_simulations']} "
-             f"co-simulations, tuning {info['tuning_wall_s']:.0f} s, judging {info['judging_wall_s']:.0f} s.",
+             f"co-simulations, tuning {info['tuning_wall_s']:.0f} s (the swarms' own time, resumed runs "
+             f"included), judging {info['judging_wall_s']:.0f} s.",
              f"Each controller tuned by PSO ({cfg['particles']} particles x {cfg['iterations']} iterations, seeds "
              f"{', '.join(map(str, cfg['seeds']))}) on {cfg['tune_cycle']} "
              f"({cfg['tune_stop_time_s'] or 'the whole cycle'}), objective bus ISE + overshoot, "
@@ -352,6 +364,15 @@ def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, ve
                      f"{'holds' if v['ordering_holds'] else 'does not hold'} on the seeds' mean"
                      f"{', and for every seed' if v['ordering_holds_for_every_seed'] else ''}. Mean ISE (V² s): "
                      f"{means}. Ratios: {pairs}.")
+    tuned_rows = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()] if len(controllers) \
+        else controllers
+    if len(tuned_rows) and "ise_at_limit_share" in tuned_rows:
+        share, at = tuned_rows["ise_at_limit_share"], tuned_rows["bat_at_limit_s"] / tuned_rows["simulated_s"]
+        lines += ["", f"What a battery controller can act on: in the tuned runs its output sat on a limit "
+                      f"{100 * at.min():.0f}-{100 * at.max():.0f} % of the time, and {100 * share.min():.1f}-"
+                      f"{100 * share.max():.1f} % of the bus ISE accumulated then, when no shape of controller "
+                      "can ask for more than the limit it is held at. The differences between the controllers "
+                      "come from the rest."]
     lines += ["", "## EMS strategies (the default controller's tuned preset)", "",
               _table(ems, ["cycle", "ems", "controller"]), ""]
     for cycle, group in ems.groupby("cycle", sort=False) if len(ems) else []:
