@@ -81,13 +81,13 @@ def _ems_power(fmu_dir, parameters, soc):
         return fmu.get("p_fc_ref_w")
 
 
-@pytest.mark.parametrize("weights, tolerance_w", [("", 150.0), ("thesis", 250.0)])
+@pytest.mark.parametrize("weights", ["", "thesis"])
 @pytest.mark.parametrize("soc", [0.62, 0.7, 0.86])
-def test_both_shipped_networks_run_in_the_ems_fmu_and_follow_flc(fmu_dir, weights, tolerance_w, soc):
-    """The small network and the thesis-sized (80, 60, 30) one (trained over SOC 60-90 %; its
-    largest difference from flc on the held-out OCC is 198-221 W, docs/tuning.md)."""
+def test_both_shipped_networks_run_in_the_ems_fmu_and_follow_flc(fmu_dir, weights, soc):
+    """The small network and the thesis-sized (80, 60, 30) one, trained over SOC 60-90 %
+    (docs/tuning.md: their largest differences from flc on the cycles are 60-142 W)."""
     ann = _ems_power(fmu_dir, {"strategy": "ann", "ann_weights_file": weights}, soc)
-    assert ann == pytest.approx(_ems_power(fmu_dir, {"strategy": "flc"}, soc), abs=tolerance_w)
+    assert ann == pytest.approx(_ems_power(fmu_dir, {"strategy": "flc"}, soc), abs=150.0)
 
 
 def test_the_thesis_sized_network_is_what_its_record_says():
