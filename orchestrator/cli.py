@@ -224,25 +224,54 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="replace an existing non-empty output folder (whole, once the run ends)")
 
 
-def _tune(args: argparse.Namespace) -> int:
-    from components.drive_cycle import load_cycle
-    from orchestrator.tuning.distributed import ClusterError
-    from orchestrator.tuning.pso import PsoError
-    from orchestrator.tuning.tune import TuneConfig, run_tuning
+def _swarm_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
+    """The checks ``tune`` and ``controller-study`` share: workers, swarm size, step, stop times."""
+    return [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
+            (args.particles < 1, f"--particles {args.particles}: at least 1"),
+            (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
+            (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s")] + [
+        (t is not None and not 0 < t < float("inf"), f"{flag} {t}: a positive number of seconds")
+        for flag, t in stop_times.items()]
 
-    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
-                (args.particles < 1, f"--particles {args.particles}: at least 1"),
-                (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
-                (args.stop_time is not None and not 0 < args.stop_time < float("inf"),
-                 f"--stop-time {args.stop_time}: a positive number of seconds"),
-                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s"),
-                (args.out.exists() and not args.out.is_dir(), f"--out {args.out} is a file, not a folder"),
-                (args.resume and not (args.out / "checkpoint.json").is_file(),
-                 f"--resume: no checkpoint {args.out / 'checkpoint.json'} to resume from")]
+
+def _first_problem(problems: list[tuple[bool, str]]) -> int:
+    """1 after printing the first problem that applies, else 0."""
     for wrong, message in problems:
         if wrong:
             print(f"error: {message}", file=sys.stderr)
             return 1
+    return 0
+
+
+def _stoppable_swarms(work):
+    """Run ``work(stop_requested)`` under SIGINT/SIGTERM handling: (its result, None), or (None,
+    the exit status) after naming a cluster, swarm or interrupt problem."""
+    from orchestrator.interrupts import StopRequest
+    from orchestrator.tuning.distributed import ClusterError
+    from orchestrator.tuning.pso import PsoError
+    from orchestrator.tuning.tune import TuningInterrupted
+
+    with StopRequest() as stop:
+        try:
+            return work(stop), None
+        except (ClusterError, PsoError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return None, 1
+        except TuningInterrupted as exc:
+            print(f"stopped by {stop.name}: {exc}", file=sys.stderr)
+            return None, stop.exit_code
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from components.drive_cycle import load_cycle
+    from orchestrator.tuning.tune import TuneConfig, run_tuning
+
+    problems = _swarm_problems(args, {"--stop-time": args.stop_time}) + [
+        (args.out.exists() and not args.out.is_dir(), f"--out {args.out} is a file, not a folder"),
+        (args.resume and not (args.out / "checkpoint.json").is_file(),
+         f"--resume: no checkpoint {args.out / 'checkpoint.json'} to resume from")]
+    if _first_problem(problems):
+        return 1
     load_cycle(args.cycle)  # an unknown cycle is named before any worker starts
     _writable_folder(args.out)
     config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
@@ -250,57 +279,30 @@ def _tune(args: argparse.Namespace) -> int:
                         stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
                         scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
                         fmu_dir=args.fmu_dir)
-    from orchestrator.interrupts import StopRequest
-    from orchestrator.tuning.tune import TuningInterrupted
-
-    with StopRequest() as stop:
-        try:
-            result = run_tuning(config, args.out, stop_requested=stop)
-        except (ClusterError, PsoError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-        except TuningInterrupted as exc:
-            print(f"stopped by {stop.name}: {exc}", file=sys.stderr)
-            return stop.exit_code
+    result, code = _stoppable_swarms(lambda stop: run_tuning(config, args.out, stop_requested=stop))
+    if result is None:
+        return code
     print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
           f"preset: {Path(args.out) / 'preset.toml'}")
     return 0
 
 
 def _controller_study(args: argparse.Namespace) -> int:
-    from orchestrator.interrupts import StopRequest
     from orchestrator.tuning.controller_study import StudyConfig, run_study
-    from orchestrator.tuning.distributed import ClusterError
-    from orchestrator.tuning.pso import PsoError
-    from orchestrator.tuning.tune import TuningInterrupted
 
-    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
-                (args.particles < 1, f"--particles {args.particles}: at least 1"),
-                (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
-                (not args.seeds, "--seeds: at least one seed"),
-                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s")]
-    problems += [(t is not None and not 0 < t < float("inf"), f"{flag} {t}: a positive number of seconds")
-                 for flag, t in (("--tune-stop-time", args.tune_stop_time),
-                                 ("--judge-stop-time", args.judge_stop_time))]
-    for wrong, message in problems:
-        if wrong:
-            print(f"error: {message}", file=sys.stderr)
-            return 1
+    problems = _swarm_problems(args, {"--tune-stop-time": args.tune_stop_time,
+                                      "--judge-stop-time": args.judge_stop_time})
+    if _first_problem(problems + [(not args.seeds, "--seeds: at least one seed")]):
+        return 1
     _writable_folder(args.out)
     config = StudyConfig(controllers=tuple(args.controllers), seeds=tuple(args.seeds), tune_cycle=args.tune_cycle,
                          cycles=tuple(args.cycles), ems=tuple(args.ems), particles=args.particles,
                          iterations=args.iterations, step_s=args.step, tune_stop_time_s=args.tune_stop_time,
                          judge_stop_time_s=args.judge_stop_time, workers=args.workers, scheduler=args.scheduler,
                          resume=args.resume, fmu_dir=args.fmu_dir)
-    with StopRequest() as stop:
-        try:
-            study = run_study(config, args.out, stop_requested=stop)
-        except (ClusterError, PsoError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-        except TuningInterrupted as exc:
-            print(f"stopped by {stop.name}: {exc}", file=sys.stderr)
-            return stop.exit_code
+    study, code = _stoppable_swarms(lambda stop: run_study(config, args.out, stop_requested=stop))
+    if study is None:
+        return code
     for cycle, v in study["verdict"].items():
         print(f"{cycle}: RWNN-PI > WNN-PI > PI {'holds' if v['ordering_holds'] else 'does not hold'} "
               f"(mean bus ISE {', '.join(f'{c} {m:.5g}' for c, m in v['mean_ise_v2s'].items())} V² s)")

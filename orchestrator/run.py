@@ -174,7 +174,8 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
 DISK_BYTES_PER_RECORDED_BYTE = 3.0
 """The output files of a run take at most this many times its raw records: the Parquet copies
 about once, the CSV text about twice less what the MATLAB file's compression saves (measured on a
-24-hour run: docs/robustness.md)."""
+24-hour run: 664 MB of files for 432,000 steps, 1,540 bytes a step against the 2,400 reserved;
+docs/cosimulation.md)."""
 
 
 def check_disk_space(out_dir: Path, options: MasterOptions) -> None:
@@ -265,10 +266,11 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
-    duration = rec.frame(["drive_cycle.cycle_duration_s"]) if "drive_cycle.cycle_duration_s" in rec.interval_columns \
-        else None
-    summary["cycle_duration_s"] = float(duration.iloc[-1, 1]) if duration is not None and len(duration) else None
-    summary["limits"] = limits_hit(rec.frame([c for c in rec.interval_columns if c.endswith(".limit_active")]))
+    wanted = [c for c in rec.interval_columns if c.endswith(".limit_active") or c == "drive_cycle.cycle_duration_s"]
+    interval = rec.frame(wanted)  # one read of the interval records for the limits and the cycle's length
+    summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
+                                   if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
+    summary["limits"] = limits_hit(interval.drop(columns=["drive_cycle.cycle_duration_s"], errors="ignore"))
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
         if config.reference:

@@ -45,9 +45,9 @@ signals, all outputs at the output interval); a longer run is refused before it 
 streamed to a folder (:attr:`MasterOptions.record_dir`) are bounded by its free space instead."""
 RESERVE_STEPS = 100
 """The Python loop makes room in the record buffers for this many steps at a time."""
-ESTIMATED_BYTES_PER_STEP = 8 * 80
-"""The vehicle records about 25 signals every step and 50 at the output interval: 80 values a step
-is an upper estimate for the check before the FMUs are loaded."""
+ESTIMATED_BYTES_PER_STEP = 8 * 100
+"""The vehicle records 40 signals every step (the claims' and the first-law audit's) and 58 at the
+output interval: 100 values a step is an upper estimate for the check before the FMUs are loaded."""
 EMS_PERIOD_S = 0.1
 """The EMS's own step in the vehicle description (``orchestrator/data/vehicle.toml``)."""
 DEFAULT_STEP_S = 0.2

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from orchestrator.results.energy_audit import AUDIT_SIGNALS
+from orchestrator.results.energy_audit import AUDIT_SIGNALS, per_step_energy
 
 MONITORED = AUDIT_SIGNALS + (
     "converters.i_fc_ref_a", "converters.i_bat_ref_a", "ems.i_fc_max_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a",
@@ -205,7 +205,7 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
 
 def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
     """Energy of a per-step power with each value held over the step that ends at its time."""
-    return float(np.sum(power_w[1:] * np.diff(time_s)))
+    return float(np.sum(per_step_energy(time_s, power_w)))
 
 
 def energy_audit(steps: pd.DataFrame) -> dict:

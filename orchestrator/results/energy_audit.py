@@ -58,7 +58,7 @@ AUDIT_SIGNALS = ("fuel_cell.e_oc_v", "fuel_cell.v_act_v", "fuel_cell.v_ohm_v", "
 """Outputs the audit needs besides the claims' signals (recorded at every step)."""
 
 
-def _per_step(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+def per_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
     """Energy of each step (the power at a step's end held over it)."""
     return np.asarray(power_w, dtype=float)[1:] * np.diff(t)
 
@@ -88,29 +88,36 @@ def _balance(name: str, source: np.ndarray, terms: dict[str, np.ndarray], throug
     return out
 
 
-def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dict]:
-    """One balance per component (see the module text); ``n_cells`` defaults to the stack's datasheet."""
+def fuel_cell_balance(steps: pd.DataFrame, n_cells: int | None = None) -> dict:
+    """The stack's balance (see the module text); ``n_cells`` defaults to the stack's datasheet."""
     if n_cells is None:
         from components.fuel_cell import FuelCellDatasheet
 
         n_cells = FuelCellDatasheet.default().n_cells
     t = steps["time"].to_numpy()
+    i_fc = steps["converters.i_fc_a"].to_numpy()
+    stack_lhv_v = n_cells * E_LHV_PER_CELL_V
+    u_h2 = steps["fuel_cell.u_h2"].to_numpy()
+    u_h2 = np.where(u_h2 > 0, u_h2, 1.0)
+    supplied = np.diff(steps["fuel_cell.h2_used_g"].to_numpy()) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    heat_v = stack_lhv_v - steps["fuel_cell.e_oc_v"] + steps["fuel_cell.v_act_v"] + steps["fuel_cell.v_ohm_v"]
+    return _balance("fuel cell", supplied, {
+        "electric_j": per_step_energy(t, steps["fuel_cell.v_fc_v"].to_numpy() * i_fc),
+        "heat_j": per_step_energy(t, heat_v.to_numpy() * i_fc),
+        "unreacted_j": per_step_energy(t, stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0))}, supplied)
+
+
+def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dict]:
+    """One balance per component (see the module text); ``n_cells`` defaults to the stack's datasheet."""
+    t = steps["time"].to_numpy()
     col = {c: steps[c].to_numpy() for c in steps.columns}
 
     def e(power):
-        return _per_step(t, power)
+        return per_step_energy(t, power)
 
     v_bus = col["ultracapacitor.v_bus_v"]
-    i_fc, v_fc = col["converters.i_fc_a"], col["fuel_cell.v_fc_v"]
-    stack_lhv_v = n_cells * E_LHV_PER_CELL_V
-    u_h2 = np.where(col["fuel_cell.u_h2"] > 0, col["fuel_cell.u_h2"], 1.0)
-    supplied = np.diff(col["fuel_cell.h2_used_g"]) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    electric = e(v_fc * i_fc)
-    fc = _balance("fuel cell", supplied, {
-        "electric_j": electric,
-        "heat_j": e((stack_lhv_v - col["fuel_cell.e_oc_v"] + col["fuel_cell.v_act_v"] + col["fuel_cell.v_ohm_v"])
-                    * i_fc),
-        "unreacted_j": e(stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0))}, supplied)
+    fc = fuel_cell_balance(steps, n_cells)
+    electric = e(col["fuel_cell.v_fc_v"] * col["converters.i_fc_a"])
 
     i_bat, v_bat = col["converters.i_bat_a"], col["battery.v_bat_v"]
     terminal_bat = e(v_bat * i_bat)

@@ -102,10 +102,6 @@ class Recorder:
             writer.close()
         self._finished = True
 
-    @property
-    def total_rows(self) -> int:
-        return self.row0 + self.rows
-
     # -- reading ------------------------------------------------------------------------------
     def steps(self, columns: list[str] | None = None) -> pd.DataFrame:
         """Every recorded communication step (connected and monitored outputs, or ``columns``)."""

@@ -34,10 +34,6 @@ RECOVERY_HOLD_S = 2.0
 RIPPLE_WINDOW_S = 5.0
 AT_LIMIT_A = 0.05
 """A current reference within 50 mA of a limit counts as saturated."""
-COLUMNS = ("ise_v2s", "iae_vs", "max_deviation_v", "outside_1pct_s", "outside_2pct_s", "recovery_s", "ripple_v",
-           "h2_used_g", "h2_soc_corrected_g", "final_soc_pct", "soc_swing_pp", "bat_at_limit_s", "ise_at_limit_share")
-
-
 def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: int = LOAD_STEPS) -> list[float]:
     """Recovery after each of the ``n`` largest one-step rises of the load (see the module text)."""
     band = RECOVERY_BAND * V_REF

@@ -76,13 +76,12 @@ def table_values(steps: pd.DataFrame) -> dict[str, float | list[float]]:
 
 
 def _lhv_efficiency_pct(steps: pd.DataFrame) -> float:
-    """The stack's electric energy over the LHV of the hydrogen supplied, over the run."""
-    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+    """The stack's electric energy over the LHV of the hydrogen supplied, over the run (the fuel
+    cell's first-law balance)."""
+    from orchestrator.results.energy_audit import fuel_cell_balance
 
-    t = steps["time"].to_numpy()
-    electric = float(np.sum((steps["fuel_cell.v_fc_v"] * steps["converters.i_fc_a"]).to_numpy()[1:] * np.diff(t)))
-    h2 = float(steps["fuel_cell.h2_used_g"].iloc[-1] - steps["fuel_cell.h2_used_g"].iloc[0])
-    return 100 * electric / (h2 / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL) if h2 > 0 else math.nan
+    fc = fuel_cell_balance(steps)
+    return 100 * fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else math.nan
 
 
 def _driving_mean_w(steps: pd.DataFrame) -> float:
@@ -90,23 +89,6 @@ def _driving_mean_w(steps: pd.DataFrame) -> float:
     p = steps["drive_cycle.p_load_w"]
     drawing = p > 0
     return float(p[drawing].mean()) if drawing.any() else 0.0
-
-
-def supplied_lpm(i_a: float) -> float:
-    """H2 the stack's regulator supplies at ``i_a`` at nominal utilisation (l/min, stack conditions)."""
-    from components.fuel_cell import FuelCell
-
-    model = FuelCell()
-    return model.constants.fuel_flow_per_a_lpm * model.datasheet.x_h2 * i_a
-
-
-def stoichiometric_lpm(i_a: float) -> float:
-    """Stoichiometric H2 consumption of the stack at ``i_a``, normal l/min."""
-    from components.constants import FARADAY_C_PER_MOL, NORMAL_MOLAR_VOLUME_L_PER_MOL
-    from components.fuel_cell import ELECTRONS_PER_H2, FuelCellDatasheet
-
-    n_cells = FuelCellDatasheet.default().n_cells
-    return n_cells * i_a / (ELECTRONS_PER_H2 * FARADAY_C_PER_MOL) * NORMAL_MOLAR_VOLUME_L_PER_MOL * 60.0
 
 
 def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
@@ -126,14 +108,17 @@ def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
                  + (f"The thesis' {eff:g} % is not an LHV stack efficiency (no PEM stack reaches it; its own "
                     "datasheet gives 50 % at the nominal point) and the thesis does not define it." if eff else ""))
     if thesis and thesis.get("h2_flow_max_lpm") and thesis.get("i_fc_max_a"):
+        from components.fuel_cell import FuelCell
+
+        stack = FuelCell()
         i_th, q_th = float(thesis["i_fc_max_a"]), float(thesis["h2_flow_max_lpm"])
-        stoich = stoichiometric_lpm(i_th)
+        stoich, supplied = stack.stoichiometric_lpm(i_th), stack.supplied_lpm(i_th)
         lines.append(f"- **H2 flow**: `h2_flow_lpm` is the hydrogen the regulator supplies at nominal utilisation, "
                      "in litres at the stack's temperature and fuel pressure; `h2_stoich_lpm` the stoichiometric "
                      "consumption N·i/(2F) in normal litres (0 °C, 101.325 kPa). At the thesis' own peak current "
                      f"({i_th:g} A) the stoichiometric flow is {stoich:.2f} l/min and the supplied flow "
-                     f"{supplied_lpm(i_th):.2f} l/min, against its {q_th:g} l/min ({100 * (q_th / stoich - 1):+.2f} % "
-                     f"and {100 * (q_th / supplied_lpm(i_th) - 1):+.2f} %). This run: supplied max "
+                     f"{supplied:.2f} l/min, against its {q_th:g} l/min ({100 * (q_th / stoich - 1):+.2f} % "
+                     f"and {100 * (q_th / supplied - 1):+.2f} %). This run: supplied max "
                      f"{v['h2_flow_max_lpm']:.2f}, stoichiometric max {v['h2_stoich_max_lpm']:.2f} l/min.")
     lines.append(f"- **Load power**: mean over the run {v['p_load_mean_w'] / 1e3:.2f} kW (braking counted negative), "
                  f"of the traction power alone {v['p_traction_mean_w'] / 1e3:.2f} kW, over the steps that draw power "
@@ -278,8 +263,7 @@ class FigureDrawer:
 
                 with os.fdopen(read_end, "rb") as command:
                     if command.read(4) == b"draw":
-                        figures(pd.read_parquet(self.out_dir / "timeseries.parquet",
-                                                columns=["time", *FIGURE_COLUMNS]), self.out_dir)
+                        self._draw()
                 code = 0
             except BaseException:
                 traceback.print_exc()
@@ -288,12 +272,15 @@ class FigureDrawer:
         os.close(read_end)
         self.pid, self._command = pid, os.fdopen(write_end, "wb")
 
+    def _draw(self) -> list[Path]:
+        columns = ["time", *FIGURE_COLUMNS]
+        return figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=columns), self.out_dir)
+
     def draw(self):
         """Start drawing from the output folder's ``timeseries.parquet``; returns a function that
         waits and gives the figures' paths (or raises if drawing failed)."""
         if self.pid is None:
-            paths = figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=["time", *FIGURE_COLUMNS]),
-                            self.out_dir)
+            paths = self._draw()
             return lambda: paths
         self._command.write(b"draw")
         self._command.close()

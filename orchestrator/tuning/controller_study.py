@@ -30,6 +30,7 @@ import pandas as pd
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.results.claims import hydrogen_claim
 from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, minimize
@@ -235,10 +236,13 @@ def write_presets(path: Path, presets: dict[str, dict], tuned: dict[str, list[di
 def _swarm_wall_time(path: Path, evaluations_now: int, wall_now: float) -> float:
     """A swarm's tuning time, kept beside its checkpoint: a resumed study adds to what the earlier
     runs spent (NaN when an earlier run did not record it)."""
-    before = json.loads(path.read_text())["wall_time_s"] if path.is_file() else (0.0 if evaluations_now else math.nan)
+    if path.is_file():
+        before = json.loads(path.read_text())["wall_time_s"]
+    else:
+        before = 0.0 if evaluations_now else math.nan  # finished by a run that kept no time
     if evaluations_now == 0:
         return before
-    total = wall_now + (before if before == before else 0.0)
+    total = wall_now + before
     path.write_text(json.dumps({"wall_time_s": total}))
     return total
 
@@ -378,9 +382,11 @@ def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, ve
     for cycle, group in ems.groupby("cycle", sort=False) if len(ems) else []:
         by = {r["ems"]: r for _, r in group.iterrows()}
         if "flc" in by and "rule" in by and by["flc"].get("error") is None:
+            claim = hydrogen_claim(by["flc"], by["rule"], cycle)
             a, b = by["flc"]["h2_soc_corrected_g"], by["rule"]["h2_soc_corrected_g"]
             lines.append(f"- {cycle.upper()}: flc {a:.2f} g against rule {b:.2f} g at equal final SOC "
-                         f"({100 * (a / b - 1):+.1f} %): flc uses {'less' if a < b else '**more**'} hydrogen.")
+                         f"({100 * (claim.value - 1):+.1f} %): flc uses {'less' if claim.holds else '**more**'} "
+                         "hydrogen.")
     lines.append("")
     lines += [f"![{name}]({name})" for name in figures]
     return "\n".join(lines) + "\n"

@@ -263,6 +263,15 @@ class FuelCell:
                                 / (LPM_PER_M3_PER_S * GAS_CONSTANT_J_PER_MOL_K * c.temperature_k)
                                 * H2_MOLAR_MASS_G_PER_MOL)
 
+    def stoichiometric_lpm(self, i_fc_a: float) -> float:
+        """Stoichiometric H2 consumption N*i/(2F) at ``i_fc_a``, normal l/min (0 degC, 101.325 kPa)."""
+        return self._h2_stoich_mol_per_a_s * i_fc_a * NORMAL_MOLAR_VOLUME_L_PER_MOL * 60.0
+
+    def supplied_lpm(self, i_fc_a: float) -> float:
+        """Pure H2 the regulator supplies at ``i_fc_a`` at nominal utilisation, settled (l/min at the
+        stack's temperature and fuel pressure)."""
+        return self.datasheet.x_h2 * self.constants.fuel_flow_per_a_lpm * i_fc_a
+
     def activation_target_v(self, i_fc_a: float, i0_a: float | None = None) -> float:
         """Steady activation drop N*A*ln(i/i0), zero below i0."""
         i0 = self.constants.i0_a if i0_a is None else i0_a
@@ -340,6 +349,6 @@ class FuelCell:
                                fuel_flow_lpm=state.fuel_flow_lpm, air_flow_lpm=state.air_flow_lpm,
                                u_h2=u_h2, u_o2=u_o2, efficiency=efficiency, e_oc_v=e_oc,
                                v_act_v=state.v_act_v, v_ohm_v=c.r_ohm * i,
-                               h2_stoich_lpm=self._h2_stoich_mol_per_a_s * i * NORMAL_MOLAR_VOLUME_L_PER_MOL * 60.0,
+                               h2_stoich_lpm=self.stoichiometric_lpm(i),
                                h2_consumed_g=state.h2_consumed_g,
                                limit_active=i > self.datasheet.i_max_a)
