@@ -344,6 +344,13 @@ def _train_ann(args: argparse.Namespace) -> int:
     _writable_folder(args.out)
     if args.max_iterations < 1:
         raise ValueError(f"--max-iterations {args.max_iterations}: at least 1")
+    if args.initial is not None:  # named before the training runs, not after them
+        from components.ems.ann import load_network
+
+        sizes = load_network(args.initial).sizes
+        if tuple(sizes) != (2, *args.hidden, 1):
+            raise ValueError(f"--initial {args.initial}: a network of hidden sizes {list(sizes[1:-1])}, not the "
+                             f"--hidden {' '.join(map(str, args.hidden))} to be trained")
     if args.soc_inits and not all(0.0 < s < 1.0 for s in args.soc_inits):
         raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
     record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
