@@ -1,11 +1,16 @@
 """Battery.fmu: 4 x Valence U1-12XP Li-ion pack (Tremblay-Dessaint model, Table IV-3).
 
-Input ``i_bat_a`` is the pack current, positive when discharging. The datasheet current limits
-are parameters; ``within_limits`` reports whether the present current respects them, and a
-violation is logged once per episode (the converter, not the pack, limits the current).
+Input ``i_bat_a`` is the pack current, positive when discharging, when a converter sits between
+the pack and the bus (the vehicle's topology). With the pack directly on the bus (the topology of
+thesis Fig. II-5) it closes the bus node instead, as the ultracapacitor does in the vehicle: the
+node currents ``i_load_a``, ``i_fc_bus_a`` and ``i_uc_bus_a`` are connected and the pack carries
+``i_bat_a + i_load_a - i_fc_bus_a - i_uc_bus_a``; its terminal voltage then is the bus voltage and
+follows those inputs within a step (recomputed when read). ``modules_in_series`` sizes the string.
+The datasheet current limits are parameters; ``within_limits`` reports whether the present current
+respects them, and a violation is logged once per episode.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
+from fmu_support import NodeSlave, forget_vanished_packages
 from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
@@ -13,15 +18,22 @@ forget_vanished_packages()  # before importing components: see fmu_support
 from components.battery import DATA_FILE, BatteryDatasheet  # noqa: E402
 from components.battery import Battery as BatteryModel  # noqa: E402
 
+NODE_INPUTS = ("i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a")
+DIRECT_FEEDTHROUGH = {name: NODE_INPUTS for name in ("v_bat_v", "p_bat_w", "p_ohmic_w")}
+"""The terminal voltage and power follow the current within a step through the resistance."""
 
-class Battery(ComponentSlave):
-    description = "Li-ion battery pack, MathWorks Battery block (Tremblay-Dessaint), 48 V 40 Ah"
+
+class Battery(NodeSlave):
+    description = "Li-ion battery pack, MathWorks Battery block (Tremblay-Dessaint), U1-12XP modules (4: 48 V 40 Ah)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = self.register_datasheet(BatteryDatasheet, DATA_FILE)
-        self.register_input("i_bat_a", 0.0, "Pack current (A, positive when discharging)")
+        self.register_input("i_bat_a", 0.0, "Pack current from a converter (A, positive when discharging)")
+        self.register_input("i_load_a", 0.0, "On the bus: current drawn from the bus by the load (A)")
+        self.register_input("i_fc_bus_a", 0.0, "On the bus: current into the bus from the FC converter (A)")
+        self.register_input("i_uc_bus_a", 0.0, "On the bus: current into the bus from the UC converter (A)")
         self.model = BatteryModel(defaults)
         self.register_state("state", self.model.initial_state())
         self._violating = False
@@ -40,25 +52,33 @@ class Battery(ComponentSlave):
                                              "bound and the current is not stored", kind=Boolean)
         self.publish(self.model.outputs(self.state, 0.0))
 
+    def _pack_current(self) -> float:
+        return self.i_bat_a + self.i_load_a - self.i_fc_bus_a - self.i_uc_bus_a
+
+    def refresh_outputs(self) -> None:
+        self.publish(self.model.outputs(self.state, self._pack_current()))
+
     def exit_initialization_mode(self):
         self.model = BatteryModel(self.datasheet_values(BatteryDatasheet))
         self.check_inputs(0.0)
         initial = self.model.initial_state()
         self.state.it_ah = initial.it_ah
-        self.state.i_filtered_a = self.i_bat_a
+        self.state.i_filtered_a = self._pack_current()
         self.state.peak_time_s = 0.0
-        self.publish(self.model.outputs(self.state, self.i_bat_a))
+        self._refresh()
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self.model.step(self.state, self.i_bat_a, step_size)
-        out = self.model.outputs(self.state, self.i_bat_a)
+        current = self._pack_current()
+        self.model.step(self.state, current, step_size)
+        out = self.model.outputs(self.state, current)
         self.publish(out)
+        self._stale = False
         if not out.within_limits and not self._violating:
-            self.log(f"{self.instance_name}: current {self.i_bat_a:.6g} A at t = "
+            self.log(f"{self.instance_name}: current {current:.6g} A at t = "
                      f"{current_time + step_size:.6g} s exceeds the pack's limits", Fmi2Status.warning)
         self._violating = not out.within_limits
         self.warn_while("charge limit", out.limit_active, lambda: (
-            f"the pack is {'full' if out.soc >= 0.5 else 'empty'} and current {self.i_bat_a:.6g} A still flows: it is "
+            f"the pack is {'full' if out.soc >= 0.5 else 'empty'} and current {current:.6g} A still flows: it is "
             "not stored"), current_time)
         return True

@@ -3,9 +3,11 @@
 ``strategy`` (``flc``; ``ann``, the network trained from ``flc``; ``rule``, a thermostat) sets
 the FC power from the 25 s low-pass filtered load power and the battery SOC; the SOC supervision
 adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_file`` ("" for
-the shipped ``ems_fuzzy.toml``) holds the membership functions and the rules of Table IV-13;
+the shipped design ``ems_fuzzy.toml``, ``calibrated`` for the sets calibrated to the thesis's
+operating points, or a file) holds the membership functions and the rules of Table IV-13;
 ``ann_weights_file`` ("" for the shipped ``ann_ems.json``, ``thesis`` for the shipped (80, 60, 30)
-network, or a weights file) the network's weights.
+network, ``calibrated`` for the network trained from the calibrated sets, or a weights file) the
+network's weights.
 """
 
 from fmu_support import ComponentSlave, forget_vanished_packages
@@ -14,7 +16,15 @@ from pythonfmu import DefaultExperiment, Integer, String
 forget_vanished_packages()  # before importing components: see fmu_support
 from components.ems.ann import load_network  # noqa: E402
 from components.ems.fuzzy import default_surface  # noqa: E402
-from components.ems.strategies import DATA_FILE, NAMED_NETWORKS, EmsParameters, EmsState, EnergyManager  # noqa: E402
+from components.ems.strategies import (  # noqa: E402
+    DATA_FILE,
+    NAMED_NETWORKS,
+    NAMED_RULES,
+    EmsParameters,
+    EmsState,
+    EnergyManager,
+    shipped_file,
+)
 
 
 class EMS(ComponentSlave):
@@ -26,10 +36,12 @@ class EMS(ComponentSlave):
         self.register_datasheet(EmsParameters, DATA_FILE)
         self.register_parameter("strategy", "flc", "FC power strategy: flc, ann or rule", kind=String)
         self.register_parameter("fuzzy_rules_file", "", "Membership functions and rules of the "
-                                                        "flc strategy ('' = shipped)", kind=String)
+                                                        "flc strategy ('' = shipped design, 'calibrated' = "
+                                                        "calibrated to the thesis, or a file)", kind=String)
         self.register_parameter("ann_weights_file", "", "Weights of the ann strategy's network "
                                                         "('' = shipped, 'thesis' = the shipped (80, 60, 30) "
-                                                        "network, or a file)", kind=String)
+                                                        "network, 'calibrated' = trained from the calibrated "
+                                                        "sets, or a file)", kind=String)
         for name, start, text in (
             ("p_load_w", 0.0, "Load power drawn from the bus (W)"),
             ("soc_bat", 0.7, "Battery state of charge (1)"),
@@ -53,12 +65,11 @@ class EMS(ComponentSlave):
 
     def exit_initialization_mode(self):
         params = self.datasheet_values(EmsParameters)
-        rules = self.fuzzy_rules_file or self.data_dir / "ems_fuzzy.toml"
+        rules = shipped_file(self.fuzzy_rules_file, NAMED_RULES, self.data_dir)
         surface = default_surface(rules) if self.strategy == "flc" else None
         network = None
         if self.strategy == "ann":
-            name = self.ann_weights_file
-            network = load_network(self.data_dir / NAMED_NETWORKS[name] if name in NAMED_NETWORKS else name)
+            network = load_network(shipped_file(self.ann_weights_file, NAMED_NETWORKS, self.data_dir))
         self.model = EnergyManager(params, self.strategy, surface, network)
         self.check_inputs(0.0)
         initial = self.model.initial_state(self.p_load_w, self.soc_bat)

@@ -6,7 +6,7 @@ the current inputs at once (direct feedthrough through the ESR): they are recomp
 inputs are set, so a master can iterate the bus node within a step without stepping the FMU.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
+from fmu_support import NodeSlave, forget_vanished_packages
 from pythonfmu import Boolean, DefaultExperiment
 
 forget_vanished_packages()  # before importing components: see fmu_support
@@ -19,7 +19,7 @@ DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a")
 the ESR."""
 
 
-class Ultracapacitor(ComponentSlave):
+class Ultracapacitor(NodeSlave):
     description = "Ultracapacitor module on the DC bus, MathWorks Supercapacitor block (Stern), 10 F"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
 
@@ -45,30 +45,13 @@ class Ultracapacitor(ComponentSlave):
             self.register_output(name, text)
         self.register_output("limit_active", "Empty and discharged, or at the surge voltage and charged: the charge "
                                              "stays at its bound and the current is not stored", kind=Boolean)
-        self._stale = False
         self._refresh()
 
     def _node_current(self) -> float:
         return self.model.node_current(self.i_load_a, self.i_fc_bus_a, self.i_bat_bus_a)
 
-    def _refresh(self) -> None:
+    def refresh_outputs(self) -> None:
         self.publish(self.model.outputs(self.state, self._node_current()))
-        self._stale = False
-
-    def set_real(self, vrs, values):
-        """New currents: the outputs follow them, recomputed when next read (or stepped)."""
-        super().set_real(vrs, values)
-        self._stale = True
-
-    def get_real(self, vrs):
-        if self._stale:
-            self._refresh()
-        return super().get_real(vrs)
-
-    def _get_fmu_state(self):
-        if self._stale:
-            self._refresh()
-        return super()._get_fmu_state()
 
     def exit_initialization_mode(self):
         self.model = UltracapacitorModel(self.datasheet_values(UltracapacitorDatasheet))

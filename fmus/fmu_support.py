@@ -221,3 +221,33 @@ class ComponentSlave(Fmi2Slave):
                 super().set_real([vr], [value])
             else:
                 setattr(self, name, value)
+
+
+class NodeSlave(ComponentSlave):
+    """A component whose outputs follow its current inputs within a step (direct feedthrough
+    through a resistance): set inputs mark them stale, and they are recomputed by
+    :meth:`refresh_outputs` when next read, stepped or saved. A master can then iterate the bus
+    node within a step without stepping the FMU."""
+
+    _stale = False
+
+    def refresh_outputs(self) -> None:
+        raise NotImplementedError
+
+    def _refresh(self) -> None:
+        self.refresh_outputs()
+        self._stale = False
+
+    def set_real(self, vrs, values):
+        super().set_real(vrs, values)
+        self._stale = True
+
+    def get_real(self, vrs):
+        if self._stale:
+            self._refresh()
+        return super().get_real(vrs)
+
+    def _get_fmu_state(self):
+        if self._stale:
+            self._refresh()
+        return super()._get_fmu_state()

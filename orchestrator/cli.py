@@ -9,6 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
+from orchestrator.system import TOPOLOGIES
 
 
 def _standalone(args: argparse.Namespace) -> int:
@@ -224,6 +225,13 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="replace an existing non-empty output folder (whole, once the run ends)")
 
 
+def _add_dask_options(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="local Dask workers (default: one per core; 0: serial, no Dask)")
+    where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+
+
 def _swarm_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
     """The checks ``tune`` and ``controller-study`` share: workers, swarm size, step, stop times."""
     return [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
@@ -318,6 +326,43 @@ def _controller_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate_flc(args: argparse.Namespace) -> int:
+    from orchestrator.tuning.flc_calibration import (
+        CALIBRATED_FILE,
+        CalibrationConfig,
+        compare_installed,
+        run_calibration,
+    )
+
+    if args.compare_only:
+        _writable_folder(args.out)
+        compare_installed(CalibrationConfig(step_s=args.step, fmu_dir=args.fmu_dir), args.out)
+        print(f"report: {args.out / 'calibration.md'}")
+        return 0
+    problems = _swarm_problems(args, {"--stop-time": args.stop_time}) + [
+        (args.resume and not (args.out / "pso" / "checkpoint.json").is_file(),
+         f"--resume: no checkpoint {args.out / 'pso' / 'checkpoint.json'} to resume from")]
+    if _first_problem(problems):
+        return 1
+    _writable_folder(args.out)
+    config = CalibrationConfig(particles=args.particles, iterations=args.iterations, seed=args.seed,
+                               step_s=args.step, stop_time_s=args.stop_time, workers=args.workers,
+                               scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
+                               fmu_dir=args.fmu_dir)
+    info, code = _stoppable_swarms(lambda stop: run_calibration(config, args.out, stop_requested=stop))
+    if info is None:
+        return code
+    if args.install:
+        import shutil
+
+        target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / CALIBRATED_FILE
+        shutil.copyfile(args.out / CALIBRATED_FILE, target)
+        print(f"installed the calibrated sets as {target} (rebuild the FMUs to ship them)")
+    print(f"objective {info['objective']:.4g}; sets: {args.out / CALIBRATED_FILE}"
+          + ("" if args.no_compare else f"; report: {args.out / 'calibration.md'}"))
+    return 0
+
+
 def _writable_folder(out: Path) -> None:
     """Create ``out`` (so that a folder that cannot be written is named before any work starts)."""
     if out.exists() and not out.is_dir():
@@ -355,7 +400,8 @@ def _train_ann(args: argparse.Namespace) -> int:
         raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
     record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
                        compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
-                       held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial)
+                       held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial,
+                       fuzzy_rules=args.fuzzy_rules)
     print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
     return 0
 
@@ -375,7 +421,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ValueError(f"--out {args.out}: cannot write there ({exc.strerror})") from None
     cycle, found = cycle_parameter(args.cycle)
-    system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set))
+    system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set), topology=args.topology)
     ensure_built(args.fmu_dir)
     stop = args.stop_time if args.stop_time is not None else found.duration_s
     path = write_ssp(system, args.fmu_dir, args.out, args.step, stop)
@@ -506,10 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="simulated time of each evaluation (default: the full cycle)")
     tune.add_argument("--cycle", default="udds")
     tune.add_argument("--step", type=float, default=DEFAULT_STEP_S)
-    where = tune.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="local Dask workers (default: one per core; 0: serial, no Dask)")
-    where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    _add_dask_options(tune)
     tune.add_argument("--seed", type=int, default=0)
     tune.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
     tune.add_argument("--no-compare", action="store_true",
@@ -533,10 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(default: the whole cycle)")
     study.add_argument("--judge-stop-time", type=float, default=None, help="simulated time of each judged run "
                        "(default: each whole cycle)")
-    where = study.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="local Dask workers (default: one per core; 0: serial, no Dask)")
-    where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    _add_dask_options(study)
     study.add_argument("--resume", action="store_true", help="continue the swarms from their checkpoints in OUT/pso")
     study.add_argument("--install", action="store_true", help="make the presets the package's tuned presets "
                        "(src/components/data/battery_control_tuned.toml)")
@@ -555,6 +595,8 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument("--initial", type=Path, default=None, help="continue from this network's weights (same sizes)")
     ann.add_argument("--held-out", choices=("udds", "ftp", "occ"), default=None,
                      help="a cycle left out of the training data and reported apart")
+    ann.add_argument("--fuzzy-rules", default="", help="the flc the network learns: '' (the shipped design), "
+                     "'calibrated' or a rules file")
     ann.add_argument("--step", type=float, default=DEFAULT_STEP_S)
     ann.add_argument("--stop-time", type=float, default=None)
     ann.add_argument("--no-compare", action="store_true", help="skip the ann-vs-flc runs")
@@ -562,9 +604,31 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument("--out", type=Path, required=True)
     ann.set_defaults(func=_train_ann)
 
+    calibrate = commands.add_parser("calibrate-flc", help="fit the fuzzy EMS's sets to the thesis's operating "
+                                    "points by PSO on Dask, and compare them with the design on every cycle")
+    calibrate.add_argument("--particles", type=int, default=20)
+    calibrate.add_argument("--iterations", type=int, default=20)
+    calibrate.add_argument("--seed", type=int, default=0)
+    calibrate.add_argument("--step", type=float, default=DEFAULT_STEP_S)
+    calibrate.add_argument("--stop-time", type=float, default=None, help="simulated time of each calibration run "
+                           "(default: the whole cycle)")
+    _add_dask_options(calibrate)
+    calibrate.add_argument("--resume", action="store_true", help="continue from OUT/pso/checkpoint.json")
+    calibrate.add_argument("--no-compare", action="store_true", help="skip the comparison runs on the cycles")
+    calibrate.add_argument("--compare-only", action="store_true", help="no calibration: compare the shipped design "
+                           "and calibrated sets, each with the ANN trained from it, on the cycles")
+    calibrate.add_argument("--install", action="store_true", help="make the sets the package's calibrated preset "
+                           "(src/components/data/ems_fuzzy_calibrated.toml)")
+    calibrate.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    calibrate.add_argument("--out", type=Path, required=True)
+    calibrate.set_defaults(func=_calibrate_flc)
+
     export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
                                                     "values, step) as an SSP 1.0 file")
     export.add_argument("--cycle", default="udds", help="udds, ftp, occ or a cycle file (default udds)")
+    export.add_argument("--topology", default="uc_on_bus", choices=TOPOLOGIES,
+                        help="uc_on_bus (the vehicle, Fig. II-6), battery_on_bus (Fig. II-5) or "
+                             "fully_active (Fig. II-4)")
     export.add_argument("--ems", default="flc", choices=EMS_STRATEGIES)
     export.add_argument("--battery-control", default="wnn_pi", choices=BATTERY_CONTROLS)
     export.add_argument("--step", type=float, default=DEFAULT_STEP_S,

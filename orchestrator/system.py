@@ -48,6 +48,12 @@ class SystemDescription:
     """destination ``instance.variable`` -> source ``instance.variable``."""
     algebraic_loop: list[str] = field(default_factory=list)
     description: str = ""
+    topology: dict[str, Any] = field(default_factory=dict)
+    """Which storage element closes the bus node and which sources sit behind converters
+    (``figure``, ``label``, ``bus_element``, ``converters``); informative."""
+    signals: dict[str, Any] = field(default_factory=dict)
+    """Where this topology's quantities are, by role (``bus_voltage``, ``battery_power``,
+    ``uc_current``, ``uc_power``, ``converter_losses``): the topology comparison reads them."""
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -91,15 +97,24 @@ def _from_dict(raw: dict) -> SystemDescription:
     system = SystemDescription(name=raw.get("name", "system"), components=components,
                                connections=dict(raw.get("connections", {})),
                                algebraic_loop=list(raw.get("algebraic_loop", [])),
-                               description=raw.get("description", ""))
+                               description=raw.get("description", ""), topology=dict(raw.get("topology", {})),
+                               signals=dict(raw.get("signals", {})))
     system.validate()
     return system
 
 
-def load_system(path: str | Path | None = None) -> SystemDescription:
-    """A system description from a TOML file (default: the vehicle)."""
+TOPOLOGIES = {"uc_on_bus": "vehicle.toml", "battery_on_bus": "topologies/battery_on_bus.toml",
+              "fully_active": "topologies/fully_active.toml"}
+"""The thesis's three topologies (Sec. 4.4.4): its selected one (Fig. II-6), the vehicle; the battery
+on the bus (Fig. II-5); every source behind a converter (Fig. II-4)."""
+
+
+def load_system(path: str | Path | None = None, topology: str = "uc_on_bus") -> SystemDescription:
+    """A system description from a TOML file, or the shipped description of ``topology``."""
     if path is None:
-        text = resources.files("orchestrator.data").joinpath("vehicle.toml").read_text()
+        if topology not in TOPOLOGIES:
+            raise SystemDescriptionError(f"unknown topology '{topology}'; valid: {', '.join(TOPOLOGIES)}")
+        text = resources.files("orchestrator.data").joinpath(TOPOLOGIES[topology]).read_text()
     else:
         text = Path(path).read_text(encoding="utf-8")
     return _from_dict(tomllib.loads(text))
@@ -120,14 +135,16 @@ def tuned_parameters(battery_control: str) -> dict[str, float]:
 
 
 def vehicle_system(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi",
-                   overrides: dict[str, Any] | None = None, tuned: bool = True) -> SystemDescription:
-    """The vehicle with the run's selectors set; ``overrides`` maps ``instance.parameter`` to a value.
+                   overrides: dict[str, Any] | None = None, tuned: bool = True,
+                   topology: str = "uc_on_bus") -> SystemDescription:
+    """The vehicle (in ``topology``, default the selected one) with the run's selectors set;
+    ``overrides`` maps ``instance.parameter`` to a value.
 
     The battery controller runs with its tuned preset (the controller study's, shipped as
     ``components/data/battery_control_tuned.toml``), its values set as the converters' parameters
     so that an override of one of them is simply that parameter's value; with ``tuned=False`` it
     runs with the FMU's own defaults (the untuned design), as the tuner starts from."""
-    system = load_system()
+    system = load_system(topology=topology)
     system.set_parameter("drive_cycle", "cycle", str(cycle))
     system.set_parameter("ems", "strategy", ems)
     system.set_parameter("converters", "battery_control", battery_control)

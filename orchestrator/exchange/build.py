@@ -42,7 +42,8 @@ def _stage_resources(staging: Path) -> list[Path]:
     components = staging / "components"
     shutil.copytree(COMPONENTS_SOURCE, components,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz"))
-    write_surface_cache(components / "data" / "ems_fuzzy.toml")  # the EMS then starts without tabulating
+    for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
+        write_surface_cache(rules)  # the EMS then starts without tabulating
     cycles = staging / "cycles"
     shutil.copytree(CYCLES_SOURCE, cycles)
     support = staging / "fmu_support.py"

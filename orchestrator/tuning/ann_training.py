@@ -48,10 +48,17 @@ def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, 
 def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAULT_STEP_S, stop_time_s=None,
               hidden=(10, 10), seed: int = 0, compare: bool = True, log=print,
               soc_inits: tuple[float, ...] | None = None, held_out: str | None = None,
-              max_iterations: int = 60, initial: Path | None = None) -> dict:
+              max_iterations: int = 60, initial: Path | None = None, fuzzy_rules: str = "") -> dict:
+    """``fuzzy_rules``: the flc the network learns ('' the shipped design, ``calibrated``, or a
+    rules file); its runs give the data and its surface the targets."""
+    from components.ems.strategies import NAMED_RULES, shipped_file
+
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(fmu_dir)
-    surface = default_surface()
+    rules_file = shipped_file(fuzzy_rules, NAMED_RULES)
+    surface = default_surface(rules_file)  # a missing or malformed file is named before any run
+    rules_value = fuzzy_rules if fuzzy_rules in NAMED_RULES else str(Path(fuzzy_rules).resolve())
+    flc_overrides = {"ems.fuzzy_rules_file": rules_value}
     cycles = _cycles(log)
     if held_out is not None and held_out not in [name for name, _ in cycles]:
         raise ValueError(f"--held-out {held_out}: not one of the cycles found ({', '.join(n for n, _ in cycles)})")
@@ -60,7 +67,9 @@ def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAUL
         if name == held_out:
             continue
         for soc_init in soc_inits or (None,):
-            overrides = {} if soc_init is None else {"battery.soc_init": float(soc_init)}
+            overrides = dict(flc_overrides)
+            if soc_init is not None:
+                overrides["battery.soc_init"] = float(soc_init)
             frame = _run(source, "flc", fmu_dir, step_s, stop_time_s, overrides).frame
             socs.append(frame["battery.soc"].to_numpy())
             loads.append(frame["ems.p_load_filtered_w"].to_numpy())
@@ -76,24 +85,27 @@ def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAUL
     network.record["cycles"] = [name for name, _ in cycles if name != held_out]
     network.record["held_out"] = held_out
     network.record["soc_inits"] = list(soc_inits) if soc_inits else None
+    network.record["fuzzy_rules"] = fuzzy_rules or "ems_fuzzy.toml"
     weights = out_dir / "ann_ems.json"
     network.save(weights)
     (out_dir / "training.json").write_text(json.dumps(network.record, indent=2))
     log("  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
     if compare:
-        compare_strategies(cycles, {f"ann {tuple(hidden)}": weights, "ann (shipped)": None}, fmu_dir, step_s,
-                           stop_time_s, out_dir, network.record)
+        shipped = {"ann (shipped)": None} if not fuzzy_rules else {}  # the shipped network learnt the design
+        compare_strategies(cycles, {f"ann {tuple(hidden)}": weights, **shipped}, fmu_dir, step_s,
+                           stop_time_s, out_dir, network.record, flc_overrides)
     return network.record
 
 
 def compare_strategies(cycles, networks: dict[str, Path | None], fmu_dir: Path, step_s: float, stop_time_s,
-                       out_dir: Path, record: dict) -> pd.DataFrame:
-    """flc and each network (None: the shipped one) on every cycle, the held-out one marked."""
+                       out_dir: Path, record: dict, flc_overrides: dict | None = None) -> pd.DataFrame:
+    """flc (with ``flc_overrides``: its rules) and each network (None: the shipped one) on every
+    cycle, the held-out one marked."""
     from orchestrator.results.claims import soc_corrected_hydrogen
 
     rows = []
     for name, source in cycles:
-        runs = {"flc": _run(source, "flc", fmu_dir, step_s, stop_time_s)}
+        runs = {"flc": _run(source, "flc", fmu_dir, step_s, stop_time_s, flc_overrides)}
         for label, weights in networks.items():
             overrides = {} if weights is None else {"ems.ann_weights_file": str(Path(weights).resolve())}
             runs[label] = _run(source, "ann", fmu_dir, step_s, stop_time_s, overrides)

@@ -31,7 +31,7 @@ import pandas as pd
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import hydrogen_claim
-from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
+from orchestrator.tuning.distributed import close_client, connect, dask_evaluator, serial_evaluator
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, minimize
 from orchestrator.tuning.spaces import SPACES
@@ -184,10 +184,7 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
         judge_wall = time.perf_counter() - t0
     finally:
         if client is not None:
-            cluster = client.cluster
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
     rows = {"controllers": [], "ems": []}
     traces = {}
     for job, outcome in zip(jobs, outcomes, strict=True):

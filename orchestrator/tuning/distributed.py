@@ -25,8 +25,8 @@ class SerialEvaluator:
     """Candidates one after another in a child process (``spawn``: it starts clean), replaced when
     a candidate crashes it. Call :meth:`close` at the end."""
 
-    def __init__(self, setup: FitnessSetup, space: Space):
-        self.setup, self.space = setup, space
+    def __init__(self, setup: FitnessSetup, space: Space, evaluate=evaluate_candidate):
+        self.setup, self.space, self.evaluate = setup, space, evaluate
         self._pool = None
         self.crashes = 0
 
@@ -44,7 +44,7 @@ class SerialEvaluator:
         values = []
         for p in positions:
             try:
-                values.append(self._executor().submit(evaluate_candidate, self.setup, self.space.preset(p)).result())
+                values.append(self._executor().submit(self.evaluate, self.setup, self.space.preset(p)).result())
             except BrokenProcessPool:
                 self.crashes += 1
                 self._pool = None
@@ -57,8 +57,9 @@ class SerialEvaluator:
             self._pool = None
 
 
-def serial_evaluator(setup: FitnessSetup, space: Space) -> SerialEvaluator:
-    return SerialEvaluator(setup, space)
+def serial_evaluator(setup, space: Space, evaluate=evaluate_candidate) -> SerialEvaluator:
+    """``evaluate(setup, parameters) -> fitness``: a picklable function (default: the tuner's)."""
+    return SerialEvaluator(setup, space, evaluate)
 
 
 def connect(workers: int | None = None, scheduler: str | None = None, timeout_s: float = 10.0):
@@ -76,9 +77,25 @@ def connect(workers: int | None = None, scheduler: str | None = None, timeout_s:
     return Client(cluster)
 
 
-def dask_evaluator(client, setup: FitnessSetup, space: Space) -> Callable[[np.ndarray], list[float]]:
+def close_client(client) -> None:
+    """Close a client and the local cluster it started (an existing scheduler is left running)."""
+    cluster = client.cluster
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def release(evaluator, client) -> None:
+    """Stop a serial evaluator's child process, or close the Dask client (None: nothing to close)."""
+    if hasattr(evaluator, "close"):
+        evaluator.close()
+    if client is not None:
+        close_client(client)
+
+
+def dask_evaluator(client, setup, space: Space, function=evaluate_candidate) -> Callable[[np.ndarray], list[float]]:
     def evaluate(positions: np.ndarray) -> list[float]:
-        futures = client.map(evaluate_candidate, [setup] * len(positions),
+        futures = client.map(function, [setup] * len(positions),
                              [space.preset(p) for p in positions], pure=False)
         values = []
         for future in futures:

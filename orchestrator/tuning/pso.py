@@ -120,8 +120,9 @@ def load_checkpoint(path: Path, dimension: int, options: PsoOptions) -> PsoState
 
 def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[str], low, high,
              options: PsoOptions = PsoOptions(), checkpoint: Path | None = None, resume: bool = False,
-             on_iteration: Callable[[dict], None] | None = None) -> PsoResult:
-    """Minimise ``evaluate`` over the box [low, high]."""
+             on_iteration: Callable[[dict], None] | None = None, initial=None) -> PsoResult:
+    """Minimise ``evaluate`` over the box [low, high]. ``initial``: positions (rows) that replace
+    the first particles of the random start (a known design the swarm should not do worse than)."""
     options.validate()
     low, high = check_bounds(names, low, high)
     n, dim = options.particles, low.size
@@ -134,6 +135,11 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
     else:
         rng = np.random.default_rng(options.seed)
         positions = low + rng.random((n, dim)) * width
+        if initial is not None:
+            seeds = np.clip(np.atleast_2d(np.asarray(initial, dtype=float)), low, high)[:n]
+            if seeds.shape[1] != dim:
+                raise PsoError(f"initial positions have {seeds.shape[1]} values, the space {dim}")
+            positions[:len(seeds)] = seeds
         velocities = 0.1 * width * rng.standard_normal((n, dim))
         fitness = _fitness_array(evaluate(positions), n)
         evaluations += n

@@ -18,7 +18,7 @@ import pandas as pd
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
-from orchestrator.tuning.distributed import connect, dask_evaluator, serial_evaluator
+from orchestrator.tuning.distributed import connect, dask_evaluator, release, serial_evaluator
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
 from orchestrator.tuning.spaces import space_for
@@ -108,13 +108,7 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
                           checkpoint=out_dir / "checkpoint.json", resume=config.resume,
                           on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
     finally:
-        if hasattr(inner, "close"):
-            inner.close()
-        if client is not None:
-            cluster = client.cluster
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        release(inner, client)
     wall = time.perf_counter() - started
     history = pd.DataFrame(result.history)
     history.to_csv(out_dir / "history.csv", index=False)

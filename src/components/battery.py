@@ -22,6 +22,7 @@ step: the current filter is first order with time constant T_r/3.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -38,6 +39,8 @@ from components.parameters import (
 )
 
 DATA_FILE = "battery_valence_u1_12xp.toml"
+DATASHEET_MODULES = 4
+"""The pack the datasheet values describe: 4 modules in series (48 V, Table IV-3)."""
 _LAMBDA_GRID = 1000.0
 _MAX_EXTRACTED_FRACTION = 0.9999
 
@@ -61,10 +64,25 @@ class BatteryDatasheet:
     i_discharge_peak_duration_s: float
     i_charge_max_a: float
     soc_init: float
+    modules_in_series: int = DATASHEET_MODULES
+    """U1-12XP modules in series: the voltages and the resistance above are those of the
+    datasheet's pack of :data:`DATASHEET_MODULES` and scale with the count (a series string keeps
+    the capacity and the currents)."""
 
     @classmethod
     def default(cls, **overrides) -> BatteryDatasheet:
         return dataclass_from_table(cls, load_table(DATA_FILE), **overrides)
+
+    def pack(self) -> BatteryDatasheet:
+        """The datasheet of the string of ``modules_in_series`` modules."""
+        if not (isinstance(self.modules_in_series, int | float) and self.modules_in_series >= 1
+                and float(self.modules_in_series).is_integer()):
+            raise ParameterError("modules_in_series", f"a whole number of modules >= 1, got {self.modules_in_series!r}")
+        if self.modules_in_series == DATASHEET_MODULES:
+            return self
+        k = self.modules_in_series / DATASHEET_MODULES
+        return dataclasses.replace(self, v_nom_v=self.v_nom_v * k, v_full_v=self.v_full_v * k, v_exp_v=self.v_exp_v * k,
+                                   r_internal_ohm=self.r_internal_ohm * k, modules_in_series=DATASHEET_MODULES)
 
 
 @dataclass(frozen=True)
@@ -176,7 +194,7 @@ class BatteryOutputs:
 
 class Battery:
     def __init__(self, datasheet: BatteryDatasheet | None = None):
-        self.datasheet = datasheet or BatteryDatasheet.default()
+        self.datasheet = (datasheet or BatteryDatasheet.default()).pack()
         self.constants = extract_constants(self.datasheet)
         self._tau_s = self.datasheet.response_time_s / 3.0
 

@@ -433,8 +433,10 @@ class ConverterPair:
                 i = 0.0
         return i, z
 
-    def step(self, state: ConverterState, inputs: ConverterInputs, dt_s: float) -> ConverterOutputs:
+    def step(self, state: ConverterState, inputs: ConverterInputs, dt_s: float,
+             v_ref_v: float | None = None) -> ConverterOutputs:
         """Advance both converters over ``dt_s`` with the inputs held; outputs at the end.
+        ``v_ref_v``: the bus-voltage reference over this step (default the datasheet's).
 
         With the bus voltage at or below zero (not up yet) both converters are idle and their
         controllers hold; with a source voltage at or below zero that converter is idle."""
@@ -443,7 +445,7 @@ class ConverterPair:
         if v_bus <= 0.0:
             state.fc_i_a = state.fc_z = state.bat_i_a = state.bat_z = 0.0
             return ConverterOutputs(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, MODE_IDLE, 0.0, 0.0)
-        e = ds.v_bus_ref_v - v_bus
+        e = (ds.v_bus_ref_v if v_ref_v is None else v_ref_v) - v_bus
 
         # FC: outer PI limited to [0, i_fc_max]; the boost only conducts forward
         fc_high = inputs.i_fc_max_a if v_fc > 0.0 else 0.0

@@ -141,20 +141,36 @@ def _trapezoids(section: dict) -> dict[str, Trapezoid]:
 def _system_text(path: str | Path | None) -> str:
     if path is None:
         return resources.files("components.data").joinpath(DATA_FILE).read_text(encoding="utf-8")
-    return Path(path).read_text(encoding="utf-8")
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError("fuzzy_rules_file", f"cannot read the fuzzy system {path} "
+                                                 f"({exc.strerror or exc}); give '' (the shipped design), "
+                                                 "'calibrated' or an existing rules file") from None
 
 
 def load_system(path: str | Path | None = None, text: str | None = None) -> MamdaniSystem:
     """The EMS fuzzy system from its data file (default: the shipped ``ems_fuzzy.toml``)."""
-    raw = tomllib.loads(text if text is not None else _system_text(path))
-    soc, load = raw["inputs"]["soc"], raw["inputs"]["p_load_w"]
-    out = raw["output"]["p_fc_w"]
-    return MamdaniSystem(
-        input1=FuzzyVariable("soc", *soc["range"], _trapezoids(soc)),
-        input2=FuzzyVariable("p_load_w", *load["range"], _trapezoids(load)),
-        output=FuzzyVariable("p_fc_w", *out["range"], _trapezoids(out)),
-        rules=tuple(tuple(rule) for rule in raw["rules"]["table"]),
-    )
+    where = path if path is not None else "the fuzzy system"
+    try:
+        raw = tomllib.loads(text if text is not None else _system_text(path))
+        soc, load = raw["inputs"]["soc"], raw["inputs"]["p_load_w"]
+        out = raw["output"]["p_fc_w"]
+        return MamdaniSystem(
+            input1=FuzzyVariable("soc", *soc["range"], _trapezoids(soc)),
+            input2=FuzzyVariable("p_load_w", *load["range"], _trapezoids(load)),
+            output=FuzzyVariable("p_fc_w", *out["range"], _trapezoids(out)),
+            rules=tuple(tuple(rule) for rule in raw["rules"]["table"]),
+        )
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("fuzzy_rules_file", f"{where} is not TOML ({exc})") from None
+    except KeyError as exc:
+        raise ParameterError("fuzzy_rules_file", f"{where} lacks {exc}: it needs [inputs.soc], "
+                                                 "[inputs.p_load_w], [output.p_fc_w] and [rules]") from None
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ParameterError):
+            raise
+        raise ParameterError("fuzzy_rules_file", f"{where}: a set or range is malformed ({exc})") from None
 
 
 def _axis(var: FuzzyVariable, step: float) -> np.ndarray:

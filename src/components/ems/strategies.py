@@ -32,11 +32,26 @@ from components.parameters import (
 DATA_FILE = "ems.toml"
 ANN_WEIGHTS_FILE = "ann_ems.json"
 """The shipped network, trained from flc by ``python -m orchestrator train-ann``."""
-NAMED_NETWORKS = {"": ANN_WEIGHTS_FILE, "thesis": "ann_ems_thesis.json"}
-"""``ann_weights_file`` values that name a shipped network: the default small one, and the
-thesis-sized (80, 60, 30) network (Sec. 4.7.4) trained over the SOC band 60-90 %
-(docs/tuning.md)."""
+NAMED_NETWORKS = {"": ANN_WEIGHTS_FILE, "thesis": "ann_ems_thesis.json", "calibrated": "ann_ems_calibrated.json"}
+"""``ann_weights_file`` values that name a shipped network: the default small one, the
+thesis-sized (80, 60, 30) network (Sec. 4.7.4) trained over the SOC band 60-90 % (docs/tuning.md),
+and the network trained from the calibrated fuzzy system (docs/flc-calibration.md)."""
+NAMED_RULES = {"": "ems_fuzzy.toml", "calibrated": "ems_fuzzy_calibrated.toml"}
+"""``fuzzy_rules_file`` values that name a shipped fuzzy system: the default design (the sets
+derived from Sec. 4.7.2, which keeps the claims with the least hydrogen) and the sets calibrated to
+the thesis's published operating points (``python -m orchestrator calibrate-flc``, docs/flc-calibration.md)."""
 STRATEGIES = ("flc", "ann", "rule")
+
+
+def shipped_file(value: str, named: dict[str, str], data_dir=None):
+    """The file a ``fuzzy_rules_file`` or ``ann_weights_file`` value selects: a shipped one by its
+    name (from ``data_dir``, default the package's data) or the value itself as a path."""
+    from importlib import resources
+    from pathlib import Path
+
+    if value in named:
+        return (Path(data_dir) if data_dir is not None else resources.files("components.data")) / named[value]
+    return Path(value)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,328 @@
+"""``python -m orchestrator compare-topologies``: the thesis's three topologies sized (Tables IV-5,
+IV-6) and driven on UDDS, FTP and OCC with the same EMS (flc) and the tuned battery controller,
+the nine co-simulations on Dask.
+
+Measured per run, from every output at the output interval (each topology names where its
+quantities are, ``[signals]`` of its description):
+
+* energy-based efficiency, sources to load: the load's net energy over the net energy the FC stack
+  and both storage terminals deliver (what eq. 4.3 rates, measured: the difference is the
+  converters' losses);
+* hydrogen to wheel: the load's net energy over the hydrogen's LHV plus the storage's net delivery;
+* hydrogen used; bus voltage range, standard deviation and time outside 290-325 V;
+* storage stress: battery and UC current RMS, SOC swings; converter losses.
+
+Written into the output folder: ``topologies.csv``, ``topologies.md`` (Tables IV-5, IV-6, the
+measured table, the rankings side by side), ``topologies.png`` (bar chart) and ``bus_<cycle>.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.system import TOPOLOGIES
+
+CYCLES = ("udds", "ftp", "occ")
+BUS_BAND_V = (290.0, 325.0)
+
+
+@dataclass
+class TopologyConfig:
+    topologies: tuple[str, ...] = tuple(TOPOLOGIES)
+    cycles: tuple[str, ...] = CYCLES
+    step_s: float = DEFAULT_STEP_S
+    stop_time_s: float | None = None
+    workers: int | None = None
+    scheduler: str | None = None
+    fmu_dir: Path = DEFAULT_OUT
+
+
+def _integral(t: np.ndarray, y: np.ndarray) -> float:
+    """Sum of y over the records with each value held until the next (J from W)."""
+    return float(np.sum(y[1:] * np.diff(t)))
+
+
+def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
+    """The comparison's measures of one run (see the module docstring)."""
+    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+
+    t = frame["time"].to_numpy()
+    p_load = frame["drive_cycle.p_load_w"].to_numpy()
+    p_fc = frame["fuel_cell.p_fc_w"].to_numpy()
+    p_bat = frame[signals["battery_power"]].to_numpy()
+    p_uc = frame[signals["uc_power"]].to_numpy()
+    v_bus = frame[signals["bus_voltage"]].to_numpy()
+    e_load, e_fc, e_bat, e_uc = (_integral(t, p) for p in (p_load, p_fc, p_bat, p_uc))
+    h2_g = float(frame["fuel_cell.h2_used_g"].iloc[-1])
+    e_h2 = h2_g / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    losses = {
+        c.split(".")[0] + ":" + c.split(".")[1]: _integral(t, frame[c].to_numpy()) for c in signals["converter_losses"]
+    }
+    e_loss = sum(losses.values())
+    i_bat = np.divide(
+        p_bat,
+        frame["battery.v_bat_v"].to_numpy(),
+        out=np.zeros_like(p_bat),
+        where=frame["battery.v_bat_v"].to_numpy() > 0,
+    )
+    i_uc = frame[signals["uc_current"]].to_numpy()
+    dt = np.diff(t, prepend=t[0])
+    soc_bat, soc_uc = 100 * frame["battery.soc"], 100 * frame["ultracapacitor.soc"]
+    return {
+        "simulated_s": float(t[-1]),
+        "e_load_kwh": e_load / 3.6e6,
+        "e_fc_kwh": e_fc / 3.6e6,
+        "e_bat_kwh": e_bat / 3.6e6,
+        "e_uc_kwh": e_uc / 3.6e6,
+        "efficiency_sources_to_load_pct": 100 * e_load / (e_fc + e_bat + e_uc),
+        "efficiency_h2_to_wheel_pct": 100 * e_load / (e_h2 + e_bat + e_uc),
+        "converter_loss_kwh": e_loss / 3.6e6,
+        "converter_loss_pct_of_load": 100 * e_loss / e_load,
+        "h2_used_g": h2_g,
+        "v_bus_min_v": float(v_bus.min()),
+        "v_bus_max_v": float(v_bus.max()),
+        "v_bus_std_v": float(v_bus.std()),
+        "outside_band_s": float(dt[(v_bus < BUS_BAND_V[0]) | (v_bus > BUS_BAND_V[1])].sum()),
+        "i_bat_rms_a": float(np.sqrt(np.mean(i_bat**2))),
+        "i_uc_rms_a": float(np.sqrt(np.mean(i_uc**2))),
+        "soc_bat_swing_pct": float(soc_bat.max() - soc_bat.min()),
+        "soc_bat_final_pct": float(soc_bat.iloc[-1]),
+        "soc_uc_swing_pct": float(soc_uc.max() - soc_uc.min()),
+        **{f"loss_{k.replace(':', '_')}_kwh": v / 3.6e6 for k, v in losses.items()},
+    }
+
+
+def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None) -> dict:
+    """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it)."""
+    from components.drive_cycle import load_cycle
+    from orchestrator.masters.master import MasterError, MasterOptions, run_system
+    from orchestrator.system import vehicle_system
+
+    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    system = vehicle_system(source, "flc", "wnn_pi", topology=topology)
+    started = time.perf_counter()
+    try:
+        result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s))
+    except MasterError as exc:
+        return {"topology": topology, "cycle": cycle, "error": str(exc).splitlines()[0]}
+    frame = result.frame
+    bus = frame[["time", system.signals["bus_voltage"]]].iloc[::10]
+    return {
+        "topology": topology,
+        "cycle": cycle,
+        "error": None,
+        "wall_s": time.perf_counter() - started,
+        **topology_metrics(frame, system.signals),
+        "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()},
+    }
+
+
+def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
+    from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
+    from orchestrator.tuning.controller_study import _cycle_available
+    from orchestrator.tuning.distributed import close_client, connect
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_built(config.fmu_dir)
+    fmu_dir = str(Path(config.fmu_dir).resolve())
+    cycles = [c for c in config.cycles if _cycle_available(c, log)]
+    jobs = [(topology, cycle) for topology in config.topologies for cycle in cycles]
+    started = time.perf_counter()
+    if config.workers == 0 and not config.scheduler:
+        log(f"{len(jobs)} co-simulations serially")
+        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s) for t, c in jobs]
+    else:
+        client = connect(config.workers, config.scheduler)
+        try:
+            log(f"{len(jobs)} co-simulations on Dask ({len(client.scheduler_info()['workers'])} workers)")
+            futures = [
+                client.submit(measure_topology, fmu_dir, t, c, config.step_s, config.stop_time_s, pure=False)
+                for t, c in jobs
+            ]
+            rows = []
+            for (t, c), future in zip(jobs, futures, strict=True):
+                try:
+                    rows.append(future.result())
+                except Exception as exc:  # a worker killed by this run
+                    rows.append({"topology": t, "cycle": c, "error": f"{type(exc).__name__}: {exc}"})
+        finally:
+            close_client(client)
+    wall = time.perf_counter() - started
+    traces = {(r["topology"], r["cycle"]): r.pop("trace") for r in rows if "trace" in r}
+    sizes = {s.name: s for s in size_topologies()}
+    table = pd.DataFrame(rows)
+    table.insert(2, "rating_efficiency_pct", table["topology"].map(lambda t: sizes[t].efficiency_pct))
+    table.insert(3, "mass_kg", table["topology"].map(lambda t: sizes[t].total_kg))
+    table.to_csv(out_dir / "topologies.csv", index=False)
+    figures = [_bar_chart(table, out_dir)] + [_bus_figure(cycle, traces, out_dir) for cycle in cycles]
+    verdict = ranking_verdict(table)
+    (out_dir / "topologies.json").write_text(json.dumps({"verdict": verdict, "wall_time_s": wall}, indent=2))
+    (out_dir / "topologies.md").write_text(
+        topologies_markdown(table, list(sizes.values()), converter_specific_mass_kg_per_kw(), verdict, figures, wall)
+    )
+    for line in verdict_lines(verdict):
+        log("  " + line)
+    return table
+
+
+def ranking_verdict(table: pd.DataFrame) -> dict:
+    """Per cycle, the topologies ranked by the rating efficiency and by the measured one."""
+    ok = table[table["error"].isna()] if "error" in table else table
+    rating = list(ok.drop_duplicates("topology").sort_values("rating_efficiency_pct", ascending=False)["topology"])
+    verdict = {}
+    for cycle, group in ok.groupby("cycle", sort=False):
+        measured = list(group.sort_values("efficiency_sources_to_load_pct", ascending=False)["topology"])
+        h2 = list(group.sort_values("efficiency_h2_to_wheel_pct", ascending=False)["topology"])
+        verdict[cycle] = {
+            "rating_order": [t for t in rating if t in measured],
+            "measured_order": measured,
+            "h2_to_wheel_order": h2,
+            "ranking_survives": [t for t in rating if t in measured] == measured,
+        }
+    return verdict
+
+
+def verdict_lines(verdict: dict) -> list[str]:
+    return [
+        f"{cycle}: rating order {' > '.join(v['rating_order'])}; measured {' > '.join(v['measured_order'])} "
+        f"({'the same' if v['ranking_survives'] else 'different'})"
+        for cycle, v in verdict.items()
+    ]
+
+
+def _bar_chart(table: pd.DataFrame, out_dir: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = table[table["error"].isna()]
+    topologies = list(dict.fromkeys(ok["topology"]))
+    cycles = list(dict.fromkeys(ok["cycle"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    width = 0.8 / (len(cycles) + 1)
+    x = np.arange(len(topologies))
+    first = ok.drop_duplicates("topology").set_index("topology")
+    axes[0].bar(
+        x - 0.4 + width / 2,
+        [first.loc[t, "rating_efficiency_pct"] for t in topologies],
+        width,
+        label="rating (eq. 4.3)",
+        color="0.6",
+    )
+    for k, cycle in enumerate(cycles):
+        rows = ok[ok["cycle"] == cycle].set_index("topology")
+        axes[0].bar(
+            x - 0.4 + (k + 1.5) * width,
+            [rows.loc[t, "efficiency_sources_to_load_pct"] for t in topologies],
+            width,
+            label=f"measured, {cycle.upper()}",
+        )
+        axes[1].bar(
+            x - 0.4 + (k + 1.5) * width, [rows.loc[t, "h2_used_g"] for t in topologies], width, label=cycle.upper()
+        )
+    axes[0].set_ylim(70, 100)
+    axes[0].set_ylabel("efficiency, sources to load (%)")
+    axes[1].set_ylabel("H2 used (g)")
+    for ax in axes:
+        ax.set_xticks(x, topologies)
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "topologies.png", dpi=100)
+    plt.close(fig)
+    return "topologies.png"
+
+
+def _bus_figure(cycle: str, traces: dict, out_dir: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(11, 3.8))
+    for (topology, c), trace in traces.items():
+        if c == cycle:
+            ax.plot(trace["time_s"], trace["v_bus_v"], lw=0.7, label=topology)
+    for limit in BUS_BAND_V:
+        ax.axhline(limit, color="k", lw=0.5, ls="--")
+    ax.set_title(f"Bus voltage, {cycle.upper()}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("V")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    name = f"bus_{cycle}.png"
+    fig.savefig(out_dir / name, dpi=100)
+    plt.close(fig)
+    return name
+
+
+MEASURED_COLUMNS = [
+    "topology",
+    "cycle",
+    "rating_efficiency_pct",
+    "efficiency_sources_to_load_pct",
+    "efficiency_h2_to_wheel_pct",
+    "h2_used_g",
+    "converter_loss_kwh",
+    "converter_loss_pct_of_load",
+    "v_bus_min_v",
+    "v_bus_max_v",
+    "v_bus_std_v",
+    "outside_band_s",
+    "i_bat_rms_a",
+    "i_uc_rms_a",
+    "soc_bat_swing_pct",
+    "soc_bat_final_pct",
+    "soc_uc_swing_pct",
+]
+
+
+def topologies_markdown(
+    table: pd.DataFrame, sizes: list, k_conv: float, verdict: dict, figures: list[str], wall_s: float
+) -> str:
+    from orchestrator.topologies.sizing import sizing_markdown
+
+    lines = [
+        "# The three topologies: rated and measured",
+        "",
+        "Sizing from the datasheets (`orchestrator/data/topology_sizing.toml`) beside the thesis's Tables IV-5 "
+        "and IV-6:",
+        "",
+    ]
+    lines += sizing_markdown(sizes, k_conv)
+    ok = table[table["error"].isna()]
+    shown = ok[[c for c in MEASURED_COLUMNS if c in ok]].copy()
+    for col in shown.columns:
+        if shown[col].dtype.kind == "f":
+            shown[col] = shown[col].map(lambda v: f"{v:.3g}" if abs(v) < 10 else f"{v:.1f}")
+    lines += [
+        "",
+        f"## Measured on the cycles ({len(ok)} co-simulations, {wall_s:.0f} s)",
+        "",
+        "Same EMS (flc, default sets) and the tuned WNN-PI battery controller; efficiency sources to load = "
+        "load energy / (FC stack + battery + UC terminal energy), H2 to wheel = load energy / (H2 LHV + "
+        "battery + UC terminal energy).",
+        "",
+        shown.to_markdown(index=False),
+        "",
+    ]
+    failed = table[table["error"].notna()] if "error" in table else table.iloc[0:0]
+    if len(failed):
+        lines += (
+            ["Runs that failed:", ""] + [f"- {r.topology} on {r.cycle}: {r.error}" for r in failed.itertuples()] + [""]
+        )
+    lines += ["## Does the thesis's ranking survive a drive cycle?", ""] + [
+        f"- {line}" for line in verdict_lines(verdict)
+    ]
+    lines += [""] + [f"![{name}]({name})" for name in figures] + [""]
+    return "\n".join(lines)

@@ -1,0 +1,744 @@
+"""``python -m orchestrator calibrate-flc``: the fuzzy EMS's sets fitted to the thesis's published
+operating points.
+
+The thesis's membership functions (its Fig. IV-18) are illegible, so the shipped design
+(``components/data/ems_fuzzy.toml``) derives them from the bands of Sec. 4.7.2. This command fits
+them instead to what the thesis reports its vehicle did on UDDS (``orchestrator/data/flc_calibration.toml``:
+SOC range, FC current and voltage extremes, hydrogen maximum and mean, bus and UC ranges, the power
+split at 195 s), each number weighted by how far the thesis can be trusted on it. The rule base
+(Table IV-13), the crisp SOC bands (60 / 85 %) and the supervision (Sec. 4.7.2) stay the thesis's.
+
+What is fitted (:data:`FLC_SPACE`, 9 values): the output sets' floor (the least FC power the VL set
+asks for) and the three crossings between neighbouring output sets with their transition half-width;
+the load sets' three crossings with their half-width. The PSO runs on Dask like the tuner's; each
+candidate is one co-simulation of the cycle with its sets written to a rules file.
+
+Written into the output folder: ``pso/`` (checkpoint, history), ``ems_fuzzy_calibrated.toml`` (the
+sets with their provenance; ``--install`` copies it into the package), and, unless ``--no-compare``,
+the comparison with the thesis number by number on the calibration cycle and the held-out ones
+(``comparison.csv``, ``calibration.md``, figures side by side for both presets).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.tuning.spaces import Space
+
+CALIBRATED_FILE = "ems_fuzzy_calibrated.toml"
+CYCLES = ("udds", "ftp", "occ")
+P_LOAD_RANGE_W = 12000.0
+P_FC_RANGE_W = 9000.0
+NEG_SET = (-P_LOAD_RANGE_W, -P_LOAD_RANGE_W, -50.0, 0.0)
+"""Braking: kept as the design has it (the rules map it like VL)."""
+
+FLC_SPACE = Space(
+    "flc",
+    (
+        "out_floor_w",
+        "out_gap_vl_l_w",
+        "out_gap_l_m_w",
+        "out_gap_m_h_w",
+        "out_half_width_w",
+        "load_vl_l_w",
+        "load_gap_l_m_w",
+        "load_gap_m_h_w",
+        "load_half_width_w",
+    ),
+    (0.0, 200.0, 200.0, 200.0, 25.0, 100.0, 200.0, 200.0, 25.0),
+    (3000.0, 4000.0, 4000.0, 4000.0, 750.0, 3000.0, 6000.0, 6000.0, 1000.0),
+)
+"""Output (FC power): VL is full from the floor to the first crossing, each crossing m_k is where
+the lower set falls and the upper rises over m_k -+ half-width. Load: crossings l_k, the upper set
+rising over [l_k - w, l_k] and the lower falling over [l_k, l_k + w], so every load has a set at
+full membership (the design's construction, ems_fuzzy.toml). Gaps keep the crossings ordered."""
+
+
+# -- the sets of a candidate --------------------------------------------------------------------
+def membership_sets(values: dict[str, float]) -> dict[str, dict[str, list[float]]]:
+    """The trapezoids of a candidate (W), every breakpoint ordered and inside its range."""
+    w_out = values["out_half_width_w"]
+    floor = values["out_floor_w"]
+    gaps = [values["out_gap_vl_l_w"], values["out_gap_l_m_w"], values["out_gap_m_h_w"]]
+    w_out = min(w_out, 0.5 * min(gaps) - 1.0)
+    m = np.cumsum([floor + gaps[0], gaps[1], gaps[2]])
+    m = np.minimum(m, P_FC_RANGE_W - w_out - np.array([3.0, 2.0, 1.0]) * (2 * w_out + 1.0))
+    m1, m2, m3 = (float(x) for x in m)
+    floor = min(floor, m1 - w_out)
+    output = {
+        "VL": [floor, floor, m1 - w_out, m1 + w_out],
+        "L": [m1 - w_out, m1 + w_out, m2 - w_out, m2 + w_out],
+        "M": [m2 - w_out, m2 + w_out, m3 - w_out, m3 + w_out],
+        "H": [m3 - w_out, m3 + w_out, P_FC_RANGE_W, P_FC_RANGE_W],
+    }
+    w_load = values["load_half_width_w"]
+    l_gaps = [values["load_gap_l_m_w"], values["load_gap_m_h_w"]]
+    w_load = min(w_load, 0.5 * min(l_gaps), 0.5 * values["load_vl_l_w"])
+    l1 = values["load_vl_l_w"]
+    l2, l3 = l1 + l_gaps[0], min(l1 + l_gaps[0] + l_gaps[1], P_LOAD_RANGE_W - 2 * w_load)
+    load = {
+        "NEG": list(NEG_SET),
+        "VL": [-100.0, -50.0, l1, l1 + w_load],
+        "L": [l1 - w_load, l1, l2, l2 + w_load],
+        "M": [l2 - w_load, l2, l3, l3 + w_load],
+        "H": [l3 - w_load, l3, P_LOAD_RANGE_W, P_LOAD_RANGE_W],
+    }
+    return {
+        "output": {k: [round(x, 3) for x in v] for k, v in output.items()},
+        "load": {k: [round(x, 3) for x in v] for k, v in load.items()},
+    }
+
+
+def _list(points) -> str:
+    return "[" + ", ".join(repr(float(x)) for x in points) + "]"
+
+
+def rules_text(values: dict[str, float], title: str, source: str) -> str:
+    """A fuzzy-system data file (the format of ``ems_fuzzy.toml``) with the candidate's sets and
+    the shipped design's SOC sets and rule base."""
+    shipped = tomllib.loads(resources.files("components.data").joinpath("ems_fuzzy.toml").read_text(encoding="utf-8"))
+    sets = membership_sets(values)
+    lines = [f"title = {json.dumps(title)}", f"source = {json.dumps(source)}", "", "[calibration]"]
+    lines += [f"{name} = {float(values[name])!r}" for name in FLC_SPACE.names]
+    lines += ["", "[inputs.soc]", f"range = {_list(shipped['inputs']['soc']['range'])}"]
+    lines += [f"{k} = {_list(v)}" for k, v in shipped["inputs"]["soc"].items() if k != "range"]
+    lines += ["", "[inputs.p_load_w]", f"range = {_list((-P_LOAD_RANGE_W, P_LOAD_RANGE_W))}"]
+    lines += [f"{k} = {_list(v)}" for k, v in sets["load"].items()]
+    lines += ["", "[output.p_fc_w]", f"range = {_list((0.0, P_FC_RANGE_W))}"]
+    lines += [f"{k} = {_list(v)}" for k, v in sets["output"].items()]
+    lines += [
+        "",
+        "# Table IV-13: IF soc IS <first> AND p_load IS <second> THEN p_fc IS <third>",
+        "[rules]",
+        "table = [" + ", ".join(json.dumps(rule) for rule in shipped["rules"]["table"]) + "]",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def calibration_values(path: str | Path) -> dict[str, float]:
+    """The fitted values a calibrated rules file records (its ``[calibration]`` table)."""
+    raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    return {k: float(v) for k, v in raw["calibration"].items()}
+
+
+# -- targets and the objective ------------------------------------------------------------------
+@dataclass(frozen=True)
+class Target:
+    key: str
+    thesis: float
+    scale: float
+    weight: float
+    unit: str
+    source: str
+    why: str
+
+
+def load_targets(path: str | Path | None = None) -> tuple[list[Target], dict[str, str], str]:
+    """The calibration's targets, the numbers left out (with reasons) and the cycle."""
+    text = (
+        resources.files("orchestrator.data").joinpath("flc_calibration.toml").read_text(encoding="utf-8")
+        if path is None
+        else Path(path).read_text(encoding="utf-8")
+    )
+    raw = tomllib.loads(text)
+    targets = [
+        Target(key, float(t["thesis"]), float(t["scale"]), float(t["weight"]), t["unit"], t["source"], t["why"])
+        for key, t in raw["targets"].items()
+    ]
+    for t in targets:
+        if not (t.scale > 0 and t.weight >= 0):
+            raise ValueError(f"calibration target {t.key}: scale must be positive and weight non-negative")
+    return targets, dict(raw.get("left_out", {})), raw.get("cycle", "udds")
+
+
+def _at(steps: pd.DataFrame, column: str, time_s: float) -> float:
+    return float(np.interp(time_s, steps["time"].to_numpy(), steps[column].to_numpy()))
+
+
+def operating_points(steps: pd.DataFrame, split_time_s: float = 195.0) -> dict[str, float]:
+    """What the thesis reports, measured on a run's per-step records."""
+    soc, soc_uc = 100 * steps["battery.soc"], 100 * steps["ultracapacitor.soc"]
+    v_bus = steps["ultracapacitor.v_bus_v"]
+    p_uc = steps["ultracapacitor.i_uc_a"] * v_bus
+    has_split = steps["time"].iloc[-1] >= split_time_s
+    return {
+        "soc_bat_min_pct": float(soc.min()),
+        "soc_bat_max_pct": float(soc.max()),
+        "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()),
+        "h2_stoich_max_lpm": float(steps["fuel_cell.h2_stoich_lpm"].max()),
+        "i_fc_max_a": float(steps["converters.i_fc_a"].max()),
+        "v_fc_min_v": float(steps["fuel_cell.v_fc_v"].min()),
+        "v_fc_max_v": float(steps["fuel_cell.v_fc_v"].max()),
+        "p_fc_195_w": _at(steps, "fuel_cell.p_fc_w", split_time_s) if has_split else math.nan,
+        "p_bat_195_w": _at(steps, "battery.p_bat_w", split_time_s) if has_split else math.nan,
+        "p_uc_195_w": float(np.interp(split_time_s, steps["time"], p_uc)) if has_split else math.nan,
+        "v_bus_min_v": float(v_bus.min()),
+        "v_bus_max_v": float(v_bus.max()),
+        "soc_uc_min_pct": float(soc_uc.min()),
+        "soc_uc_max_pct": float(soc_uc.max()),
+        "v_bat_min_v": float(steps["battery.v_bat_v"].min()),
+        "v_bat_max_v": float(steps["battery.v_bat_v"].max()),
+        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+    }
+
+
+def objective(points: dict[str, float], targets: list[Target]) -> float:
+    """Sum of weight * ((run - thesis) / scale)^2; a target the run does not reach (a partial
+    run before 195 s) is left out."""
+    total = 0.0
+    for t in targets:
+        value = points.get(t.key, math.nan)
+        if math.isfinite(value):
+            total += t.weight * ((value - t.thesis) / t.scale) ** 2
+    return total
+
+
+# -- one candidate (a plain function: Dask workers run it) --------------------------------------
+@dataclass(frozen=True)
+class CalibrationSetup:
+    cycle: str = "udds"
+    stop_time_s: float | None = None
+    step_s: float = DEFAULT_STEP_S
+    fmu_dir: str | None = None
+    targets_file: str | None = None
+
+
+def candidate_rules_file(values: dict[str, float]) -> Path:
+    """The candidate's sets in a rules file of this process's temporary folder (named by content)."""
+    text = rules_text(values, "FLC calibration candidate", "calibrate-flc")
+    folder = Path(tempfile.gettempdir()) / f"fchev-flc-{os.getpid()}"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{hashlib.sha256(text.encode()).hexdigest()[:16]}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def run_preset(setup: CalibrationSetup, cycle: str, rules: str, strategy: str = "flc", ann_weights: str | None = None):
+    """One co-simulation of the vehicle with the fuzzy system ``rules`` (a name or a file)."""
+    from components.drive_cycle import load_cycle
+    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.results.claims import MONITORED
+    from orchestrator.system import vehicle_system
+    from orchestrator.tuning.fitness import _fmu_dir
+
+    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    overrides = {"ems.fuzzy_rules_file": rules}
+    if ann_weights is not None:
+        overrides["ems.ann_weights_file"] = ann_weights
+    system = vehicle_system(source, strategy, "wnn_pi", overrides)
+    return run_system(
+        system, _fmu_dir(setup), MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED)
+    )
+
+
+def evaluate_flc_candidate(setup: CalibrationSetup, values: dict[str, float]) -> float:
+    from orchestrator.masters.master import MasterError
+
+    targets, _, _ = load_targets(setup.targets_file)
+    path = candidate_rules_file(values)
+    try:
+        result = run_preset(setup, setup.cycle, str(path))
+    except MasterError:
+        return math.inf
+    finally:
+        path.unlink(missing_ok=True)
+        path.with_name(path.stem + ".surface.npz").unlink(missing_ok=True)
+    return objective(operating_points(result.steps), targets)
+
+
+# -- the command ----------------------------------------------------------------------------------
+@dataclass
+class CalibrationConfig:
+    particles: int = 16
+    iterations: int = 15
+    seed: int = 0
+    cycle: str = "udds"
+    step_s: float = DEFAULT_STEP_S
+    stop_time_s: float | None = None
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    compare: bool = True
+    fmu_dir: Path = DEFAULT_OUT
+
+
+def design_values() -> dict[str, float]:
+    """The shipped design expressed in :data:`FLC_SPACE` as far as it can be (its sets are not all
+    of this family): the swarm's first particle, so the calibration starts from the design."""
+    return {
+        "out_floor_w": 0.0,
+        "out_gap_vl_l_w": 550.0,
+        "out_gap_l_m_w": 1050.0,
+        "out_gap_m_h_w": 2650.0,
+        "out_half_width_w": 100.0,
+        "load_vl_l_w": 550.0,
+        "load_gap_l_m_w": 1050.0,
+        "load_gap_m_h_w": 2650.0,
+        "load_half_width_w": 100.0,
+    }
+
+
+def compare_installed(config: CalibrationConfig, out_dir: Path, log=print) -> pd.DataFrame:
+    """The shipped presets compared (no calibration): the design and the installed calibrated sets,
+    each with the ANN trained from it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_built(config.fmu_dir)
+    path = resources.files("components.data").joinpath(CALIBRATED_FILE)
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    values = {k: float(v) for k, v in raw["calibration"].items()}
+    info = {"provenance": raw["source"], "values": values, "sets": membership_sets(values)}
+    return compare_presets(
+        config,
+        {"default": "", "calibrated": "calibrated"},
+        out_dir,
+        log,
+        info,
+        networks={"default": "", "calibrated": "calibrated"},
+    )
+
+
+def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_requested=None) -> dict:
+    from orchestrator.tuning.distributed import connect, dask_evaluator, release, serial_evaluator
+    from orchestrator.tuning.pso import PsoOptions, minimize
+    from orchestrator.tuning.tune import TuningInterrupted, _history_plot
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_built(config.fmu_dir)
+    targets, left_out, _ = load_targets()
+    setup = CalibrationSetup(config.cycle, config.stop_time_s, config.step_s, str(Path(config.fmu_dir).resolve()))
+    client = None
+    if config.workers == 0 and not config.scheduler:
+        inner = serial_evaluator(setup, FLC_SPACE, evaluate_flc_candidate)
+        where = "serially"
+    else:
+        client = connect(config.workers, config.scheduler)
+        inner = dask_evaluator(client, setup, FLC_SPACE, evaluate_flc_candidate)
+        where = f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
+
+    def evaluate(positions):
+        if stop_requested is not None and stop_requested():
+            raise TuningInterrupted(
+                f"calibration interrupted; {out_dir / 'pso' / 'checkpoint.json'} holds the last "
+                "whole iteration: continue with --resume"
+            )
+        return inner(positions)
+
+    log(
+        f"calibrating the FLC sets (dimension {FLC_SPACE.dimension}) to {len(targets)} thesis numbers on "
+        f"{config.cycle} with {config.particles} particles x {config.iterations} iterations {where}"
+    )
+    (out_dir / "pso").mkdir(exist_ok=True)
+    started = time.perf_counter()
+    design = np.array([design_values()[n] for n in FLC_SPACE.names])
+    try:
+        result = minimize(
+            evaluate,
+            FLC_SPACE.names,
+            FLC_SPACE.low,
+            FLC_SPACE.high,
+            PsoOptions(particles=config.particles, iterations=config.iterations, seed=config.seed),
+            checkpoint=out_dir / "pso" / "checkpoint.json",
+            resume=config.resume,
+            on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"),
+            initial=design[None, :],
+        )
+    finally:
+        release(inner, client)
+    wall = time.perf_counter() - started
+    history = pd.DataFrame(result.history)
+    history.to_csv(out_dir / "pso" / "history.csv", index=False)
+    _history_plot(history, out_dir / "pso" / "history.png")
+    best = FLC_SPACE.preset(result.best_position)
+    source = (
+        f"calibrate-flc: PSO {config.particles} x {config.iterations} (seed {config.seed}) of the sets of "
+        f"ems_fuzzy.toml's family to the thesis's operating points on {config.cycle} "
+        f"(orchestrator/data/flc_calibration.toml), objective {result.best_fitness:.4g} "
+        f"({result.history[0]['best_fitness']:.4g} in the first swarm, which holds the design); "
+        "SOC bands, rules (Table IV-13) and supervision as the thesis states them"
+    )
+    path = out_dir / CALIBRATED_FILE
+    path.write_text(
+        rules_text(
+            best, "Fuzzy EMS calibrated to the thesis's operating points (Tables IV-14, IV-19, Sec. 4.8.1)", source
+        ),
+        encoding="utf-8",
+    )
+    info = {
+        "objective": result.best_fitness,
+        "evaluations": result.evaluations,
+        "wall_time_s": wall,
+        "particles": config.particles,
+        "iterations": config.iterations,
+        "seed": config.seed,
+        "cycle": config.cycle,
+        "values": best,
+        "sets": membership_sets(best),
+        "left_out": left_out,
+    }
+    (out_dir / "calibration.json").write_text(json.dumps(info, indent=2))
+    log(f"  best objective {result.best_fitness:.4g} after {result.evaluations} co-simulations ({wall:.0f} s): {path}")
+    if config.compare:
+        compare_presets(config, {"default": "", "calibrated": str(path.resolve())}, out_dir, log, info)
+    return info
+
+
+# -- how close it gets -------------------------------------------------------------------------------
+RANGES = {
+    "soc_bat_pct": ("soc_bat_min_pct", "soc_bat_max_pct"),
+    "v_fc_v": ("v_fc_min_v", "v_fc_max_v"),
+    "v_bus_v": ("v_bus_min_v", "v_bus_max_v"),
+    "soc_uc_pct": ("soc_uc_min_pct", "soc_uc_max_pct"),
+    "v_bat_v": ("v_bat_min_v", "v_bat_max_v"),
+}
+SPLIT_195 = {"p_fc_195_w": 2725.0, "p_bat_195_w": 2529.0, "p_uc_195_w": 5730.0}
+
+
+def thesis_points(cycle: str) -> dict[str, float]:
+    """The thesis's numbers for a cycle in :func:`operating_points`' keys: the FLC / WNN-PI tables
+    (IV-14, IV-15), the mean H2 flow from the RWNN-PI ones (IV-19, IV-20), the split at 195 s
+    (UDDS, Sec. 4.8.1)."""
+    raw = tomllib.loads(resources.files("orchestrator.data").joinpath("thesis_results.toml").read_text())
+    case, other = raw["flc"]["wnn_pi"].get(cycle, {}), raw["flc"]["rwnn_pi"].get(cycle, {})
+    points = {}
+    for key, (low, high) in RANGES.items():
+        if key in case:
+            points[low], points[high] = case[key]
+    if "i_fc_max_a" in case:
+        points["i_fc_max_a"] = case["i_fc_max_a"]
+    if "h2_flow_max_lpm" in case:
+        points["h2_stoich_max_lpm"] = case["h2_flow_max_lpm"]
+    if "h2_flow_mean_lpm" in other:
+        points["h2_stoich_mean_lpm"] = other["h2_flow_mean_lpm"]
+    if cycle == "udds":
+        points.update(SPLIT_195)
+    return points
+
+
+def _judge(setup: CalibrationSetup, cycle: str, rules: str, network: str | None) -> dict:
+    """flc with ``rules`` and, if ``network`` is given, ann with that network on one cycle: the
+    operating points, the claims, and the per-step signals the figures draw."""
+    from orchestrator.results.claims import evaluate_claims, soc_corrected_hydrogen
+
+    flc = run_preset(setup, cycle, rules)
+    steps = flc.steps
+    claims = evaluate_claims(steps)
+    dt = np.diff(steps["time"].to_numpy(), prepend=steps["time"].iloc[0])
+    row = {
+        "points": operating_points(steps),
+        "claims": f"{sum(c.holds for c in claims)}/{len(claims)}",
+        "e_fc_j": float(np.sum(steps["fuel_cell.p_fc_w"].to_numpy() * dt)),
+        "fc_off_s": float(dt[steps["converters.i_fc_a"].to_numpy() <= 0.0].sum()),
+        "fc_off_bus_high_s": float(
+            dt[
+                (steps["converters.i_fc_a"].to_numpy() <= 0.0) & (steps["ultracapacitor.v_bus_v"].to_numpy() > 305.0)
+            ].sum()
+        ),
+        "failing": [c.name for c in claims if not c.holds],
+        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "trace": steps[
+            [
+                "time",
+                "drive_cycle.p_load_w",
+                "fuel_cell.p_fc_w",
+                "battery.p_bat_w",
+                "ultracapacitor.i_uc_a",
+                "ultracapacitor.v_bus_v",
+                "battery.soc",
+                "ultracapacitor.soc",
+                "fuel_cell.h2_stoich_lpm",
+            ]
+        ]
+        .iloc[::5]
+        .reset_index(drop=True),
+    }
+    if network is not None:
+        ann = run_preset(setup, cycle, rules, "ann", network).steps
+        diff = ann["ems.p_fc_ref_w"].to_numpy() - steps["ems.p_fc_ref_w"].to_numpy()
+        row["ann"] = {
+            "p_fc_ref_rms_difference_w": float(np.sqrt(np.mean(diff**2))),
+            "p_fc_ref_max_difference_w": float(np.max(np.abs(diff))),
+            "h2_used_g": float(ann["fuel_cell.h2_used_g"].iloc[-1]),
+            "h2_flc_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+            "soc_final_pct": float(100 * ann["battery.soc"].iloc[-1]),
+            "soc_final_flc_pct": float(100 * steps["battery.soc"].iloc[-1]),
+        }
+    return row
+
+
+def compare_presets(
+    config: CalibrationConfig,
+    presets: dict[str, str],
+    out_dir: Path,
+    log=print,
+    info: dict | None = None,
+    networks: dict[str, str | None] | None = None,
+) -> pd.DataFrame:
+    """Each preset (label -> rules name or file) on every cycle beside the thesis's numbers; with
+    ``networks`` (label -> ann weights name or file), the ann trained from that preset as well."""
+    from orchestrator.tuning.controller_study import _cycle_available
+
+    targets, left_out, _ = load_targets()
+    weights = {t.key: t.weight for t in targets}
+    setup = CalibrationSetup(config.cycle, None, config.step_s, str(Path(config.fmu_dir).resolve()))
+    judged: dict[str, dict[str, dict]] = {}
+    for cycle in CYCLES:
+        if not _cycle_available(cycle, log):
+            continue
+        judged[cycle] = {
+            label: _judge(setup, cycle, rules, (networks or {}).get(label)) for label, rules in presets.items()
+        }
+        log(
+            f"  {cycle}: "
+            + ", ".join(
+                f"{label} objective {objective(judged[cycle][label]['points'], _targets_for(targets, cycle)):.3g}"
+                for label in presets
+            )
+        )
+    rows = []
+    for cycle, runs in judged.items():
+        thesis = thesis_points(cycle)
+        for key, value in thesis.items():
+            row = {
+                "cycle": cycle,
+                "fitted": cycle == config.cycle and weights.get(key, 0) > 0,
+                "quantity": key,
+                "weight": weights.get(key, 0.0),
+                "thesis": value,
+            }
+            scale = next((t.scale for t in targets if t.key == key), math.nan)
+            for label, run in runs.items():
+                row[label] = run["points"][key]
+                row[f"{label} - thesis"] = run["points"][key] - value
+                row[f"{label} share"] = weights.get(key, 0.0) * ((run["points"][key] - value) / scale) ** 2
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    table.to_csv(out_dir / "comparison.csv", index=False)
+    figures = [_side_by_side(cycle, runs, out_dir) for cycle, runs in judged.items()]
+    _bar_of_errors(table, list(presets), out_dir)
+    summary = {
+        cycle: {
+            label: {
+                "objective": objective(run["points"], _targets_for(targets, cycle)),
+                "claims": run["claims"],
+                "failing": run["failing"],
+                "h2_used_g": run["points"]["h2_used_g"],
+                "h2_soc_corrected_g": run["h2_soc_corrected_g"],
+                "e_fc_j": run["e_fc_j"],
+                "fc_off_s": run["fc_off_s"],
+                "fc_off_bus_high_s": run["fc_off_bus_high_s"],
+                **({"ann": run["ann"]} if "ann" in run else {}),
+            }
+            for label, run in runs.items()
+        }
+        for cycle, runs in judged.items()
+    }
+    (out_dir / "comparison.json").write_text(json.dumps(summary, indent=2))
+    (out_dir / "calibration.md").write_text(
+        calibration_markdown(table, summary, list(presets), targets, left_out, info, figures, config.cycle)
+    )
+    return table
+
+
+def _targets_for(targets: list[Target], cycle: str) -> list[Target]:
+    """The targets with the thesis's numbers of ``cycle`` (the fitted weights kept)."""
+    thesis = thesis_points(cycle)
+    return [
+        Target(t.key, thesis[t.key], t.scale, t.weight, t.unit, t.source, t.why) for t in targets if t.key in thesis
+    ]
+
+
+def _side_by_side(cycle: str, runs: dict[str, dict], out_dir: Path) -> str:
+    """Power split, SOCs, bus voltage and H2 flow of each preset, in columns (thesis Figs. IV-20 to
+    IV-33 style)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, len(runs), figsize=(6.5 * len(runs), 11), sharex=True, sharey="row", squeeze=False)
+    for col, (label, run) in enumerate(runs.items()):
+        tr = run["trace"]
+        t = tr["time"]
+        ax = axes[0, col]
+        ax.plot(t, tr["drive_cycle.p_load_w"] / 1e3, color="0.6", lw=0.6, label="load")
+        ax.plot(t, tr["fuel_cell.p_fc_w"] / 1e3, lw=0.8, label="FC")
+        ax.plot(t, tr["battery.p_bat_w"] / 1e3, lw=0.8, label="BAT")
+        ax.plot(t, tr["ultracapacitor.i_uc_a"] * tr["ultracapacitor.v_bus_v"] / 1e3, lw=0.6, label="UC")
+        ax.set_title(f"{cycle.upper()}, {label} sets")
+        axes[1, col].plot(t, 100 * tr["battery.soc"], label="battery")
+        axes[1, col].plot(t, 100 * tr["ultracapacitor.soc"], label="ultracapacitor")
+        axes[2, col].plot(t, tr["ultracapacitor.v_bus_v"], lw=0.6)
+        axes[3, col].plot(t, tr["fuel_cell.h2_stoich_lpm"], lw=0.7)
+        axes[3, col].set_xlabel("time (s)")
+    for row, ylabel in enumerate(("power (kW)", "SOC (%)", "bus voltage (V)", "H2 flow (l/min, stoichiometric)")):
+        axes[row, 0].set_ylabel(ylabel)
+        for ax in axes[row]:
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[1, 0].legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    name = f"presets_{cycle}.png"
+    fig.savefig(out_dir / name, dpi=90)
+    plt.close(fig)
+    return name
+
+
+def _bar_of_errors(table: pd.DataFrame, labels: list[str], out_dir: Path) -> None:
+    """Each thesis number's error in units of its scale, per preset, on the calibration cycle."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    targets = {t.key: t for t in load_targets()[0]}
+    fitted = table[table["fitted"]]
+    if fitted.empty:
+        return
+    x = np.arange(len(fitted))
+    fig, ax = plt.subplots(figsize=(11, 4))
+    for k, label in enumerate(labels):
+        errors = [(r[label] - r["thesis"]) / targets[r["quantity"]].scale for _, r in fitted.iterrows()]
+        ax.bar(x + (k - (len(labels) - 1) / 2) * 0.8 / len(labels), errors, 0.8 / len(labels), label=label)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xticks(x, fitted["quantity"], rotation=40, ha="right", fontsize=8)
+    ax.set_ylabel("(run - thesis) / scale")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out_dir / "errors.png", dpi=100)
+    plt.close(fig)
+
+
+def _energy_markdown(runs: dict, table: pd.DataFrame, cycle: str) -> list[str]:
+    """What the thesis's mean hydrogen flow implies against its SOC range, from the calibrated run's
+    own FC energy per l/min and the pack's energy per SOC point."""
+    from components.battery import Battery
+
+    if "calibrated" not in runs:
+        return []
+    here = table[(table["cycle"] == cycle) & (table["quantity"] == "h2_stoich_mean_lpm")]
+    if here.empty:
+        return []
+    thesis_lpm, calibrated_lpm = float(here["thesis"].iloc[0]), float(here["calibrated"].iloc[0])
+    e_fc = runs["calibrated"]["e_fc_j"]
+    extra_j = e_fc * (thesis_lpm / calibrated_lpm - 1.0)
+    battery = Battery()
+    point_j = battery.constants.q_max_ah * 3600 * battery.datasheet.v_nom_v / 100.0
+    off = runs["calibrated"]
+    return [
+        "## What the thesis's numbers allow",
+        "",
+        f"The calibrated sets reach {calibrated_lpm:.2f} of the thesis's {thesis_lpm:.2f} l/min mean H2 flow. At "
+        f"this run's own ratio of FC energy to flow ({e_fc / 3.6e6:.3f} kWh for {calibrated_lpm:.2f} l/min), the "
+        f"thesis's mean would deliver {extra_j / 3.6e6:.3f} kWh more from the stack, about {extra_j / point_j:.0f} "
+        f"points of the pack's SOC ({point_j / 3.6e3:.1f} Wh a point, {battery.constants.q_max_ah:.1f} Ah at "
+        f"{battery.datasheet.v_nom_v:g} V) on top of the rise the run already has, while the thesis's SOC stays "
+        "within its published range: the published mean flow and the published SOC range cannot both hold "
+        "for this vehicle (the charge limit of 20 A also caps what the battery can take). The fit settles "
+        "between them by their weights.",
+        "",
+        f"The FC is off for {off['fc_off_s']:.1f} s of the calibrated run, {off['fc_off_bus_high_s']:.1f} s of them "
+        "with the bus above 305 V: the FC converter's bus-voltage loop (reference 300 V + 5 V) cuts the current "
+        "when braking raises the bus, whatever the EMS asks (its ceiling never reaches 0 A). The stack then "
+        "rises to its open-circuit voltage, so the thesis's FC voltage maximum (49.44 V, a current never below "
+        "about 16.5 A) is out of the FLC's reach; it stays in the objective as the largest residual.",
+        "",
+    ]
+
+
+def calibration_markdown(
+    table: pd.DataFrame,
+    summary: dict,
+    labels: list[str],
+    targets: list[Target],
+    left_out: dict[str, str],
+    info: dict | None,
+    figures: list[str],
+    cycle: str,
+) -> str:
+    lines = ["# The FLC calibrated to the thesis's operating points", ""]
+    if info and "provenance" in info:
+        lines += [f"Installed preset: {info['provenance']}", ""]
+    elif info:
+        lines += [
+            f"PSO {info['particles']} particles x {info['iterations']} iterations (seed {info['seed']}) on "
+            f"{info['cycle'].upper()}, {info['evaluations']} co-simulations in {info['wall_time_s']:.0f} s; "
+            f"best objective {info['objective']:.4g}.",
+            "",
+        ]
+    if info:
+        sets = "; ".join(f"{group} " + ", ".join(f"{k} {v}" for k, v in members.items())
+                         for group, members in info["sets"].items())
+        lines += ["Fitted values: " + ", ".join(f"{k} {v:.0f}" for k, v in info["values"].items()) + ".", "",
+                  f"Sets (W): {sets}.", ""]
+    lines += [
+        "## Objective, claims and hydrogen per preset",
+        "",
+        "Objective: the calibration's weighted error against the thesis's numbers of that cycle (the "
+        "held-out cycles with the same weights and scales).",
+        "",
+        "| cycle | preset | objective | claims hold | failing | H2 used (g) | H2 at equal SOC (g) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cyc, runs in summary.items():
+        for label, s in runs.items():
+            lines.append(
+                f"| {cyc}{' (fitted)' if cyc == cycle else ' (held out)'} | {label} | {s['objective']:.3g} | "
+                f"{s['claims']} | {', '.join(s['failing']) or '-'} | {s['h2_used_g']:.2f} | "
+                f"{s['h2_soc_corrected_g']:.2f} |"
+            )
+    lines += [
+        "",
+        "## Thesis number by number",
+        "",
+        "`<preset> share`: the number's term of the objective, weight x ((run - thesis) / scale)^2.",
+        "",
+    ]
+    show = table.copy()
+    for col in show.columns:
+        if show[col].dtype.kind == "f":
+            show[col] = show[col].map(lambda v: f"{v:.2f}")
+    lines += [show.to_markdown(index=False), "", "![errors](errors.png)", ""]
+    lines += _energy_markdown(summary.get(cycle, {}), table, cycle)
+    ann_rows = [(cyc, label, s["ann"]) for cyc, runs in summary.items() for label, s in runs.items() if "ann" in s]
+    if ann_rows:
+        lines += [
+            "## The ANN trained from each preset",
+            "",
+            "| cycle | sets | FC reference RMS difference from flc (W) | largest (W) | H2 ann / flc (g) "
+            "| final SOC ann / flc (%) |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {c} | {label} | {a['p_fc_ref_rms_difference_w']:.2f} | {a['p_fc_ref_max_difference_w']:.0f} | "
+            f"{a['h2_used_g']:.2f} / {a['h2_flc_g']:.2f} | {a['soc_final_pct']:.2f} / {a['soc_final_flc_pct']:.2f} |"
+            for c, label, a in ann_rows
+        ]
+        lines.append("")
+    lines += [
+        "## Targets, weights and what was left out",
+        "",
+        "| quantity | thesis | scale | weight | source | why |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {t.key} | {t.thesis:g} {t.unit} | {t.scale:g} | {t.weight:g} | {t.source} | {t.why} |" for t in targets
+    ]
+    lines += ["", "Left out:", ""] + [f"- `{k}`: {v}" for k, v in left_out.items()] + [""]
+    lines += [f"![{name}]({name})" for name in figures] + [""]
+    return "\n".join(lines)
