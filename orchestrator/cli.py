@@ -363,6 +363,30 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare_topologies(args: argparse.Namespace) -> int:
+    from orchestrator.topologies.comparison import TopologyConfig, run_comparison
+
+    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
+                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s"),
+                (args.stop_time is not None and not 0 < args.stop_time < float("inf"),
+                 f"--stop-time {args.stop_time}: a positive number of seconds")]
+    if _first_problem(problems):
+        return 1
+    _writable_folder(args.out)
+    config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,
+                            stop_time_s=args.stop_time, workers=args.workers, scheduler=args.scheduler,
+                            fmu_dir=args.fmu_dir)
+    from orchestrator.tuning.distributed import ClusterError
+
+    try:
+        run_comparison(config, args.out)
+    except ClusterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"report: {args.out / 'topologies.md'}")
+    return 0
+
+
 def _writable_folder(out: Path) -> None:
     """Create ``out`` (so that a folder that cannot be written is named before any work starts)."""
     if out.exists() and not out.is_dir():
@@ -622,6 +646,18 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     calibrate.add_argument("--out", type=Path, required=True)
     calibrate.set_defaults(func=_calibrate_flc)
+
+    compare = commands.add_parser("compare-topologies", help="the thesis's three topologies sized (Tables IV-5, "
+                                  "IV-6) and driven on the cycles, on Dask")
+    compare.add_argument("--topologies", nargs="+", default=list(TOPOLOGIES), choices=TOPOLOGIES)
+    compare.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"))
+    compare.add_argument("--step", type=float, default=DEFAULT_STEP_S)
+    compare.add_argument("--stop-time", type=float, default=None, help="simulated time of each run (default: "
+                         "each whole cycle)")
+    _add_dask_options(compare)
+    compare.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    compare.add_argument("--out", type=Path, required=True)
+    compare.set_defaults(func=_compare_topologies)
 
     export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
                                                     "values, step) as an SSP 1.0 file")

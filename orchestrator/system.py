@@ -142,14 +142,17 @@ def vehicle_system(cycle: str = "udds", ems: str = "flc", battery_control: str =
 
     The battery controller runs with its tuned preset (the controller study's, shipped as
     ``components/data/battery_control_tuned.toml``), its values set as the converters' parameters
-    so that an override of one of them is simply that parameter's value; with ``tuned=False`` it
+    so that an override of one of them is simply that parameter's value (a value the description
+    itself sets stays: the battery-on-bus topology keeps the pair's BAT half idle); with ``tuned=False`` it
     runs with the FMU's own defaults (the untuned design), as the tuner starts from."""
     system = load_system(topology=topology)
     system.set_parameter("drive_cycle", "cycle", str(cycle))
     system.set_parameter("ems", "strategy", ems)
     system.set_parameter("converters", "battery_control", battery_control)
+    described = dict(system.component("converters").parameters)
     for name, value in (tuned_parameters(battery_control) if tuned else {}).items():
-        system.set_parameter("converters", name, value)
+        if name not in described:  # a value the topology's description sets itself stays
+            system.set_parameter("converters", name, value)
     for key, value in (overrides or {}).items():
         instance, _, name = key.partition(".")
         if not name:

@@ -58,6 +58,12 @@ def test_ems_alone_with_a_load_ramp_at_three_soc_levels(fmu_dir):
     ("EMS", {"strategy": "ann", "ann_weights_file": "/no/weights.json"}, "parameter 'ann_weights_file'"),
     ("EMS", {"soc_min": 0.95}, "parameter 'soc_nominal'"),
     ("EMS", {"i_bat_charge_max_a": -1.0}, "parameter 'i_bat_charge_max_a'"),
+    ("EMS", {"fuzzy_rules_file": "/no/rules.toml"}, "cannot read the fuzzy system /no/rules.toml"),
+    ("StorageConverter", {"mode": "buck"}, "valid: bus_voltage, bus_forming"),
+    ("StorageConverter", {"i_ref_max_a": -5.0}, "parameter 'i_ref_max_a'"),
+    ("StorageConverter", {"efficiency": 1.5}, "parameter 'efficiency'"),
+    ("StorageConverter", {"v_ref_time_constant_s": -1.0}, "parameter 'v_ref_time_constant_s'"),
+    ("Battery", {"modules_in_series": 0}, "parameter 'modules_in_series'"),
 ])
 def test_bad_configuration_fails_initialisation_clearly(fmu_dir, fmu, params, message):
     with FmuInstance(fmu_dir / f"{fmu}.fmu", fmu.lower()) as instance:
@@ -78,6 +84,8 @@ def test_thesis_preset_loads(fmu_dir):
     ("Converters", "v_bus_v", float("inf"), "input 'v_bus_v'"),
     ("Converters", "v_bat_v", float("nan"), "input 'v_bat_v'"),
     ("EMS", "soc_bat", float("nan"), "input 'soc_bat'"),
+    ("StorageConverter", "i_chg_max_a", -1.0, "input 'i_chg_max_a' is a limit"),
+    ("StorageConverter", "v_store_v", float("nan"), "input 'v_store_v'"),
     ("EMS", "v_fc_v", float("nan"), "input 'v_fc_v'"),
 ])
 def test_bad_inputs_fail_the_step_naming_them(fmu_dir, fmu, name, value, message):

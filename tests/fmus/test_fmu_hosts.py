@@ -138,6 +138,9 @@ C_CASES = {
     "DriveCycle": ("v_bus_v", 300.0, "speed_mps", 0.0, 1e-12),
     "Converters": ("v_bus_v", 300.0, "i_bat_a", 0.0, 1e-9),
     "EMS": ("p_load_w", 1000.0, "p_load_filtered_w", 1000.0, 1e-6),
+    # storage 2.5 V below its 47.5 V reference: the bus reference 1.25 V below the bus, so after 1 s
+    # the charge current is kp e + ki e t = 20 x -1.25 + 200 x -1.25 x 1 = -275 A
+    "StorageConverter": ("v_store_v", 45.0, "i_store_a", -275.0, 0.5),
 }
 
 

@@ -14,6 +14,7 @@ CASES = {
     "Converters": ({"battery_control": "rwnn_pi"}, {"v_bus_v": 298.5, "i_fc_max_a": 40.0},
                    ["i_fc_a", "i_bat_a", "i_bat_bus_a", "d_fc", "i_bat_ref_a"]),
     "EMS": ({}, {"p_load_w": 2500.0, "soc_bat": 0.62}, ["p_fc_ref_w", "p_load_filtered_w"]),
+    "StorageConverter": ({}, {"v_bus_v": 305.0, "v_store_v": 46.0}, ["i_store_a", "i_bus_a", "v_ref_v", "i_ref_a"]),
 }
 
 

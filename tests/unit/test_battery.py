@@ -82,3 +82,18 @@ def test_impossible_datasheets_are_rejected_by_name(override, name):
     with pytest.raises(ParameterError) as err:
         Battery(BatteryDatasheet.default(**override))
     assert err.value.name == name
+
+
+def test_a_string_of_24_modules_is_six_of_the_datasheet_pack_in_series():
+    """Table IV-5's 300 V pack: six times the voltages and the resistance, the same charge."""
+    from components.battery import Battery, BatteryDatasheet
+
+    four, twenty_four = Battery(), Battery(BatteryDatasheet.default(modules_in_series=24))
+    assert twenty_four.constants.q_max_ah == pytest.approx(four.constants.q_max_ah)
+    for it_ah in (2.0, 12.0, 30.0):
+        assert twenty_four.open_circuit_voltage(it_ah) == pytest.approx(6 * four.open_circuit_voltage(it_ah), rel=1e-9)
+        assert twenty_four.steady_state_voltage(it_ah, 50.0) == pytest.approx(6 * four.steady_state_voltage(it_ah, 50.0),
+                                                                              rel=1e-9)
+    for bad in (0, 2.5, -4):
+        with pytest.raises(ParameterError, match="modules_in_series"):
+            Battery(BatteryDatasheet.default(modules_in_series=bad))

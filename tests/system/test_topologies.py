@@ -1,0 +1,90 @@
+"""The three topologies of the thesis (Sec. 4.4.4) as system descriptions: sized, run, compared."""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import pytest
+
+from orchestrator.masters.master import MasterOptions, run_system
+from orchestrator.system import TOPOLOGIES, load_system, vehicle_system
+from orchestrator.topologies.comparison import topology_metrics
+from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
+
+
+@pytest.mark.parametrize("topology", list(TOPOLOGIES))
+def test_each_topology_validates_and_runs_60_s_within_its_bands(fmu_dir, topology):
+    system = vehicle_system("udds", topology=topology)
+    system.validate()
+    assert {"bus_voltage", "battery_power", "uc_power", "uc_current", "converter_losses"} <= set(system.signals)
+    frame = run_system(system, fmu_dir, MasterOptions(stop_time_s=60.0)).frame
+    v_bus = frame[system.signals["bus_voltage"]]
+    assert 290.0 <= v_bus.min() and v_bus.max() <= 325.0, (v_bus.min(), v_bus.max())
+    assert 0.60 <= frame["battery.soc"].min() and frame["battery.soc"].max() <= 0.90
+    assert 0.0 < frame["ultracapacitor.soc"].min() and frame["ultracapacitor.soc"].max() < 1.0
+    metrics = topology_metrics(frame, system.signals)
+    # first law over the bus: what the sources deliver is the load plus the converters' losses
+    delivered = metrics["e_fc_kwh"] + metrics["e_bat_kwh"] + metrics["e_uc_kwh"]
+    assert delivered == pytest.approx(metrics["e_load_kwh"] + metrics["converter_loss_kwh"], rel=0.02)
+
+
+def test_the_selected_topology_is_the_vehicle():
+    assert vehicle_system(topology="uc_on_bus") == vehicle_system()
+    assert load_system(topology="uc_on_bus").topology["figure"] == "II-6"
+    assert [load_system(topology=t).topology["figure"] for t in ("battery_on_bus", "fully_active")] == ["II-5", "II-4"]
+
+
+def test_the_battery_on_the_bus_carries_the_node_current(fmu_dir):
+    """Node currents in, the pack current is their balance: the same as that net current given as i_bat_a."""
+    from orchestrator.masters.fmu_instance import FmuInstance
+
+    outputs = ["v_bat_v", "soc", "p_bat_w"]
+    with FmuInstance(fmu_dir / "Battery.fmu", "node") as node, FmuInstance(fmu_dir / "Battery.fmu", "plain") as plain:
+        node.initialize({"modules_in_series": 24}, {"i_load_a": 30.0, "i_fc_bus_a": 8.0, "i_uc_bus_a": 2.0})
+        plain.initialize({"modules_in_series": 24}, {"i_bat_a": 20.0})
+        for k in range(50):
+            node.do_step(k * 0.1, 0.1)
+            plain.do_step(k * 0.1, 0.1)
+        assert node.get_real(outputs) == pytest.approx(plain.get_real(outputs), rel=1e-12)
+        node.set_values({"i_load_a": 60.0})  # the terminal voltage follows within the step (feedthrough)
+        assert node.get("v_bat_v") < plain.get("v_bat_v")
+
+
+def test_tables_iv5_and_iv6_from_the_datasheets():
+    sizes = {s.name: s for s in size_topologies()}
+    selected, on_bus, active = sizes["uc_on_bus"], sizes["battery_on_bus"], sizes["fully_active"]
+    assert (selected.battery_kg, on_bus.battery_kg, selected.uc_kg) == (26.0, 156.0, pytest.approx(31.2))
+    assert on_bus.uc_kg == pytest.approx(4.94) and active.uc_f == pytest.approx(63.158, abs=1e-3)
+    assert selected.uc_f == pytest.approx(10.0) and on_bus.battery_m3 == pytest.approx(0.112, abs=1e-4)
+    assert converter_specific_mass_kg_per_kw() == pytest.approx(55.8 / 12.937)
+    assert selected.total_kg == pytest.approx(198.0)  # the thesis's own figure, from which the converters are sized
+    assert on_bus.total_kg == pytest.approx(327.9, abs=0.05) and active.total_kg == pytest.approx(219.2, abs=0.05)
+    assert [round(s.efficiency_pct, 2) for s in (selected, on_bus, active)] == [93.51, 90.47, 88.0]
+
+
+def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
+    out = tmp_path / "topologies"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "compare-topologies", "--cycles", "udds",
+                           "--stop-time", "60", "--workers", "0", "--fmu-dir", str(fmu_dir), "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("topologies.csv", "topologies.md", "topologies.png", "bus_udds.png", "topologies.json"):
+        assert (out / name).is_file(), name
+    verdict = json.loads((out / "topologies.json").read_text())["verdict"]["udds"]
+    assert verdict["rating_order"] == ["uc_on_bus", "battery_on_bus", "fully_active"]
+    assert sorted(verdict["measured_order"]) == sorted(TOPOLOGIES)
+    text = (out / "topologies.md").read_text()
+    assert "Table IV-5" in text and "Does the thesis's ranking survive" in text
+
+
+def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
+    for topology in ("battery_on_bus", "fully_active"):
+        path = tmp_path / f"{topology}.ssp"
+        proc = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp", "--topology", topology,
+                               "--fmu-dir", str(fmu_dir), "--out", str(path)], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            ssd = z.read("SystemStructure.ssd").decode()
+        assert "resources/StorageConverter.fmu" in names and 'name="uc_converter"' in ssd
