@@ -82,7 +82,8 @@ def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
     for topology in ("battery_on_bus", "fully_active"):
         path = tmp_path / f"{topology}.ssp"
         proc = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp", "--topology", topology,
-                               "--fmu-dir", str(fmu_dir), "--out", str(path)], capture_output=True, text=True, timeout=300)
+                               "--fmu-dir", str(fmu_dir), "--out", str(path)],
+                              capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
         with zipfile.ZipFile(path) as z:
             names = z.namelist()

@@ -92,8 +92,8 @@ def test_a_string_of_24_modules_is_six_of_the_datasheet_pack_in_series():
     assert twenty_four.constants.q_max_ah == pytest.approx(four.constants.q_max_ah)
     for it_ah in (2.0, 12.0, 30.0):
         assert twenty_four.open_circuit_voltage(it_ah) == pytest.approx(6 * four.open_circuit_voltage(it_ah), rel=1e-9)
-        assert twenty_four.steady_state_voltage(it_ah, 50.0) == pytest.approx(6 * four.steady_state_voltage(it_ah, 50.0),
-                                                                              rel=1e-9)
+        loaded = four.steady_state_voltage(it_ah, 50.0)
+        assert twenty_four.steady_state_voltage(it_ah, 50.0) == pytest.approx(6 * loaded, rel=1e-9)
     for bad in (0, 2.5, -4):
         with pytest.raises(ParameterError, match="modules_in_series"):
             Battery(BatteryDatasheet.default(modules_in_series=bad))

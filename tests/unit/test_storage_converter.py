@@ -23,7 +23,8 @@ def test_bus_voltage_mode_is_the_converter_pairs_bat_half():
     """Same datasheet, same PI gains: the same currents and duty cycles step by step."""
     converter = _fixed()
     ds = converter.datasheet
-    pair = ConverterPair(ds.pair_datasheet(), {"pi_kp": ds.kp_v_a_per_v, "pi_ki": ds.ki_v_a_per_vs}, battery_control="pi")
+    gains = {"pi_kp": ds.kp_v_a_per_v, "pi_ki": ds.ki_v_a_per_vs}
+    pair = ConverterPair(ds.pair_datasheet(), gains, battery_control="pi")
     state, pair_state = converter.initial_state(), ConverterState()
     for k in range(300):
         v_bus = 300.0 + 2.0 * math.sin(0.05 * k)
@@ -84,8 +85,9 @@ def test_bus_forming_beyond_its_limits_cannot_hold_the_bus():
 
 
 @pytest.mark.parametrize("overrides, name", [
-    ({"i_ref_min_a": 5.0}, "i_ref_min_a"), ({"efficiency": 0.0}, "efficiency"), ({"kp_v_a_per_v": -1.0}, "kp_v_a_per_v"),
-    ({"v_store_ref_v": 0.0}, "v_store_ref_v"), ({"droop_v_per_v": -0.5}, "droop_v_per_v"),
+    ({"i_ref_min_a": 5.0}, "i_ref_min_a"), ({"efficiency": 0.0}, "efficiency"),
+    ({"kp_v_a_per_v": -1.0}, "kp_v_a_per_v"), ({"v_store_ref_v": 0.0}, "v_store_ref_v"),
+    ({"droop_v_per_v": -0.5}, "droop_v_per_v"),
 ])
 def test_bad_parameters_are_named(overrides, name):
     with pytest.raises(ParameterError, match=f"parameter '{name}'"):
