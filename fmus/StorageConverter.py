@@ -3,14 +3,15 @@ battery or the ultracapacitor) and the DC bus, for the topologies of thesis Figs
 
 ``mode`` (String): ``bus_voltage``, the BAT converter's cascade (outer PI on the bus voltage,
 inner PI on the inductor current, averaged power stage propagated exactly over the step) with a
-fixed or tracking reference; ``bus_forming``, the converter holds the bus at
-``v_bus_ref_v + droop_v_per_v * (v_store_v - v_store_ref_v)`` and carries the node's current
-``i_load_a - i_fc_bus_a - i_bat_bus_a`` (those outputs then follow the inputs within a step). The
+fixed or tracking reference; ``bus_forming``, the converter holds the DC link (its capacitance a
+parameter) against the currents ``i_load_a``, ``i_fc_bus_a`` and ``i_bat_bus_a``, with a resolved
+voltage loop whose set point droops with the storage voltage,
+``v_bus_ref_v + droop_v_per_v * (v_store_v - v_store_ref_v)``; its currents are the step's means. The
 defaults serve the 19-cell ultracapacitor of Table IV-5 behind the converter, the battery on the
 bus (Fig. II-5); ``orchestrator/data/topologies/`` sets the others.
 """
 
-from fmu_support import NodeSlave, forget_vanished_packages
+from fmu_support import ComponentSlave, forget_vanished_packages
 from pythonfmu import DefaultExperiment, Integer, String
 
 forget_vanished_packages()  # before importing components: see fmu_support
@@ -33,24 +34,22 @@ INPUTS = (
     ("i_bat_bus_a", 0.0, "Current into the bus from the BAT converter (A); bus_forming mode"),
 )
 OUTPUTS = (
-    ("i_store_a", "Storage-side current, positive when discharging the storage (A)"),
-    ("i_bus_a", "Current the converter feeds into the bus, negative when charging the storage (A)"),
-    ("v_bus_held_v", "Bus voltage the converter holds (bus_forming); the input v_bus_v otherwise (V)"),
+    ("i_store_a", "Storage-side current, positive when discharging the storage; bus_forming: the step's mean (A)"),
+    (
+        "i_bus_a",
+        "Current the converter feeds into the bus, negative when charging the storage; bus_forming: the "
+        "step's mean (A)",
+    ),
+    ("v_bus_held_v", "DC-link voltage the converter holds (bus_forming); the input v_bus_v otherwise (V)"),
     ("d_boost", "Boost-switch duty cycle (1)"),
     ("d_buck", "Buck-switch duty cycle (1)"),
     ("i_ref_a", "Storage current reference of the outer loop (A)"),
     ("v_ref_v", "Bus-voltage reference of the outer loop over the last step (V)"),
     ("p_loss_w", "Converter loss (W)"),
 )
-NODE_INPUTS = ("v_store_v", "i_load_a", "i_fc_bus_a", "i_bat_bus_a", "i_max_a", "i_chg_max_a")
-DIRECT_FEEDTHROUGH = {
-    name: NODE_INPUTS
-    for name in ("i_store_a", "i_bus_a", "v_bus_held_v", "d_boost", "d_buck", "i_ref_a", "v_ref_v", "p_loss_w")
-}
-"""In bus_forming mode every output follows the storage voltage and the node currents at once."""
 
 
-class StorageConverter(NodeSlave):
+class StorageConverter(ComponentSlave):
     description = (
         "Bidirectional buck-boost averaged converter for a battery or ultracapacitor, cascade bus-voltage control"
     )
@@ -62,7 +61,7 @@ class StorageConverter(NodeSlave):
         self.register_parameter(
             "mode",
             "bus_voltage",
-            "bus_voltage (cascade on the bus voltage) or bus_forming (holds the bus, carries the node current)",
+            "bus_voltage (cascade on the bus voltage) or bus_forming (holds the DC link, the bus node)",
             kind=String,
         )
         for name, start, text in INPUTS:
@@ -89,13 +88,6 @@ class StorageConverter(NodeSlave):
         self.v_bus_held_v = out.v_bus_v
         self.conv_mode = int(out.mode)
 
-    def refresh_outputs(self) -> None:
-        if self.model is not None and self.model.mode == "bus_forming":
-            try:
-                self._publish(self.model.forming_outputs(self._inputs()))
-            except CannotHoldBus as exc:
-                raise ValueError(f"{self.instance_name}: {exc}") from None
-
     def exit_initialization_mode(self):
         datasheet = self.datasheet_values(StorageConverterDatasheet)
         self.model = StorageConverterModel(datasheet, self.mode)
@@ -108,7 +100,6 @@ class StorageConverter(NodeSlave):
             self._publish(self.model.outputs_at_rest(self.state, self._inputs()))
         except CannotHoldBus as exc:
             raise ValueError(f"{self.instance_name} at t = 0 s: {exc}") from None
-        self._stale = False
 
     def do_step(self, current_time, step_size):
         inputs = self._inputs()
@@ -118,7 +109,16 @@ class StorageConverter(NodeSlave):
         except ValueError as exc:  # CannotHoldBus is one
             raise ValueError(f"{self.instance_name} at t = {current_time:.6g} s: {exc}") from None
         self._publish(out)
-        self._stale = False
+        low, high = self.model.limits(inputs)
+        self.warn_while(
+            "current limit",
+            self.model.mode == "bus_forming" and not low < out.i_ref_a < high,
+            lambda: (
+                f"the storage current is at its limit ({out.i_ref_a:.4g} A): the DC link is not held at "
+                f"{out.v_ref_v:.4g} V (it is at {out.v_bus_v:.4g} V)"
+            ),
+            current_time,
+        )
         self.warn_while(
             "storage down",
             self.model.mode == "bus_voltage" and not inputs.v_store_v > 0,

@@ -17,14 +17,20 @@ Two ways of running it (``mode``):
   above), so the converter keeps its storage element charged.
 
 * ``bus_forming``: the converter closes the bus node (Fig. II-4, where no storage element sits on
-  the bus and the DC link's capacitance alone cannot hold it over a communication step). Its
-  voltage loop is taken as settled (its bandwidth far above the step rate): the bus is held at
-  ``v_bus_ref_v + droop_v_per_v * (v_store - v_store_ref_v)``, and the converter carries whatever
-  current the node needs, i_bus = i_load - i_fc_bus - i_bat_bus, through its efficiency. The droop
-  signals the storage's charge to the bus so that the other converters' bus-voltage loops
-  recharge it; with ``droop_v_per_v = C_store * v_store / (C_bus * v_bus)`` they see the bus
-  capacitance they were designed for (docs/topologies.md). Asked for more than its current limits,
-  it cannot hold the bus: that is an error, not a clamp.
+  the bus): it holds the DC link, the capacitance ``dc_link_capacitance_f`` of the converters'
+  output capacitors, against the current the other converters and the load put into it (held
+  over the step), C dv/dt = i_fc_bus + i_bat_bus - i_load + i_bus. Its outer PI on the DC-link
+  voltage (pole placement on the plant eta v_store / (v_bus C) at ``forming_bandwidth_hz``) sets
+  the storage current reference within its limits, with the integrator held while the reference
+  is saturated; the inner current loop (1 kHz, fifty times faster) is taken as tracking its
+  reference. The bus power is the storage's through the efficiency, i_bus = eta v_store i / v
+  (discharging) or v_store i / (eta v) (charging). The step is integrated by RK4 in substeps of at
+  most ``FORMING_SUBSTEP_S``; the currents it reports are the step's means, so the storage behind
+  it is charged with what flowed. The set point droops with the storage's voltage,
+  ``v_bus_ref_v + droop_v_per_v * (v_store - v_store_ref_v)``, which tells the other converters'
+  bus-voltage loops how charged the storage is; ``droop_v_per_v = C_store v_store / (C_bus v_bus)``
+  makes them see the bus capacitance they were designed for (docs/topologies.md). A DC link that
+  falls to the storage's voltage cannot be held by a boost stage: that is an error.
 """
 
 from __future__ import annotations
@@ -32,7 +38,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.converters import MODE_BOOST, MODE_BUCK, MODE_IDLE, ConverterDatasheet, ConverterInputs, ConverterPair
+from components.control.pi import hz_to_rad_s, pole_placement_pi
+from components.converters import (
+    MODE_BOOST,
+    MODE_BUCK,
+    MODE_IDLE,
+    ConverterDatasheet,
+    ConverterInputs,
+    ConverterPair,
+    ConverterState,
+)
 from components.parameters import (
     ParameterError,
     dataclass_from_table,
@@ -45,6 +60,9 @@ from components.parameters import (
 
 DATA_FILE = "storage_converter.toml"
 MODES = ("bus_voltage", "bus_forming")
+FORMING_SUBSTEP_S = 1e-3
+"""RK4 substep of the bus-forming loop: a twentieth of the 20 Hz loop's period (the answer moves by
+less than 1e-6 V against 0.1 ms substeps, tests/unit/test_storage_converter.py)."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +82,9 @@ class StorageConverterDatasheet:
     v_store_ref_v: float
     restore_gain: float
     droop_v_per_v: float
+    dc_link_capacitance_f: float
+    forming_bandwidth_hz: float
+    forming_damping: float
 
     @classmethod
     def default(cls, **overrides) -> StorageConverterDatasheet:
@@ -77,6 +98,9 @@ class StorageConverterDatasheet:
             "current_loop_bandwidth_hz",
             "current_loop_damping",
             "v_store_ref_v",
+            "dc_link_capacitance_f",
+            "forming_bandwidth_hz",
+            "forming_damping",
         ):
             require_positive(name, getattr(self, name))
         for name in (
@@ -124,6 +148,10 @@ class StorageConverterState:
     """Integral of the bus-voltage error (V s)."""
     v_ref_v: float = 0.0
     """The tracking reference (``v_ref_time_constant_s > 0``); 0 until the bus is first seen."""
+    v_link_v: float = 0.0
+    """bus_forming: the DC-link voltage; 0 until the first step (it starts at its set point)."""
+    z_link: float = 0.0
+    """bus_forming: integral of the DC-link voltage error (V s)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,7 +189,7 @@ class StorageConverterOutputs:
 
 
 class CannotHoldBus(ValueError):
-    """The bus-forming converter would need more current than its limits."""
+    """The bus-forming converter's storage is not up, or its DC link fell to the storage's voltage."""
 
 
 class StorageConverter:
@@ -171,15 +199,25 @@ class StorageConverter:
         self.datasheet = ds = datasheet or StorageConverterDatasheet.default()
         ds.validate()
         self.mode = mode
-        pair_ds = ds.pair_datasheet()
-        self.pair = ConverterPair(pair_ds, {"pi_kp": ds.kp_v_a_per_v, "pi_ki": ds.ki_v_a_per_vs}, battery_control="pi")
+        gains = {"pi_kp": ds.kp_v_a_per_v, "pi_ki": ds.ki_v_a_per_vs}
+        self.pair = ConverterPair(ds.pair_datasheet(), gains, battery_control="pi")
+        plant = ds.efficiency * ds.v_store_ref_v / (ds.v_bus_ref_v * ds.dc_link_capacitance_f)
+        self.forming_gains = pole_placement_pi(plant, hz_to_rad_s(ds.forming_bandwidth_hz), ds.forming_damping)
+        """The DC-link loop's PI (A/V, A/(V s)), by pole placement as the pair's voltage loops."""
 
     def initial_state(self) -> StorageConverterState:
         return StorageConverterState()
 
+    def limits(self, inputs: StorageConverterInputs) -> tuple[float, float]:
+        """The storage current's range: the datasheet's saturation within the outside limits."""
+        ds = self.datasheet
+        return max(ds.i_ref_min_a, -inputs.i_chg_max_a), min(ds.i_ref_max_a, inputs.i_max_a)
+
     def reference(self, state: StorageConverterState, v_bus: float, v_store: float, dt_s: float) -> float:
         """The bus-voltage reference over the coming step (advances the tracking filter)."""
         ds = self.datasheet
+        if self.mode == "bus_forming":
+            return ds.v_bus_ref_v + ds.droop_v_per_v * (v_store - ds.v_store_ref_v)
         if ds.v_ref_time_constant_s > 0.0:
             if state.v_ref_v <= 0.0:
                 state.v_ref_v = v_bus
@@ -194,9 +232,9 @@ class StorageConverter:
         self, state: StorageConverterState, inputs: StorageConverterInputs, dt_s: float
     ) -> StorageConverterOutputs:
         if self.mode == "bus_forming":
-            return self.forming_outputs(inputs)
+            return self.forming_step(state, inputs, dt_s)
         v_ref = self.reference(state, inputs.v_bus_v, inputs.v_store_v, dt_s)
-        pair_state = self._pair_state(state)
+        pair_state = ConverterState(bat_i_a=state.i_a, bat_z=state.z, bat_zv=state.zv)
         out = self.pair.step(
             pair_state,
             ConverterInputs(inputs.v_bus_v, 0.0, inputs.v_store_v, 0.0, inputs.i_max_a, inputs.i_chg_max_a),
@@ -217,53 +255,79 @@ class StorageConverter:
         )
 
     def outputs_at_rest(self, state: StorageConverterState, inputs: StorageConverterInputs) -> StorageConverterOutputs:
-        """The outputs before the first step (bus_voltage: the present current, no new control action)."""
+        """The outputs before the first step: no current yet; bus_forming holds its set point."""
         if self.mode == "bus_forming":
-            return self.forming_outputs(inputs)
+            v_store = self._storage_up(inputs)
+            v_ref = self.reference(state, 0.0, v_store, 0.0)
+            state.v_link_v = v_ref
+            return StorageConverterOutputs(0.0, 0.0, v_ref, 0.0, 0.0, MODE_IDLE, 0.0, v_ref, 0.0)
         return StorageConverterOutputs(
             state.i_a, 0.0, inputs.v_bus_v, 0.0, 0.0, MODE_IDLE, 0.0, state.v_ref_v or self.datasheet.v_bus_ref_v, 0.0
         )
 
     @staticmethod
-    def _pair_state(state: StorageConverterState):
-        from components.converters import ConverterState
+    def _storage_up(inputs: StorageConverterInputs) -> float:
+        if inputs.v_store_v <= 0.0:
+            raise CannotHoldBus(
+                f"input 'v_store_v' = {inputs.v_store_v:g} V: a bus-forming converter needs its storage up"
+            )
+        return inputs.v_store_v
 
-        return ConverterState(bat_i_a=state.i_a, bat_z=state.z, bat_zv=state.zv)
-
-    def forming_outputs(self, inputs: StorageConverterInputs) -> StorageConverterOutputs:
-        """The bus held by the droop law, the node's current carried (direct feedthrough)."""
+    def forming_step(
+        self, state: StorageConverterState, inputs: StorageConverterInputs, dt_s: float
+    ) -> StorageConverterOutputs:
+        """The DC link and its voltage loop over ``dt_s`` (RK4 substeps), the other currents held;
+        the currents returned are the step's means."""
         ds = self.datasheet
-        v_store = inputs.v_store_v
-        if v_store <= 0.0:
-            raise CannotHoldBus(f"input 'v_store_v' = {v_store:g} V: a bus-forming converter needs its storage up")
-        v_bus = ds.v_bus_ref_v + ds.droop_v_per_v * (v_store - ds.v_store_ref_v)
-        if v_bus <= v_store:
-            raise CannotHoldBus(
-                f"the bus reference {v_bus:.4g} V is not above the storage's {v_store:.4g} V: a boost "
-                "stage cannot hold it"
-            )
-        i_bus = inputs.i_load_a - inputs.i_fc_bus_a - inputs.i_bat_bus_a
-        p_bus = v_bus * i_bus
-        eta = ds.efficiency
-        p_store = p_bus / eta if p_bus >= 0.0 else p_bus * eta
-        i_store = p_store / v_store
-        low = max(ds.i_ref_min_a, -inputs.i_chg_max_a)
-        high = min(ds.i_ref_max_a, inputs.i_max_a)
-        if not low - 1e-9 <= i_store <= high + 1e-9:
-            raise CannotHoldBus(
-                f"holding the bus at {v_bus:.4g} V needs {i_store:.4g} A from the storage, outside its "
-                f"limits [{low:g}, {high:g}] A"
-            )
-        boost = i_store >= 0.0
-        d = 1.0 - v_store / v_bus
+        v_s = self._storage_up(inputs)
+        v_ref = self.reference(state, 0.0, v_s, dt_s)
+        if state.v_link_v <= 0.0:
+            state.v_link_v = v_ref
+        i_ext = inputs.i_fc_bus_a + inputs.i_bat_bus_a - inputs.i_load_a
+        low, high = self.limits(inputs)
+        kp, ki = self.forming_gains.kp, self.forming_gains.ki
+        eta, c = ds.efficiency, ds.dc_link_capacitance_f
+        k_dis, k_chg = eta * v_s, v_s / eta
+
+        def rates(v: float, z: float) -> tuple[float, float, float, float]:
+            """dv/dt, dz/dt, the storage current and the bus power."""
+            e = v_ref - v
+            raw = kp * e + ki * z
+            r = low if raw < low else high if raw > high else raw
+            p_bus = (k_dis if r >= 0.0 else k_chg) * r
+            held = (raw > high and e > 0.0) or (raw < low and e < 0.0)  # anti-windup
+            return (i_ext + p_bus / v) / c, 0.0 if held else e, r, p_bus
+
+        n = max(1, math.ceil(dt_s / FORMING_SUBSTEP_S - 1e-9))
+        h = dt_s / n
+        v, z = state.v_link_v, state.z_link
+        r_sum = p_sum = 0.0
+        for _ in range(n):
+            a_v, a_z, a_r, a_p = rates(v, z)
+            b_v, b_z, b_r, b_p = rates(v + 0.5 * h * a_v, z + 0.5 * h * a_z)
+            c_v, c_z, c_r, c_p = rates(v + 0.5 * h * b_v, z + 0.5 * h * b_z)
+            d_v, d_z, d_r, d_p = rates(v + h * c_v, z + h * c_z)
+            v += h * (a_v + 2.0 * b_v + 2.0 * c_v + d_v) / 6.0
+            z += h * (a_z + 2.0 * b_z + 2.0 * c_z + d_z) / 6.0
+            r_sum += (a_r + 2.0 * b_r + 2.0 * c_r + d_r) / 6.0
+            p_sum += (a_p + 2.0 * b_p + 2.0 * c_p + d_p) / 6.0
+            if v <= v_s:
+                raise CannotHoldBus(
+                    f"the DC link fell to {v:.4g} V, the storage's {v_s:.4g} V: a boost stage "
+                    f"cannot hold it (the others draw {-i_ext:.4g} A)"
+                )
+        state.v_link_v, state.z_link = v, z
+        i_store, p_bus = r_sum / n, p_sum / n
+        _, _, r_end, _ = rates(v, z)
+        d = 1.0 - v_s / v
         return StorageConverterOutputs(
             i_store,
-            i_bus,
-            v_bus,
-            d if boost else 0.0,
-            0.0 if boost else 1.0 - d,
-            (MODE_BOOST if i_store > 0 else MODE_BUCK) if i_store else MODE_IDLE,
-            i_store,
-            v_bus,
-            abs(p_store - p_bus),
+            p_bus / v,
+            v,
+            d if r_end >= 0.0 else 0.0,
+            0.0 if r_end >= 0.0 else 1.0 - d,
+            (MODE_BOOST if r_end > 0 else MODE_BUCK) if r_end else MODE_IDLE,
+            r_end,
+            v_ref,
+            v_s * i_store - p_bus,
         )

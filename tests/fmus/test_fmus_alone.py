@@ -43,12 +43,9 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
     feedthrough = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs if u.dependencies}
     bus_currents = ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"]
     battery_node = sorted(["i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a"])
-    converter_node = sorted(["v_store_v", "i_load_a", "i_fc_bus_a", "i_bat_bus_a", "i_max_a", "i_chg_max_a"])
     expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
                 "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")},
-                "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w")},
-                "StorageConverter": {n: converter_node for n in ("i_store_a", "i_bus_a", "v_bus_held_v", "d_boost",
-                                                                 "d_buck", "i_ref_a", "v_ref_v", "p_loss_w")}}
+                "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w")}}
     assert feedthrough == expected.get(name, {})
 
 

@@ -62,32 +62,67 @@ def test_the_tracking_reference_follows_the_bus_with_its_time_constant_and_resto
     assert out.i_store_a < 0  # charging the storage
 
 
-def test_bus_forming_holds_the_droop_law_and_closes_the_node_through_its_efficiency():
+def _forming(step_s: float, seconds: float, **node) -> tuple:
     converter = StorageConverter(mode="bus_forming")
-    ds = converter.datasheet
-    for i_load in (40.0, -25.0):
-        out = converter.forming_outputs(StorageConverterInputs(0.0, 46.0, 1000.0, 1000.0, i_load, 10.0, 5.0))
-        assert out.v_bus_v == pytest.approx(ds.v_bus_ref_v + ds.droop_v_per_v * (46.0 - ds.v_store_ref_v))
-        assert out.i_bus_a == pytest.approx(i_load - 15.0)
-        p_bus, p_store = out.v_bus_v * out.i_bus_a, 46.0 * out.i_store_a
-        assert p_store == pytest.approx(p_bus / ds.efficiency if p_bus > 0 else p_bus * ds.efficiency)
-        assert out.p_loss_w == pytest.approx(abs(p_store - p_bus)) and out.p_loss_w > 0
+    state = converter.initial_state()
+    converter.outputs_at_rest(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0))
+    outs = [converter.step(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0, **node), step_s)
+            for _ in range(round(seconds / step_s))]
+    return converter, state, outs
 
 
-def test_bus_forming_beyond_its_limits_cannot_hold_the_bus():
+def test_bus_forming_settles_the_dc_link_at_its_drooped_set_point_and_carries_the_node():
+    """A 30 A load against 15 A from the others: at rest the link sits at 300 + 1.0 x (47 - 47.5) V
+    and the converter feeds the 15 A missing, drawn from the storage through its efficiency."""
+    converter, state, outs = _forming(0.2, 2.0, i_load_a=30.0, i_fc_bus_a=10.0, i_bat_bus_a=5.0)
+    ds, last = converter.datasheet, outs[-1]
+    assert last.v_bus_v == pytest.approx(ds.v_bus_ref_v + ds.droop_v_per_v * (47.0 - ds.v_store_ref_v), abs=1e-6)
+    assert last.i_bus_a == pytest.approx(15.0, rel=1e-6)
+    assert 47.0 * last.i_store_a == pytest.approx(last.v_bus_v * last.i_bus_a / ds.efficiency, rel=1e-6)
+    assert last.p_loss_w == pytest.approx(47.0 * last.i_store_a - last.v_bus_v * last.i_bus_a, rel=1e-9)
+
+
+def test_bus_forming_charges_the_storage_when_the_others_feed_the_link():
+    _, _, outs = _forming(0.2, 2.0, i_load_a=-10.0, i_fc_bus_a=5.0)
+    last = outs[-1]
+    assert last.i_bus_a == pytest.approx(-15.0, rel=1e-6) and last.i_store_a < 0
+    assert -47.0 * last.i_store_a == pytest.approx(-last.v_bus_v * last.i_bus_a * 0.88, rel=1e-6)
+
+
+@pytest.mark.parametrize("step_s", [0.001, 0.01, 0.05, 0.2])
+def test_bus_forming_gives_the_same_transient_at_every_communication_step(step_s):
+    """A load step from rest: the DC link's dip and recovery (a 20 Hz loop) and the charge drawn
+    from the storage do not depend on the communication step (its RK4 substeps are at most 1 ms)."""
+    _, state, outs = _forming(step_s, 0.4, i_load_a=20.0)
+    _, reference, ref_outs = _forming(0.0001, 0.4, i_load_a=20.0)
+    assert state.v_link_v == pytest.approx(reference.v_link_v, abs=1e-6)
+    charge = sum(o.i_store_a for o in outs) * step_s
+    assert charge == pytest.approx(sum(o.i_store_a for o in ref_outs) * 0.0001, rel=1e-5)
+
+
+def test_bus_forming_dips_and_recovers_after_a_load_step():
+    _, _, outs = _forming(0.001, 0.3, i_load_a=20.0)
+    v = [o.v_bus_v for o in outs]
+    assert min(v) < 299.5 - 1.0 and v[-1] == pytest.approx(299.5, abs=0.01)
+
+
+def test_bus_forming_at_its_current_limit_lets_the_link_go_and_says_when_it_cannot_hold_it():
     converter = StorageConverter(mode="bus_forming")
-    with pytest.raises(CannotHoldBus, match="outside its limits"):
-        converter.forming_outputs(StorageConverterInputs(0.0, 46.0, 1000.0, 1000.0, 200.0))
-    with pytest.raises(CannotHoldBus, match="outside its limits"):  # an outside charge limit of 10 A
-        converter.forming_outputs(StorageConverterInputs(0.0, 46.0, 1000.0, 10.0, -20.0))
+    state = converter.initial_state()
+    converter.outputs_at_rest(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0))
+    out = converter.step(state, StorageConverterInputs(0.0, 47.0, 10.0, 1000.0, 3.0), 0.01)  # 21.8 A needed, 10 allowed
+    assert out.i_ref_a == pytest.approx(10.0) and out.v_bus_v < 299.5  # saturated: the link sags
+    with pytest.raises(CannotHoldBus, match="cannot hold it"):
+        converter.step(state, StorageConverterInputs(0.0, 47.0, 10.0, 1000.0, 200.0), 0.2)
     with pytest.raises(CannotHoldBus, match="storage up"):
-        converter.forming_outputs(StorageConverterInputs(0.0, 0.0, 1000.0, 1000.0))
+        converter.step(state, StorageConverterInputs(0.0, 0.0, 1000.0, 1000.0), 0.2)
 
 
 @pytest.mark.parametrize("overrides, name", [
     ({"i_ref_min_a": 5.0}, "i_ref_min_a"), ({"efficiency": 0.0}, "efficiency"),
     ({"kp_v_a_per_v": -1.0}, "kp_v_a_per_v"), ({"v_store_ref_v": 0.0}, "v_store_ref_v"),
-    ({"droop_v_per_v": -0.5}, "droop_v_per_v"),
+    ({"droop_v_per_v": -0.5}, "droop_v_per_v"), ({"dc_link_capacitance_f": 0.0}, "dc_link_capacitance_f"),
+    ({"forming_bandwidth_hz": -1.0}, "forming_bandwidth_hz"),
 ])
 def test_bad_parameters_are_named(overrides, name):
     with pytest.raises(ParameterError, match=f"parameter '{name}'"):
