@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
-from orchestrator.system import TOPOLOGIES
+from orchestrator.system import TOPOLOGIES, is_the_vehicle
 
 
 def _standalone(args: argparse.Namespace) -> int:
@@ -457,7 +457,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
 def _external_master(args: argparse.Namespace) -> int:
     """``libcosim`` and ``ecos``: run an SSP in that master (in a child process), write its steps,
     claims and energy audit like ``run`` does."""
-    from orchestrator.exchange.ssp import read_experiment
+    from orchestrator.exchange.ssp import instance_names, read_experiment
     from orchestrator.masters.external import ExternalMasterError, run_isolated
     from orchestrator.results.claims import MONITORED, claims_summary
     from orchestrator.results.report import write_summary
@@ -481,15 +481,17 @@ def _external_master(args: argparse.Namespace) -> int:
         steps = exc.steps
         summary.update(completed=False, error=str(exc))
     steps.to_parquet(args.out / "steps.parquet", index=False)
-    if len(steps) > 1:
+    vehicle = is_the_vehicle(instance_names(args.ssp))
+    if len(steps) > 1 and vehicle:
         summary.update(claims_summary(steps))
     write_summary(args.out, summary)
     if summary["error"]:
         print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
         return 1
-    held = sum(c["holds"] for c in summary["claims"])
+    claims = (f"{sum(c['holds'] for c in summary['claims'])}/{len(summary['claims'])} claims hold" if vehicle else
+              "not the vehicle's instances: its claims and audit (the selected topology's) not evaluated")
     print(f"{stop:g} s simulated by {master} in {result.wall_time_s:.1f} s (loading {result.load_time_s:.1f} s); "
-          f"{held}/{len(summary['claims'])} claims hold; steps: {args.out / 'steps.parquet'}")
+          f"{claims}; steps: {args.out / 'steps.parquet'}")
     return 0
 
 

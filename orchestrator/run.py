@@ -28,7 +28,7 @@ from orchestrator.results.report import (
     thesis_values,
     write_summary,
 )
-from orchestrator.system import SystemDescription, vehicle_system
+from orchestrator.system import SystemDescription, is_the_vehicle, vehicle_system
 
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
@@ -207,6 +207,11 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
     from orchestrator.results.output_folder import OutputFolder
 
     system, experiment = config.system()
+    if not is_the_vehicle(c.name for c in system.components):
+        raise ConfigurationError(f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) are "
+                                 "not the vehicle's; run's claims, audit and report read the selected topology "
+                                 "(Fig. II-6): drive the other topologies with compare-topologies, or this SSP "
+                                 "in libcosim or ecos")
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
     options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,

@@ -120,6 +120,12 @@ def load_system(path: str | Path | None = None, topology: str = "uc_on_bus") -> 
     return _from_dict(tomllib.loads(text))
 
 
+def is_the_vehicle(instances) -> bool:
+    """Whether a system with these instance names is the selected topology (the vehicle), whose
+    columns the claims, the first-law audit and the report read."""
+    return set(instances) == {c.name for c in load_system().components}
+
+
 def tuned_parameters(battery_control: str) -> dict[str, float]:
     """The tuned preset of a battery controller, or nothing for a name the Converters FMU will
     refuse with its own message."""

@@ -347,6 +347,18 @@ def read_experiment(path: str | Path) -> SspExperiment:
         return _experiment(_ssd_root(ssd, path))
 
 
+def instance_names(path: str | Path) -> list[str]:
+    """The names of an SSP's (file or unpacked folder) component instances, read from its SSD alone."""
+    path = Path(path)
+    if path.is_dir():
+        root = _ssd_root(path / SSD_NAME, path)
+    else:
+        _check_archive(path)
+        with zipfile.ZipFile(path) as archive, archive.open(SSD_NAME) as ssd:
+            root = _ssd_root(ssd, path)
+    return [c.get("name") for c in root.iter(_q(SSD, "Component"))]
+
+
 def parameter_set_names(path: str | Path) -> list[str]:
     """The names of the inline parameter sets of an SSP's components, in order, once each (an SSP
     written here has one: the system's name)."""

@@ -89,3 +89,25 @@ def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
             names = z.namelist()
             ssd = z.read("SystemStructure.ssd").decode()
         assert "resources/StorageConverter.fmu" in names and 'name="uc_converter"' in ssd
+    # run's report reads the vehicle's columns: another topology's SSP is refused, by name
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--ssp", str(tmp_path / "fully_active.ssp"),
+                           "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0 and "not the vehicle's" in proc.stderr and "compare-topologies" in proc.stderr
+
+
+def test_libcosim_runs_another_topology_without_the_vehicles_claims(fmu_dir, tmp_path):
+    """The battery-on-bus SSP in libcosim: the StorageConverter and the battery on the bus run in
+    another master; the vehicle's claims are not applied to its columns."""
+    ssp = tmp_path / "battery_on_bus.ssp"
+    command = [sys.executable, "-m", "orchestrator"]
+    assert subprocess.run(command + ["export-ssp", "--topology", "battery_on_bus", "--stop-time", "30", "--fmu-dir",
+                                     str(fmu_dir), "--out", str(ssp)], capture_output=True, timeout=300).returncode == 0
+    proc = subprocess.run(command + ["libcosim", "--ssp", str(ssp), "--out", str(tmp_path / "lc")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "not the vehicle's instances" in proc.stdout
+    import pandas as pd
+
+    steps = pd.read_parquet(tmp_path / "lc" / "steps.parquet")
+    assert 305.0 < steps["battery.v_bat_v"].min() and steps["battery.v_bat_v"].max() < 325.0
