@@ -653,7 +653,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   "IV-6) and driven on the cycles, on Dask")
     compare.add_argument("--topologies", nargs="+", default=list(TOPOLOGIES), choices=TOPOLOGIES)
     compare.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"))
-    compare.add_argument("--step", type=float, default=DEFAULT_STEP_S)
+    compare.add_argument("--step", type=float, default=0.1, help="communication step (default 0.1 s, from the "
+                         "comparison's step study, docs/topologies.md)")
     compare.add_argument("--stop-time", type=float, default=None, help="simulated time of each run (default: "
                          "each whole cycle)")
     _add_dask_options(compare)

@@ -2,8 +2,8 @@
 IV-6) and driven on UDDS, FTP and OCC with the same EMS (flc) and the tuned battery controller,
 the nine co-simulations on Dask.
 
-Measured per run, from every output at the output interval (each topology names where its
-quantities are, ``[signals]`` of its description):
+Measured per run, from the records of every step (each topology names where its quantities are,
+``[signals]`` of its description):
 
 * energy-based efficiency, sources to load: the load's net energy over the net energy the FC stack
   and both storage terminals deliver (what eq. 4.3 rates, measured: the difference is the
@@ -27,18 +27,21 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
-from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.system import TOPOLOGIES
 
 CYCLES = ("udds", "ftp", "occ")
 BUS_BAND_V = (290.0, 325.0)
+TOPOLOGY_STEP_S = 0.1
+"""The comparison's communication step, from its step study (docs/topologies.md): at 20, 50 and
+100 ms every efficiency agrees within 0.12 point; at the vehicle's 0.2 s the fully active
+topology's is 0.7 point low (its forming loop and the pair's loops coupled once a step)."""
 
 
 @dataclass
 class TopologyConfig:
     topologies: tuple[str, ...] = tuple(TOPOLOGIES)
     cycles: tuple[str, ...] = CYCLES
-    step_s: float = DEFAULT_STEP_S
+    step_s: float = TOPOLOGY_STEP_S
     stop_time_s: float | None = None
     workers: int | None = None
     scheduler: str | None = None
@@ -100,6 +103,13 @@ def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
     }
 
 
+def measured_columns(signals: dict) -> tuple[str, ...]:
+    """The per-step records :func:`topology_metrics` reads."""
+    roles = [signals[k] for k in ("bus_voltage", "battery_power", "uc_power", "uc_current")]
+    return tuple(dict.fromkeys([*roles, *signals["converter_losses"], "drive_cycle.p_load_w", "fuel_cell.p_fc_w",
+                                "fuel_cell.h2_used_g", "battery.v_bat_v", "battery.soc", "ultracapacitor.soc"]))
+
+
 def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None) -> dict:
     """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it)."""
     from components.drive_cycle import load_cycle
@@ -110,11 +120,12 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
     system = vehicle_system(source, "flc", "wnn_pi", topology=topology)
     started = time.perf_counter()
     try:
-        result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s))
+        result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
+                                                           monitor=measured_columns(system.signals)))
     except MasterError as exc:
         return {"topology": topology, "cycle": cycle, "error": str(exc).splitlines()[0]}
-    frame = result.frame
-    bus = frame[["time", system.signals["bus_voltage"]]].iloc[::10]
+    frame = result.steps  # every step: the energies are sums over the steps, not over a sample of them
+    bus = frame[["time", system.signals["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
     return {
         "topology": topology,
         "cycle": cycle,

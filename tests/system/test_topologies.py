@@ -111,3 +111,29 @@ def test_libcosim_runs_another_topology_without_the_vehicles_claims(fmu_dir, tmp
 
     steps = pd.read_parquet(tmp_path / "lc" / "steps.parquet")
     assert 305.0 < steps["battery.v_bat_v"].min() and steps["battery.v_bat_v"].max() < 325.0
+
+
+@pytest.mark.parametrize("topology", ["battery_on_bus", "fully_active"])
+def test_the_rewired_topologies_are_stable_at_fine_communication_steps(fmu_dir, topology):
+    """At 20 ms the bus moves smoothly from step to step (with the pair's loops on the DC link
+    itself the fully active bus swung 55 V RMS between steps), and 60 s agree with 100 ms steps."""
+    import numpy as np
+
+    system = vehicle_system("udds", topology=topology)
+    bus = system.signals["bus_voltage"]
+    monitor = (bus, "fuel_cell.h2_used_g", "battery.soc")
+    runs = {step: run_system(system, fmu_dir, MasterOptions(step_s=step, stop_time_s=60.0, monitor=monitor)).steps
+            for step in (0.02, 0.1)}
+    fine = runs[0.02]
+    assert np.sqrt(np.mean(np.diff(fine[bus].to_numpy()) ** 2)) < 2.0
+    coarse = runs[0.1]
+    assert fine["fuel_cell.h2_used_g"].iloc[-1] == pytest.approx(coarse["fuel_cell.h2_used_g"].iloc[-1], rel=0.01)
+    assert fine["battery.soc"].iloc[-1] == pytest.approx(coarse["battery.soc"].iloc[-1], abs=2e-4)
+
+
+def test_the_command_line_default_step_is_the_comparisons():
+    from orchestrator.cli import build_parser
+    from orchestrator.topologies.comparison import TOPOLOGY_STEP_S
+
+    args = build_parser().parse_args(["compare-topologies", "--out", "x"])
+    assert args.step == TOPOLOGY_STEP_S
