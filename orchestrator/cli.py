@@ -375,7 +375,7 @@ def _compare_topologies(args: argparse.Namespace) -> int:
     _writable_folder(args.out)
     config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,
                             stop_time_s=args.stop_time, workers=args.workers, scheduler=args.scheduler,
-                            fmu_dir=args.fmu_dir)
+                            fmu_dir=args.fmu_dir, overrides=_parse_overrides(args.set))
     from orchestrator.tuning.distributed import ClusterError
 
     try:
@@ -657,6 +657,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "comparison's step study, docs/topologies.md)")
     compare.add_argument("--stop-time", type=float, default=None, help="simulated time of each run (default: "
                          "each whole cycle)")
+    compare.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
+                         help="a parameter set in every topology, e.g. ems.fuzzy_rules_file=calibrated")
     _add_dask_options(compare)
     compare.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     compare.add_argument("--out", type=Path, required=True)

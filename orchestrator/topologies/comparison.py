@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +42,8 @@ class TopologyConfig:
     topologies: tuple[str, ...] = tuple(TOPOLOGIES)
     cycles: tuple[str, ...] = CYCLES
     step_s: float = TOPOLOGY_STEP_S
+    overrides: dict = field(default_factory=dict)
+    """``instance.parameter`` -> value, set in every topology (e.g. ``ems.fuzzy_rules_file``)."""
     stop_time_s: float | None = None
     workers: int | None = None
     scheduler: str | None = None
@@ -110,14 +112,16 @@ def measured_columns(signals: dict) -> tuple[str, ...]:
                                 "fuel_cell.h2_used_g", "battery.v_bat_v", "battery.soc", "ultracapacitor.soc"]))
 
 
-def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None) -> dict:
-    """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it)."""
+def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None,
+                     overrides: dict | None = None) -> dict:
+    """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it);
+    ``overrides`` maps ``instance.parameter`` to a value."""
     from components.drive_cycle import load_cycle
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
     from orchestrator.system import vehicle_system
 
     source = cycle if cycle != "occ" else str(load_cycle("occ").source)
-    system = vehicle_system(source, "flc", "wnn_pi", topology=topology)
+    system = vehicle_system(source, "flc", "wnn_pi", overrides, topology=topology)
     started = time.perf_counter()
     try:
         result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
@@ -137,25 +141,34 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
+    from orchestrator.run import check_parameters
+    from orchestrator.system import vehicle_system
     from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
     from orchestrator.tuning.controller_study import _cycle_available
     from orchestrator.tuning.distributed import close_client, connect
 
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(config.fmu_dir)
+    for topology in config.topologies:  # an override a topology cannot take is named before any run
+        try:
+            check_parameters(vehicle_system("udds", "flc", "wnn_pi", config.overrides, topology=topology),
+                             config.fmu_dir)
+        except ValueError as exc:
+            raise ValueError(f"topology {topology}: {exc}") from None
     fmu_dir = str(Path(config.fmu_dir).resolve())
     cycles = [c for c in config.cycles if _cycle_available(c, log)]
     jobs = [(topology, cycle) for topology in config.topologies for cycle in cycles]
     started = time.perf_counter()
     if config.workers == 0 and not config.scheduler:
         log(f"{len(jobs)} co-simulations serially")
-        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s) for t, c in jobs]
+        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides) for t, c in jobs]
     else:
         client = connect(config.workers, config.scheduler)
         try:
             log(f"{len(jobs)} co-simulations on Dask ({len(client.scheduler_info()['workers'])} workers)")
             futures = [
-                client.submit(measure_topology, fmu_dir, t, c, config.step_s, config.stop_time_s, pure=False)
+                client.submit(measure_topology, fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides,
+                              pure=False)
                 for t, c in jobs
             ]
             rows = []

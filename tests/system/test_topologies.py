@@ -137,3 +137,14 @@ def test_the_command_line_default_step_is_the_comparisons():
 
     args = build_parser().parse_args(["compare-topologies", "--out", "x"])
     assert args.step == TOPOLOGY_STEP_S
+
+
+def test_compare_topologies_sets_a_parameter_in_every_topology_or_names_the_one_that_lacks_it(fmu_dir, tmp_path):
+    command = [sys.executable, "-m", "orchestrator", "compare-topologies", "--cycles", "udds", "--stop-time", "20",
+               "--workers", "0", "--fmu-dir", str(fmu_dir)]
+    bad = subprocess.run(command + ["--set", "uc_converter.mode=bus_voltage", "--out", str(tmp_path / "bad")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and "topology uc_on_bus" in bad.stderr and "no instance 'uc_converter'" in bad.stderr
+    good = subprocess.run(command + ["--set", "ems.load_filter_time_constant_s=5", "--out", str(tmp_path / "good")],
+                          capture_output=True, text=True, timeout=300)
+    assert good.returncode == 0, good.stderr
