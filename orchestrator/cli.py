@@ -232,14 +232,19 @@ def _add_dask_options(parser: argparse.ArgumentParser) -> None:
     where.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
 
 
-def _swarm_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
-    """The checks ``tune`` and ``controller-study`` share: workers, swarm size, step, stop times."""
+def _batch_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
+    """The checks every command that runs many co-simulations shares: workers, step, stop times."""
     return [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
-            (args.particles < 1, f"--particles {args.particles}: at least 1"),
-            (args.iterations < 1, f"--iterations {args.iterations}: at least 1"),
             (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s")] + [
         (t is not None and not 0 < t < float("inf"), f"{flag} {t}: a positive number of seconds")
         for flag, t in stop_times.items()]
+
+
+def _swarm_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
+    """The checks the PSO commands share: those of :func:`_batch_problems` and the swarm's size."""
+    workers, *rest = _batch_problems(args, stop_times)
+    return [workers, (args.particles < 1, f"--particles {args.particles}: at least 1"),
+            (args.iterations < 1, f"--iterations {args.iterations}: at least 1"), *rest]
 
 
 def _first_problem(problems: list[tuple[bool, str]]) -> int:
@@ -366,11 +371,7 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
 def _compare_topologies(args: argparse.Namespace) -> int:
     from orchestrator.topologies.comparison import TopologyConfig, run_comparison
 
-    problems = [(args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
-                (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s"),
-                (args.stop_time is not None and not 0 < args.stop_time < float("inf"),
-                 f"--stop-time {args.stop_time}: a positive number of seconds")]
-    if _first_problem(problems):
+    if _first_problem(_batch_problems(args, {"--stop-time": args.stop_time})):
         return 1
     _writable_folder(args.out)
     config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,

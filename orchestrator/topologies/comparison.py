@@ -68,9 +68,7 @@ def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
     e_load, e_fc, e_bat, e_uc = (_integral(t, p) for p in (p_load, p_fc, p_bat, p_uc))
     h2_g = float(frame["fuel_cell.h2_used_g"].iloc[-1])
     e_h2 = h2_g / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    losses = {
-        c.split(".")[0] + ":" + c.split(".")[1]: _integral(t, frame[c].to_numpy()) for c in signals["converter_losses"]
-    }
+    losses = {c.replace(".", "_"): _integral(t, frame[c].to_numpy()) for c in signals["converter_losses"]}
     e_loss = sum(losses.values())
     i_bat = np.divide(
         p_bat,
@@ -101,7 +99,7 @@ def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
         "soc_bat_swing_pct": float(soc_bat.max() - soc_bat.min()),
         "soc_bat_final_pct": float(soc_bat.iloc[-1]),
         "soc_uc_swing_pct": float(soc_uc.max() - soc_uc.min()),
-        **{f"loss_{k.replace(':', '_')}_kwh": v / 3.6e6 for k, v in losses.items()},
+        **{f"loss_{k}_kwh": v / 3.6e6 for k, v in losses.items()},
     }
 
 
@@ -116,11 +114,11 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
                      overrides: dict | None = None) -> dict:
     """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it);
     ``overrides`` maps ``instance.parameter`` to a value."""
-    from components.drive_cycle import load_cycle
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
+    from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
 
-    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    source, _ = cycle_parameter(cycle)
     system = vehicle_system(source, "flc", "wnn_pi", overrides, topology=topology)
     started = time.perf_counter()
     try:
@@ -144,7 +142,7 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     from orchestrator.run import check_parameters
     from orchestrator.system import vehicle_system
     from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
-    from orchestrator.tuning.controller_study import _cycle_available
+    from orchestrator.tuning.controller_study import cycle_available
     from orchestrator.tuning.distributed import close_client, connect
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -156,7 +154,7 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
         except ValueError as exc:
             raise ValueError(f"topology {topology}: {exc}") from None
     fmu_dir = str(Path(config.fmu_dir).resolve())
-    cycles = [c for c in config.cycles if _cycle_available(c, log)]
+    cycles = [c for c in config.cycles if cycle_available(c, log)]
     jobs = [(topology, cycle) for topology in config.topologies for cycle in cycles]
     started = time.perf_counter()
     if config.workers == 0 and not config.scheduler:

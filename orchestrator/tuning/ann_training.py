@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from components.drive_cycle import CycleError, load_cycle
+from components.drive_cycle import CycleError
 from components.ems.ann import train
 from components.ems.fuzzy import default_surface
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
@@ -30,10 +30,12 @@ CYCLES = ("udds", "ftp", "occ")
 
 
 def _cycles(log) -> list[tuple[str, str]]:
+    from orchestrator.run import cycle_parameter
+
     found = []
     for name in CYCLES:
         try:
-            found.append((name, name if name != "occ" else str(load_cycle(name).source)))
+            found.append((name, cycle_parameter(name)[0]))
         except CycleError as exc:
             log(f"  {name} left out: {exc}")
     return found

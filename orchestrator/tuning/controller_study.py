@@ -71,13 +71,13 @@ def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: d
     """Run the vehicle with ``parameters`` as the converters' (None: the untuned design) and
     measure it; a failed run is a row with its error."""
     from components.converters import ConverterDatasheet
-    from components.drive_cycle import load_cycle
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, evaluate_claims
     from orchestrator.results.regulation import regulation_metrics
+    from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
 
-    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    source, _ = cycle_parameter(cycle)
     overrides = {f"converters.{k}": v for k, v in (parameters or {}).items()}
     system = vehicle_system(source, ems, controller, overrides, tuned=False)
     options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + JUDGE_SIGNALS)
@@ -106,7 +106,7 @@ def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s
 
 
 # -- the study ---------------------------------------------------------------------------------
-def _cycle_available(cycle: str, log) -> bool:
+def cycle_available(cycle: str, log) -> bool:
     from components.drive_cycle import CycleError, load_cycle
 
     try:
@@ -124,7 +124,7 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu_dir = str(Path(config.fmu_dir).resolve())
     ensure_built(config.fmu_dir)
-    cycles = [c for c in config.cycles if _cycle_available(c, log)]
+    cycles = [c for c in config.cycles if cycle_available(c, log)]
     options = PsoOptions(particles=config.particles, iterations=config.iterations)
     client = None if config.workers == 0 and not config.scheduler else connect(config.workers, config.scheduler)
     where = "serially" if client is None else f"on Dask ({len(client.scheduler_info()['workers'])} workers)"

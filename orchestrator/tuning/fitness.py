@@ -40,7 +40,8 @@ class FitnessSetup:
     fmu_dir: str | None = None
 
 
-def _fmu_dir(setup: FitnessSetup) -> Path:
+def fmu_folder(setup) -> Path:
+    """The setup's FMU folder, or this worker process's own build when it is not there."""
     if setup.fmu_dir and Path(setup.fmu_dir).is_dir():
         return Path(setup.fmu_dir)
     own = Path(tempfile.gettempdir()) / f"fchev-fmus-{os.getpid()}"
@@ -63,7 +64,7 @@ def evaluate_candidate(setup: FitnessSetup, parameters: dict[str, float]) -> flo
     options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s,
                             monitor=MONITORED + LOOP_SIGNALS)
     try:
-        result = run_system(system, _fmu_dir(setup), options)
+        result = run_system(system, fmu_folder(setup), options)
     except MasterError:
         return math.inf
     return fitness_of_run(result.steps)

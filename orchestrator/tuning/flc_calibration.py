@@ -230,19 +230,19 @@ def candidate_rules_file(values: dict[str, float]) -> Path:
 
 def run_preset(setup: CalibrationSetup, cycle: str, rules: str, strategy: str = "flc", ann_weights: str | None = None):
     """One co-simulation of the vehicle with the fuzzy system ``rules`` (a name or a file)."""
-    from components.drive_cycle import load_cycle
     from orchestrator.masters.master import MasterOptions, run_system
     from orchestrator.results.claims import MONITORED
+    from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
-    from orchestrator.tuning.fitness import _fmu_dir
+    from orchestrator.tuning.fitness import fmu_folder
 
-    source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+    source, _ = cycle_parameter(cycle)
     overrides = {"ems.fuzzy_rules_file": rules}
     if ann_weights is not None:
         overrides["ems.ann_weights_file"] = ann_weights
     system = vehicle_system(source, strategy, "wnn_pi", overrides)
     return run_system(
-        system, _fmu_dir(setup), MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED)
+        system, fmu_folder(setup), MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED)
     )
 
 
@@ -490,25 +490,23 @@ def compare_presets(
 ) -> pd.DataFrame:
     """Each preset (label -> rules name or file) on every cycle beside the thesis's numbers; with
     ``networks`` (label -> ann weights name or file), the ann trained from that preset as well."""
-    from orchestrator.tuning.controller_study import _cycle_available
+    from orchestrator.tuning.controller_study import cycle_available
 
     targets, left_out, _ = load_targets()
     weights = {t.key: t.weight for t in targets}
+    scales = {t.key: t.scale for t in targets}
     setup = CalibrationSetup(config.cycle, None, config.step_s, str(Path(config.fmu_dir).resolve()))
     judged: dict[str, dict[str, dict]] = {}
+    objectives: dict[str, dict[str, float]] = {}
     for cycle in CYCLES:
-        if not _cycle_available(cycle, log):
+        if not cycle_available(cycle, log):
             continue
         judged[cycle] = {
             label: _judge(setup, cycle, rules, (networks or {}).get(label)) for label, rules in presets.items()
         }
-        log(
-            f"  {cycle}: "
-            + ", ".join(
-                f"{label} objective {objective(judged[cycle][label]['points'], _targets_for(targets, cycle)):.3g}"
-                for label in presets
-            )
-        )
+        cycle_targets = _targets_for(targets, cycle)
+        objectives[cycle] = {label: objective(run["points"], cycle_targets) for label, run in judged[cycle].items()}
+        log(f"  {cycle}: " + ", ".join(f"{label} objective {value:.3g}" for label, value in objectives[cycle].items()))
     rows = []
     for cycle, runs in judged.items():
         thesis = thesis_points(cycle)
@@ -520,7 +518,7 @@ def compare_presets(
                 "weight": weights.get(key, 0.0),
                 "thesis": value,
             }
-            scale = next((t.scale for t in targets if t.key == key), math.nan)
+            scale = scales.get(key, math.nan)
             for label, run in runs.items():
                 row[label] = run["points"][key]
                 row[f"{label} - thesis"] = run["points"][key] - value
@@ -529,11 +527,11 @@ def compare_presets(
     table = pd.DataFrame(rows)
     table.to_csv(out_dir / "comparison.csv", index=False)
     figures = [_side_by_side(cycle, runs, out_dir) for cycle, runs in judged.items()]
-    _bar_of_errors(table, list(presets), out_dir)
+    _bar_of_errors(table, list(presets), scales, out_dir)
     summary = {
         cycle: {
             label: {
-                "objective": objective(run["points"], _targets_for(targets, cycle)),
+                "objective": objectives[cycle][label],
                 "claims": run["claims"],
                 "failing": run["failing"],
                 "h2_used_g": run["points"]["h2_used_g"],
@@ -598,21 +596,20 @@ def _side_by_side(cycle: str, runs: dict[str, dict], out_dir: Path) -> str:
     return name
 
 
-def _bar_of_errors(table: pd.DataFrame, labels: list[str], out_dir: Path) -> None:
+def _bar_of_errors(table: pd.DataFrame, labels: list[str], scales: dict[str, float], out_dir: Path) -> None:
     """Each thesis number's error in units of its scale, per preset, on the calibration cycle."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    targets = {t.key: t for t in load_targets()[0]}
     fitted = table[table["fitted"]]
     if fitted.empty:
         return
     x = np.arange(len(fitted))
     fig, ax = plt.subplots(figsize=(11, 4))
     for k, label in enumerate(labels):
-        errors = [(r[label] - r["thesis"]) / targets[r["quantity"]].scale for _, r in fitted.iterrows()]
+        errors = [(r[label] - r["thesis"]) / scales[r["quantity"]] for _, r in fitted.iterrows()]
         ax.bar(x + (k - (len(labels) - 1) / 2) * 0.8 / len(labels), errors, 0.8 / len(labels), label=label)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xticks(x, fitted["quantity"], rotation=40, ha="right", fontsize=8)

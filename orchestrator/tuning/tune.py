@@ -129,9 +129,10 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
 def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=print) -> pd.DataFrame:
     """The tuned controller beside the thesis preset and the untuned default on the cycles."""
     from components.converters import load_preset
-    from components.drive_cycle import CycleError, load_cycle
+    from components.drive_cycle import CycleError
     from orchestrator.masters.master import MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, evaluate_claims
+    from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
     from orchestrator.tuning.fitness import LOOP_SIGNALS, fitness_of_run
 
@@ -139,7 +140,7 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     rows = []
     for cycle in ("udds", "ftp", "occ"):
         try:
-            source = cycle if cycle != "occ" else str(load_cycle("occ").source)
+            source, _ = cycle_parameter(cycle)
         except CycleError as exc:
             log(f"  {cycle} left out of the comparison: {exc}")
             continue

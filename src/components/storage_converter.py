@@ -214,10 +214,8 @@ class StorageConverter:
         return max(ds.i_ref_min_a, -inputs.i_chg_max_a), min(ds.i_ref_max_a, inputs.i_max_a)
 
     def reference(self, state: StorageConverterState, v_bus: float, v_store: float, dt_s: float) -> float:
-        """The bus-voltage reference over the coming step (advances the tracking filter)."""
+        """bus_voltage: the bus-voltage reference over the coming step (advances the tracking filter)."""
         ds = self.datasheet
-        if self.mode == "bus_forming":
-            return ds.v_bus_ref_v + ds.droop_v_per_v * (v_store - ds.v_store_ref_v)
         if ds.v_ref_time_constant_s > 0.0:
             if state.v_ref_v <= 0.0:
                 state.v_ref_v = v_bus
@@ -227,6 +225,11 @@ class StorageConverter:
         else:
             base = ds.v_bus_ref_v
         return base + ds.restore_gain * (v_store - ds.v_store_ref_v)
+
+    def set_point_v(self, v_store: float) -> float:
+        """bus_forming: the DC-link set point, drooping with the storage's voltage."""
+        ds = self.datasheet
+        return ds.v_bus_ref_v + ds.droop_v_per_v * (v_store - ds.v_store_ref_v)
 
     def step(
         self, state: StorageConverterState, inputs: StorageConverterInputs, dt_s: float
@@ -258,7 +261,7 @@ class StorageConverter:
         """The outputs before the first step: no current yet; bus_forming holds its set point."""
         if self.mode == "bus_forming":
             v_store = self._storage_up(inputs)
-            v_ref = self.reference(state, 0.0, v_store, 0.0)
+            v_ref = self.set_point_v(v_store)
             state.v_link_v = v_ref
             return StorageConverterOutputs(0.0, 0.0, v_ref, 0.0, 0.0, MODE_IDLE, 0.0, v_ref, 0.0)
         return StorageConverterOutputs(
@@ -280,7 +283,7 @@ class StorageConverter:
         the currents returned are the step's means."""
         ds = self.datasheet
         v_s = self._storage_up(inputs)
-        v_ref = self.reference(state, 0.0, v_s, dt_s)
+        v_ref = self.set_point_v(v_s)
         if state.v_link_v <= 0.0:
             state.v_link_v = v_ref
         i_ext = inputs.i_fc_bus_a + inputs.i_bat_bus_a - inputs.i_load_a
