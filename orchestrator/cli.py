@@ -380,12 +380,15 @@ def _compare_topologies(args: argparse.Namespace) -> int:
     from orchestrator.tuning.distributed import ClusterError
 
     try:
-        run_comparison(config, args.out)
+        table = run_comparison(config, args.out)
     except ClusterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(f"report: {args.out / 'topologies.md'}")
-    return 0
+    failed = table[table["error"].notna()]
+    for row in failed.itertuples():
+        print(f"error: {row.topology} on {row.cycle}: {row.error}", file=sys.stderr)
+    return 1 if len(failed) else 0
 
 
 def _writable_folder(out: Path) -> None:

@@ -121,21 +121,20 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
     source, _ = cycle_parameter(cycle)
     system = vehicle_system(source, "flc", "wnn_pi", overrides, topology=topology)
     started = time.perf_counter()
+    error = None
     try:
         result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
                                                            monitor=measured_columns(system.signals)))
     except MasterError as exc:
-        return {"topology": topology, "cycle": cycle, "error": str(exc).splitlines()[0]}
+        error, result = str(exc).splitlines()[0], exc.result
+    row = {"topology": topology, "cycle": cycle, "error": error, "wall_s": time.perf_counter() - started}
+    if result is None or len(result.steps) < 2:
+        return row
     frame = result.steps  # every step: the energies are sums over the steps, not over a sample of them
+    # a failed run keeps the measures of what it recorded (``simulated_s`` says how far it got)
     bus = frame[["time", system.signals["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
-    return {
-        "topology": topology,
-        "cycle": cycle,
-        "error": None,
-        "wall_s": time.perf_counter() - started,
-        **topology_metrics(frame, system.signals),
-        "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()},
-    }
+    return {**row, **topology_metrics(frame, system.signals),
+            "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()}}
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
@@ -184,7 +183,8 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     table.insert(2, "rating_efficiency_pct", table["topology"].map(lambda t: sizes[t].efficiency_pct))
     table.insert(3, "mass_kg", table["topology"].map(lambda t: sizes[t].total_kg))
     table.to_csv(out_dir / "topologies.csv", index=False)
-    figures = [_bar_chart(table, out_dir)] + [_bus_figure(cycle, traces, out_dir) for cycle in cycles]
+    figures = ([_bar_chart(table, out_dir)] if table["error"].isna().any() else []) + [
+        _bus_figure(cycle, traces, out_dir) for cycle in cycles if any(c == cycle for _, c in traces)]
     verdict = ranking_verdict(table)
     (out_dir / "topologies.json").write_text(json.dumps({"verdict": verdict, "wall_time_s": wall}, indent=2))
     (out_dir / "topologies.md").write_text(

@@ -148,3 +148,20 @@ def test_compare_topologies_sets_a_parameter_in_every_topology_or_names_the_one_
     good = subprocess.run(command + ["--set", "ems.load_filter_time_constant_s=5", "--out", str(tmp_path / "good")],
                           capture_output=True, text=True, timeout=300)
     assert good.returncode == 0, good.stderr
+
+
+def test_a_failing_topology_run_is_named_and_keeps_what_it_recorded(fmu_dir, tmp_path):
+    """A UC converter limited to 5 A cannot hold the fully active bus: the command exits 1 naming the
+    FMU, the time and why; the table keeps the run's measures up to there."""
+    import pandas as pd
+
+    out = tmp_path / "fail"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "compare-topologies", "--topologies", "fully_active",
+                           "--cycles", "udds", "--stop-time", "60", "--workers", "0", "--set",
+                           "uc_converter.i_ref_max_a=5", "--fmu-dir", str(fmu_dir), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    assert "fully_active on udds" in proc.stderr and "'uc_converter'" in proc.stderr
+    assert "cannot hold it" in proc.stderr
+    row = pd.read_csv(out / "topologies.csv").iloc[0]
+    assert 0 < row["simulated_s"] < 60 and row["h2_used_g"] > 0
