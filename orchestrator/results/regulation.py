@@ -34,6 +34,20 @@ RECOVERY_HOLD_S = 2.0
 RIPPLE_WINDOW_S = 5.0
 AT_LIMIT_A = 0.05
 """A current reference within 50 mA of a limit counts as saturated."""
+
+
+def saturated(steps: pd.DataFrame, limits_a: tuple[float, float]) -> np.ndarray:
+    """Per step (held over the step that ends at its time): the battery controller's output on a
+    limit, its own saturation ``limits_a`` or the EMS's charge and discharge limits."""
+    ref = steps["converters.i_bat_ref_a"].to_numpy()[1:]
+    low, high = limits_a
+    at = (ref >= high - AT_LIMIT_A) | (ref <= low + AT_LIMIT_A)
+    if "ems.i_bat_max_a" in steps and "ems.i_bat_chg_max_a" in steps:
+        at |= ref >= steps["ems.i_bat_max_a"].to_numpy()[1:] - AT_LIMIT_A
+        at |= ref <= -steps["ems.i_bat_chg_max_a"].to_numpy()[1:] + AT_LIMIT_A
+    return at
+
+
 def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: int = LOAD_STEPS) -> list[float]:
     """Recovery after each of the ``n`` largest one-step rises of the load (see the module text)."""
     band = RECOVERY_BAND * V_REF
@@ -88,12 +102,7 @@ def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | 
         "ise_at_limit_share": float("nan"),
     }
     if "converters.i_bat_ref_a" in steps and bat_limits_a is not None:
-        ref = steps["converters.i_bat_ref_a"].to_numpy()[1:]
-        low, high = bat_limits_a
-        at = (ref >= high - AT_LIMIT_A) | (ref <= low + AT_LIMIT_A)
-        if "ems.i_bat_max_a" in steps and "ems.i_bat_chg_max_a" in steps:
-            at |= ref >= steps["ems.i_bat_max_a"].to_numpy()[1:] - AT_LIMIT_A
-            at |= ref <= -steps["ems.i_bat_chg_max_a"].to_numpy()[1:] + AT_LIMIT_A
+        at = saturated(steps, bat_limits_a)
         metrics["bat_at_limit_s"] = float(np.sum(dt[at]))
         squared = e1**2 * dt
         metrics["ise_at_limit_share"] = float(np.sum(squared[at]) / np.sum(squared)) if np.sum(squared) > 0 else 0.0

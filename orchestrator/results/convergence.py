@@ -1,0 +1,189 @@
+"""Step study: every quantity the report and the studies state, at a communication step and at
+half of it, and whether halving changed it.
+
+``python -m orchestrator step-study`` runs the vehicle (FLC EMS) with each of the three battery
+controllers' shipped presets on each cycle at a sequence of halved steps and writes, for every
+quantity, its value at each step and its change on halving. The default communication step of
+the master is the coarsest step at which every quantity passes :func:`judge_change` and no
+ranking changes (``docs/cosimulation.md``).
+
+Quantities per run (:func:`run_quantities`): each claim's decisive value, the hydrogen used and
+SOC-corrected, the final SOC, the bus's minimum and maximum, the time outside +/- 1 % and +/- 2 %
+of 300 V and outside 290-325 V, the bus ISE, the share of the cycle the battery controller's
+output is saturated, the ripple, every first-law residual; per cycle across the three
+controllers (:func:`cycle_quantities`): the bus ISE over the windows where none of them is
+saturated, the share of the cycle those windows cover, and the controllers' order by that ISE
+and by the whole-cycle ISE.
+
+Tolerances (:data:`TOLERANCES`), each with its reason: a relative change of 2 % for figures that
+are magnitudes; a deviation from a reference (the bus extremes, the claims' decisive values)
+judged against its distance from that reference (the bus's extremes and bus claims against 300 V,
+with the claims' own 0.1 % of the limit as a floor: a change below it cannot flip a claim); any
+other claim's decisive value relative to the larger of itself and its limit (the limit decides the
+claim); a time judged relative with a floor of
+:data:`TIME_FLOOR_STEPS` coarse steps (one crossing of a band moves it by up to a step); a
+first-law residual judged by its change against a tenth of its balance's tolerance (a change
+below it cannot flip the balance).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.results.regulation import saturated
+
+CONTROLLERS = ("pi", "wnn_pi", "rwnn_pi")
+RELATIVE_TOLERANCE = 0.02
+TIME_FLOOR_STEPS = 2.0
+"""A time spent outside a band changes by up to one step at each crossing: two coarse steps of
+slack on top of the 2 %."""
+AUDIT_SHARE_OF_TOLERANCE = 0.1
+V_REF = 300.0
+
+
+@dataclass(frozen=True)
+class Verdict:
+    quantity: str
+    coarse: float
+    fine: float
+    change: float
+    """Relative change (fine - coarse) / scale, or the absolute change where the kind says so."""
+    tolerance: float
+    passes: bool
+
+
+def squared_error(steps: pd.DataFrame) -> np.ndarray:
+    """Per step: the bus voltage's squared error against 300 V times the step (V^2 s)."""
+    t = steps["time"].to_numpy()
+    e = steps["ultracapacitor.v_bus_v"].to_numpy()[1:] - V_REF
+    return e * e * np.diff(t)
+
+
+def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[str, float]:
+    """The figures of one run that the report and the studies state (see the module text)."""
+    from orchestrator.results.claims import evaluate_claims, soc_corrected_hydrogen
+    from orchestrator.results.energy_audit import first_law_audit
+    from orchestrator.results.regulation import regulation_metrics
+
+    q: dict[str, float] = {}
+    for claim in evaluate_claims(steps):
+        q[f"claim: {claim.name} [{claim.limit}]"] = claim.value
+    reg = regulation_metrics(steps, limits_a)
+    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    dt = np.diff(steps["time"].to_numpy())
+    duration = float(np.sum(dt))
+    q.update({
+        "h2_used_g": reg["h2_used_g"],
+        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "final_soc_pct": reg["final_soc_pct"],
+        "bus_min_v": float(v.min()),
+        "bus_max_v": float(v.max()),
+        "outside_1pct_s": reg["outside_1pct_s"],
+        "outside_2pct_s": reg["outside_2pct_s"],
+        "outside_290_325_s": float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)])),
+        "ise_v2s": reg["ise_v2s"],
+        "saturated_share": float(np.sum(dt[saturated(steps, limits_a)]) / duration),
+        "ripple_v": reg["ripple_v"],
+    })
+    for balance in first_law_audit(steps):
+        q[f"residual: {balance['component']}"] = balance["residual_fraction"]
+    return q
+
+
+def cycle_quantities(runs: dict[str, pd.DataFrame], limits: dict[str, tuple[float, float]]) -> dict:
+    """Across the controllers of one cycle at one step: the ISE of each over the windows where
+    none of them is saturated, the share of the cycle they cover, and the two orders."""
+    n = min(len(s) for s in runs.values())
+    masks = [saturated(s.iloc[:n], limits[c]) for c, s in runs.items()]
+    free = ~np.logical_or.reduce(masks)
+    dt = np.diff(next(iter(runs.values()))["time"].to_numpy()[:n])
+    out: dict = {"unsaturated_share": float(np.sum(dt[free]) / np.sum(dt))}
+    ise_free = {c: float(np.sum(squared_error(s.iloc[:n])[free])) for c, s in runs.items()}
+    ise_all = {c: float(np.sum(squared_error(s))) for c, s in runs.items()}
+    for c in runs:
+        out[f"ise_unsaturated_v2s: {c}"] = ise_free[c]
+    out["order_unsaturated"] = " < ".join(sorted(ise_free, key=ise_free.get))
+    out["order_whole_cycle"] = " < ".join(sorted(ise_all, key=ise_all.get))
+    return out
+
+
+def judge_change(quantity: str, coarse, fine, coarse_step_s: float, duration_s: float) -> Verdict:
+    """Whether halving the step changed ``quantity`` beyond its tolerance (see the module text)."""
+    name = quantity.split(": ", 1)[1] if quantity.split(": ", 1)[0] in CONTROLLERS else quantity
+    if isinstance(coarse, str):
+        return Verdict(quantity, coarse, fine, 0.0 if coarse == fine else 1.0, 0.0, coarse == fine)
+    delta = fine - coarse
+    if name.startswith("residual: "):
+        from orchestrator.results import energy_audit as audit
+
+        name = name.removeprefix("residual: ")
+        tol = {"battery": audit.BATTERY_TOLERANCE, "ultracapacitor": audit.ULTRACAPACITOR_TOLERANCE,
+               "FC converter": audit.CONVERTER_TOLERANCE, "BAT converter": audit.CONVERTER_TOLERANCE
+               }.get(name, audit.TOLERANCE) * AUDIT_SHARE_OF_TOLERANCE
+        return Verdict(quantity, coarse, fine, delta, tol, abs(delta) <= tol)
+    if name.startswith("outside_"):
+        scale = max(abs(coarse), 1e-12)
+        floor = TIME_FLOOR_STEPS * coarse_step_s
+        return Verdict(quantity, coarse, fine, delta / scale, RELATIVE_TOLERANCE,
+                       abs(delta) <= max(RELATIVE_TOLERANCE * abs(coarse), floor))
+    reference, floor = _reference(name)
+    scale = max(abs(coarse - reference), floor / RELATIVE_TOLERANCE, 1e-12)
+    change = delta / scale
+    return Verdict(quantity, coarse, fine, change, RELATIVE_TOLERANCE, abs(change) <= RELATIVE_TOLERANCE)
+
+
+def _reference(quantity: str) -> tuple[float, float]:
+    """The reference a deviation is measured from, and the absolute change that is always small
+    enough (the claims' own slack: 0.1 % of the limit)."""
+    from orchestrator.results.claims import CLAIM_TOLERANCE
+
+    if quantity in ("bus_min_v", "bus_max_v") or quantity.startswith("claim: bus voltage"):
+        return V_REF, CLAIM_TOLERANCE * V_REF
+    if quantity.startswith("claim: "):
+        bound = _claim_bound(quantity)
+        if bound is not None:  # judged against its limit: what decides the claim
+            return 0.0, RELATIVE_TOLERANCE * max(abs(bound), CLAIM_TOLERANCE)
+    return 0.0, 0.0
+
+
+def _claim_bound(quantity: str) -> float | None:
+    """The limit of a claim quantity named ``claim: <name> [<op> <limit> <unit>]``."""
+    import re
+
+    m = re.search(r"\[(?:<=|>=) (-?[0-9.eE+-]+)[^\]]*\]$", quantity)
+    return float(m.group(1)) if m else None
+
+
+def halving_table(values: dict[float, dict], durations: dict[float, float]) -> list[dict]:
+    """Rows (quantity, step, value at the step, at half of it, change, tolerance, passes) for
+    each pair of neighbouring steps in ``values`` (``{step_s: {quantity: value}}``)."""
+    rows = []
+    steps = sorted(values, reverse=True)
+    for coarse, fine in zip(steps, steps[1:], strict=False):
+        if not math.isclose(fine, coarse / 2, rel_tol=1e-9):
+            continue
+        for quantity, value in values[coarse].items():
+            if quantity not in values[fine]:
+                continue
+            v = judge_change(quantity, value, values[fine][quantity], coarse, durations[coarse])
+            rows.append({"quantity": quantity, "step_s": coarse, "value": v.coarse, "half_step_value": v.fine,
+                         "change": v.change, "tolerance": v.tolerance, "passes": v.passes})
+    return rows
+
+
+def converged_step(rows: list[dict]) -> float | None:
+    """The coarsest step at which every quantity passes on halving (and every finer one too)."""
+    table = pd.DataFrame(rows)
+    if table.empty:
+        return None
+    ok = table.groupby("step_s")["passes"].all().sort_index()
+    best = None
+    for step in ok.index:  # from the finest up: a step counts only when all finer ones pass too
+        if not ok[step]:
+            break
+        best = step
+    return best

@@ -1,0 +1,121 @@
+"""``python -m orchestrator step-study``: the vehicle at halved communication steps, each figure's
+change on halving, and the coarsest step at which none changes (:mod:`orchestrator.results.convergence`).
+
+Every (cycle, step, controller) case is one co-simulation with the FLC EMS and the controller's
+shipped preset; the cases run in worker processes (``--workers``, one per core by default). Written
+into the output folder: ``values.csv`` (every quantity of every case), ``halving.csv`` (each
+quantity's change from a step to half of it, with its tolerance and verdict) and ``step_study.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from orchestrator.results.convergence import (
+    CONTROLLERS,
+    converged_step,
+    cycle_quantities,
+    halving_table,
+    run_quantities,
+)
+
+STEPS_S = (0.2, 0.1, 0.05, 0.025, 0.0125)
+CYCLES = ("udds", "ftp", "occ")
+SIGNALS = ("converters.i_bat_ref_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a")
+
+
+def controller_limits(controller: str) -> tuple[float, float]:
+    """The battery controller's output saturation in its shipped preset."""
+    from components.converters import ConverterDatasheet
+    from orchestrator.system import tuned_parameters
+
+    preset, ds = tuned_parameters(controller), ConverterDatasheet.default()
+    return preset.get("bat_ref_min_a", ds.bat_ref_min_a), preset.get("bat_ref_max_a", ds.bat_ref_max_a)
+
+
+def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time_s: float | None) -> dict:
+    """One co-simulation (a plain function: worker processes run it): its quantities and the
+    per-step signals the cross-controller figures need."""
+    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.results.claims import MONITORED
+    from orchestrator.run import cycle_parameter
+    from orchestrator.system import vehicle_system
+
+    source, _ = cycle_parameter(cycle)
+    system = vehicle_system(source, "flc", controller)
+    started = time.perf_counter()
+    result = run_system(system, Path(fmu_dir), MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
+                                                             monitor=MONITORED + SIGNALS))
+    steps = result.steps
+    if not result.completed:
+        raise RuntimeError(f"{cycle} {controller} at {step_s:g} s did not complete: {result.error}")
+    keep = ["time", "ultracapacitor.v_bus_v", *SIGNALS]
+    return {"quantities": run_quantities(steps, controller_limits(controller)),
+            "signals": steps[keep].copy(), "loop_s": time.perf_counter() - started,
+            "duration_s": float(steps["time"].iloc[-1])}
+
+
+def step_study(out_dir: Path, fmu_dir: Path, cycles=CYCLES, steps_s=STEPS_S, controllers=CONTROLLERS,
+               stop_time_s: float | None = None, workers: int = 2, log=print) -> dict:
+    """Run every case and write the tables; returns the converged step and the tables."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    cases = [(c, k, s) for c in cycles for s in steps_s for k in controllers]
+    results = {}
+    if workers > 0:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {case: pool.submit(run_case, str(fmu_dir), case[0], case[1], case[2], stop_time_s)
+                       for case in cases}
+            for case, future in futures.items():
+                results[case] = future.result()
+                log(f"  {case[0]} {case[1]} {case[2]:g} s: {results[case]['loop_s']:.1f} s")
+    else:
+        for case in cases:
+            results[case] = run_case(str(fmu_dir), case[0], case[1], case[2], stop_time_s)
+    value_rows, halving_rows = [], []
+    for cycle in cycles:
+        per_step: dict[float, dict] = {}
+        durations: dict[float, float] = {}
+        for step in steps_s:
+            runs = {k: results[(cycle, k, step)] for k in controllers}
+            q = {f"{k}: {name}": v for k, r in runs.items() for name, v in r["quantities"].items()}
+            q.update(cycle_quantities({k: r["signals"] for k, r in runs.items()},
+                                      {k: controller_limits(k) for k in controllers}))
+            per_step[step] = q
+            durations[step] = next(iter(runs.values()))["duration_s"]
+            value_rows += [{"cycle": cycle, "step_s": step, "quantity": name, "value": v} for name, v in q.items()]
+            value_rows += [{"cycle": cycle, "step_s": step, "quantity": f"{k}: loop_s", "value": r["loop_s"]}
+                           for k, r in runs.items()]
+        halving_rows += [{"cycle": cycle, **row} for row in halving_table(per_step, durations)]
+    values, halving = pd.DataFrame(value_rows), pd.DataFrame(halving_rows)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    values.to_csv(out_dir / "values.csv", index=False)
+    halving.to_csv(out_dir / "halving.csv", index=False)
+    converged = {cycle: converged_step([r for r in halving_rows if r["cycle"] == cycle]) for cycle in cycles}
+    (out_dir / "step_study.md").write_text(report(halving, converged))
+    return {"converged_step_s": converged, "halving": halving, "values": values}
+
+
+def report(halving: pd.DataFrame, converged: dict) -> str:
+    lines = ["# Step study: each figure's change when the communication step is halved", ""]
+    for cycle, step in converged.items():
+        lines.append(f"- {cycle}: coarsest step at which every figure holds on halving: "
+                     f"{'none of those tried' if step is None else f'{step:g} s'}")
+    lines += ["", "Figures that change beyond their tolerance on halving (step, value, at half the step, change):", ""]
+    failing = halving[~halving["passes"]] if not halving.empty else halving
+    if failing.empty:
+        lines.append("none")
+    else:
+        lines.append(failing.to_markdown(index=False, floatfmt=".4g"))
+    lines += ["", "The largest change of each kind of figure at each step:", ""]
+    if not halving.empty:
+        numeric = halving[halving["tolerance"] > 0].copy()
+        numeric["use"] = numeric["change"].abs() / numeric["tolerance"]
+        worst = numeric.loc[numeric.groupby(["cycle", "step_s"])["use"].idxmax()]
+        lines.append(worst[["cycle", "step_s", "quantity", "value", "half_step_value", "change", "tolerance"]]
+                     .to_markdown(index=False, floatfmt=".4g"))
+    return "\n".join(lines) + "\n"

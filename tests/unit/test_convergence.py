@@ -1,0 +1,95 @@
+"""The step study's judge: each kind of figure against its tolerance, the converged step, and the
+ISE over the windows where no controller is saturated, recomputed here by plain loops."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from orchestrator.results.convergence import (
+    converged_step,
+    cycle_quantities,
+    halving_table,
+    judge_change,
+    saturated,
+)
+
+
+def test_a_magnitude_moves_within_two_percent_or_fails():
+    assert judge_change("pi: h2_used_g", 26.0, 26.5, 0.1, 1369.0).passes  # 1.9 %
+    assert not judge_change("pi: h2_used_g", 26.0, 26.6, 0.1, 1369.0).passes  # 2.3 %
+
+
+def test_the_bus_extremes_are_judged_as_deviations_from_300_v():
+    # 318 -> 318.4 V is 0.13 % of the voltage but 2.2 % of the 18 V deviation
+    assert not judge_change("wnn_pi: bus_max_v", 318.0, 318.4, 0.1, 1369.0).passes
+    assert judge_change("wnn_pi: bus_max_v", 318.0, 318.3, 0.1, 1369.0).passes
+    # a change within the claims' own slack (0.1 % of 300 V) always passes
+    assert judge_change("wnn_pi: bus_max_v", 300.5, 300.75, 0.1, 1369.0).passes
+    assert not judge_change("wnn_pi: bus_max_v", 300.5, 300.9, 0.1, 1369.0).passes
+
+
+def test_a_claim_is_judged_against_its_limit():
+    name = "pi: claim: ultracapacitor carries >= 50 % of the load faster than 1 s [>= 0.5]"
+    assert judge_change(name, 0.444, 0.435, 0.05, 1909.0).passes  # 1.8 % of the 0.5 limit
+    assert not judge_change(name, 0.444, 0.430, 0.05, 1909.0).passes  # 2.8 %
+    slew = "pi: claim: FC power slew <= 360 W/s over 1 s [<= 360 W/s]"
+    assert not judge_change(slew, 2300.0, 2400.0, 0.05, 1369.0).passes  # 4.3 % of the value
+
+
+def test_times_outside_a_band_have_a_floor_of_two_steps():
+    assert judge_change("pi: outside_2pct_s", 1.0, 1.15, 0.1, 1369.0).passes  # 0.15 s <= 2 steps
+    assert not judge_change("pi: outside_2pct_s", 1.0, 1.25, 0.1, 1369.0).passes
+
+
+def test_a_residual_is_judged_against_a_tenth_of_its_balance_tolerance():
+    assert judge_change("pi: residual: battery", 1e-16, 9e-8, 0.05, 1369.0).passes  # battery: 1e-6
+    assert not judge_change("pi: residual: battery", 1e-16, 2e-7, 0.05, 1369.0).passes
+    assert not judge_change("pi: residual: BAT converter", -6.8e-3, -5e-4, 0.2, 1369.0).passes  # 2 %
+
+
+def test_an_order_must_not_change():
+    assert not judge_change("order_unsaturated", "wnn_pi < pi", "pi < wnn_pi", 0.2, 1369.0).passes
+    assert judge_change("order_unsaturated", "wnn_pi < pi", "wnn_pi < pi", 0.2, 1369.0).passes
+
+
+def test_the_converged_step_is_the_coarsest_from_which_every_finer_halving_holds():
+    values = {0.2: {"x_g": 10.0}, 0.1: {"x_g": 11.0}, 0.05: {"x_g": 11.1}, 0.025: {"x_g": 11.12}}
+    rows = halving_table(values, dict.fromkeys(values, 100.0))
+    assert [r["passes"] for r in rows] == [False, True, True]
+    assert converged_step(rows) == 0.1
+    values[0.05]["x_g"] = 12.0  # 0.05 -> 0.025 moves: nothing coarser counts
+    assert converged_step(halving_table(values, dict.fromkeys(values, 100.0))) is None
+
+
+def _steps(ref_a, v_bus_v, limit_low=-20.0, limit_high=80.0):
+    n = len(ref_a)
+    return pd.DataFrame({"time": np.arange(n) * 0.5, "converters.i_bat_ref_a": ref_a,
+                         "ultracapacitor.v_bus_v": v_bus_v,
+                         "ems.i_bat_max_a": np.full(n, limit_high), "ems.i_bat_chg_max_a": np.full(n, -limit_low)})
+
+
+def test_the_unsaturated_ise_is_summed_where_no_controller_is_saturated():
+    rng = np.random.default_rng(3)
+    v = {c: 300.0 + rng.normal(0, 2.0, 40) for c in ("a", "b")}
+    ref = {"a": rng.uniform(-30, 90, 40), "b": rng.uniform(-30, 90, 40)}
+    ref["a"][5] = 80.0  # on its upper limit
+    ref["b"][9] = -20.0  # on its lower limit
+    runs = {c: _steps(np.clip(ref[c], -20, 80), v[c]) for c in v}
+    out = cycle_quantities(runs, {"a": (-20.0, 80.0), "b": (-20.0, 80.0)})
+    # by hand: a step k (held over the step ending at it, k >= 1) counts when neither is saturated
+    ise = dict.fromkeys(v, 0.0)
+    free_time = 0.0
+    for k in range(1, 40):
+        if all(-20 + 0.05 < np.clip(ref[c][k], -20, 80) < 80 - 0.05 for c in v):
+            free_time += 0.5
+            for c in v:
+                ise[c] += (v[c][k] - 300.0) ** 2 * 0.5
+    assert out["unsaturated_share"] == pytest.approx(free_time / 19.5)
+    for c in v:
+        assert out[f"ise_unsaturated_v2s: {c}"] == pytest.approx(ise[c])
+    assert out["order_unsaturated"] == " < ".join(sorted(ise, key=ise.get))
+
+
+def test_the_ems_limits_count_as_saturation():
+    steps = _steps(np.array([0.0, 10.0, 39.98, 10.0]), np.full(4, 300.0), limit_high=40.0)
+    assert saturated(steps, (-20.0, 80.0)).tolist() == [False, True, False]
