@@ -19,7 +19,7 @@ from components.battery import DATA_FILE, BatteryDatasheet  # noqa: E402
 from components.battery import Battery as BatteryModel  # noqa: E402
 
 NODE_INPUTS = ("i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a")
-DIRECT_FEEDTHROUGH = {name: NODE_INPUTS for name in ("v_bat_v", "p_bat_w", "p_ohmic_w")}
+DIRECT_FEEDTHROUGH = {name: NODE_INPUTS for name in ("v_bat_v", "p_bat_w", "p_ohmic_w", "p_polarisation_w")}
 """The terminal voltage and power follow the current within a step through the resistance."""
 
 
@@ -45,6 +45,8 @@ class Battery(NodeSlave):
             ("i_filtered_a", "Current through the response-time filter, i* (A)"),
             ("v_oc_v", "Equilibrium open-circuit voltage at the extracted charge (V)"),
             ("p_ohmic_w", "Loss in the internal resistance R*i^2 (W)"),
+            ("p_polarisation_w", "Loss in the polarisation term, K*Q/(Q-it)*i* (charging K*Q/(it+0.1Q)*i*) "
+                                 "times the current (W)"),
         ):
             self.register_output(name, text)
         self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)

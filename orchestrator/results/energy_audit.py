@@ -12,11 +12,12 @@ the code).
   of the H2 that leaves unreacted, ``N*i/(2F) * (1/u_h2 - 1)``. Scaling the stack voltage, dropping
   a loss term or misreporting the hydrogen breaks it.
 - **Battery**: the energy of the model's equilibrium open-circuit voltage over the charge drawn
-  (``v_oc_v * i``) = terminal energy (``v_bat_v * i``) + ohmic loss (``p_ohmic_w``). The generic
-  Li-ion model (Tremblay and Dessaint) does not conserve energy exactly: its polarisation term
-  ``K*Q/(Q-it)*i*`` makes the terminal voltage depend on the filtered current without a state that
-  stores that energy, so this balance has a residual of the model's own; it is measured and
-  reported, and the balance fails only beyond :data:`BATTERY_TOLERANCE`.
+  (``v_oc_v * i``) = terminal energy (``v_bat_v * i``) + ohmic loss (``p_ohmic_w``) + polarisation
+  loss (``p_polarisation_w``). The generic Li-ion model (Tremblay and Dessaint) drops the voltage
+  ``K*Q/(Q-it)*i*`` (charging ``K*Q/(it+0.1Q)*i*``) with the filtered current; that drop times the
+  current is dissipated, as large over a cycle as the ohmic loss (3.7 against 3.8 Wh on UDDS), and
+  with it the balance closes at every instant: the residual left is the records' holding of the
+  powers over a step.
 - **Ultracapacitor**: stored energy released (``e_stored_j``, the closed-form integral of its
   open-circuit voltage over the charge) = terminal energy + ESR and self-discharge loss, as the
   FMU integrated them with the current it held (``e_terminal_j``, ``e_loss_j``).
@@ -45,14 +46,20 @@ current loop may move it a long way (a battery current from -20 A to 80 A within
 when the battery controller swings between its limits): the balance from the records carries that
 discretisation residual. Measured on the first 120 s of UDDS, BAT converter: -1.08 % (RWNN-PI),
 -0.12 % (WNN-PI), -0.07 % (PI) at 0.2 s; -0.02 % at 50 ms; -0.004 % at 10 ms (docs/claims.md)."""
-BATTERY_TOLERANCE = 0.02
-"""The battery's balance is allowed 2 % of its throughput for the model's own non-conservation:
-measured 0.62-0.72 % of the throughput per direction on the first 120 s of UDDS, the same at 0.2 s,
-50 ms and 10 ms steps, so a property of the model, not of the step (docs/claims.md)."""
+BATTERY_TOLERANCE = 1e-6
+"""With the polarisation loss booked the pack's balance holds at every instant (v_oc - v_bat = the
+polarisation drop + R*i), and the records hold the three powers over the same steps, so what is
+left is rounding: measured below 2e-16 of the throughput per direction on UDDS, FTP and OCC at
+0.05 s (docs/claims.md). 1e-6 is ten orders above that and far below any term's share (the
+polarisation loss alone is ~1 % of the throughput), so a term 1 % wrong fails."""
+MIN_BASIS_J = 1e3
+"""A balance's residual is related to its throughput, or to 1 kJ when the throughput is smaller, so
+a residual cannot close because nothing flowed (a diverged run with no throughput fails)."""
 E_LHV_PER_CELL_V = H2_LHV_J_PER_MOL / (2 * FARADAY_C_PER_MOL)
 
 AUDIT_SIGNALS = ("fuel_cell.e_oc_v", "fuel_cell.v_act_v", "fuel_cell.v_ohm_v", "fuel_cell.u_h2",
                  "fuel_cell.h2_consumed_g", "fuel_cell.h2_stoich_lpm", "battery.v_oc_v", "battery.p_ohmic_w",
+                 "battery.p_polarisation_w",
                  "ultracapacitor.e_stored_j", "ultracapacitor.e_terminal_j", "ultracapacitor.e_loss_j",
                  "converters.p_fc_loss_w", "converters.p_bat_loss_w")
 """Outputs the audit needs besides the claims' signals (recorded at every step)."""
@@ -73,7 +80,7 @@ def _balance(name: str, source: np.ndarray, terms: dict[str, np.ndarray], throug
         parts = {k: float(np.sum(v[mask])) for k, v in terms.items()}
         basis = float(np.sum(throughput[mask]))
         residual = src - sum(parts.values())
-        fraction = residual / basis if basis > 0 else 0.0
+        fraction = residual / max(basis, MIN_BASIS_J)
         return {"source_j": src, **parts, "residual_j": residual, "throughput_j": basis,
                 "residual_fraction": fraction, "closes": bool(abs(fraction) <= tolerance)}
 
@@ -122,7 +129,8 @@ def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dic
     i_bat, v_bat = col["converters.i_bat_a"], col["battery.v_bat_v"]
     terminal_bat = e(v_bat * i_bat)
     battery = _balance("battery", e(col["battery.v_oc_v"] * i_bat), {
-        "terminal_j": terminal_bat, "ohmic_j": e(col["battery.p_ohmic_w"])},
+        "terminal_j": terminal_bat, "ohmic_j": e(col["battery.p_ohmic_w"]),
+        "polarisation_j": e(col["battery.p_polarisation_w"])},
         np.abs(terminal_bat), BATTERY_TOLERANCE, direction=i_bat[1:])
 
     i_uc = col["ultracapacitor.i_uc_a"]

@@ -187,6 +187,9 @@ class BatteryOutputs:
     (the voltage with no current and the filter settled)."""
     p_ohmic_w: float = 0.0
     """Loss in the internal resistance, R*i^2."""
+    p_polarisation_w: float = 0.0
+    """Loss in the polarisation term: its drop K*Q/(Q-it)*i* (on charge K*Q/(it+0.1*Q)*i*) times
+    the current. With the ohmic loss it closes the pack's balance, v_oc*i = v_bat*i + R*i^2 + this."""
     """Full and charged further, or empty and discharged further: the extracted charge stays at its
     bound (the pack takes no more charge, gives no more), and the current that still flows is
     not stored."""
@@ -203,18 +206,23 @@ class Battery:
         require_in_range("soc_init", soc, 0.0, 1.0)
         return BatteryState(it_ah=(1.0 - soc) * self.constants.q_max_ah)
 
+    def polarisation_drop(self, it_ah: float, i_filtered_a: float) -> float:
+        """The polarisation term's voltage drop (V): K*Q/(Q-it)*i* discharging, K*Q/(it+0.1*Q)*i*
+        charging (the Simscape block's charge branch)."""
+        c = self.constants
+        q = c.q_max_ah
+        it = min(max(it_ah, 0.0), _MAX_EXTRACTED_FRACTION * q)
+        if i_filtered_a >= 0:
+            return c.k_ohm * q / (q - it) * i_filtered_a
+        return c.k_ohm * q / (it + 0.1 * q) * i_filtered_a
+
     def voltage(self, it_ah: float, i_filtered_a: float, i_a: float) -> float:
         """Terminal voltage (V, never below zero) at extracted charge, filtered and actual current."""
         c = self.constants
         q = c.q_max_ah
         it = min(max(it_ah, 0.0), _MAX_EXTRACTED_FRACTION * q)
-        polarisation = c.k_ohm * q / (q - it)
-        if i_filtered_a >= 0:
-            dynamic = polarisation * i_filtered_a
-        else:
-            dynamic = c.k_ohm * q / (it + 0.1 * q) * i_filtered_a
-        v = (c.e0_v - dynamic - polarisation * it + c.a_v * math.exp(-c.b_per_ah * it)
-             - self.datasheet.r_internal_ohm * i_a)
+        v = (c.e0_v - self.polarisation_drop(it_ah, i_filtered_a) - c.k_ohm * q / (q - it) * it
+             + c.a_v * math.exp(-c.b_per_ah * it) - self.datasheet.r_internal_ohm * i_a)
         return v if v > 0 else 0.0
 
     def open_circuit_voltage(self, it_ah: float) -> float:
@@ -250,6 +258,7 @@ class Battery:
         at_limit = (state.it_ah <= 0.0 and i_bat_a < 0.0) or (state.it_ah >= empty_ah and i_bat_a > 0.0)
         return BatteryOutputs(v_bat_v=v, p_bat_w=v * i_bat_a, v_oc_v=self.open_circuit_voltage(state.it_ah),
                               p_ohmic_w=self.datasheet.r_internal_ohm * i_bat_a * i_bat_a,
+                              p_polarisation_w=self.polarisation_drop(state.it_ah, state.i_filtered_a) * i_bat_a,
                               soc=1.0 - state.it_ah / self.constants.q_max_ah,
                               it_ah=state.it_ah, i_filtered_a=state.i_filtered_a,
                               within_limits=self.within_limits(state, i_bat_a), limit_active=at_limit)

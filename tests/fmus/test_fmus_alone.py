@@ -45,7 +45,7 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
     battery_node = sorted(["i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a"])
     expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
                 "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")},
-                "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w")}}
+                "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w", "p_polarisation_w")}}
     assert feedthrough == expected.get(name, {})
 
 

@@ -29,11 +29,28 @@ def test_every_component_balances_on_a_run(steps):
     assert 0.4 < fc["electric_j"] / fc["source_j"] < 0.7
 
 
-def test_the_battery_models_own_non_conservation_is_measured(steps):
+def test_the_battery_closes_with_its_polarisation_loss_booked(steps):
     battery = _by_component(steps)["battery"]
     assert set(battery["phases"]) == {"discharging", "charging"}
-    worst = battery["worst_fraction"]
-    assert 1e-4 < worst < BATTERY_TOLERANCE  # not zero: the polarisation term stores nothing
+    # the polarisation term dissipates about as much as the resistance (3.7 against 3.8 Wh on UDDS)
+    assert 0.3 < battery["polarisation_j"] / battery["ohmic_j"] < 3.0
+    assert battery["worst_fraction"] < BATTERY_TOLERANCE / 10
+    without = steps.copy()
+    without["battery.p_polarisation_w"] = 0.0
+    broken = _by_component(without)["battery"]
+    assert not broken["closes"] and abs(broken["residual_j"] - battery["polarisation_j"]) < 1e-6 * battery["ohmic_j"]
+
+
+def test_a_balance_with_no_throughput_fails_when_its_residual_is_large(steps):
+    """A run that moved nothing through the battery cannot close its balance vacuously."""
+    idle = steps.copy()
+    idle["converters.i_bat_a"] = 0.0
+    idle["battery.p_ohmic_w"] = 0.0
+    idle["battery.p_polarisation_w"] = 0.0
+    assert _by_component(idle)["battery"]["closes"]  # nothing flowed, nothing is missing
+    idle["battery.p_ohmic_w"] = 5e3  # a loss from nowhere: 5 kW with no current
+    battery = _by_component(idle)["battery"]
+    assert battery["throughput_j"] == 0.0 and not battery["closes"]
 
 
 @pytest.mark.parametrize("column, factor, broken", [
@@ -43,6 +60,8 @@ def test_the_battery_models_own_non_conservation_is_measured(steps):
     ("fuel_cell.u_h2", 0.5, {"fuel cell"}),
     ("battery.v_bat_v", 1.5, {"battery", "BAT converter"}),
     ("battery.p_ohmic_w", 0.0, {"battery"}),
+    ("battery.p_polarisation_w", 0.0, {"battery"}),
+    ("battery.p_polarisation_w", 1.1, {"battery"}),
     ("ultracapacitor.e_loss_j", 0.0, {"ultracapacitor"}),
     ("ultracapacitor.e_stored_j", 1.1, {"ultracapacitor"}),
     ("ultracapacitor.v_bus_v", 1.5, {"FC converter", "BAT converter"}),

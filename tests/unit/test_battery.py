@@ -97,3 +97,20 @@ def test_a_string_of_24_modules_is_six_of_the_datasheet_pack_in_series():
     for bad in (0, 2.5, -4):
         with pytest.raises(ParameterError, match="modules_in_series"):
             Battery(BatteryDatasheet.default(modules_in_series=bad))
+
+
+@pytest.mark.parametrize("it_ah, i_filtered_a, i_a", [(2.0, 30.0, 45.0), (10.0, -15.0, -20.0), (0.5, 5.0, -10.0),
+                                                       (20.0, 60.0, 80.0)])
+def test_the_open_circuit_energy_is_terminal_plus_ohmic_plus_polarisation(it_ah, i_filtered_a, i_a):
+    """The model's balance at an instant: v_oc*i = v_bat*i + R*i^2 + polarisation drop * i, on
+    either branch of the polarisation term (discharging and charging filtered current)."""
+    from components.battery import BatteryState
+
+    battery = Battery()
+    state = BatteryState(it_ah=it_ah, i_filtered_a=i_filtered_a)
+    out = battery.outputs(state, i_a)
+    q = battery.constants.q_max_ah
+    k = battery.constants.k_ohm
+    drop = k * q / (q - it_ah) * i_filtered_a if i_filtered_a >= 0 else k * q / (it_ah + 0.1 * q) * i_filtered_a
+    assert out.p_polarisation_w == pytest.approx(drop * i_a, rel=1e-12)
+    assert out.v_oc_v * i_a == pytest.approx(out.v_bat_v * i_a + out.p_ohmic_w + out.p_polarisation_w, rel=1e-12)
