@@ -34,10 +34,16 @@ class Component:
     ``round(period_s / base step)`` base steps, and at every base step when that is longer."""
 
     def multiple_at(self, base_step_s: float) -> int:
-        """How many base steps of ``base_step_s`` one step of this instance spans."""
+        """How many base steps of ``base_step_s`` one step of this instance spans: its period over
+        the base step (every base step when the period is shorter). A period longer than the base
+        step must be a whole number of base steps, so the instance keeps its period at any step."""
         if self.period_s is None:
             return self.step_multiple
-        return max(1, round(self.period_s / base_step_s))
+        ratio = self.period_s / base_step_s
+        if ratio > 1 and abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise SystemDescriptionError(f"instance '{self.name}': its period {self.period_s:g} s is not a whole "
+                                         f"number of {base_step_s:g} s steps; choose a step that divides it")
+        return max(1, round(ratio))
 
 
 @dataclass
@@ -54,6 +60,9 @@ class SystemDescription:
     signals: dict[str, Any] = field(default_factory=dict)
     """Where this topology's quantities are, by role (``bus_voltage``, ``battery_power``,
     ``uc_current``, ``uc_power``, ``converter_losses``): the topology comparison reads them."""
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """``instance.variable`` -> (lowest, highest) physical value: outside it (or not finite) the run
+    has diverged and the master stops it with an error naming the signal."""
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -88,6 +97,15 @@ class SystemDescription:
         for name in self.algebraic_loop:
             if name not in names:
                 raise SystemDescriptionError(f"algebraic_loop names unknown instance '{name}'")
+        for signal, bounds in self.ranges.items():
+            instance, _, variable = signal.partition(".")
+            if instance not in names or not variable:
+                raise SystemDescriptionError(f"ranges: '{signal}' is not <instance>.<variable> of this system")
+            if (not isinstance(bounds, list | tuple) or len(bounds) != 2
+                    or not all(isinstance(b, int | float) and math.isfinite(b) for b in bounds)
+                    or bounds[0] >= bounds[1]):
+                raise SystemDescriptionError(f"ranges: '{signal}' needs [lowest, highest], two finite numbers in "
+                                             f"increasing order, got {bounds!r}")
 
 
 def _from_dict(raw: dict) -> SystemDescription:
@@ -98,7 +116,9 @@ def _from_dict(raw: dict) -> SystemDescription:
                                connections=dict(raw.get("connections", {})),
                                algebraic_loop=list(raw.get("algebraic_loop", [])),
                                description=raw.get("description", ""), topology=dict(raw.get("topology", {})),
-                               signals=dict(raw.get("signals", {})))
+                               signals=dict(raw.get("signals", {})),
+                               ranges={k: tuple(v) if isinstance(v, list) else v
+                                       for k, v in raw.get("ranges", {}).items()})
     system.validate()
     return system
 

@@ -392,18 +392,21 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         fmu = folder / source if source else None
         if fmu is None or not fmu.is_file():
             raise SspError(f"{where}: FMU {source} not found in the SSP")
-        multiple = 1
+        period = None
         hint = element.find(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}/{_q(OSP, 'StepSizeHint')}")
-        if hint is not None:
+        if hint is not None:  # the instance's own period in seconds, whatever base step the run uses
             if experiment.step_s is None:
                 raise SspError(f"{where}: a StepSizeHint needs the base step of the DefaultExperiment")
-            ratio = float(hint.get("value")) / experiment.step_s
-            multiple = max(1, round(ratio))
-            if abs(ratio - multiple) > 1e-9 * max(1.0, ratio):
+            try:
+                period = float(hint.get("value"))
+            except (TypeError, ValueError):
+                raise SspError(f"{where}: StepSizeHint value {hint.get('value')!r} is not a number") from None
+            ratio = period / experiment.step_s
+            if not math.isfinite(period) or period <= 0 or abs(ratio - max(1, round(ratio))) > 1e-9 * max(1.0, ratio):
                 raise SspError(f"{where}: step {hint.get('value')} s is not a multiple of the base "
                                f"step {experiment.step_s} s")
         components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
-                                    step_multiple=multiple))
+                                    period_s=period))
         connectors[name] = {c.get("name") for c in element.iterfind(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}")}
         declared = {v.name for v in read_model_description(str(fmu)).modelVariables}
         unknown = sorted(connectors[name] - declared)

@@ -43,6 +43,9 @@ MAX_RECORD_BYTES = 4 * 2**30
 """The most memory a run's records may take when they are held in memory (every step's monitored
 signals, all outputs at the output interval); a longer run is refused before it starts. Records
 streamed to a folder (:attr:`MasterOptions.record_dir`) are bounded by its free space instead."""
+MAX_STEPS = 20_000_000
+"""The most communication steps a run may take (about half an hour of stepping at 80 us a step:
+a 24-hour run at 5 ms); a longer one is refused before it starts."""
 RESERVE_STEPS = 100
 """The Python loop makes room in the record buffers for this many steps at a time."""
 ESTIMATED_BYTES_PER_STEP = 8 * 100
@@ -50,11 +53,14 @@ ESTIMATED_BYTES_PER_STEP = 8 * 100
 output interval: 100 values a step is an upper estimate for the check before the FMUs are loaded."""
 EMS_PERIOD_S = 0.1
 """The EMS's own step in the vehicle description (``orchestrator/data/vehicle.toml``)."""
-DEFAULT_STEP_S = 0.2
-"""Default communication step, chosen by the convergence study (benchmarks/bench_step_convergence.py,
-docs/cosimulation.md): against the 1 ms exact-bus reference on UDDS the bus voltage is within
-0.07 V RMS (1.4 V at worst), the battery SOC within 0.03 points and the hydrogen within 0.1 %, and
-every claim holds; the error grows smoothly to 0.12 V RMS at 0.5 s."""
+DEFAULT_STEP_S = 0.05
+"""Default communication step, chosen by the step study (``python -m orchestrator step-study``,
+docs/cosimulation.md): from 0.05 s to 0.025 s no reported figure of the three controllers on UDDS,
+FTP and OCC moves by 2 % (each claim, hydrogen, SOC, the bus's extremes and time outside its bands,
+the saturation shares, the ISE over the windows where no controller is saturated, ripple, the
+first-law residuals) and no ranking changes; at 0.2 s the battery loop, which sees the bus once a
+step, chatters (the RWNN-PI preset saturated 59 % of UDDS against 47 %) and the controllers' order
+flips."""
 DEFAULT_OUTPUT_INTERVAL_S = 0.1
 """All outputs are recorded every 0.1 s, or every step when the step is longer."""
 
@@ -85,6 +91,12 @@ class MasterOptions:
             if not math.isfinite(self.stop_time_s) or self.stop_time_s <= 0:
                 raise ValueError(f"stop time {self.stop_time_s} s must be finite and positive")
             steps = self.stop_time_s / self.step_s
+            if steps < 1:
+                raise ValueError(f"stop time {self.stop_time_s:g} s is shorter than one step of {self.step_s:g} s")
+            if steps > MAX_STEPS:
+                raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps; "
+                                 f"the limit is {MAX_STEPS:.0e} (hours of stepping): use a longer step or a "
+                                 "shorter run")
             need = steps * ESTIMATED_BYTES_PER_STEP
             if self.record_dir is None and need > MAX_RECORD_BYTES:
                 raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps, "
@@ -94,6 +106,8 @@ class MasterOptions:
             raise ValueError(f"unknown algorithm '{self.algorithm}'; valid: {', '.join(ALGORITHMS)}")
         if self.algebraic_iterations < 0:
             raise ValueError("algebraic_iterations must not be negative")
+        if self.output_interval_s is not None and not math.isfinite(self.output_interval_s):
+            raise ValueError(f"output interval {self.output_interval_s} s must be finite")
         if self.output_interval_s is not None and self.output_interval_s < self.step_s:
             raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
                              f"{self.step_s} s")
@@ -281,7 +295,7 @@ class CoSimulation:
                                              f"{slot.fmu.path.name}")
             per_dst[instance][0].append(variable)
             per_dst[instance][1].append(self._source(src))
-        for ref in self.options.monitor:
+        for ref in (*self.options.monitor, *self.system.ranges):
             self._source(ref)
         total = sum(slot.n_all for slot in self.slots)
         self.values = (ctypes.c_double * max(total, 1))()
@@ -298,6 +312,32 @@ class CoSimulation:
                                  for v in slot.hot_outputs], dtype=np.intp)
         loop = set(self.system.algebraic_loop)
         self._loop = [s for s in self.slots if s.name in loop]
+        hot = [f"{s.name}.{v}" for s in self.slots for v in s.hot_outputs]
+        self._ranges = []
+        for ref, (lo, hi) in self.system.ranges.items():
+            instance, _, variable = ref.partition(".")
+            slot = self._by_name.get(instance)
+            if slot is None or variable not in slot.real_outputs:
+                raise SystemDescriptionError(f"ranges: '{ref}' is not a Real output of this system")
+            self._ranges.append((ref, hot.index(ref), lo, hi))
+
+    def check_physical(self, rec: Recorder, first: int) -> None:
+        """Stop a run that diverged: in the step rows ``first:`` of the recorder's buffer, a value
+        not finite, or a signal outside its physical range (the system description's ``ranges``)."""
+        rows = rec.real[first:rec.rows]
+        if np.isfinite(rows).all() and all(((rows[:, j] >= lo) & (rows[:, j] <= hi)).all()
+                                           for _, j, lo, hi in self._ranges):
+            return
+        for k, row in enumerate(rows):
+            t = rec.time[first + k]
+            if not np.isfinite(row).all():
+                j = int(np.flatnonzero(~np.isfinite(row))[0])
+                raise MasterError(f"the run diverged at t = {t:.6g} s: {rec.step_columns[j]} is {row[j]} "
+                                  "(not finite)")
+            for ref, j, lo, hi in self._ranges:
+                if not lo <= row[j] <= hi:
+                    raise MasterError(f"the run diverged at t = {t:.6g} s: {ref} = {row[j]:.6g} is outside its "
+                                      f"physical range [{lo:g}, {hi:g}] (the system description's ranges)")
 
     # -- set-up -------------------------------------------------------------------------------
     def initialize(self, start_time_s: float = 0.0) -> None:
@@ -379,17 +419,22 @@ class CoSimulation:
                     raise MasterInterrupted(f"interrupted at t = {k * h:.6g} s", k * h)
                 k_end = min(n_steps, k + CHUNK_STEPS)
                 rec.reserve(k_end - k)
+                first = rec.rows
                 failed = native.run(k, k_end, h)
                 if failed is not None:
                     slot, call, status, t = failed
                     check(slot, status, call, t)
+                self.check_physical(rec, first)
                 k = k_end
             for k in range(n_steps if native is None else 0):
                 t = k * h
                 if progress is not None and k % report_every == 0:
                     progress(k / n_steps)
                 if k % RESERVE_STEPS == 0:
+                    if k:
+                        self.check_physical(rec, first)
                     rec.reserve(RESERVE_STEPS)
+                    first = rec.rows
                 if stop_requested is not None and stop_requested():
                     raise MasterInterrupted(f"interrupted at t = {t:.6g} s", t)
                 if jacobi:
@@ -418,6 +463,8 @@ class CoSimulation:
                 self._record(rec, k + 1, t + h)
                 if (k + 1) % every == 0:
                     self._record_interval(rec, t + h, every)
+            if native is None and n_steps:
+                self.check_physical(rec, first)
         except MasterError as exc:
             error = str(exc)
             failure = exc

@@ -120,7 +120,7 @@ def test_run_command_reports_failure_and_keeps_partial_results(fmu_dir, tmp_path
     assert "drive_cycle" in proc.stderr and "partial results" in proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] is False and "ended at 20 s" in summary["error"]
-    assert pd.read_csv(out / "timeseries.csv")["time"].iloc[-1] <= 20.0
+    assert pd.read_csv(out / "timeseries.csv")["time"].iloc[-1] <= 20.0 + 1e-9
 
 
 def test_unknown_cycle_is_a_clear_error(fmu_dir, tmp_path):

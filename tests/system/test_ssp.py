@@ -80,6 +80,12 @@ def test_reading_the_ssp_back_gives_the_same_system(vehicle_ssp):
         return {c.name: c.multiple_at(experiment.step_s) for c in s.components}
 
     assert multiples(system) == multiples(original)
+    # a step hint is the instance's own period: any base step keeps the EMS at 0.1 s
+    for step in (0.01, 0.02, 0.05, 0.1):
+        assert system.component("ems").multiple_at(step) * step == pytest.approx(0.1)
+    assert system.component("ems").multiple_at(0.2) == 1
+    with pytest.raises(ValueError, match="not a whole number of 0.03 s steps"):
+        system.component("ems").multiple_at(0.03)
     assert system.connections == original.connections
     assert system.algebraic_loop == original.algebraic_loop
     for c in original.components:

@@ -21,7 +21,8 @@ def small_chunks(monkeypatch):
 def test_streamed_records_equal_the_in_memory_ones(fmu_dir, tmp_path, small_chunks, native):
     runs = {}
     for name, folder in (("memory", None), ("streamed", tmp_path / "streamed")):
-        options = MasterOptions(stop_time_s=300.0, monitor=MONITORED, native_loop=native, record_dir=folder)
+        options = MasterOptions(step_s=0.2, stop_time_s=300.0, monitor=MONITORED, native_loop=native,
+                                record_dir=folder)
         runs[name] = run_system(vehicle_system("udds"), fmu_dir, options)
     memory, streamed = runs["memory"].recorder, runs["streamed"].recorder
     assert len(streamed.time) == 250 and streamed.row0 > 0  # it really streamed
