@@ -1,9 +1,9 @@
-"""SIGINT and SIGTERM as a request to stop, checked by the master at every step.
+"""SIGINT, SIGTERM and SIGHUP as a request to stop, checked by the master at every step.
 
 Inside ``with StopRequest() as stop:`` the two signals set ``stop.signal`` instead of raising in
 whatever code runs (an FMU call included): the master sees it at the next step and ends the run as
 an interruption, its partial results are written like a failed run's, and the command exits with
-128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM). A second Ctrl-C while the results
+128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP). A second Ctrl-C while the results
 are being written is ignored as well; the handlers in force before are restored at the end.
 """
 
@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import signal
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+"""Ctrl-C, a kill, and a closed terminal (SIGHUP) all stop a run the same way, its results kept."""
 
 
 class StopRequest:

@@ -33,7 +33,7 @@ from orchestrator.system import SystemDescription, is_the_vehicle, vehicle_syste
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
 
-SHIPPED_CYCLES = ("udds", "ftp")
+SHIPPED_CYCLES = ("udds", "ftp", "occ")
 """Cycles the DriveCycle FMU carries in its resources."""
 
 
@@ -214,25 +214,34 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
                                  "in libcosim or ecos")
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
+    if stop_time_s is None:  # the cycle's length: the run-size checks apply to it as to --stop-time
+        _, cycle = cycle_parameter(config.cycle)
+        stop_time_s = cycle.duration_s
     options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
                             algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
                             output_interval_s=config.output_interval_s, monitor=MONITORED)
     try:
         options.validate()
+        for component in system.components:  # every instance's period fits the step
+            component.multiple_at(options.step_s)
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
     check_parameters(system, config.fmu_dir)
-    check_disk_space(Path(out_dir), options)
-    folder = OutputFolder(out_dir, replace)
-    drawer = None
+    folder = OutputFolder(out_dir, replace)  # a folder that cannot be written is named first
     try:
-        options = dataclasses.replace(options, record_dir=folder.path)
-        drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
-        return _run_into(config, system, options, folder.path, progress, stop_requested, drawer)
-    finally:
-        if drawer is not None:
-            drawer.cancel()
-        folder.commit()
+        check_disk_space(folder.path, options)
+    except ConfigurationError:
+        folder.discard()
+        raise
+    with folder:  # moved into place however the run ends
+        drawer = None
+        try:
+            options = dataclasses.replace(options, record_dir=folder.path)
+            drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
+            return _run_into(config, system, options, folder.path, progress, stop_requested, drawer)
+        finally:
+            if drawer is not None:
+                drawer.cancel()
 
 
 def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,

@@ -356,6 +356,7 @@ def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_re
             resume=config.resume,
             on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"),
             initial=design[None, :],
+            context={"cycle": config.cycle, "stop_time_s": config.stop_time_s, "step_s": config.step_s},
         )
     finally:
         release(inner, client)

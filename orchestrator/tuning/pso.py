@@ -101,35 +101,71 @@ def _fitness_array(values, n: int) -> np.ndarray:
     return np.where(np.isfinite(values), values, np.inf)
 
 
-def _save(state: PsoState, path: Path) -> None:
+def _save(state: PsoState, path: Path, made_by: dict | None = None) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(state.to_json()))
+    tmp.write_text(json.dumps({**state.to_json(), "made_by": made_by or {}}))
     os.replace(tmp, path)  # atomic: an interruption never leaves half a checkpoint
 
 
-def load_checkpoint(path: Path, dimension: int, options: PsoOptions) -> PsoState:
+def made_by(names: Sequence[str], low: np.ndarray, high: np.ndarray, options: PsoOptions,
+            context: dict | None) -> dict:
+    """What a checkpoint must have been made with to be resumed: the space (names and bounds), the
+    swarm's options and the caller's context (cycle, stop time, step, ...)."""
+    return {"names": list(names), "low": [float(x) for x in low], "high": [float(x) for x in high],
+            "options": {k: getattr(options, k) for k in options.__dataclass_fields__}, **(context or {})}
+
+
+def load_checkpoint(path: Path, dimension: int, options: PsoOptions, expected: dict | None = None,
+                    low: np.ndarray | None = None, high: np.ndarray | None = None) -> PsoState:
+    """The swarm saved at ``path``, refused when it was made with other options than ``expected``
+    (see :func:`made_by`) or holds values outside the bounds or not finite."""
     try:
-        state = PsoState.from_json(json.loads(Path(path).read_text()))
+        raw = json.loads(Path(path).read_text())
+        state = PsoState.from_json(raw)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise PsoError(f"checkpoint {path} is unreadable or corrupted ({type(exc).__name__}: {exc})") from None
     if state.positions.shape != (options.particles, dimension):
         raise PsoError(f"checkpoint {path} holds a swarm of shape {state.positions.shape}, this run needs "
                        f"({options.particles}, {dimension})")
+    if expected is not None:
+        saved = raw.get("made_by") if isinstance(raw, dict) else None
+        if not isinstance(saved, dict) or not saved:
+            raise PsoError(f"checkpoint {path} does not say what it was made with; start without --resume")
+        for key, value in expected.items():
+            if json.loads(json.dumps(saved.get(key))) != json.loads(json.dumps(value)):
+                raise PsoError(f"checkpoint {path} was made with {key} = {saved.get(key)!r}, this run has "
+                               f"{value!r}; resume with the same options or start without --resume")
+    if not 0 <= state.iteration <= options.iterations:
+        raise PsoError(f"checkpoint {path}: iteration {state.iteration} outside 0..{options.iterations}")
+    if low is not None and high is not None:
+        slack = 1e-9 * (high - low)
+        for name, values in (("positions", state.positions), ("personal_best", state.personal_best),
+                             ("global_best", state.global_best[None, :])):
+            if not np.all(np.isfinite(values)) or np.any(values < low - slack) or np.any(values > high + slack):
+                raise PsoError(f"checkpoint {path}: its {name} lie outside the bounds of the space (or are not "
+                               "finite): it was not made by this search")
+        fits = np.append(state.personal_best_fitness, state.global_best_fitness)
+        if np.any(np.isnan(fits)) or not np.all(np.isfinite(state.velocities)):
+            raise PsoError(f"checkpoint {path}: a fitness or velocity is not a number")
     return state
 
 
 def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[str], low, high,
              options: PsoOptions = PsoOptions(), checkpoint: Path | None = None, resume: bool = False,
-             on_iteration: Callable[[dict], None] | None = None, initial=None) -> PsoResult:
+             on_iteration: Callable[[dict], None] | None = None, initial=None,
+             context: dict | None = None) -> PsoResult:
     """Minimise ``evaluate`` over the box [low, high]. ``initial``: positions (rows) that replace
-    the first particles of the random start (a known design the swarm should not do worse than)."""
+    the first particles of the random start (a known design the swarm should not do worse than).
+    ``context``: what else the fitness depends on (cycle, stop time, step, ...), saved in the
+    checkpoint; a checkpoint made with other options, bounds or context is not resumed."""
     options.validate()
     low, high = check_bounds(names, low, high)
+    provenance = made_by(names, low, high, options, context)
     n, dim = options.particles, low.size
     width = high - low
     evaluations = 0
     if resume and checkpoint is not None and Path(checkpoint).exists():
-        state = load_checkpoint(Path(checkpoint), dim, options)
+        state = load_checkpoint(Path(checkpoint), dim, options, provenance, low, high)
         rng = np.random.default_rng()
         rng.bit_generator.state = state.rng_state
     else:
@@ -150,7 +186,7 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
                            "mean_fitness": float(np.mean(fitness[np.isfinite(fitness)]))
                            if np.isfinite(fitness).any() else math.inf}])
         if checkpoint is not None:
-            _save(state, Path(checkpoint))
+            _save(state, Path(checkpoint), provenance)
         if on_iteration:
             on_iteration(state.history[-1])
     while state.iteration < options.iterations:
@@ -181,7 +217,7 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
                               "mean_fitness": float(finite.mean()) if finite.size else math.inf,
                               "inertia": w})
         if checkpoint is not None:
-            _save(state, Path(checkpoint))
+            _save(state, Path(checkpoint), provenance)
         if on_iteration:
             on_iteration(state.history[-1])
     return PsoResult(state.global_best.copy(), state.global_best_fitness, state.history, evaluations)

@@ -106,6 +106,8 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
     try:
         result = minimize(evaluate, space.names, space.low, space.high, options,
                           checkpoint=out_dir / "checkpoint.json", resume=config.resume,
+                          context={"battery_control": config.battery_control, "cycle": str(config.cycle),
+                                   "stop_time_s": config.stop_time_s, "step_s": config.step_s},
                           on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
     finally:
         release(inner, client)

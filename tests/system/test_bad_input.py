@@ -64,6 +64,9 @@ def files(tmp_path_factory, fmu_dir):
         e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b' stopTime="20.0"', b"")
         return e
 
+    repository = root / "a_repository"
+    (repository / ".git").mkdir(parents=True)
+    (repository / "notes.txt").write_text("mine")
     existing = root / "existing"
     existing.mkdir()
     (existing / "report.md").write_text(OLD_REPORT)
@@ -83,6 +86,7 @@ def files(tmp_path_factory, fmu_dir):
         "a_file": text("a_file.txt", "x"),
         "thesis_network": str(Path(__file__).parents[2] / "src" / "components" / "data" / "ann_ems_thesis.json"),
         "existing": str(existing),
+        "repository": str(repository),
         "missing": str(root / "missing.ssp"),
         "unwritable": "/proc/fchev/out",
         "dir": str(root),
@@ -102,7 +106,12 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--stop-time", "-5", "--out", "{out}"], "must be finite and positive"),
     (["run", "--stop-time", "inf", "--out", "{out}"], "must be finite and positive"),
     (["run", "--stop-time", "nan", "--out", "{out}"], "must be finite and positive"),
-    (["run", "--stop-time", "1e8", "--out", "{out}"], "GiB of records"),
+    (["run", "--stop-time", "1e8", "--out", "{out}"], "steps; the limit is"),
+    (["run", "--step", "1e-9", "--out", "{out}"], "steps; the limit is"),
+    (["run", "--stop-time", "1e-9", "--out", "{out}"], "shorter than one step"),
+    (["run", "--output-interval", "inf", "--out", "{out}"], "must be finite"),
+    (["run", "--out", "{existing}", "--replace"], "holds files this tool did not write"),
+    (["run", "--out", "{repository}", "--replace"], "it is a repository"),
     (["run", "--cycle", "bogus", "--out", "{out}"], "bogus"),
     (["run", "--cycle", "/nonexistent/cycle.csv", "--out", "{out}"], "cycle.csv"),
     (["run", "--cycle", "{late_start}", "--out", "{out}"], "starts at t = 10 s"),
@@ -203,16 +212,19 @@ def test_a_second_run_into_the_same_folder_at_the_same_time_is_refused(tmp_path)
 
     with OutputFolder(tmp_path / "out") as first:
         (first.path / "steps.parquet").write_text("first run")
-        with pytest.raises(OutputFolderError, match="being written by another run"):
+        with pytest.raises(OutputFolderError, match="being written by another command"):
             OutputFolder(tmp_path / "out")
     assert (tmp_path / "out" / "steps.parquet").read_text() == "first run"
 
 
 def test_a_failed_run_replaces_an_old_folder_whole(tmp_path, fmu_dir):
     """The old report must not survive beside a new failed run's summary."""
+    from orchestrator.results.output_folder import write_marker
+
     out = tmp_path / "out"
     out.mkdir()
     (out / "report.md").write_text(OLD_REPORT)
+    write_marker(out, "run")  # an earlier run's folder
     code = cli.main(["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out),
                      "--replace"])
     assert code == 1
@@ -275,3 +287,82 @@ def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
     table = (out / "comparison.csv").read_text().splitlines()
     assert 2 <= len(table) <= 3  # the header, the first run, perhaps the interrupted second
     assert not (out / "ftp_flc_wnn_pi").exists()  # no run started after the signal
+
+
+def test_a_diverged_run_is_an_error_not_a_completed_run(tmp_path, fmu_dir):
+    """A vehicle a hundred times too heavy drives the bus far out of its range: the master stops
+    the run at the first step outside the system description's physical ranges, names the signal,
+    and the run is reported as failed, with what was recorded until then."""
+    import json
+
+    out = tmp_path / "out"
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+        code = cli.main(["run", "--set", "drive_cycle.mass_kg=1e5", "--stop-time", "60", "--fmu-dir", str(fmu_dir),
+                         "--out", str(out)])
+    assert code == 1
+    assert "the run diverged at t = " in stderr.getvalue() and "physical range" in stderr.getvalue()
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["completed"] and "diverged" in summary["error"]
+    assert 0 < summary["simulated_time_s"] < 60
+
+
+def test_replace_never_deletes_what_this_tool_did_not_write(tmp_path, monkeypatch):
+    """--replace takes an empty folder or an earlier output (marked), never a user's folder, the
+    current folder or one above it; a symbolic link is followed, not replaced."""
+    from orchestrator.results.output_folder import OutputFolder, OutputFolderError
+
+    users = tmp_path / "mine"
+    users.mkdir()
+    (users / "thesis.tex").write_text("mine")
+    with pytest.raises(OutputFolderError, match="did not write"):
+        OutputFolder(users, replace=True)
+    monkeypatch.chdir(users)
+    for folder in (users, tmp_path):
+        with pytest.raises(OutputFolderError, match="current folder or one of its parents"):
+            OutputFolder(folder, replace=True)
+    assert (users / "thesis.tex").read_text() == "mine"
+    target = tmp_path / "target"
+    with OutputFolder(target) as first:
+        (first.path / "report.md").write_text("first")
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    with OutputFolder(link, replace=True) as second:
+        (second.path / "report.md").write_text("second")
+    assert link.is_symlink() and (target / "report.md").read_text() == "second"
+
+
+def test_a_killed_runs_partial_folder_is_cleaned_and_a_full_disk_moves_nothing(tmp_path):
+    import errno
+
+    from orchestrator.results.output_folder import MARKER, OutputFolder, OutputFolderError, write_marker
+
+    out = tmp_path / "out"
+    with OutputFolder(out) as run:
+        (run.path / "report.md").write_text("kept")
+    stale = tmp_path / ".out.partial-999999999"  # a process that no longer exists
+    stale.mkdir()
+    write_marker(stale, "run")
+    foreign = tmp_path / ".out.partial-999999998"  # not marked: not this tool's
+    foreign.mkdir()
+    with pytest.raises(OutputFolderError, match="writing the outputs failed"), OutputFolder(out, replace=True) as f:
+        (f.path / "report.md").write_text("trunc")
+        raise OSError(errno.ENOSPC, "No space left on device")
+    assert not stale.exists() and foreign.exists()
+    assert (out / "report.md").read_text() == "kept" and (out / MARKER).is_file()
+    assert not list(tmp_path.glob(".out.partial-[0-8]*"))
+
+
+def test_a_second_tune_into_a_tunes_folder_is_refused(tmp_path):
+    from orchestrator.results.output_folder import OutputFolderError, WorkFolder
+
+    out = tmp_path / "tune"
+    with WorkFolder(out, "tune") as folder:
+        (folder.path / "checkpoint.json").write_text("{}")
+        with pytest.raises(OutputFolderError, match="being written by another command"):
+            WorkFolder(out, "tune", resume=True)
+    with pytest.raises(OutputFolderError, match="give --resume"):
+        WorkFolder(out, "tune")
+    with pytest.raises(OutputFolderError, match="holds the output of 'tune'"):
+        WorkFolder(out, "controller-study", resume=True)
+    WorkFolder(out, "tune", resume=True).close()

@@ -86,3 +86,50 @@ def test_the_spaces_dimensions_and_preset_size():
         RWNN_PI.preset([1.0] * 17)
     with pytest.raises(PsoError, match="no tuning space for 'fuzzy'"):
         space_for("fuzzy")
+
+
+def _half_done(tmp_path, context):
+    options = PsoOptions(particles=4, iterations=6, seed=2)
+    checkpoint = tmp_path / "checkpoint.json"
+    minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=4, iterations=2, seed=2),
+             checkpoint=checkpoint, context=context)
+    raw = json.loads(checkpoint.read_text())
+    raw["made_by"]["options"]["iterations"] = 6  # as if made by the longer run and stopped
+    checkpoint.write_text(json.dumps(raw))
+    return options, checkpoint
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"context": {"cycle": "ftp", "stop_time_s": None}}, "made with cycle = 'udds'"),
+    ({"context": {"cycle": "udds", "stop_time_s": 300.0}}, "made with stop_time_s = None"),
+    ({"high": [5, 5, 6]}, "made with high"),
+    ({"seed": 3}, "made with options"),
+])
+def test_a_checkpoint_made_with_other_options_is_not_resumed(tmp_path, change, message):
+    options, checkpoint = _half_done(tmp_path, {"cycle": "udds", "stop_time_s": None})
+    if "seed" in change:
+        options = PsoOptions(particles=4, iterations=6, seed=change["seed"])
+    with pytest.raises(PsoError, match=message):
+        minimize(sphere, ["a", "b", "c"], [-5] * 3, change.get("high", [5] * 3), options, checkpoint=checkpoint,
+                 resume=True, context=change.get("context", {"cycle": "udds", "stop_time_s": None}))
+
+
+def test_a_forged_checkpoint_outside_the_bounds_is_refused(tmp_path):
+    options, checkpoint = _half_done(tmp_path, None)
+    raw = json.loads(checkpoint.read_text())
+    raw["global_best"] = [1e300, 0.0, 0.0]
+    checkpoint.write_text(json.dumps(raw))
+    with pytest.raises(PsoError, match="global_best lie outside the bounds"):
+        minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+    del raw["made_by"]
+    raw["global_best"] = [0.0, 0.0, 0.0]
+    checkpoint.write_text(json.dumps(raw))
+    with pytest.raises(PsoError, match="does not say what it was made with"):
+        minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+
+
+def test_a_checkpoint_made_with_the_same_options_resumes(tmp_path):
+    options, checkpoint = _half_done(tmp_path, {"cycle": "udds"})
+    result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True,
+                      context={"cycle": "udds"})
+    assert len(result.history) == 7 and result.evaluations == 4 * 4
