@@ -12,6 +12,7 @@ the bus-voltage input at once (direct feedthrough: recomputed whenever the input
 ``speed_mps`` is the trace interpolated linearly.
 """
 
+import math
 from pathlib import Path
 
 from fmu_support import ComponentSlave, forget_vanished_packages
@@ -37,6 +38,9 @@ class DriveCycle(ComponentSlave):
         self.register_parameter("after_end", "stop", "After the trace ends: stop (stand, auxiliary "
                                 "load only), repeat, or error", kind=String)
         self.register_datasheet(Vehicle, "vehicle_thesis.toml")
+        self.register_parameter("load_voltage_v", 0.0, "Voltage the load current is computed against (V): 0 draws "
+                                "p_load_w / v_bus_v (the power drawn is p_load_w); a fixed value draws p_load_w / "
+                                "load_voltage_v, as the thesis injects P / 300 V (Sec. 4.3, Fig. IV-3)")
         self.register_input("v_bus_v", 300.0, "DC bus voltage (V, > 0)")
         self.profile = None
         self.t_s = 0.0
@@ -59,8 +63,11 @@ class DriveCycle(ComponentSlave):
         self.register_output("cycle_finished", "The speed trace has ended", kind=Boolean)
 
     def _load_current(self) -> float:
-        """p_load / v_bus; nothing while the bus is not up (a master starting its inputs at 0)."""
-        return self.p_load_w / self.v_bus_v if self.v_bus_v > 0 else 0.0
+        """p_load / v_bus (or / load_voltage_v); nothing while the bus is not up (a master starting
+        its inputs at 0)."""
+        if not self.v_bus_v > 0:
+            return 0.0
+        return self.p_load_w / (self.load_voltage_v if self.load_voltage_v > 0 else self.v_bus_v)
 
     def set_real(self, vrs, values):
         super().set_real(vrs, values)
@@ -71,6 +78,9 @@ class DriveCycle(ComponentSlave):
         if self.after_end not in AFTER_END_MODES:
             raise ValueError(f"{self.instance_name}: parameter 'after_end' = {self.after_end!r}; "
                              f"valid: {', '.join(AFTER_END_MODES)}")
+        if not (math.isfinite(self.load_voltage_v) and 0.0 <= self.load_voltage_v <= 1000.0):
+            raise ValueError(f"{self.instance_name}: parameter 'load_voltage_v' = {self.load_voltage_v!r}: 0 (the bus "
+                             "voltage) or a voltage up to 1000 V")
         vehicle = self.datasheet_values(Vehicle)
         cycle = load_cycle(self.cycle, search=[Path(self.resources) / "cycles"])
         self.profile = LoadProfile(cycle, vehicle, self.after_end)

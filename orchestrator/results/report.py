@@ -372,6 +372,25 @@ def first_law_markdown(balances: list[dict]) -> list[str]:
     return lines + [""]
 
 
+def deviations() -> list[dict]:
+    """Where the project departs from the thesis (``orchestrator/data/deviations.toml``)."""
+    import tomllib
+    from importlib import resources
+
+    return tomllib.loads(resources.files("orchestrator.data").joinpath("deviations.toml").read_text())["deviation"]
+
+
+def deviations_markdown(overrides: dict) -> list[str]:
+    lines = ["## Deviations from the thesis", "",
+             "Where this run's model departs from the thesis, and why (`docs/deviations.md` measures each):", ""]
+    for d in deviations():
+        set_here = [p for p in d.get("parameters", []) if p in overrides]
+        note = "".join(f" This run sets `{p}` = {overrides[p]!r}." for p in set_here)
+        lines.append(f"- **Deviation: {d['name']}.** Thesis: {d['thesis']}. Here: {d['here']}. "
+                     f"{' '.join(d['reason'].split())}{note}")
+    return lines + [""]
+
+
 def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str]) -> str:
     cfg = summary["config"]
     lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control "
@@ -400,10 +419,12 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
         lines.append("No source reached a physical limit (battery full or empty, ultracapacitor empty or at "
                      "its surge voltage, stack above its maximum current).")
     lines.append("")
-    table = thesis["table"] if thesis else "no thesis table for this combination"
-    lines += [f"## Results beside the thesis (Table {table})", "",
+    heading = (f"## Results beside the thesis (Table {thesis['table']})" if thesis else
+               "## Results (the thesis has no table for this cycle, EMS and controller)")
+    lines += [heading, "",
               table_markdown(summary["table"], thesis), ""]
     lines += definitions_markdown(summary, thesis)
+    lines += deviations_markdown(cfg.get("overrides") or {})
     if "reference_error" in summary:
         r = summary["reference_error"]
         lines += ["## Error against the in-process reference", "",

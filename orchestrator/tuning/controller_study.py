@@ -32,6 +32,7 @@ from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import hydrogen_claim
 from orchestrator.tuning.distributed import close_client, connect, dask_evaluator, serial_evaluator
+from orchestrator.tuning.disturbance import load_trace, run_disturbance
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, minimize
 from orchestrator.tuning.spaces import SPACES
@@ -73,6 +74,7 @@ def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: d
     from components.converters import ConverterDatasheet
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, evaluate_claims
+    from orchestrator.results.convergence import saturated, squared_error
     from orchestrator.results.regulation import regulation_metrics
     from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
@@ -90,9 +92,13 @@ def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: d
     limits = ((parameters or {}).get("bat_ref_min_a", ds.bat_ref_min_a),
               (parameters or {}).get("bat_ref_max_a", ds.bat_ref_max_a))
     claims = evaluate_claims(steps)
-    return {**regulation_metrics(steps, limits), "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
+    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    return {**regulation_metrics(steps, limits), "overshoot_v": float(v.max() - 300.0),
+            "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
             "simulated_s": float(steps["time"].iloc[-1]), "error": None,
-            "trace": _trace_near_largest_step(steps)}
+            "trace": _trace_near_largest_step(steps),
+            "per_step": {"dt": np.diff(steps["time"].to_numpy()), "squared_error": squared_error(steps),
+                         "saturated": saturated(steps, limits)}}
 
 
 def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s: float = 25.0) -> dict:
@@ -148,7 +154,9 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
                 t0 = time.perf_counter()
                 try:
                     result = minimize(evaluate, space.names, space.low, space.high, seed_options,
-                                      checkpoint=folder / "checkpoint.json", resume=config.resume)
+                                      checkpoint=folder / "checkpoint.json", resume=config.resume,
+                                      context={"battery_control": controller, "cycle": config.tune_cycle,
+                                               "stop_time_s": config.tune_stop_time_s, "step_s": config.step_s})
                 finally:
                     if hasattr(evaluate, "close"):
                         evaluate.close()
@@ -175,21 +183,33 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
             for cycle in cycles:
                 jobs.append(("ems", default, ems, presets[default]["parameters"], cycle, ems))
         args = [(fmu_dir, j[4], j[5], j[1], j[3], config.step_s, config.judge_stop_time_s) for j in jobs]
+        trace = str(load_trace(out_dir / "disturbance_load.csv"))
+        shocks = [(controller, "design", None) for controller in config.controllers]
+        shocks += [(controller, f"seed {run['seed']}", run["parameters"]) for controller in config.controllers
+                   for run in tuned[controller]]
+        shock_args = [(fmu_dir, c, params, config.step_s, trace) for c, _, params in shocks]
         t0 = time.perf_counter()
         if client is None:
             outcomes = [judge_run(*a) for a in args]
+            shock_outcomes = [run_disturbance(*a) for a in shock_args]
         else:
             futures = client.map(judge_run, *zip(*args, strict=True), pure=False)
+            shock_futures = client.map(run_disturbance, *zip(*shock_args, strict=True), pure=False)
             outcomes = client.gather(futures)
+            shock_outcomes = client.gather(shock_futures)
         judge_wall = time.perf_counter() - t0
     finally:
         if client is not None:
             close_client(client)
     rows = {"controllers": [], "ems": []}
     traces = {}
+    per_step = {}
     for job, outcome in zip(jobs, outcomes, strict=True):
         table, controller, label, _, cycle, ems = job
         trace = outcome.pop("trace", None)
+        arrays = outcome.pop("per_step", None)
+        if table == "controllers" and arrays is not None:
+            per_step[(cycle, label, controller)] = arrays
         if table == "controllers":
             rows[table].append({"cycle": cycle, "controller": controller, "tuning": label,
                                 "held_out": cycle != config.tune_cycle, **outcome})
@@ -197,19 +217,104 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
                 traces[(cycle, controller)] = trace
         else:
             rows[table].append({"cycle": cycle, "ems": ems, "controller": controller, **outcome})
-    controllers = pd.DataFrame(rows["controllers"])
+    controllers = add_unsaturated_ise(pd.DataFrame(rows["controllers"]), per_step)
     ems_table = pd.DataFrame(rows["ems"])
+    disturbance = pd.DataFrame([{"controller": c, "tuning": label, **event}
+                                for (c, label, _), events in zip(shocks, shock_outcomes, strict=True)
+                                for event in events])
     controllers.to_csv(out_dir / "controllers.csv", index=False)
     ems_table.to_csv(out_dir / "ems.csv", index=False)
+    disturbance.to_csv(out_dir / "disturbance.csv", index=False)
     figures = study_figures(controllers, traces, out_dir)
     verdict = ordering_verdict(controllers, config.tune_cycle)
+    measures = measure_verdicts(controllers, disturbance)
     info = {"where": where, "tuning_wall_s": tuning_wall, "judging_wall_s": judge_wall,
             "co_simulations": sum(r["evaluations"] for runs in tuned.values() for r in runs) + len(jobs),
             "config": {k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, Path) else v)
                        for k, v in config.__dict__.items()}}
-    (out_dir / "study.json").write_text(json.dumps({**info, "verdict": verdict, "tuned": tuned}, indent=2, default=str))
-    (out_dir / "study.md").write_text(study_markdown(controllers, ems_table, tuned, verdict, info, figures))
-    return {"verdict": verdict, "controllers": controllers, "ems": ems_table, "tuned": tuned, **info}
+    (out_dir / "study.json").write_text(json.dumps({**info, "verdict": verdict, "measures": measures,
+                                                    "tuned": tuned}, indent=2, default=str))
+    (out_dir / "study.md").write_text(study_markdown(controllers, ems_table, tuned, verdict, info, figures,
+                                                     disturbance, measures))
+    return {"verdict": verdict, "measures": measures, "controllers": controllers, "ems": ems_table,
+            "disturbance": disturbance, "tuned": tuned, **info}
+
+
+def add_unsaturated_ise(controllers: pd.DataFrame, per_step: dict) -> pd.DataFrame:
+    """``ise_unsaturated_v2s`` and ``unsaturated_share`` per row: the bus ISE over the steps where
+    none of the controllers judged alongside (the same cycle, and the same tuning: the design, or
+    the same seed) is saturated, and the share of the cycle those steps cover."""
+    controllers = controllers.copy()
+    controllers["ise_unsaturated_v2s"] = math.nan
+    controllers["unsaturated_share"] = math.nan
+    groups: dict[tuple[str, str], dict[str, dict]] = {}
+    for (cycle, label, controller), arrays in per_step.items():
+        groups.setdefault((cycle, label), {})[controller] = arrays
+    for (cycle, label), members in groups.items():
+        n = min(len(a["dt"]) for a in members.values())
+        if any(len(a["dt"]) != n for a in members.values()):
+            continue  # a run that stopped early has no common windows with the others
+        free = ~np.logical_or.reduce([a["saturated"][:n] for a in members.values()])
+        dt = next(iter(members.values()))["dt"][:n]
+        share = float(np.sum(dt[free]) / np.sum(dt)) if np.sum(dt) > 0 else math.nan
+        for controller, arrays in members.items():
+            row = ((controllers["cycle"] == cycle) & (controllers["tuning"] == label)
+                   & (controllers["controller"] == controller))
+            controllers.loc[row, "ise_unsaturated_v2s"] = float(np.sum(arrays["squared_error"][:n][free]))
+            controllers.loc[row, "unsaturated_share"] = share
+    return controllers
+
+
+MEASURES = (("ise_v2s", "whole-cycle bus ISE (eq. 3.2)"), ("overshoot_v", "overshoot above 300 V (eq. 3.3)"),
+            ("ise_unsaturated_v2s", "bus ISE where no controller is saturated"))
+DISTURBANCE_MEASURES = (("ise_v2s", "load steps: bus ISE, summed over the steps"),
+                        ("undershoot_v", "load steps: largest undershoot below 300 V"),
+                        ("overshoot_v", "load steps: largest overshoot above 300 V (eq. 3.3)"),
+                        ("settling_fine_s", "load steps: longest settling within +/- 0.1 V"))
+
+
+def _rank(values: dict[str, list[float]]) -> dict:
+    """Order of the controllers by the mean over seeds (lower is better), each neighbouring pair's
+    effect (relative difference of the means) against the seed spread (the larger of the two
+    controllers' max - min over seeds, relative to its mean): apart when the seeds' ranges do not
+    overlap."""
+    means = {c: float(np.mean(v)) for c, v in values.items() if len(v)}
+    order = sorted(means, key=means.get)
+    spread = {c: float((max(values[c]) - min(values[c])) / abs(means[c])) if means[c] else 0.0 for c in means}
+    pairs = []
+    for better, worse in zip(order, order[1:], strict=False):
+        effect = (means[worse] - means[better]) / abs(means[worse]) if means[worse] else math.nan
+        apart = max(values[better]) < min(values[worse])
+        pairs.append({"better": better, "worse": worse, "effect": effect,
+                      "seed_spread": max(spread[better], spread[worse]), "apart": bool(apart)})
+    return {"order": order, "means": means, "seed_spread": spread, "pairs": pairs,
+            "thesis_order": order == [c for c in ORDER if c in means],
+            "resolved": all(p["apart"] for p in pairs)}
+
+
+def measure_verdicts(controllers: pd.DataFrame, disturbance: pd.DataFrame) -> dict:
+    """A verdict per measure and cycle (and for the load steps): the order of the tuned controllers
+    by the seeds' mean, and whether each step of that order stands beyond the seed spread."""
+    out: dict[str, dict] = {}
+    tuned = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()] if len(controllers) \
+        else controllers
+    for metric, label in MEASURES:
+        if metric not in tuned:
+            continue
+        for cycle, group in tuned.groupby("cycle", sort=False):
+            values = {c: g[metric].dropna().tolist() for c, g in group.groupby("controller")}
+            if all(values.values()):
+                out[f"{cycle}: {label}"] = _rank(values)
+    if len(disturbance):
+        shocked = disturbance[disturbance["tuning"] != "design"]
+        per_run = shocked.groupby(["controller", "tuning"]).agg(
+            ise_v2s=("ise_v2s", "sum"), undershoot_v=("undershoot_v", "max"), overshoot_v=("overshoot_v", "max"),
+            settling_fine_s=("settling_fine_s", "max")).reset_index()
+        for metric, label in DISTURBANCE_MEASURES:
+            values = {c: g[metric].tolist() for c, g in per_run.groupby("controller")}
+            if all(values.values()):
+                out[label] = _rank(values)
+    return out
 
 
 def write_presets(path: Path, presets: dict[str, dict], tuned: dict[str, list[dict]], config: StudyConfig) -> None:
@@ -322,7 +427,9 @@ def study_figures(controllers: pd.DataFrame, traces: dict, out_dir: Path) -> lis
     return names
 
 
-METRIC_HEADERS = {"ise_v2s": "ISE (V² s)", "iae_vs": "IAE (V s)", "max_deviation_v": "max dev (V)",
+METRIC_HEADERS = {"ise_v2s": "ISE (V² s)", "ise_unsaturated_v2s": "ISE unsaturated (V² s)",
+                  "unsaturated_share": "unsaturated share", "overshoot_v": "overshoot (V)", "iae_vs": "IAE (V s)",
+                  "max_deviation_v": "max dev (V)",
                   "outside_1pct_s": "> ±1 % (s)", "outside_2pct_s": "> ±2 % (s)", "recovery_s": "recovery (s)",
                   "ripple_v": "ripple (V rms)", "h2_used_g": "H2 (g)", "h2_soc_corrected_g": "H2 at equal SOC (g)",
                   "final_soc_pct": "final SOC (%)",
@@ -335,7 +442,7 @@ def _table(frame: pd.DataFrame, keys: list[str]) -> str:
 
 
 def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, verdict: dict, info: dict,
-                   figures: list[str]) -> str:
+                   figures: list[str], disturbance: pd.DataFrame | None = None, measures: dict | None = None) -> str:
     cfg = info["config"]
     lines = ["# Controller study", "",
              f"Made by `python -m orchestrator controller-study` ({info['where']}): {info['co_simulations']} "
@@ -374,6 +481,27 @@ def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, ve
                       f"{100 * share.max():.1f} % of the bus ISE accumulated then, when no shape of controller "
                       "can ask for more than the limit it is held at. The differences between the controllers "
                       "come from the rest."]
+    if measures:
+        lines += ["", "## A verdict per measure", "",
+                  "Order of the tuned controllers by the mean over seeds (lower is better); each step of the "
+                  "order with its effect (the relative difference of the means) against the seed spread (max - "
+                  "min over seeds, relative to the mean); *apart*: the seeds' ranges do not overlap.", "",
+                  "| measure | order | steps of the order: effect / seed spread | thesis order | resolved |",
+                  "|---|---|---|---|---|"]
+        for label, m in measures.items():
+            steps = "; ".join(f"{p['better']} < {p['worse']}: {100 * p['effect']:.1f} % / "
+                              f"{100 * p['seed_spread']:.1f} %{' (apart)' if p['apart'] else ''}" for p in m["pairs"])
+            lines.append(f"| {label} | {' < '.join(m['order'])} | {steps} | {'yes' if m['thesis_order'] else 'no'} | "
+                         f"{'yes' if m['resolved'] else 'no'} |")
+    if disturbance is not None and len(disturbance):
+        from orchestrator.tuning import disturbance as shock
+
+        lines += ["", "## Load steps (disturbance test)", "",
+                  f"FC held at {shock.I_FC_FIXED_A:g} A (no EMS), battery from {100 * shock.SOC_INIT:g} % SOC, "
+                  f"load {shock.BASE_LOAD_W:g} W stepped by +{shock.STEP_UP_W:g} W and back, then "
+                  f"-{shock.STEP_DOWN_W:g} W and back, {shock.SETTLE_S:g} s apart (`disturbance.csv`). Settling: "
+                  f"time back within +/- {shock.SETTLE_BAND_V:g} V and +/- {shock.SETTLE_FINE_BAND_V:g} V.", "",
+                  disturbance.to_markdown(index=False, floatfmt=".4g")]
     lines += ["", "## EMS strategies (the default controller's tuned preset)", "",
               _table(ems, ["cycle", "ems", "controller"]), ""]
     for cycle, group in ems.groupby("cycle", sort=False) if len(ems) else []:

@@ -53,6 +53,8 @@ from components.parameters import (
 
 DATA_FILE = "converters.toml"
 THESIS_PRESET_FILE = "battery_control_thesis.toml"
+THESIS_FC_LOOP_FILE = "converters_fc_loop_thesis.toml"
+"""The FC converter as the thesis has it (Sec. 3.1): its loop on the single 300 V reference."""
 TUNED_PRESET_FILE = "battery_control_tuned.toml"
 """Each battery controller tuned by the controller study (``python -m orchestrator controller-study``):
 one table per controller with its parameters and their provenance (cycle, seed, fitness history)."""
@@ -89,6 +91,7 @@ class ConverterDatasheet:
     rwnn_phi: float
     rwnn_r: float
     fc_v_ref_offset_v: float
+    fc_ref_min_a: float = 0.0
 
     @classmethod
     def default(cls, **overrides) -> ConverterDatasheet:
@@ -105,6 +108,7 @@ class ConverterDatasheet:
         require_non_negative("bat_capacitance_f", self.bat_capacitance_f)
         require_non_negative("idle_current_a", self.idle_current_a)
         require_finite("fc_v_ref_offset_v", self.fc_v_ref_offset_v)
+        require_in_range("fc_ref_min_a", self.fc_ref_min_a, 0.0, 320.0)
         require_in_range("duty_max", self.duty_max, 0.01, 0.99)
         check_limits(self.bat_ref_min_a, self.bat_ref_max_a, "bat_ref_min_a", "bat_ref_max_a")
         if self.bat_ref_max_a < 0 or self.bat_ref_min_a > 0:
@@ -157,19 +161,23 @@ def load_tuned_preset(battery_control: str, data_dir: str | None = None) -> dict
 
 
 def load_preset(preset: str, data_dir: str | None = None, battery_control: str = "wnn_pi") -> dict[str, float]:
-    """Parameter values of a named preset (``thesis``; ``tuned``, the study's preset of
+    """Parameter values of a named preset (``thesis``; ``thesis_fc_loop``, the FC loop on the
+    thesis's single reference; ``tuned``, the study's preset of
     ``battery_control``) or a preset file (TOML with a ``[parameters]`` table of
     ``name = {value = ...}``, as the tuner writes). The keys must be converter parameters."""
     from pathlib import Path
 
     if preset == "thesis":
         values = load_table(THESIS_PRESET_FILE, data_dir).values()
+    elif preset == "thesis_fc_loop":
+        values = load_table(THESIS_FC_LOOP_FILE, data_dir).values()
     elif preset == "tuned":
         values = load_tuned_preset(battery_control, data_dir)
     else:
         path = Path(preset)
         if not path.is_file():
-            raise ParameterError("preset", f"'{preset}' is neither 'thesis', 'tuned' nor an existing preset file")
+            raise ParameterError("preset", f"'{preset}' is neither 'thesis', 'thesis_fc_loop', 'tuned' nor an existing "
+                                           "preset file")
         try:
             values = load_table(path.name, path.parent).values()
         except Exception as exc:
@@ -449,8 +457,9 @@ class ConverterPair:
 
         # FC: outer PI limited to [0, i_fc_max]; the boost only conducts forward
         fc_high = inputs.i_fc_max_a if v_fc > 0.0 else 0.0
+        fc_low = min(ds.fc_ref_min_a, fc_high)
         e_fc = e + ds.fc_v_ref_offset_v
-        state.fc_zv, fc_pieces = output_segments(self.fc_outer, e_fc, state.fc_zv, dt_s, 0.0, fc_high)
+        state.fc_zv, fc_pieces = output_segments(self.fc_outer, e_fc, state.fc_zv, dt_s, fc_low, fc_high)
         fc_ref = fc_pieces[-1][1] + fc_pieces[-1][2] * fc_pieces[-1][0]
         if fc_ref <= 0.0 and all(r0 <= 0.0 and slope <= 0.0 for _, r0, slope in fc_pieces):
             # no current asked for: the switch stays open and the diode blocks (V_fc < V_bus), so

@@ -70,6 +70,10 @@ class DriveCycle:
     speed_mps: np.ndarray
     key_on: np.ndarray = field(default=None)  # type: ignore[assignment]
     source: str = ""
+    load_w: np.ndarray | None = None
+    """A load trace instead of a drive: the power drawn from the bus on each interval (W, one value
+    per sample, the last unused; not scaled by the vehicle), for disturbance tests. None: the load
+    follows from the speed trace and the vehicle."""
 
     def __post_init__(self):
         t = np.asarray(self.time_s, dtype=float)
@@ -81,6 +85,11 @@ class DriveCycle:
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "speed_mps", v)
         object.__setattr__(self, "key_on", key)
+        if self.load_w is not None:
+            load = np.asarray(self.load_w, dtype=float)
+            if load.shape != t.shape or not np.all(np.isfinite(load)):
+                raise CycleError(f"cycle '{self.name}': the load trace needs one finite power per sample")
+            object.__setattr__(self, "load_w", load)
 
     @property
     def duration_s(self) -> float:
@@ -138,7 +147,8 @@ def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
 # -- readers -------------------------------------------------------------------------------------
 
 def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
-    """CSV with ``time_s`` and one of ``speed_mps``, ``speed_kmh``, ``speed_mph``."""
+    """CSV with ``time_s`` and one of ``speed_mps``, ``speed_kmh``, ``speed_mph``; or, for a load
+    trace, ``time_s`` and ``p_load_w`` (the power drawn from the bus from each sample to the next)."""
     path = Path(path)
     name = name or path.stem
     with path.open(newline="", encoding="utf-8") as handle:
@@ -151,6 +161,14 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
     if "time_s" not in header:
         raise CycleError(f"{path}: no 'time_s' column (columns: {', '.join(header)}); a cycle CSV "
                          f"needs 'time_s' and one of {', '.join(SPEED_UNITS)}")
+    if "p_load_w" in header and not any(h in SPEED_UNITS for h in header):
+        it, ip = header.index("time_s"), header.index("p_load_w")
+        try:
+            t = np.array([float(r[it]) for r in rows])
+            p = np.array([float(r[ip]) for r in rows])
+        except (ValueError, IndexError) as exc:
+            raise CycleError(f"{path}: unreadable number ({exc})") from None
+        return DriveCycle(name, t, np.zeros_like(t), source=str(path), load_w=p)
     speed_columns = [h for h in header if h in SPEED_UNITS]
     if len(speed_columns) != 1:
         unknown = [h for h in header if h.startswith("speed")]
@@ -244,13 +262,16 @@ def cycle_search_path(extra: list[str | Path] | None = None) -> list[Path]:
     return folders
 
 
-_NAMED_FILES = {"udds": "udds.csv", "occ": "CYC_OCC.mat"}
+_NAMED_FILES = {"udds": ("udds.csv",), "occ": ("occ.csv", "CYC_OCC.mat")}
+"""The files a named cycle is read from, in order of preference within a folder (OCC is shipped as
+``occ.csv``, converted from ADVISOR's ``CYC_OCC.mat``, which is read where it is found first)."""
 
 
-def _find(filename: str, folders: list[Path]) -> Path | None:
+def _find(filenames: tuple[str, ...], folders: list[Path]) -> Path | None:
     for folder in folders:
-        if (folder / filename).is_file():
-            return folder / filename
+        for filename in filenames:
+            if (folder / filename).is_file():
+                return folder / filename
     return None
 
 
@@ -260,14 +281,12 @@ def load_cycle(cycle: str | Path, search: list[str | Path] | None = None) -> Dri
     folders = cycle_search_path(search)
     if key.lower() in KNOWN_CYCLES:
         key = key.lower()
-        filename = _NAMED_FILES["udds" if key == "ftp" else key]
-        path = _find(filename, folders)
+        filenames = _NAMED_FILES["udds" if key == "ftp" else key]
+        path = _find(filenames, folders)
         if path is None:
-            hint = (" ADVISOR's CYC_OCC.mat (ADVISOR 2003, data/drive_cycle/) is not shipped with "
-                    "this project: put it in one of these folders, or pass its path as the cycle."
-                    if key == "occ" else "")
-            raise CycleError(f"cycle '{key}': {filename} not found in "
-                             f"{', '.join(map(str, folders))}.{hint}")
+            raise CycleError(f"cycle '{key}': {' or '.join(filenames)} not found in "
+                             f"{', '.join(map(str, folders))} (the package ships it in its cycles folder: "
+                             "reinstall it, or pass the path of a cycle file)")
         loaded = read_cycle_file(path, "udds" if key == "ftp" else key)
         return ftp_from_udds(loaded) if key == "ftp" else loaded
     path = Path(key)

@@ -82,7 +82,10 @@ def load_vehicle(vehicle: str | Path = "thesis") -> Vehicle:
 
 
 def interval_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
-    """Electrical load power on each interval of the trace (W, positive when motoring)."""
+    """Electrical load power on each interval of the trace (W, positive when motoring); a load
+    trace's own powers as they are."""
+    if cycle.load_w is not None:
+        return cycle.load_w[:-1].copy()
     v0, v1 = cycle.speed_mps[:-1], cycle.speed_mps[1:]
     dt = np.diff(cycle.time_s)
     v = 0.5 * (v0 + v1)

@@ -52,7 +52,7 @@ def test_ems_alone_with_a_load_ramp_at_three_soc_levels(fmu_dir):
     ("Converters", {"battery_control": "fuzzy"}, "valid: pi, wnn_pi, rwnn_pi"),
     ("Converters", {"mother_wavelet": "haar"}, "valid: mexican_hat, mexican_hat_derivative, morlet"),
     ("Converters", {"bat_ref_max_a": -10.0, "bat_ref_min_a": -5.0}, "bat_ref_max_a"),
-    ("Converters", {"preset": "/no/preset.toml"}, "neither 'thesis', 'tuned' nor an existing preset file"),
+    ("Converters", {"preset": "/no/preset.toml"}, "neither 'thesis', 'thesis_fc_loop', 'tuned' nor an existing"),
     ("Converters", {"wnn_a_2": 0.0}, "parameter 'wnn_a_2'"),
     ("EMS", {"strategy": "mpc"}, "valid: flc, ann, rule"),
     ("EMS", {"strategy": "ann", "ann_weights_file": "/no/weights.json"}, "parameter 'ann_weights_file'"),

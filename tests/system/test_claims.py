@@ -107,3 +107,34 @@ def test_the_hydrogen_comparison_can_go_either_way(fmu_dir):
         assert run["h2_soc_corrected_g"] == pytest.approx(run["h2_used_g"] + run["correction_g"])
     reversed_claim = hydrogen_claim(wasteful, flc, "udds")
     assert not reversed_claim.holds
+
+
+BOUNDS = [  # (claim, column, a value beyond the bound, a value just inside it, scale of the column)
+    ("bus voltage >= 290", "ultracapacitor.v_bus_v", 289.0, 290.1, 1.0),
+    ("bus voltage <= 325", "ultracapacitor.v_bus_v", 326.0, 324.9, 1.0),
+    ("battery SOC >= 60", "battery.soc", 0.59, 0.601, 0.01),
+    ("battery SOC <= 90", "battery.soc", 0.91, 0.899, 0.01),
+    ("FC current >= 0", "converters.i_fc_a", -0.5, 0.0, 1.0),
+    ("FC current <= 250", "converters.i_fc_a", 251.0, 249.9, 1.0),
+    ("battery current >= -20", "converters.i_bat_a", -20.5, -19.99, 1.0),
+    ("battery current <= 80", "converters.i_bat_a", 80.5, 79.99, 1.0),
+    ("d_fc <= 0.9", "converters.d_fc", 0.91, 0.8999, 1.0),
+    ("d_bat_boost <= 0.9", "converters.d_bat_boost", 0.91, 0.8999, 1.0),
+    ("d_bat_buck <= 0.9", "converters.d_bat_buck", 0.91, 0.8999, 1.0),
+    ("FC voltage (ohmic region) >= 39.2", "fuel_cell.v_fc_v", 39.0, 39.19, 1.0),
+]
+
+
+@pytest.mark.parametrize("claim, column, beyond, inside, _scale", BOUNDS, ids=[b[0] for b in BOUNDS])
+def test_each_bound_fails_beyond_it_and_holds_inside_it(default, claim, column, beyond, inside, _scale):
+    """Both sides of every bound, enforced and emergent: one sample beyond the bound fails the claim
+    (with that sample's value and time), one just inside it (within the 0.1 % slack) holds."""
+    assert _claim(default, claim).holds
+    k = len(default) // 2
+    for value, holds in ((beyond, False), (inside, True)):
+        tampered = default.copy()
+        tampered.loc[k, column] = value
+        verdict = _claim(tampered, claim)
+        assert verdict.holds is holds, (claim, value, verdict)
+        if not holds:
+            assert verdict.time_s == pytest.approx(tampered["time"].iloc[k])

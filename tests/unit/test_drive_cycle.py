@@ -64,10 +64,36 @@ def test_occ_by_name_is_found_on_the_search_path(shared_dir, monkeypatch):
     assert load_cycle("occ").duration_s == 1909
 
 
-def test_occ_missing_says_where_to_get_it(monkeypatch, tmp_path):
+def test_occ_ships_with_the_package_and_equals_advisors_file(monkeypatch, tmp_path, shared_dir):
+    """cycles/occ.csv is ADVISOR's CYC_OCC.mat converted: equal sample for sample, found without
+    FCHEV_CYCLE_PATH, with its statistics of thesis Table IV-1."""
     monkeypatch.setenv("FCHEV_CYCLE_PATH", str(tmp_path))
-    with pytest.raises(CycleError, match="CYC_OCC.mat.*not shipped"):
+    shipped = load_cycle("occ")
+    assert shipped.source.endswith("occ.csv")
+    original = read_cycle_file(shared_dir / "cycles" / "CYC_OCC.mat")
+    np.testing.assert_array_equal(shipped.time_s, original.time_s)
+    np.testing.assert_array_equal(shipped.speed_mps, original.speed_mps)
+    stats = shipped.statistics()
+    assert (stats.duration_s, stats.stops, stats.idle_time_s) == (1909.0, 31, 407.0)
+    assert stats.distance_mi == pytest.approx(6.54, abs=0.005)
+
+
+def test_a_named_cycle_missing_says_where_it_was_looked_for(monkeypatch, tmp_path):
+    import components.drive_cycle as dc
+
+    monkeypatch.setattr(dc, "cycle_search_path", lambda extra=None: [tmp_path])
+    with pytest.raises(CycleError, match="occ.csv or CYC_OCC.mat not found in .*reinstall"):
         load_cycle("occ")
+
+
+def test_a_load_trace_draws_its_power_from_the_bus(tmp_path):
+    from components.vehicle import interval_power_w, load_vehicle
+
+    path = tmp_path / "steps.csv"
+    path.write_text("time_s,p_load_w\n0,2100\n60,5100\n120,2100\n")
+    trace = read_cycle_file(path)
+    assert trace.load_w.tolist() == [2100.0, 5100.0, 2100.0] and not trace.speed_mps.any()
+    assert interval_power_w(trace, load_vehicle()).tolist() == [2100.0, 5100.0]
 
 
 def test_unknown_cycle_lists_the_known_ones_and_how_to_pass_a_file():
