@@ -9,6 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
+from orchestrator.results.output_folder import WorkFolder
 from orchestrator.system import TOPOLOGIES, is_the_vehicle
 
 
@@ -16,10 +17,11 @@ def _standalone(args: argparse.Namespace) -> int:
     from orchestrator.masters.standalone import run_all
 
     start = time.perf_counter()
-    paths = build_all(args.fmu_dir)
-    print(f"built {len(paths)} FMUs into {args.fmu_dir} in {time.perf_counter() - start:.2f} s")
-    for line in run_all(args.fmu_dir, args.out):
-        print(line)
+    with WorkFolder(args.out, "standalone", resume=True):
+        paths = build_all(args.fmu_dir)
+        print(f"built {len(paths)} FMUs into {args.fmu_dir} in {time.perf_counter() - start:.2f} s")
+        for line in run_all(args.fmu_dir, args.out):
+            print(line)
     return 0
 
 
@@ -192,7 +194,8 @@ def _batch(args: argparse.Namespace) -> int:
             print(f"error: --cycles: {exc}", file=sys.stderr)
             return 1
     matrix = [(c, e, b) for c in args.cycles for e in args.ems for b in args.battery_control]
-    with StopRequest() as stop, _progress_bar(f"batch of {len(matrix)}") as update:
+    with WorkFolder(args.out, "batch", resume=args.replace), StopRequest() as stop, \
+            _progress_bar(f"batch of {len(matrix)}") as update:
         table = run_batch(matrix, lambda c, e, b: _config(args, c, e, b), Path(args.out),
                           lambda k: update(k / len(matrix)), replace=args.replace, stop_requested=stop)
     print(table.to_string(index=False))
@@ -286,18 +289,18 @@ def _tune(args: argparse.Namespace) -> int:
     if _first_problem(problems):
         return 1
     load_cycle(args.cycle)  # an unknown cycle is named before any worker starts
-    _writable_folder(args.out)
-    config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
-                        iterations=args.iterations, seed=args.seed, cycle=args.cycle,
-                        stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
-                        scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
-                        fmu_dir=args.fmu_dir)
-    result, code = _stoppable_swarms(lambda stop: run_tuning(config, args.out, stop_requested=stop))
-    if result is None:
-        return code
-    print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
-          f"preset: {Path(args.out) / 'preset.toml'}")
-    return 0
+    with WorkFolder(args.out, "tune", resume=args.resume):
+        config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
+                            iterations=args.iterations, seed=args.seed, cycle=args.cycle,
+                            stop_time_s=args.stop_time, step_s=args.step, workers=args.workers,
+                            scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
+                            fmu_dir=args.fmu_dir)
+        result, code = _stoppable_swarms(lambda stop: run_tuning(config, args.out, stop_requested=stop))
+        if result is None:
+            return code
+        print(f"best fitness {result.best_fitness:.6g} after {result.evaluations} evaluations; "
+              f"preset: {Path(args.out) / 'preset.toml'}")
+        return 0
 
 
 def _controller_study(args: argparse.Namespace) -> int:
@@ -307,28 +310,28 @@ def _controller_study(args: argparse.Namespace) -> int:
                                       "--judge-stop-time": args.judge_stop_time})
     if _first_problem(problems + [(not args.seeds, "--seeds: at least one seed")]):
         return 1
-    _writable_folder(args.out)
-    config = StudyConfig(controllers=tuple(args.controllers), seeds=tuple(args.seeds), tune_cycle=args.tune_cycle,
-                         cycles=tuple(args.cycles), ems=tuple(args.ems), particles=args.particles,
-                         iterations=args.iterations, step_s=args.step, tune_stop_time_s=args.tune_stop_time,
-                         judge_stop_time_s=args.judge_stop_time, workers=args.workers, scheduler=args.scheduler,
-                         resume=args.resume, fmu_dir=args.fmu_dir)
-    study, code = _stoppable_swarms(lambda stop: run_study(config, args.out, stop_requested=stop))
-    if study is None:
-        return code
-    for cycle, v in study["verdict"].items():
-        print(f"{cycle}: RWNN-PI > WNN-PI > PI {'holds' if v['ordering_holds'] else 'does not hold'} "
-              f"(mean bus ISE {', '.join(f'{c} {m:.5g}' for c, m in v['mean_ise_v2s'].items())} V² s)")
-    if args.install:
-        import shutil
+    with WorkFolder(args.out, "controller-study", resume=args.resume):
+        config = StudyConfig(controllers=tuple(args.controllers), seeds=tuple(args.seeds), tune_cycle=args.tune_cycle,
+                             cycles=tuple(args.cycles), ems=tuple(args.ems), particles=args.particles,
+                             iterations=args.iterations, step_s=args.step, tune_stop_time_s=args.tune_stop_time,
+                             judge_stop_time_s=args.judge_stop_time, workers=args.workers, scheduler=args.scheduler,
+                             resume=args.resume, fmu_dir=args.fmu_dir)
+        study, code = _stoppable_swarms(lambda stop: run_study(config, args.out, stop_requested=stop))
+        if study is None:
+            return code
+        for cycle, v in study["verdict"].items():
+            print(f"{cycle}: RWNN-PI > WNN-PI > PI {'holds' if v['ordering_holds'] else 'does not hold'} "
+                  f"(mean bus ISE {', '.join(f'{c} {m:.5g}' for c, m in v['mean_ise_v2s'].items())} V² s)")
+        if args.install:
+            import shutil
 
-        from components.converters import TUNED_PRESET_FILE
+            from components.converters import TUNED_PRESET_FILE
 
-        target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / TUNED_PRESET_FILE
-        shutil.copyfile(args.out / "presets.toml", target)
-        print(f"installed the tuned presets as {target}")
-    print(f"report: {args.out / 'study.md'}")
-    return 0
+            target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / TUNED_PRESET_FILE
+            shutil.copyfile(args.out / "presets.toml", target)
+            print(f"installed the tuned presets as {target}")
+        print(f"report: {args.out / 'study.md'}")
+        return 0
 
 
 def _calibrate_flc(args: argparse.Namespace) -> int:
@@ -340,8 +343,8 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
     )
 
     if args.compare_only:
-        _writable_folder(args.out)
-        compare_installed(CalibrationConfig(step_s=args.step, fmu_dir=args.fmu_dir), args.out)
+        with WorkFolder(args.out, "calibrate-flc", resume=True):
+            compare_installed(CalibrationConfig(step_s=args.step, fmu_dir=args.fmu_dir), args.out)
         print(f"report: {args.out / 'calibration.md'}")
         return 0
     problems = _swarm_problems(args, {"--stop-time": args.stop_time}) + [
@@ -349,12 +352,12 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
          f"--resume: no checkpoint {args.out / 'pso' / 'checkpoint.json'} to resume from")]
     if _first_problem(problems):
         return 1
-    _writable_folder(args.out)
     config = CalibrationConfig(particles=args.particles, iterations=args.iterations, seed=args.seed,
                                step_s=args.step, stop_time_s=args.stop_time, workers=args.workers,
                                scheduler=args.scheduler, resume=args.resume, compare=not args.no_compare,
                                fmu_dir=args.fmu_dir)
-    info, code = _stoppable_swarms(lambda stop: run_calibration(config, args.out, stop_requested=stop))
+    with WorkFolder(args.out, "calibrate-flc", resume=args.resume):
+        info, code = _stoppable_swarms(lambda stop: run_calibration(config, args.out, stop_requested=stop))
     if info is None:
         return code
     if args.install:
@@ -373,38 +376,22 @@ def _compare_topologies(args: argparse.Namespace) -> int:
 
     if _first_problem(_batch_problems(args, {"--stop-time": args.stop_time})):
         return 1
-    _writable_folder(args.out)
-    config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,
-                            stop_time_s=args.stop_time, workers=args.workers, scheduler=args.scheduler,
-                            fmu_dir=args.fmu_dir, overrides=_parse_overrides(args.set))
-    from orchestrator.tuning.distributed import ClusterError
+    with WorkFolder(args.out, "compare-topologies", resume=False):
+        config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,
+                                stop_time_s=args.stop_time, workers=args.workers, scheduler=args.scheduler,
+                                fmu_dir=args.fmu_dir, overrides=_parse_overrides(args.set))
+        from orchestrator.tuning.distributed import ClusterError
 
-    try:
-        table = run_comparison(config, args.out)
-    except ClusterError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    print(f"report: {args.out / 'topologies.md'}")
-    failed = table[table["error"].notna()]
-    for row in failed.itertuples():
-        print(f"error: {row.topology} on {row.cycle}: {row.error}", file=sys.stderr)
-    return 1 if len(failed) else 0
-
-
-def _writable_folder(out: Path) -> None:
-    """Create ``out`` (so that a folder that cannot be written is named before any work starts)."""
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"--out {out}: cannot create it ({exc.strerror})") from None
-    probe = out / f".write-test-{__import__('os').getpid()}"
-    try:
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {out}: cannot write into it ({exc.strerror})") from None
+        try:
+            table = run_comparison(config, args.out)
+        except ClusterError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print(f"report: {args.out / 'topologies.md'}")
+        failed = table[table["error"].notna()]
+        for row in failed.itertuples():
+            print(f"error: {row.topology} on {row.cycle}: {row.error}", file=sys.stderr)
+        return 1 if len(failed) else 0
 
 
 def _train_ann(args: argparse.Namespace) -> int:
@@ -414,7 +401,6 @@ def _train_ann(args: argparse.Namespace) -> int:
         raise ValueError(f"--hidden {' '.join(map(str, args.hidden))}: every layer needs at least one neuron")
     if not 0 < args.step <= 1.0:
         raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
-    _writable_folder(args.out)
     if args.max_iterations < 1:
         raise ValueError(f"--max-iterations {args.max_iterations}: at least 1")
     if args.initial is not None:  # named before the training runs, not after them
@@ -426,11 +412,52 @@ def _train_ann(args: argparse.Namespace) -> int:
                              f"--hidden {' '.join(map(str, args.hidden))} to be trained")
     if args.soc_inits and not all(0.0 < s < 1.0 for s in args.soc_inits):
         raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
-    record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
-                       compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
-                       held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial,
-                       fuzzy_rules=args.fuzzy_rules)
-    print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
+    with WorkFolder(args.out, "train-ann", resume=False):
+        record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
+                           compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
+                           held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial,
+                           fuzzy_rules=args.fuzzy_rules)
+        print(f"weights: {Path(args.out) / 'ann_ems.json'}; MSE (W^2) {record['mse_w2']}")
+        return 0
+
+
+def _step_study(args: argparse.Namespace) -> int:
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.step_study import step_study
+
+    steps = sorted(set(args.steps), reverse=True)
+    if any(not 0 < s <= 1.0 for s in steps) or len(steps) < 2:
+        raise ValueError(f"--steps {' '.join(map(str, args.steps))}: at least two steps, each in (0, 1] s")
+    if args.workers < 0:
+        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
+    for cycle in args.cycles:
+        from components.drive_cycle import load_cycle
+
+        load_cycle(cycle)
+    ensure_built(args.fmu_dir)
+    with WorkFolder(args.out, "step-study", resume=True):
+        result = step_study(args.out, args.fmu_dir, tuple(args.cycles), tuple(steps), stop_time_s=args.stop_time,
+                            workers=args.workers)
+    for cycle, step in result["converged_step_s"].items():
+        print(f"{cycle}: every figure holds on halving from "
+              + ("none of the steps tried" if step is None else f"{step:g} s"))
+    print(f"report: {args.out / 'step_study.md'}")
+    return 0
+
+
+def _deviations(args: argparse.Namespace) -> int:
+    from orchestrator.deviation_study import deviation_study
+    from orchestrator.exchange.build import ensure_built
+
+    if args.workers < 0:
+        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
+    from components.drive_cycle import load_cycle
+
+    load_cycle("occ")  # named before any run starts when it cannot be found
+    ensure_built(args.fmu_dir)
+    with WorkFolder(args.out, "deviations", resume=True):
+        deviation_study(args.out, args.fmu_dir, args.workers)
+    print(f"report: {args.out / 'deviations.md'}")
     return 0
 
 
@@ -473,7 +500,7 @@ def _external_master(args: argparse.Namespace) -> int:
     if stop is None:
         print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
         return 1
-    args.out.mkdir(parents=True, exist_ok=True)
+    folder = WorkFolder(args.out, master, resume=True)
     summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
                "completed": True, "error": None}
     try:
@@ -489,6 +516,7 @@ def _external_master(args: argparse.Namespace) -> int:
     if len(steps) > 1 and vehicle:
         summary.update(claims_summary(steps))
     write_summary(args.out, summary)
+    folder.close()
     if summary["error"]:
         print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
         return 1
@@ -506,8 +534,9 @@ def _cross_check(args: argparse.Namespace) -> int:
     from orchestrator.exchange.cross_check import write_cross_check
 
     ensure_built(args.fmu_dir)
-    for folder in write_cross_check(args.fmu_dir, args.out, version("fchev-cosim")):
-        print(f"wrote {folder}")
+    with WorkFolder(args.out, "cross-check", resume=True):
+        for folder in write_cross_check(args.fmu_dir, args.out, version("fchev-cosim")):
+            print(f"wrote {folder}")
     return 0
 
 
@@ -515,8 +544,9 @@ def _compare_masters(args: argparse.Namespace) -> int:
     from orchestrator.masters.compare import CrosscheckError, compare_masters
 
     try:
-        compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations, args.step,
-                        tuple(m.strip() for m in args.masters.split(",") if m.strip()))
+        with WorkFolder(args.out, "compare-masters", resume=True):
+            compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations,
+                            args.step, tuple(m.strip() for m in args.masters.split(",") if m.strip()))
     except CrosscheckError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -528,8 +558,9 @@ def _fmu_docs(args: argparse.Namespace) -> int:
     from orchestrator.exchange.fmu_pages import write_docs
 
     build_all(args.fmu_dir)
-    for page in write_docs(args.fmu_dir, args.out):
-        print(f"wrote {page}")
+    with WorkFolder(args.out, "fmu-docs", resume=True):
+        for page in write_docs(args.fmu_dir, args.out):
+            print(f"wrote {page}")
     return 0
 
 
@@ -667,6 +698,25 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     compare.add_argument("--out", type=Path, required=True)
     compare.set_defaults(func=_compare_topologies)
+
+    study_steps = commands.add_parser("step-study", help="each reported figure at halved communication steps, "
+                                      "and the coarsest step at which halving changes none")
+    study_steps.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"))
+    study_steps.add_argument("--steps", nargs="+", type=float, default=[0.2, 0.1, 0.05, 0.025, 0.0125],
+                             help="the steps in s, each half the one before (default 0.2 0.1 0.05 0.025 0.0125)")
+    study_steps.add_argument("--stop-time", type=float, default=None, help="simulated time of each run (default: "
+                             "each whole cycle)")
+    study_steps.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
+    study_steps.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    study_steps.add_argument("--out", type=Path, required=True)
+    study_steps.set_defaults(func=_step_study)
+
+    deviations = commands.add_parser("deviations", help="each departure from the thesis measured: the FC loop, "
+                                     "the load current, an auxiliary load")
+    deviations.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
+    deviations.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    deviations.add_argument("--out", type=Path, required=True)
+    deviations.set_defaults(func=_deviations)
 
     export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
                                                     "values, step) as an SSP 1.0 file")

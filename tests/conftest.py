@@ -1,10 +1,24 @@
-"""Shared fixtures: the FMUs are built once per test session into a temporary folder."""
+"""Shared fixtures: the FMUs are built once per test session into a temporary folder.
 
+With ``FCHEV_NO_SKIP=1`` (set by ``.ci/run``) a test that skips fails instead: where CI promises an
+interpreter, a system package or a compiler, its absence is an error, not a silent skip."""
+
+import os
 from pathlib import Path
 
 import pytest
 
 from orchestrator.exchange.build import build_all
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if os.environ.get("FCHEV_NO_SKIP") == "1" and report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"skipped, and FCHEV_NO_SKIP=1 allows no skip: {reason}"
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 

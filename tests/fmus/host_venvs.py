@@ -44,7 +44,9 @@ def host_python(minor: int) -> Path | None:
     return exe if probe.returncode == 0 else None
 
 
-def make() -> None:
+def make() -> int:
+    """Make the missing venvs; 1 when an interpreter is here but its venv could not be made."""
+    failed = 0
     for minor in HOST_VERSIONS:
         if sys.version_info[:2] == (3, minor):
             continue
@@ -60,11 +62,13 @@ def make() -> None:
             subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True)
             subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet",
                             "--disable-pip-version-check", *HOST_PACKAGES], check=True)
-        except subprocess.CalledProcessError as exc:  # the tests then say which host is missing
+        except subprocess.CalledProcessError as exc:
             print(f"Python 3.{minor}: could not make {venv} ({exc})", file=sys.stderr)
+            failed = 1
             continue
         print(f"Python 3.{minor}: made {venv}")
+    return failed
 
 
 if __name__ == "__main__":
-    make()
+    sys.exit(make())

@@ -18,7 +18,7 @@ def _commands():
 def test_readme_names_the_two_commands():
     main, tests = _commands()[0], _commands()[1]
     assert "python3 -m orchestrator run --cycle udds --out out/udds" in main
-    assert tests == "python3 -m pip install -e '.[test]' && python3 tests/fmus/host_venvs.py && python3 -m pytest"
+    assert tests == "python3 -m pip install -e '.[test]' && python3 tests/prepare.py && python3 -m pytest"
     ci = (REPO / ".ci" / "run").read_text()
     quiet = "python3 -m pip install --quiet --disable-pip-version-check"
     for part in tests.split(" && "):  # .ci/run runs the same steps
