@@ -1,5 +1,9 @@
 import sys
 
-from orchestrator.cli import main
+try:
+    from orchestrator.cli import main
+except ModuleNotFoundError as exc:  # run from a checkout before the package and its dependencies are installed
+    sys.exit(f"error: the Python package '{exc.name}' is missing: install the project first "
+             "(python3 -m pip install -e . in the repository)")
 
 sys.exit(main())

@@ -772,6 +772,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run a command; the process then exits normally (the FMUs' runtime does nothing at exit)."""
+    args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["build-fmus"]:  # the build's own command line (build_fmus.py in a checkout)
+        from orchestrator.exchange.build import main as build_main
+
+        return build_main(args[1:])
+    if args == ["--version"]:
+        from importlib.metadata import version
+
+        print(f"fchev-cosim {version('fchev-cosim')}")
+        return 0
     return _main(argv)
 
 

@@ -20,16 +20,47 @@ from contextlib import contextmanager
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-FMU_SOURCES = REPO_ROOT / "fmus"
-COMPONENTS_SOURCE = REPO_ROOT / "src" / "components"
-CYCLES_SOURCE = REPO_ROOT / "cycles"
-DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
-FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
-FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+CHECKOUT = (REPO_ROOT / "fmus" / "fmu_support.py").is_file() and (REPO_ROOT / "pyproject.toml").is_file()
+"""Running from the repository (a checkout, installed editable or not) rather than from a wheel."""
+
+
+def _package_folder(name: str) -> Path:
+    """Where an installed package's data folder is (the wheel carries fmus/ and cycles/ as data)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        raise FmuBuildError(f"the package data '{name}' is missing: reinstall fchev-cosim")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def _user_cache() -> Path:
+    import os
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        release = version("fchev-cosim")
+    except PackageNotFoundError:
+        release = "unknown"
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "fchev-cosim" / release / "fmus"
 
 
 class FmuBuildError(RuntimeError):
     """Building one FMU failed; the message names it."""
+
+
+if CHECKOUT:
+    FMU_SOURCES = REPO_ROOT / "fmus"
+    CYCLES_SOURCE = REPO_ROOT / "cycles"
+    DEFAULT_OUT = REPO_ROOT / "build" / "fmus"
+else:  # an installed wheel: its package data, FMUs built into the user's cache
+    FMU_SOURCES = _package_folder("orchestrator.fmu_sources")
+    CYCLES_SOURCE = _package_folder("components.cycles")
+    DEFAULT_OUT = _user_cache()
+COMPONENTS_SOURCE = Path(__import__("components").__file__).resolve().parent
+FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 
 
 def available_fmus() -> list[str]:
@@ -41,7 +72,7 @@ def _stage_resources(staging: Path) -> list[Path]:
 
     components = staging / "components"
     shutil.copytree(COMPONENTS_SOURCE, components,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz"))
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz", "cycles"))
     for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
         write_surface_cache(rules)  # the EMS then starts without tabulating
     cycles = staging / "cycles"
@@ -233,9 +264,10 @@ def ensure_built(out_dir: Path = DEFAULT_OUT) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="build_fmus.py (or python -m orchestrator build-fmus)",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"output folder (default: {DEFAULT_OUT.relative_to(REPO_ROOT)})")
+                        help=f"output folder (default: {DEFAULT_OUT})")
     parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of "
                                                  f"{', '.join(available_fmus())})")
     args = parser.parse_args(argv)

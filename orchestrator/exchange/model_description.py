@@ -32,6 +32,15 @@ def _index_of(root: ET.Element) -> dict[str, int]:
     return {v.get("name"): k for k, v in enumerate(variables.findall("ScalarVariable"), start=1)}
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("fchev-cosim")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def complete(xml_text: bytes, direct_feedthrough: dict[str, tuple[str, ...]], requires_python: str,
              packages: list[str]) -> bytes:
     """The completed modelDescription (its GUID still pythonfmu's: see :func:`with_content_guid`)."""
@@ -62,6 +71,10 @@ def complete(xml_text: bytes, direct_feedthrough: dict[str, tuple[str, ...]], re
         ET.SubElement(initial, "Unknown", index=str(index[v.get("name")]))
     _vendor_annotation(root, requires_python, packages)
     root.attrib.pop("generationDateAndTime", None)  # the GUID says which build this is
+    # what is true of these FMUs: the binary is this project's runtime, which loads a Python as a
+    # library in the host's process (no execution tool is started)
+    root.set("generationTool", f"fchev-cosim {_version()} (pythonfmu slave API, the project's FMI runtime)")
+    root.find("CoSimulation").set("needsExecutionTool", "false")
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

@@ -15,6 +15,7 @@ UNITS: dict[str, tuple[dict[str, int], float, float]] = {
     "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, 1.0, 0.0),
     "A": ({"A": 1}, 1.0, 0.0),
     "W": ({"kg": 1, "m": 2, "s": -3}, 1.0, 0.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0, 0.0),
     "s": ({"s": 1}, 1.0, 0.0),
     "Hz": ({"s": -1}, 1.0, 0.0),
     "g": ({"kg": 1}, 1e-3, 0.0),
@@ -66,7 +67,7 @@ SUFFIXES = {
     "_v": "V", "_a": "A", "_w": "W", "_s": "s", "_hz": "Hz", "_g": "g", "_kg": "kg", "_m": "m", "_m2": "m2",
     "_mps": "m/s", "_mps2": "m/s2", "_kg_per_m3": "kg/m3", "_lpm": "l/min", "_ah": "A.h",
     "_per_ah": "1/(A.h)", "_c": "C", "_per_c": "1/C", "_ohm": "Ohm", "_f": "F", "_f_per_m": "F/m",
-    "_h": "H", "_v_per_s": "V/s", "_v_per_c": "V/C", "_j_per_mol": "J/mol", "_atm": "atm",
+    "_h": "H", "_v_per_s": "V/s", "_v_per_c": "V/C", "_j_per_mol": "J/mol", "_j": "J", "_atm": "atm",
     "temperature_c": "degC", "temperature_k": "K",
 }
 

@@ -255,11 +255,13 @@ def ftp_from_udds(udds: DriveCycle) -> DriveCycle:
 
 def cycle_search_path(extra: list[str | Path] | None = None) -> list[Path]:
     """Folders searched for named cycle files: ``extra``, then ``$FCHEV_CYCLE_PATH``, then the
-    project's ``cycles/`` folder."""
+    package's ``cycles/`` (installed as ``components/cycles``, in a checkout the repository's)."""
     folders = [Path(p) for p in (extra or [])]
     folders += [Path(p) for p in os.environ.get(CYCLE_PATH_ENV, "").split(os.pathsep) if p]
-    folders.append(Path(__file__).resolve().parents[2] / "cycles")
-    return folders
+    here = Path(__file__).resolve().parent
+    folders.append(here / "cycles")  # an installed package: its data
+    folders.append(here.parents[1] / "cycles")  # the repository's folder
+    return [f for k, f in enumerate(folders) if f not in folders[:k]]
 
 
 _NAMED_FILES = {"udds": ("udds.csv",), "occ": ("occ.csv", "CYC_OCC.mat")}

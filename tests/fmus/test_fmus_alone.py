@@ -141,3 +141,23 @@ def test_the_fmu_pages_in_docs_are_up_to_date(fmu_dir, tmp_path):
     for page in write_docs(fmu_dir, tmp_path):
         assert page.read_text() == (committed / page.name).read_text(), (
             f"docs/fmus/{page.name} is stale: run python -m orchestrator fmu-docs --out docs/fmus")
+
+
+@pytest.mark.parametrize("name", available_fmus())
+def test_every_real_carries_the_unit_its_name_says(fmu_dir, name):
+    """Units are part of the names (_v, _a, _w, _j, _s, ...): each Real's declared unit is the one
+    its suffix names, and a Real without a unit suffix says it is dimensionless ('1') or carries
+    the unit of a named exception."""
+    from fmpy import read_model_description
+
+    from orchestrator.exchange.units import unit_of
+
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    for v in md.modelVariables:
+        if v.type != "Real":
+            continue
+        assert v.unit, f"{name}.{v.name} has no unit"
+        expected = unit_of(v.name)
+        if expected is not None:
+            assert v.unit == expected, f"{name}.{v.name}: unit {v.unit}, its name says {expected}"
+    assert md.generationTool.startswith("fchev-cosim") and md.coSimulation.needsExecutionTool is False
