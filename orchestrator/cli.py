@@ -374,12 +374,15 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
 def _compare_topologies(args: argparse.Namespace) -> int:
     from orchestrator.topologies.comparison import TopologyConfig, run_comparison
 
-    if _first_problem(_batch_problems(args, {"--stop-time": args.stop_time})):
+    if _first_problem(_batch_problems(args, {"--stop-time": args.stop_time}) + [
+            (args.converter_efficiency is not None and not 0.5 <= args.converter_efficiency <= 1.0,
+             f"--converter-efficiency {args.converter_efficiency}: an efficiency in [0.5, 1]")]):
         return 1
-    with WorkFolder(args.out, "compare-topologies", resume=False):
+    with WorkFolder(args.out, "compare-topologies", resume=True):  # its files are rewritten whole
         config = TopologyConfig(topologies=tuple(args.topologies), cycles=tuple(args.cycles), step_s=args.step,
                                 stop_time_s=args.stop_time, workers=args.workers, scheduler=args.scheduler,
-                                fmu_dir=args.fmu_dir, overrides=_parse_overrides(args.set))
+                                fmu_dir=args.fmu_dir, overrides=_parse_overrides(args.set),
+                                converter_efficiency=args.converter_efficiency)
         from orchestrator.tuning.distributed import ClusterError
 
         try:
@@ -412,7 +415,7 @@ def _train_ann(args: argparse.Namespace) -> int:
                              f"--hidden {' '.join(map(str, args.hidden))} to be trained")
     if args.soc_inits and not all(0.0 < s < 1.0 for s in args.soc_inits):
         raise ValueError(f"--soc-inits {' '.join(map(str, args.soc_inits))}: each a state of charge in (0, 1)")
-    with WorkFolder(args.out, "train-ann", resume=False):
+    with WorkFolder(args.out, "train-ann", resume=True):  # its files are rewritten whole
         record = train_ann(args.out, args.fmu_dir, args.step, args.stop_time, tuple(args.hidden), args.seed,
                            compare=not args.no_compare, soc_inits=tuple(args.soc_inits) if args.soc_inits else None,
                            held_out=args.held_out, max_iterations=args.max_iterations, initial=args.initial,
@@ -694,6 +697,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "each whole cycle)")
     compare.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                          help="a parameter set in every topology, e.g. ems.fuzzy_rules_file=calibrated")
+    compare.add_argument("--converter-efficiency", type=float, default=None, metavar="ETA",
+                         help="every converter's efficiency in every topology (default: the datasheets' 0.88)")
     _add_dask_options(compare)
     compare.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     compare.add_argument("--out", type=Path, required=True)

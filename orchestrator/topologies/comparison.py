@@ -44,6 +44,9 @@ class TopologyConfig:
     step_s: float = TOPOLOGY_STEP_S
     overrides: dict = field(default_factory=dict)
     """``instance.parameter`` -> value, set in every topology (e.g. ``ems.fuzzy_rules_file``)."""
+    converter_efficiency: float | None = None
+    """Every converter's efficiency in every topology (None: the datasheets' 0.88), for the
+    sensitivity of the comparison to it."""
     stop_time_s: float | None = None
     workers: int | None = None
     scheduler: str | None = None
@@ -55,8 +58,9 @@ def _integral(t: np.ndarray, y: np.ndarray) -> float:
     return float(np.sum(y[1:] * np.diff(t)))
 
 
-def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
-    """The comparison's measures of one run (see the module docstring)."""
+def topology_metrics(frame: pd.DataFrame, signals: dict, behind_converters=("fc", "bat")) -> dict:
+    """The comparison's measures of one run (see the module docstring); ``behind_converters``: the
+    sources whose power passes a converter (the topology's ``converters``), for the throughput."""
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
 
     t = frame["time"].to_numpy()
@@ -70,6 +74,9 @@ def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
     e_h2 = h2_g / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
     losses = {c.replace(".", "_"): _integral(t, frame[c].to_numpy()) for c in signals["converter_losses"]}
     e_loss = sum(losses.values())
+    source_power = {"fc": p_fc, "bat": p_bat, "uc": p_uc}
+    throughput = sum(_integral(t, np.abs(source_power[k])) for k in behind_converters)
+    traction = _integral(t, np.clip(p_load, 0.0, None))
     i_bat = np.divide(
         p_bat,
         frame["battery.v_bat_v"].to_numpy(),
@@ -89,6 +96,9 @@ def topology_metrics(frame: pd.DataFrame, signals: dict) -> dict:
         "efficiency_h2_to_wheel_pct": 100 * e_load / (e_h2 + e_bat + e_uc),
         "converter_loss_kwh": e_loss / 3.6e6,
         "converter_loss_pct_of_load": 100 * e_loss / e_load,
+        "converter_throughput_kwh": throughput / 3.6e6,
+        "converter_loss_pct_of_throughput": 100 * e_loss / throughput if throughput > 0 else float("nan"),
+        "converter_loss_pct_of_traction": 100 * e_loss / traction if traction > 0 else float("nan"),
         "h2_used_g": h2_g,
         "v_bus_min_v": float(v_bus.min()),
         "v_bus_max_v": float(v_bus.max()),
@@ -110,16 +120,30 @@ def measured_columns(signals: dict) -> tuple[str, ...]:
                                 "fuel_cell.h2_used_g", "battery.v_bat_v", "battery.soc", "ultracapacitor.soc"]))
 
 
+def topology_system(cycle: str, topology: str, overrides: dict | None, converter_efficiency: float | None = None):
+    """The topology's system with the run's overrides and, given, every converter's efficiency."""
+    from orchestrator.system import vehicle_system
+
+    system = vehicle_system(cycle, "flc", "wnn_pi", overrides, topology=topology)
+    if converter_efficiency is not None:
+        for component in system.components:
+            if Path(component.fmu).stem in CONVERTER_FMUS:
+                component.parameters["efficiency"] = converter_efficiency
+    return system
+
+
+CONVERTER_FMUS = ("Converters", "StorageConverter")
+
+
 def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None,
-                     overrides: dict | None = None) -> dict:
+                     overrides: dict | None = None, converter_efficiency: float | None = None) -> dict:
     """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it);
     ``overrides`` maps ``instance.parameter`` to a value."""
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
     from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
 
     source, _ = cycle_parameter(cycle)
-    system = vehicle_system(source, "flc", "wnn_pi", overrides, topology=topology)
+    system = topology_system(source, topology, overrides, converter_efficiency)
     started = time.perf_counter()
     error = None
     try:
@@ -133,13 +157,12 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
     frame = result.steps  # every step: the energies are sums over the steps, not over a sample of them
     # a failed run keeps the measures of what it recorded (``simulated_s`` says how far it got)
     bus = frame[["time", system.signals["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
-    return {**row, **topology_metrics(frame, system.signals),
+    return {**row, **topology_metrics(frame, system.signals, system.topology.get("converters", ("fc", "bat"))),
             "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()}}
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
     from orchestrator.run import check_parameters
-    from orchestrator.system import vehicle_system
     from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
     from orchestrator.tuning.controller_study import cycle_available
     from orchestrator.tuning.distributed import close_client, connect
@@ -148,7 +171,7 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     ensure_built(config.fmu_dir)
     for topology in config.topologies:  # an override a topology cannot take is named before any run
         try:
-            check_parameters(vehicle_system("udds", "flc", "wnn_pi", config.overrides, topology=topology),
+            check_parameters(topology_system("udds", topology, config.overrides, config.converter_efficiency),
                              config.fmu_dir)
         except ValueError as exc:
             raise ValueError(f"topology {topology}: {exc}") from None
@@ -158,14 +181,15 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     started = time.perf_counter()
     if config.workers == 0 and not config.scheduler:
         log(f"{len(jobs)} co-simulations serially")
-        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides) for t, c in jobs]
+        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides,
+                                 config.converter_efficiency) for t, c in jobs]
     else:
         client = connect(config.workers, config.scheduler)
         try:
             log(f"{len(jobs)} co-simulations on Dask ({len(client.scheduler_info()['workers'])} workers)")
             futures = [
                 client.submit(measure_topology, fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides,
-                              pure=False)
+                              config.converter_efficiency, pure=False)
                 for t, c in jobs
             ]
             rows = []
@@ -297,6 +321,8 @@ MEASURED_COLUMNS = [
     "h2_used_g",
     "converter_loss_kwh",
     "converter_loss_pct_of_load",
+    "converter_loss_pct_of_throughput",
+    "converter_loss_pct_of_traction",
     "v_bus_min_v",
     "v_bus_max_v",
     "v_bus_std_v",
