@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from components.ems.fuzzy import FuzzySurface, load_system
@@ -145,6 +146,28 @@ def test_calibrate_flc_command_end_to_end(fmu_dir, tmp_path):
     assert info["evaluations"] == 4 and math.isfinite(info["objective"])
     checkpoint = json.loads((out / "pso" / "checkpoint.json").read_text())
     assert checkpoint["iteration"] == 1
+    # the result is the swarm's best position, and its objective is what a co-simulation of the
+    # written sets measures (not a number the calibration made up)
+    from orchestrator.tuning.flc_calibration import (
+        FLC_SPACE,
+        CalibrationSetup,
+        design_values,
+        evaluate_flc_candidate,
+        load_targets,
+        objective,
+        operating_points,
+        run_preset,
+    )
+
+    assert info["objective"] == pytest.approx(checkpoint["global_best_fitness"]) and info["objective"] > 0
+    assert info["values"] == pytest.approx(FLC_SPACE.preset(checkpoint["global_best"]))
+    setup = CalibrationSetup(stop_time_s=200.0, fmu_dir=str(fmu_dir))
+    remeasured = objective(operating_points(run_preset(setup, "udds", str(out / "ems_fuzzy_calibrated.toml")).steps),
+                           load_targets()[0])
+    assert remeasured == pytest.approx(info["objective"], rel=1e-9)
+    # the design is the first particle: the first swarm's best is no worse than the design's own objective
+    history = pd.read_csv(out / "pso" / "history.csv")
+    assert history["best_fitness"].iloc[0] <= evaluate_flc_candidate(setup, design_values()) * (1 + 1e-12)
     bad = subprocess.run(command[:4] + ["--resume", "--out", str(tmp_path / "none"), "--fmu-dir", str(fmu_dir)],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 1 and "no checkpoint" in bad.stderr

@@ -73,7 +73,16 @@ def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
         assert (out / name).is_file(), name
     verdict = json.loads((out / "topologies.json").read_text())["verdict"]["udds"]
     assert verdict["rating_order"] == ["uc_on_bus", "battery_on_bus", "fully_active"]
-    assert sorted(verdict["measured_order"]) == sorted(TOPOLOGIES)
+    # the order is the measured table's, read back independently
+    import pandas as pd
+
+    table = pd.read_csv(out / "topologies.csv")
+    by_efficiency = list(table.sort_values("efficiency_sources_to_load_pct", ascending=False)["topology"])
+    assert verdict["measured_order"] == by_efficiency
+    assert verdict["ranking_survives"] == (by_efficiency == verdict["rating_order"])
+    row = table.set_index("topology").loc["uc_on_bus"]
+    assert row["converter_loss_pct_of_throughput"] == pytest.approx(
+        100 * row["converter_loss_kwh"] / row["converter_throughput_kwh"])
     text = (out / "topologies.md").read_text()
     assert "Table IV-5" in text and "Does the thesis's ranking survive" in text
 
@@ -165,3 +174,21 @@ def test_a_failing_topology_run_is_named_and_keeps_what_it_recorded(fmu_dir, tmp
     assert "cannot hold it" in proc.stderr
     row = pd.read_csv(out / "topologies.csv").iloc[0]
     assert 0 < row["simulated_s"] < 60 and row["h2_used_g"] > 0
+
+
+def test_the_verdict_follows_the_measured_table():
+    """A table whose measured efficiencies are reversed reverses the measured order and the verdict."""
+    import pandas as pd
+
+    from orchestrator.topologies.comparison import ranking_verdict
+
+    rows = [("uc_on_bus", 93.5, 77.0, 44.9), ("battery_on_bus", 90.5, 81.0, 45.4), ("fully_active", 88.0, 72.0, 42.7)]
+    table = pd.DataFrame([{"topology": t, "cycle": "udds", "rating_efficiency_pct": r,
+                           "efficiency_sources_to_load_pct": e, "efficiency_h2_to_wheel_pct": h, "error": None}
+                          for t, r, e, h in rows])
+    verdict = ranking_verdict(table)["udds"]
+    assert verdict["measured_order"] == ["battery_on_bus", "uc_on_bus", "fully_active"]
+    assert not verdict["ranking_survives"]
+    table["efficiency_sources_to_load_pct"] = [95.0, 90.0, 85.0]  # now as the ratings
+    verdict = ranking_verdict(table)["udds"]
+    assert verdict["measured_order"] == verdict["rating_order"] and verdict["ranking_survives"]
