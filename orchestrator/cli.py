@@ -503,6 +503,11 @@ def _external_master(args: argparse.Namespace) -> int:
     if stop is None:
         print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
         return 1
+    from orchestrator.masters.master import MasterOptions
+
+    step = args.step if args.step is not None else experiment.step_s
+    if step is not None:  # the same bounds on steps, stop time and records as our master's
+        MasterOptions(step_s=step, stop_time_s=stop).validate()
     folder = WorkFolder(args.out, master, resume=True)
     summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
                "completed": True, "error": None}
@@ -548,12 +553,14 @@ def _compare_masters(args: argparse.Namespace) -> int:
 
     try:
         with WorkFolder(args.out, "compare-masters", resume=True):
-            compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations,
+            result = compare_masters(args.ssp, args.out, args.stop_time, args.algorithm, args.algebraic_iterations,
                             args.step, tuple(m.strip() for m in args.masters.split(",") if m.strip()))
     except CrosscheckError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print((args.out / "comparison.md").read_text())
+    for master, error in result["did_not_run"].items():
+        print(f"note: {master} did not run: {error.splitlines()[0]}", file=sys.stderr)
     return 0
 
 

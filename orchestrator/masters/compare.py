@@ -73,6 +73,7 @@ def _child(label: str, argv: list[str]) -> None:
 
 
 OTHER_MASTERS = ("libcosim", "ecos")
+MASTER_PACKAGES = {"libcosim": "PyPI libcosimpy", "ecos": "PyPI ecospy, which needs Debian's libtbb12"}
 
 
 def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
@@ -99,10 +100,14 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
     result = {"ssp": str(ssp), "step_s": step, "algorithm": algorithm, "algebraic_iterations": algebraic_iterations,
               "ours": {"wall_time_s": ours_summary["run_wall_time_s"],
                        "claims_hold": ours_summary["thesis_claims_hold"]},
-              "against": {}}
+              "against": {}, "did_not_run": {}}
     for master in others:
         theirs_dir = out_dir / master
-        _child(master, [master, *common, "--out", str(theirs_dir)])
+        try:  # a master that cannot load (ecos without Debian's libtbb12) is named, the others compared
+            _child(master, [master, *common, "--out", str(theirs_dir)])
+        except CrosscheckError as exc:
+            result["did_not_run"][master] = f"{exc} (its package: {MASTER_PACKAGES[master]})"
+            continue
         theirs_summary = json.loads((theirs_dir / "summary.json").read_text())
         compared = differences(ours_steps, pd.read_parquet(theirs_dir / "steps.parquet"), step)
         compared.update(wall_time_s=theirs_summary["run_wall_time_s"], load_time_s=theirs_summary["load_time_s"],
@@ -111,6 +116,9 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
         result["against"][master] = compared
     (out_dir / "comparison.json").write_text(json.dumps(result, indent=2))
     (out_dir / "comparison.md").write_text(comparison_markdown(result))
+    if not result["against"]:
+        raise CrosscheckError("no other master ran: " + "; ".join(f"{m}: {e.splitlines()[0]}"
+                                                                  for m, e in result["did_not_run"].items()))
     return result
 
 
@@ -120,6 +128,8 @@ def comparison_markdown(result: dict) -> str:
              f"{result['algebraic_iterations']} bus exchange(s) per step; stepping loop "
              f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); the thesis claims hold: "
              f"{result['ours']['claims_hold']}.", ""]
+    for master, error in result.get("did_not_run", {}).items():
+        lines += [f"## {master}: did not run", "", error, ""]
     for master, d in result["against"].items():
         lines += [f"## {master}", "", f"{d['steps_compared']} steps compared (to {d['until_s']:g} s).", "",
                   "| signal | largest difference | at | RMS difference |", "|---|---|---|---|"]

@@ -144,8 +144,7 @@ def test_the_thesis_claims_and_the_audits_hold_on_the_full_cycles(fmu_dir, share
     """The thesis' own claims and every first-law balance; the added emergent claims are findings,
     reported by every run (and broken and kept on purpose in test_claims.py)."""
     source = str(shared_dir / "cycles" / "CYC_OCC.mat") if cycle == "occ" else cycle
-    result = run_system(vehicle_system(source, "flc", control), fmu_dir,
-                        MasterOptions(step_s=0.02, monitor=MONITORED))
+    result = run_system(vehicle_system(source, "flc", control), fmu_dir, MasterOptions(monitor=MONITORED))
     summary = claims_summary(result.steps)
     thesis = summary["claims"][:THESIS_CLAIMS]
     assert [f"{c['name']}: {c['value']:.4g} at {c['time_s']} s" for c in thesis if not c["holds"]] == []
