@@ -48,6 +48,21 @@ class ComponentSlave(Fmi2Slave):
     license = "Apache-2.0"
     version = "0.1.0"
 
+    _fmi_initialized = False
+    """Set once ``exit_initialization_mode`` has run: fixed parameters are then no longer settable."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("exit_initialization_mode")
+        if own is not None:
+            def exit_initialization_mode(self, _own=own):
+                result = _own(self)
+                self._fmi_initialized = True
+                return result
+
+            exit_initialization_mode.__doc__ = own.__doc__
+            cls.exit_initialization_mode = exit_initialization_mode
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._parameter_names: list[str] = []
@@ -204,17 +219,53 @@ class ComponentSlave(Fmi2Slave):
     def get_boolean(self, vrs):
         return self._get_discrete(vrs, bool, super().get_boolean)
 
+    def _refuse_unsettable(self, vrs) -> bool:
+        """Raise for a variable the host may not set (FMI 2.0, by causality and variability): an
+        output, a local or a calculated parameter ever; a fixed parameter once initialisation has
+        ended. Returns whether ``vrs`` holds a fixed parameter (settable only before that)."""
+        fixed = False
+        for vr in vrs:
+            v = self.vars.get(vr)
+            if v is None:
+                continue  # pythonfmu names an unknown value reference
+            if v.causality not in (Fmi2Causality.input, Fmi2Causality.parameter):
+                raise ValueError(f"{self.instance_name}: '{v.name}' is {v.causality.name}: a host may not set it "
+                                 "(only inputs, and parameters before initialisation ends)")
+            if v.causality == Fmi2Causality.parameter and v.variability in (Fmi2Variability.fixed,
+                                                                           Fmi2Variability.constant):
+                fixed = True
+        if fixed and self._fmi_initialized:
+            names = [self.vars[vr].name for vr in vrs if vr in self.vars
+                     and self.vars[vr].causality == Fmi2Causality.parameter]
+            raise ValueError(f"{self.instance_name}: parameter '{names[0]}' is fixed: it can be set only before "
+                             "fmi2ExitInitializationMode")
+        return fixed
+
+    def set_integer(self, vrs, values):
+        self._refuse_unsettable(vrs)
+        super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._refuse_unsettable(vrs)
+        super().set_boolean(vrs, values)
+
+    def set_string(self, vrs, values):
+        self._refuse_unsettable(vrs)
+        super().set_string(vrs, values)
+
     def set_real(self, vrs, values):
         if self._real_names is None:
             self._index_reals()
         key = vrs if isinstance(vrs, tuple) else tuple(vrs)
         if key not in self._setters_for:
+            fixed = self._refuse_unsettable(key)
             names = [self._plain_settable.get(vr) for vr in key]
-            self._setters_for[key] = None if None in names else tuple(names)
+            self._setters_for[key] = None if None in names or fixed else tuple(names)
         names = self._setters_for[key]
         if names is not None:
             self.__dict__.update(zip(names, values, strict=True))
             return
+        self._refuse_unsettable(key)  # a key with a fixed parameter: checked at every call
         for vr, value in zip(vrs, values, strict=False):
             name = self._plain_settable.get(vr)
             if name is None:

@@ -147,6 +147,9 @@ def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
                     raise ConfigurationError(f"'{where}' = {value!r}: must be finite")
                 if var.type == "Integer" and float(value) != int(value):
                     raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter needs a whole number")
+                if var.type == "Integer" and not -2**31 <= int(value) < 2**31:
+                    raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter is a 32-bit integer "
+                                             f"(-2^31 to 2^31 - 1)")
             elif var.type == "Boolean" and not isinstance(value, bool | int | float):
                 raise ConfigurationError(f"'{where}' = {value!r}: a Boolean parameter needs true or false (1 or 0)")
 

@@ -121,3 +121,33 @@ def test_errors_reach_the_logger_with_logging_off(fmu_dir):
     assert fmu.call("fmi2EnterInitializationMode") == OK
     assert fmu.call("fmi2ExitInitializationMode") == ERROR
     assert "soc_min" in fmu.last_error()
+
+
+def _set_real(fmu: Raw, name: str, value: float) -> int:
+    vr = (ctypes.c_uint * 1)(fmu.vr[name])
+    return fmu.call("fmi2SetReal", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(value))
+
+
+def _get_real(fmu: Raw, name: str) -> float:
+    vr, out = (ctypes.c_uint * 1)(fmu.vr[name]), (ctypes.c_double * 1)()
+    assert fmu.call("fmi2GetReal", vr, ctypes.c_size_t(1), out) == OK
+    return out[0]
+
+
+@pytest.mark.parametrize("name, value, text", [("soc", 0.2, "'soc' is output"),
+                                               ("state.it_ah", 30.0, "'state.it_ah' is local"),
+                                               ("soc_init", 0.3, "'soc_init' is fixed")])
+def test_a_host_sets_inputs_and_parameters_before_initialisation_ends_and_nothing_else(fmu_dir, name, value, text):
+    """By causality and variability: an output or a local state is never the host's to set (the
+    SOC does not jump), a fixed parameter only until fmi2ExitInitializationMode; each refusal is
+    fmi2Error with a message naming the variable, and the state it would have changed is intact."""
+    fmu = Raw(fmu_dir, "Battery")
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
+                    ctypes.c_double(0.0)) == OK
+    assert fmu.call("fmi2EnterInitializationMode") == OK
+    assert _set_real(fmu, "soc_init", 0.8) == OK  # a parameter, in initialisation mode
+    assert fmu.call("fmi2ExitInitializationMode") == OK
+    assert _set_real(fmu, "i_bat_a", 10.0) == OK  # an input, any time
+    assert fmu.step(0.0, 0.1) == OK
+    assert _set_real(fmu, name, value) == ERROR and text in fmu.last_error()
+    assert _get_real(fmu, "soc") == pytest.approx(0.8, abs=1e-3)
