@@ -110,9 +110,11 @@ def _save(state: PsoState, path: Path, made_by: dict | None = None) -> None:
 def made_by(names: Sequence[str], low: np.ndarray, high: np.ndarray, options: PsoOptions,
             context: dict | None) -> dict:
     """What a checkpoint must have been made with to be resumed: the space (names and bounds), the
-    swarm's options and the caller's context (cycle, stop time, step, ...)."""
+    swarm's options (all but the number of iterations: a swarm may be continued for more) and the
+    caller's context (cycle, stop time, step, ...)."""
+    swarm = {k: getattr(options, k) for k in options.__dataclass_fields__ if k != "iterations"}
     return {"names": list(names), "low": [float(x) for x in low], "high": [float(x) for x in high],
-            "options": {k: getattr(options, k) for k in options.__dataclass_fields__}, **(context or {})}
+            "options": swarm, **(context or {})}
 
 
 def load_checkpoint(path: Path, dimension: int, options: PsoOptions, expected: dict | None = None,
@@ -135,8 +137,8 @@ def load_checkpoint(path: Path, dimension: int, options: PsoOptions, expected: d
             if json.loads(json.dumps(saved.get(key))) != json.loads(json.dumps(value)):
                 raise PsoError(f"checkpoint {path} was made with {key} = {saved.get(key)!r}, this run has "
                                f"{value!r}; resume with the same options or start without --resume")
-    if not 0 <= state.iteration <= options.iterations:
-        raise PsoError(f"checkpoint {path}: iteration {state.iteration} outside 0..{options.iterations}")
+    if state.iteration < 0:
+        raise PsoError(f"checkpoint {path}: iteration {state.iteration} is negative")
     if low is not None and high is not None:
         slack = 1e-9 * (high - low)
         for name, values in (("positions", state.positions), ("personal_best", state.personal_best),

@@ -47,9 +47,9 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
     assert time.perf_counter() - started < 20.0
 
 
-def _tune_cli(fmu_dir, out, iterations, *extra):
+def _tune_cli(fmu_dir, out, iterations, *extra, stop_time="5"):
     return subprocess.run([sys.executable, "-m", "orchestrator", "tune", "--battery-control", "pi", "--particles",
-                           "2", "--iterations", str(iterations), "--stop-time", "5", "--workers", "0",
+                           "2", "--iterations", str(iterations), "--stop-time", stop_time, "--workers", "0",
                            "--no-compare", "--fmu-dir", str(fmu_dir), "--out", str(out), *extra], cwd=REPO,
                           capture_output=True, text=True, timeout=600)
 
@@ -68,6 +68,9 @@ def test_tune_command_writes_its_outputs_and_resumes(fmu_dir, tmp_path):
 
 
 def test_tune_command_refuses_a_corrupted_checkpoint(fmu_dir, tmp_path):
+    from orchestrator.results.output_folder import write_marker
+
+    write_marker(tmp_path, "tune")  # an earlier tune's folder, its checkpoint corrupted
     (tmp_path / "checkpoint.json").write_text("{not json")
     proc = _tune_cli(fmu_dir, tmp_path, 2, "--resume")
     assert proc.returncode == 1 and "corrupted" in proc.stderr
@@ -120,5 +123,7 @@ def test_an_interrupted_tuning_keeps_its_checkpoint_and_resumes(fmu_dir, tmp_pat
     assert "stopped by SIGTERM: tuning interrupted" in err and "--resume" in err
     done = json.loads((out / "checkpoint.json").read_text())["iteration"]
     assert done < 50
-    resumed = _tune_cli(fmu_dir, out, done + 1, "--resume")
+    other = _tune_cli(fmu_dir, out, done + 1, "--resume")  # another stop time: another objective
+    assert other.returncode == 1 and "made with stop_time_s = 20.0, this run has 5.0" in other.stderr
+    resumed = _tune_cli(fmu_dir, out, done + 1, "--resume", stop_time="20")
     assert resumed.returncode == 0, resumed.stderr

@@ -93,9 +93,6 @@ def _half_done(tmp_path, context):
     checkpoint = tmp_path / "checkpoint.json"
     minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=4, iterations=2, seed=2),
              checkpoint=checkpoint, context=context)
-    raw = json.loads(checkpoint.read_text())
-    raw["made_by"]["options"]["iterations"] = 6  # as if made by the longer run and stopped
-    checkpoint.write_text(json.dumps(raw))
     return options, checkpoint
 
 
