@@ -273,7 +273,8 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
         raise RunFailed(error, interrupted)
     steps = result.steps
     rec = result.recorder
-    draw = drawer.draw() if len(steps) > 1 else None  # in parallel with the writing
+    title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control}"
+    draw = drawer.draw(title) if len(steps) > 1 else None  # in parallel with the writing
     try:
         result.recorder.write(out_dir)
     except BaseException:

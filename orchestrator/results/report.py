@@ -92,7 +92,7 @@ def _driving_mean_w(steps: pd.DataFrame) -> float:
 
 
 def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
-    """What each compared quantity means here and in the thesis (SYSTEM.md: known differences)."""
+    """What each compared quantity means here and in the thesis (docs/claims.md: definitions)."""
     v = summary["table"]
     lines = ["## What the compared quantities mean", ""]
     cycle_s = summary.get("cycle_duration_s")
@@ -122,8 +122,8 @@ def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
                      f"{v['h2_flow_max_lpm']:.2f}, stoichiometric max {v['h2_stoich_max_lpm']:.2f} l/min.")
     lines.append(f"- **Load power**: mean over the run {v['p_load_mean_w'] / 1e3:.2f} kW (braking counted negative), "
                  f"of the traction power alone {v['p_traction_mean_w'] / 1e3:.2f} kW, over the steps that draw power "
-                 f"{v['p_load_driving_mean_w'] / 1e3:.2f} kW, against the thesis' stated \"7 kW average\" (listed "
-                 "among its inconsistencies in SYSTEM.md: it says neither over what nor whether braking counts).")
+                 f"{v['p_load_driving_mean_w'] / 1e3:.2f} kW, against the thesis' stated \"7 kW average\" (it says "
+                 "neither over what nor whether braking counts; README.md, 'Drive cycles and the vehicle load').")
     return lines + [""]
 
 
@@ -149,11 +149,11 @@ def table_markdown(values: dict, thesis: dict | None) -> str:
 
 
 FIGURE_NAMES = ("power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
-                "converter_currents.png", "hydrogen.png")
+                "converter_currents.png", "hydrogen.png", "speed.png")
 
 
 FIGURE_COLUMNS = [f"{instance}.{variable}" for instance, variables in {
-    "drive_cycle": ["p_load_w"], "ultracapacitor": ["v_bus_v", "i_uc_a", "soc"], "battery": ["soc"],
+    "drive_cycle": ["p_load_w", "speed_mps"], "ultracapacitor": ["v_bus_v", "i_uc_a", "soc"], "battery": ["soc"],
     "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
     "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"]}.items() for variable in variables]
 """The outputs :func:`figures` draws (a long run's records are read back for these only)."""
@@ -182,8 +182,10 @@ def envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_BUCKETS) -> tuple
     return t[index], y[index]
 
 
-def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
-    """The figures of thesis Figures IV-20...IV-44 for this run, as PNG."""
+def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
+    """The figures of thesis Figures IV-20...IV-44 for this run, as PNG: one quantity per axis
+    (a second quantity on the right-hand axis), the claims' limits drawn where a figure has one,
+    ``title`` (cycle, EMS, controller) after each figure's own."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,49 +193,78 @@ def figures(frame: pd.DataFrame, out_dir: Path) -> list[Path]:
 
     t = frame["time"]
     v_bus = frame["ultracapacitor.v_bus_v"]
+    band = V_REF_V * 0.02
+    # (file, title, left axis label, left series, limit lines, right axis label, right series)
     specs = [
         ("power_split.png", "Power split", "power (kW)", [
             ("load", frame["drive_cycle.p_load_w"] / 1e3),
             ("FC (bus side)", frame["converters.i_fc_bus_a"] * v_bus / 1e3),
             ("BAT (bus side)", frame["converters.i_bat_bus_a"] * v_bus / 1e3),
-            ("UC", frame["ultracapacitor.i_uc_a"] * v_bus / 1e3)]),
-        ("bus_voltage.png", "DC bus voltage", "voltage (V)", [("bus", v_bus)]),
+            ("UC", frame["ultracapacitor.i_uc_a"] * v_bus / 1e3)], [], None, []),
+        ("bus_voltage.png", "DC bus voltage", "voltage (V)", [("bus", v_bus)],
+         [(290.0, "claim: 290 V", "r"), (325.0, "claim: 325 V", "r"), (V_REF_V - band, "300 V ± 2 %", "g"),
+          (V_REF_V + band, None, "g")], None, []),
         ("duty_cycles.png", "Duty cycles", "duty cycle", [
             ("FC boost", frame["converters.d_fc"]), ("BAT boost d1", frame["converters.d_bat_boost"]),
-            ("BAT buck d2", frame["converters.d_bat_buck"])]),
-        ("soc.png", "State of charge", "SOC (%)", [
-            ("battery", 100 * frame["battery.soc"]), ("ultracapacitor", 100 * frame["ultracapacitor.soc"])]),
-        ("fc_voltage_efficiency.png", "Fuel cell voltage and efficiency", "V  /  %", [
-            ("stack voltage (V)", frame["fuel_cell.v_fc_v"]),
-            ("stack efficiency (%)", 100 * frame["fuel_cell.efficiency"])]),
+            ("BAT buck d2", frame["converters.d_bat_buck"])], [(0.9, "claim: duty ≤ 0.9", "r")], None, []),
+        ("soc.png", "State of charge", "battery SOC (%)", [("battery", 100 * frame["battery.soc"])],
+         [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
+         "ultracapacitor SOC (%)", [("ultracapacitor", 100 * frame["ultracapacitor.soc"])]),
+        ("fc_voltage_efficiency.png", "Fuel cell voltage and efficiency", "stack voltage (V)", [
+            ("stack voltage", frame["fuel_cell.v_fc_v"])], [(39.2, "claim: ≥ 39.2 V", "r")],
+         "stack efficiency (%)", [("stack efficiency", 100 * frame["fuel_cell.efficiency"])]),
         ("converter_currents.png", "Converter currents", "current (A)", [
             ("FC converter in", frame["converters.i_fc_a"]), ("FC converter out", frame["converters.i_fc_bus_a"]),
             ("BAT converter in", frame["converters.i_bat_a"]),
-            ("BAT converter out", frame["converters.i_bat_bus_a"])]),
-        ("hydrogen.png", "Hydrogen", "l/min  /  g", [
-            ("H2 flow (l/min)", frame["fuel_cell.h2_flow_lpm"]),
-            ("H2 used (g)", frame["fuel_cell.h2_used_g"])]),
+            ("BAT converter out", frame["converters.i_bat_bus_a"])],
+         [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
+         None, []),
+        ("hydrogen.png", "Hydrogen", "H2 flow (l/min)", [("H2 flow", frame["fuel_cell.h2_flow_lpm"])], [],
+         "H2 used (g)", [("H2 used", frame["fuel_cell.h2_used_g"])]),
+        ("speed.png", "Vehicle speed", "speed (km/h)", [("speed", 3.6 * frame["drive_cycle.speed_mps"])], [],
+         None, []),
     ]
     paths = []
     # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
-    # placing legends by "best" (a scan of every point) were most of the drawing time
-    fig, ax = plt.subplots(figsize=(10, 4))
-    fig.subplots_adjust(left=0.07, right=0.985, top=0.91, bottom=0.12)
-    for name, title, ylabel, series in specs:
+    # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
+    # sits right of the axes, clear of the data
+    fig, ax = plt.subplots(figsize=(12, 4))
+    fig.subplots_adjust(left=0.065, right=0.77, top=0.91, bottom=0.12)
+    right_ax = None
+    x = t.to_numpy()
+    for name, heading, ylabel, series, limits, right_label, right_series in specs:
         ax.clear()
+        if right_ax is not None:
+            right_ax.remove()
+            right_ax = None
+        handles = []
         for label, values in series:
-            ax.plot(*envelope(t.to_numpy(), np.asarray(values)), label=label, linewidth=0.8)
-        ax.set_title(title)
+            handles += ax.plot(*envelope(x, np.asarray(values)), label=label, linewidth=0.8)
+        for value, label, colour in limits:
+            handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
+        if right_label:
+            right_ax = ax.twinx()
+            for label, values in right_series:
+                handles += right_ax.plot(*envelope(x, np.asarray(values)), label=label, linewidth=0.8,
+                                         color="tab:purple")
+            right_ax.set_ylabel(right_label)
+        ax.set_title(f"{heading}: {title}" if title else heading)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        shown = [h for h in handles if h.get_label() and not h.get_label().startswith("_")]
+        ax.legend(shown, [h.get_label() for h in shown], loc="upper left", bbox_to_anchor=(1.08 if right_label
+                                                                                           else 1.01, 1.0),
+                  fontsize=8, borderaxespad=0.0)
         path = out_dir / name
         fig.savefig(path, dpi=110)
         paths.append(path)
     plt.close(fig)
     assert [p.name for p in paths] == list(FIGURE_NAMES)
     return paths
+
+
+V_REF_V = 300.0
 
 
 class FigureDrawer:
@@ -263,7 +294,7 @@ class FigureDrawer:
 
                 with os.fdopen(read_end, "rb") as command:
                     if command.read(4) == b"draw":
-                        self._draw()
+                        self._draw(command.read().decode())
                 code = 0
             except BaseException:
                 traceback.print_exc()
@@ -272,17 +303,18 @@ class FigureDrawer:
         os.close(read_end)
         self.pid, self._command = pid, os.fdopen(write_end, "wb")
 
-    def _draw(self) -> list[Path]:
+    def _draw(self, title: str = "") -> list[Path]:
         columns = ["time", *FIGURE_COLUMNS]
-        return figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=columns), self.out_dir)
+        return figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=columns), self.out_dir, title)
 
-    def draw(self):
-        """Start drawing from the output folder's ``timeseries.parquet``; returns a function that
-        waits and gives the figures' paths (or raises if drawing failed)."""
+    def draw(self, title: str = ""):
+        """Start drawing from the output folder's ``timeseries.parquet`` (``title``: the cycle, EMS
+        and controller, after each figure's own); returns a function that waits and gives the
+        figures' paths (or raises if drawing failed)."""
         if self.pid is None:
-            paths = self._draw()
+            paths = self._draw(title)
             return lambda: paths
-        self._command.write(b"draw")
+        self._command.write(b"draw" + title.encode())
         self._command.close()
 
         def wait() -> list[Path]:

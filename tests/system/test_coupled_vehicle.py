@@ -95,7 +95,7 @@ def test_run_command_end_to_end(fmu_dir, tmp_path):
     assert "thesis claims 13/13 hold" in proc.stdout
     for name in ("timeseries.csv", "timeseries.parquet", "timeseries.mat", "summary.json", "report.md",
                  "power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
-                 "converter_currents.png", "hydrogen.png"):
+                 "converter_currents.png", "hydrogen.png", "speed.png"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert {"claims", "energy_audit", "wall_time_s"} <= set(summary)
