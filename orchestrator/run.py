@@ -174,6 +174,32 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     return errors
 
 
+KM_PER_MILE = 1.609344
+KG_H2_PER_GGE = 1.0
+"""One kilogram of hydrogen is one gallon of gasoline equivalent (the US EPA's convention, 33.7 kWh)."""
+
+
+def fuel_economy(steps, interval) -> dict:
+    """What ADVISOR and FASTSim users read first: distance, hydrogen (as used and corrected to the
+    starting SOC), the SOC's change, km per kg of H2 and miles per gallon of gasoline equivalent."""
+    from orchestrator.results.claims import soc_corrected_hydrogen
+
+    distance_km = 0.0
+    if "drive_cycle.speed_mps" in interval and len(interval) > 1:
+        t, v = interval["time"].to_numpy(), interval["drive_cycle.speed_mps"].to_numpy()
+        distance_km = float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum()) / 1e3
+    h2 = soc_corrected_hydrogen(steps)
+    soc = steps["battery.soc"].to_numpy()
+
+    def per_kg(grams):
+        return distance_km / (grams / 1e3) if grams > 0 else float("nan")
+
+    return {"distance_km": distance_km, "h2_used_g": h2["h2_used_g"], "h2_soc_corrected_g": h2["h2_soc_corrected_g"],
+            "delta_soc_pp": float(100 * (soc[-1] - soc[0])), "km_per_kg_h2": per_kg(h2["h2_used_g"]),
+            "km_per_kg_h2_soc_corrected": per_kg(h2["h2_soc_corrected_g"]),
+            "mpgge_soc_corrected": per_kg(h2["h2_soc_corrected_g"]) / KM_PER_MILE * KG_H2_PER_GGE}
+
+
 DISK_BYTES_PER_RECORDED_BYTE = 3.0
 """The output files of a run take at most this many times its raw records: the Parquet copies
 about once, the CSV text about twice less what the MATLAB file's compression saves (measured on a
@@ -284,13 +310,15 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
-    wanted = [c for c in rec.interval_columns if c.endswith(".limit_active") or c == "drive_cycle.cycle_duration_s"]
-    interval = rec.frame(wanted)  # one read of the interval records for the limits and the cycle's length
+    extra = ("drive_cycle.cycle_duration_s", "drive_cycle.speed_mps")
+    wanted = [c for c in rec.interval_columns if c.endswith(".limit_active") or c in extra]
+    interval = rec.frame(wanted)  # one read of the interval records for the limits, the cycle, the distance
     summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
                                    if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
-    summary["limits"] = limits_hit(interval.drop(columns=["drive_cycle.cycle_duration_s"], errors="ignore"))
+    summary["limits"] = limits_hit(interval.drop(columns=list(extra), errors="ignore"))
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
+        summary["economy"] = fuel_economy(steps, interval)
         if config.reference:
             from orchestrator.masters.reference import run_reference
 

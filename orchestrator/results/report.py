@@ -430,7 +430,13 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
     status = "completed" if summary["completed"] else f"**stopped**: {summary['error']}"
     lines += [f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "
               f"communication step ({cfg['algorithm']}) in {summary['wall_time_s']:.1f} s "
-              f"(real-time factor {summary['real_time_factor']:.0f})", ""]
+              f"(real-time factor {summary['real_time_factor']:.0f})"]
+    e = summary.get("economy")
+    if e:
+        lines.append(f"- {e['distance_km']:.2f} km; H2 {e['h2_used_g']:.2f} g ({e['km_per_kg_h2']:.0f} km/kg), at the "
+                     f"starting SOC {e['h2_soc_corrected_g']:.2f} g ({e['km_per_kg_h2_soc_corrected']:.0f} km/kg, "
+                     f"{e['mpgge_soc_corrected']:.0f} mpgge); battery SOC {e['delta_soc_pp']:+.2f} points")
+    lines.append("")
     lines += claims_markdown(summary)
     a = summary["energy_audit"]
     lines += ["", "## Energy audit", "",

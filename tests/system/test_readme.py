@@ -36,6 +36,13 @@ def test_main_job_command_runs(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "thesis claims 13/13 hold" in proc.stdout
     assert (tmp_path / "udds" / "report.md").is_file()
+    import json
+
+    economy = json.loads((tmp_path / "udds" / "summary.json").read_text())["economy"]
+    assert economy["distance_km"] == pytest.approx(7.45 * 1.609344, rel=2e-3)  # Table IV-1: 7.45 mi
+    assert economy["km_per_kg_h2"] == pytest.approx(economy["distance_km"] / economy["h2_used_g"] * 1e3)
+    assert economy["mpgge_soc_corrected"] == pytest.approx(
+        economy["distance_km"] / 1.609344 / (economy["h2_soc_corrected_g"] / 1e3))
 
 
 def test_standalone_command_runs(tmp_path):
