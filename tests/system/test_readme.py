@@ -77,3 +77,30 @@ def test_cycles_command_prints_table_iv_1(shared_dir):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("Table IV-1") == 24
     assert "peak 10.943 kW at 195 s" in proc.stdout
+
+
+def test_the_python_api_example_runs(fmu_dir, monkeypatch):
+    """docs/example_api.py as written, on the session's FMUs."""
+    import runpy
+
+    from orchestrator.exchange import build
+
+    monkeypatch.setattr(build, "DEFAULT_OUT", fmu_dir)
+    printed = []
+    monkeypatch.setattr("builtins.print", lambda *a, **k: printed.append(" ".join(map(str, a))))
+    runpy.run_path(str(REPO / "docs" / "example_api.py"), run_name="__main__")
+    table = printed[-1]
+    assert all(c in table for c in ("pi", "wnn_pi", "rwnn_pi")) and "True" in table
+
+
+def test_the_api_returns_the_records_and_their_evaluation(fmu_dir):
+    from orchestrator.api import simulate
+
+    run = simulate("udds", stop_time_s=60.0, fmu_dir=fmu_dir, overrides={"battery.soc_init": 0.75})
+    assert run.steps["time"].iloc[-1] == pytest.approx(60.0) and len(run.timeseries) == 601
+    assert run.steps["battery.soc"].iloc[0] == pytest.approx(0.75, abs=1e-3)
+    assert {c["name"] for c in run.claims} >= {"bus voltage >= 290 V", "battery SOC <= 90 %"}
+    assert [b["component"] for b in run.first_law_audit if not b["closes"]] == []
+    assert run.summary["economy"]["distance_km"] > 0 and run.summary["step_s"] == 0.05
+    with pytest.raises(ValueError, match="did you mean soc_init"):
+        simulate("udds", stop_time_s=10.0, fmu_dir=fmu_dir, overrides={"battery.soc_intt": 0.5})

@@ -1,0 +1,65 @@
+"""The vehicle from Python: one function runs a case and returns its records and their evaluation.
+
+    from orchestrator.api import simulate
+
+    run = simulate("udds", ems="flc", battery_control="wnn_pi", stop_time_s=300)
+    run.steps            # every communication step of the monitored signals (DataFrame)
+    run.timeseries       # every output of every instance at the output interval (DataFrame)
+    run.claims           # the thesis's and the added claims, each with its verdict (list of dicts)
+    run.first_law_audit  # one balance per component (list of dicts)
+    run.summary          # the counts, the bus's energy audit, the thesis-table quantities, economy
+
+The FMUs are built where the command line builds them (``build/fmus`` in a checkout, the user's
+cache for an installed package) unless ``fmu_dir`` is given. Nothing is written to disk. A failed
+run raises :class:`orchestrator.masters.master.MasterError` with the records so far in ``.result``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+
+@dataclass
+class Simulation:
+    steps: pd.DataFrame
+    timeseries: pd.DataFrame
+    claims: list[dict] = field(default_factory=list)
+    first_law_audit: list[dict] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+
+
+def simulate(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi", overrides: dict | None = None,
+             step_s: float | None = None, stop_time_s: float | None = None, topology: str = "uc_on_bus",
+             fmu_dir: str | Path | None = None) -> Simulation:
+    """Co-simulate one case: ``cycle`` a name (udds, ftp, occ) or a cycle file; ``overrides`` maps
+    ``instance.parameter`` to a value (checked against the FMUs like ``--set``); ``step_s`` the
+    communication step (default: the converged default); ``topology`` one of the system
+    descriptions (the claims and audits are the vehicle's, evaluated for the selected topology)."""
+    from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
+    from orchestrator.results.claims import MONITORED, claims_summary
+    from orchestrator.results.report import table_values
+    from orchestrator.run import check_parameters, cycle_parameter, fuel_economy
+    from orchestrator.system import is_the_vehicle, vehicle_system
+
+    folder = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    ensure_built(folder)
+    source, _ = cycle_parameter(cycle)
+    system = vehicle_system(source, ems, battery_control, overrides, topology=topology)
+    check_parameters(system, folder)
+    vehicle = is_the_vehicle(c.name for c in system.components)
+    options = MasterOptions(step_s=step_s if step_s is not None else DEFAULT_STEP_S, stop_time_s=stop_time_s,
+                            monitor=MONITORED if vehicle else ())
+    options.validate()
+    result = run_system(system, folder, options)
+    steps, frame = result.steps, result.frame
+    if not vehicle:
+        return Simulation(steps, frame, summary={"topology": topology, "completed": result.completed})
+    summary = claims_summary(steps)
+    claims, audit = summary.pop("claims"), summary.pop("first_law_audit")
+    summary.update(table=table_values(steps), economy=fuel_economy(steps, frame), topology=topology,
+                   completed=result.completed, step_s=options.step_s, wall_time_s=result.wall_time_s)
+    return Simulation(steps, frame, claims, audit, summary)
