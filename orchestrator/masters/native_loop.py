@@ -1,5 +1,6 @@
 """The master's stepping loop in C (``step_loop.c``), compiled once per source with the system's C
-compiler and cached in the temporary folder; :class:`NativeLoop` lays a co-simulation's instances,
+compiler and cached in the user's own cache folder (``~/.cache/fchev-cosim``, mode 0700, keyed by the
+source, the compiler and its flags); :class:`NativeLoop` lays a co-simulation's instances,
 buffers and records out for it. Without a C compiler the master keeps its Python loop (the same
 steps, tested equal).
 
@@ -16,7 +17,6 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +50,24 @@ CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger/fmi2GetBool
 _LIBRARY = None
 
 
+def _private_cache() -> Path | None:
+    """The user's own cache folder for the compiled loop (mode 0700, owned by this user): a library
+    another user could have planted there is never loaded. None when it cannot be made so."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fchev-cosim"
+    try:
+        base.mkdir(parents=True, exist_ok=True, mode=0o700)
+        info = base.stat()
+        if info.st_uid != os.getuid():
+            return None
+        if info.st_mode & 0o077:
+            os.chmod(base, 0o700)
+    except OSError:
+        return None
+    return base
+
+
 def library():
-    """The compiled loop, or None where no C compiler is found."""
+    """The compiled loop, or None where no C compiler is found (the Python loop then runs)."""
     global _LIBRARY
     if _LIBRARY is not None:
         return _LIBRARY or None
@@ -59,12 +75,17 @@ def library():
     if compiler is None:
         _LIBRARY = False
         return None
-    source = SOURCE.read_bytes()
-    target = Path(tempfile.gettempdir()) / f"fchev-step-loop-{hashlib.sha256(source).hexdigest()[:16]}.so"
+    flags = ["-shared", "-fPIC", "-O2"]
+    version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
+    key = hashlib.sha256(SOURCE.read_bytes() + repr((compiler, version, flags)).encode()).hexdigest()[:16]
+    cache = _private_cache()
+    if cache is None:
+        _LIBRARY = False
+        return None
+    target = cache / f"step-loop-{key}.so"
     if not target.is_file():
         partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
-        proc = subprocess.run([compiler, "-shared", "-fPIC", "-O2", str(SOURCE), "-o", str(partial)],
-                              capture_output=True, text=True)
+        proc = subprocess.run([compiler, *flags, str(SOURCE), "-o", str(partial)], capture_output=True, text=True)
         if proc.returncode != 0:
             _LIBRARY = False
             return None

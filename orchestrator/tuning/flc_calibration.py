@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import tempfile
 import time
 import tomllib
@@ -218,11 +217,26 @@ class CalibrationSetup:
     targets_file: str | None = None
 
 
+_CANDIDATES: Path | None = None
+
+
+def _candidate_folder() -> Path:
+    """This process's own folder for candidate rules files (``mkdtemp``: private, unpredictable),
+    removed when the process ends."""
+    global _CANDIDATES
+    if _CANDIDATES is None or not _CANDIDATES.is_dir():
+        import atexit
+        import shutil
+
+        _CANDIDATES = Path(tempfile.mkdtemp(prefix="fchev-flc-"))
+        atexit.register(shutil.rmtree, _CANDIDATES, True)
+    return _CANDIDATES
+
+
 def candidate_rules_file(values: dict[str, float]) -> Path:
     """The candidate's sets in a rules file of this process's temporary folder (named by content)."""
     text = rules_text(values, "FLC calibration candidate", "calibrate-flc")
-    folder = Path(tempfile.gettempdir()) / f"fchev-flc-{os.getpid()}"
-    folder.mkdir(exist_ok=True)
+    folder = _candidate_folder()
     path = folder / f"{hashlib.sha256(text.encode()).hexdigest()[:16]}.toml"
     path.write_text(text, encoding="utf-8")
     return path
