@@ -33,7 +33,7 @@ from orchestrator.system import SystemDescription, is_the_vehicle, vehicle_syste
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
 
-SHIPPED_CYCLES = ("udds", "ftp", "occ")
+SHIPPED_CYCLES = ("udds", "ftp", "occ", "wltc3b", "us06", "hwfet")
 """Cycles the DriveCycle FMU carries in its resources."""
 
 

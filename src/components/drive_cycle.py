@@ -31,7 +31,8 @@ KMH_MPS = 1 / 3.6
 FT_M = 0.3048
 MILE_M = 1609.344
 SPEED_UNITS = {"speed_mps": 1.0, "speed_kmh": KMH_MPS, "speed_mph": MPH_MPS}
-KNOWN_CYCLES = ("udds", "ftp", "occ")
+KNOWN_CYCLES = ("udds", "ftp", "occ", "wltc3b", "us06", "hwfet")
+"""The thesis's three cycles and the ones users of vehicle tools expect beside them (cycles/README.md)."""
 CYCLE_PATH_ENV = "FCHEV_CYCLE_PATH"
 """Environment variable: folders (os.pathsep-separated) searched for cycle files such as
 ADVISOR's ``CYC_OCC.mat``."""
@@ -264,7 +265,8 @@ def cycle_search_path(extra: list[str | Path] | None = None) -> list[Path]:
     return [f for k, f in enumerate(folders) if f not in folders[:k]]
 
 
-_NAMED_FILES = {"udds": ("udds.csv",), "occ": ("occ.csv", "CYC_OCC.mat")}
+_NAMED_FILES = {"udds": ("udds.csv",), "occ": ("occ.csv", "CYC_OCC.mat"), "wltc3b": ("wltc3b.csv",),
+                "us06": ("us06.csv",), "hwfet": ("hwfet.csv",)}
 """The files a named cycle is read from, in order of preference within a folder (OCC is shipped as
 ``occ.csv``, converted from ADVISOR's ``CYC_OCC.mat``, which is read where it is found first)."""
 

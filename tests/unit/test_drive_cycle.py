@@ -150,3 +150,15 @@ def test_ftp_needs_the_1hz_udds():
     short = DriveCycle("x", np.arange(10.0), np.zeros(10))
     with pytest.raises(CycleError, match="1370 samples"):
         ftp_from_udds(short)
+
+
+@pytest.mark.parametrize("name, duration_s, distance_km, max_kmh", [
+    ("wltc3b", 1800.0, 23.266, 131.3),   # UN GTR No. 15, class 3b
+    ("us06", 600.0, 8.01 * 1.609344, 80.3 * 1.609344),  # EPA
+    ("hwfet", 765.0, 10.26 * 1.609344, 59.9 * 1.609344),  # EPA
+])
+def test_the_shipped_cycles_have_their_published_statistics(name, duration_s, distance_km, max_kmh):
+    stats = load_cycle(name).statistics()
+    assert stats.duration_s == duration_s
+    assert stats.distance_mi * 1.609344 == pytest.approx(distance_km, rel=1e-3)
+    assert stats.max_speed_mph * 1.609344 == pytest.approx(max_kmh, abs=0.1)
