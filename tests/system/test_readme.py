@@ -52,8 +52,9 @@ def test_standalone_command_runs(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "cut-off 36 V reached" in proc.stdout
-    for name in ("FuelCell", "Battery", "Ultracapacitor"):
-        assert (out / f"{name}.csv").is_file()
+    for name in ("FuelCell", "Battery", "Ultracapacitor", "DriveCycle", "Converters", "EMS", "StorageConverter"):
+        assert (out / f"{name}.csv").is_file() and (out / f"{name}.png").is_file(), name
+    assert "peak 10.94 kW at 194 s, 11.99 km" in proc.stdout  # the UDDS load from the DriveCycle alone
 
 
 def test_python_example_runs(fmu_dir):
