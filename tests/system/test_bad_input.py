@@ -13,6 +13,7 @@ import io
 import zipfile
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from orchestrator import cli
@@ -239,21 +240,31 @@ def test_an_interrupt_stops_the_run_and_keeps_what_was_done(tmp_path, fmu_dir, s
     failed run's, exit 128 + the signal (no FMU is blamed)."""
     import json
     import os
+    import re
     import signal
     import subprocess
     import sys
+    import threading
     import time
 
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--cycle", "ftp", "--step", "0.05",
-                             "--fmu-dir", str(fmu_dir), "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                             "--fmu-dir", str(fmu_dir), "--out", str(out)], stderr=subprocess.PIPE,
                             env={**os.environ, "PYTHONFAULTHANDLER": "1"})
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".run.partial-*")) and time.monotonic() < deadline:
-        time.sleep(0.05)  # the output folder is made once the configuration is checked
-    time.sleep(2.0)  # into the stepping loop (FTP at 50 ms takes about 5 s)
+    seen = bytearray()
+    reader = threading.Thread(target=lambda: [seen.extend(c) for c in iter(lambda: os.read(proc.stderr.fileno(),
+                                                                                          4096), b"")], daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    # wait for the stepping to report progress (no fixed sleep): the progress bar past 5 %
+    while time.monotonic() < deadline and proc.poll() is None and not any(
+            int(p) >= 5 for p in re.findall(rb"(\d+)%", bytes(seen))):
+        time.sleep(0.02)
     proc.send_signal(getattr(signal, signal_name))
-    _, err = proc.communicate(timeout=120)
+    proc.wait(timeout=120)
+    reader.join(timeout=10)
+    proc.stderr.close()
+    err = bytes(seen).decode(errors="replace")
     assert proc.returncode == code, err
     assert f"stopped by {signal_name}: interrupted at t = " in err
     assert "FMU '" not in err
@@ -278,16 +289,15 @@ def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONFAULTHANDLER": "1"})
     deadline = time.monotonic() + 120
-    while not (out / "udds_flc_pi" / "report.md").is_file() and time.monotonic() < deadline:
-        time.sleep(0.05)  # the first run is done
-    time.sleep(0.5)
+    while not list(out.glob(".udds_flc_wnn_pi.partial-*")) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the second run is under way (the first is done: the runs are in order)
     proc.send_signal(signal.SIGINT)
     stdout, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
-    assert "stopped by SIGINT after" in err
-    table = (out / "comparison.csv").read_text().splitlines()
-    assert 2 <= len(table) <= 3  # the header, the first run, perhaps the interrupted second
-    assert not (out / "ftp_flc_wnn_pi").exists()  # no run started after the signal
+    assert "stopped by SIGINT after 1 complete runs of 4" in err
+    table = pd.read_csv(out / "comparison.csv")
+    assert list(table["battery_control"]) == ["pi", "wnn_pi"] and list(table["completed"]) == [True, False]
+    assert not (out / "ftp_flc_pi").exists()  # no run started after the signal
 
 
 def test_a_diverged_run_is_an_error_not_a_completed_run(tmp_path, fmu_dir):
