@@ -464,6 +464,30 @@ def _deviations(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parameters(args: argparse.Namespace) -> int:
+    """Per instance of the topology: every parameter ``--set`` accepts, with its type, unit,
+    default and description (from the FMUs' model descriptions)."""
+    from fmpy import read_model_description
+
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.system import load_system
+
+    ensure_built(args.fmu_dir)
+    system = load_system(topology=args.topology)
+    for component in system.components:
+        path = Path(component.fmu) if component.fmu.endswith(".fmu") else args.fmu_dir / f"{component.fmu}.fmu"
+        md = read_model_description(str(path))
+        print(f"\n{component.name} ({path.name}): {md.description}")
+        for v in md.modelVariables:
+            if v.causality != "parameter":
+                continue
+            value = component.parameters.get(v.name, v.start)
+            unit = f" {v.unit}" if getattr(v, "unit", None) and v.unit != "1" else ""
+            text = " ".join((v.description or "").split())
+            print(f"  --set {component.name}.{v.name}=  {v.type}, default {value}{unit}: {text}")
+    return 0
+
+
 def _export_ssp(args: argparse.Namespace) -> int:
     from orchestrator.exchange.build import ensure_built
     from orchestrator.exchange.ssp import write_ssp
@@ -729,6 +753,12 @@ def build_parser() -> argparse.ArgumentParser:
     deviations.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     deviations.add_argument("--out", type=Path, required=True)
     deviations.set_defaults(func=_deviations)
+
+    parameters = commands.add_parser("parameters", help="the instances of a topology and every parameter --set "
+                                     "accepts (type, unit, default, description)")
+    parameters.add_argument("--topology", choices=tuple(TOPOLOGIES), default="uc_on_bus")
+    parameters.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    parameters.set_defaults(func=_parameters)
 
     export = commands.add_parser("export-ssp", help="write the vehicle (FMUs, connections, parameter "
                                                     "values, step) as an SSP 1.0 file")

@@ -105,3 +105,15 @@ def test_the_api_returns_the_records_and_their_evaluation(fmu_dir):
     assert run.summary["economy"]["distance_km"] > 0 and run.summary["step_s"] == 0.05
     with pytest.raises(ValueError, match="did you mean soc_init"):
         simulate("udds", stop_time_s=10.0, fmu_dir=fmu_dir, overrides={"battery.soc_intt": 0.5})
+
+
+def test_parameters_command_lists_what_set_accepts(fmu_dir):
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "parameters", "--fmu-dir", str(fmu_dir)], cwd=REPO,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "--set battery.soc_init=  Real, default 0.7" in proc.stdout
+    assert "--set converters.fc_ref_min_a=  Real, default 0 A" in proc.stdout
+    assert "--set drive_cycle.load_voltage_v=  Real, default 0 V" in proc.stdout
+    other = subprocess.run([sys.executable, "-m", "orchestrator", "parameters", "--topology", "fully_active",
+                            "--fmu-dir", str(fmu_dir)], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert other.returncode == 0 and "uc_converter (StorageConverter.fmu)" in other.stdout
