@@ -110,8 +110,21 @@ def state_to_bytes(slave, state) -> bytes:
 
 
 def state_from_bytes(slave, data: bytes):
+    """A serialised state, checked for meaning as well as syntax: a finite, non-negative time and,
+    for every Real of the FMU it names, a finite number (a state the model could not have reached
+    is refused before it is applied)."""
+    import math
+
     try:
         raw = json.loads(data.decode("utf-8"))
-        return float(raw["time_s"]), raw["variables"]
+        time_s, variables = float(raw["time_s"]), raw["variables"]
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"the serialised FMU state is damaged ({exc})") from None
+    if not math.isfinite(time_s) or time_s < 0:
+        raise ValueError(f"the serialised FMU state's time {time_s!r} is not a finite, non-negative time")
+    if not isinstance(variables, dict):
+        raise ValueError("the serialised FMU state's variables are not a table of names")
+    for name, value in variables.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"the serialised FMU state's '{name}' = {value!r} is not finite")
+    return time_s, variables

@@ -52,3 +52,27 @@ def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
         copy.initialize(params, inputs)
         copy.slave.setFMUstate(copy.slave.deSerializeFMUstate(blob))
         assert _run(copy, 1.0, 10, 0.05, outputs) == expected
+
+
+@pytest.mark.parametrize("change, text", [
+    (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": NaN'), "not a finite, non-negative time"),
+    (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": -5.0'), "not a finite, non-negative time"),
+    (lambda raw: raw.replace(b'"state.it_ah": ', b'"state.it_ah": Infinity, "was": ', 1), "is not finite"),
+])
+def test_a_serialised_state_is_checked_for_meaning_not_only_syntax(fmu_dir, change, text):
+    """A state with a NaN or negative time, or a non-finite physical state, is refused with
+    fmi2Error and a message; the instance it was to be applied to is not touched."""
+    from fmpy.fmi1 import FMICallException
+
+    params, inputs, outputs = CASES["Battery"]
+    with FmuInstance(fmu_dir / "Battery.fmu", "original") as fmu:
+        fmu.initialize(params, inputs)
+        _run(fmu, 0.0, 20, 0.05, outputs)
+        blob = bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate()))
+    forged = change(blob)
+    assert forged != blob
+    with FmuInstance(fmu_dir / "Battery.fmu", "copy") as copy:
+        copy.initialize(params, inputs)
+        with pytest.raises(FMICallException):
+            copy.slave.deSerializeFMUstate(forged)
+        assert any(text in entry.message for entry in copy.log), copy.log
