@@ -24,6 +24,9 @@ DIRECT_FEEDTHROUGH = {name: NODE_INPUTS for name in ("v_bat_v", "p_bat_w", "p_oh
 
 
 class Battery(NodeSlave):
+    INPUT_RANGES = {name: (-2000.0, 2000.0) for name in NODE_INPUTS}
+    """About seventeen times the pack's 120 A peak rating: beyond it the model's voltage leaves any
+    physical value (a pack at -1e6 A would show 39 kV)."""
     description = "Li-ion battery pack, MathWorks Battery block (Tremblay-Dessaint), U1-12XP modules (4: 48 V 40 Ah)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
 

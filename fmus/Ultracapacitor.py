@@ -20,6 +20,9 @@ the ESR."""
 
 
 class Ultracapacitor(NodeSlave):
+    INPUT_RANGES = {name: (-10000.0, 10000.0) for name in ("i_load_a", "i_fc_bus_a", "i_bat_bus_a")}
+    """Ten times the BCAP1200's short-circuit current order (about 1 kA): beyond it the module's voltage
+    leaves any physical value in one step (at 1e6 A it would show -70 kV)."""
     description = "Ultracapacitor module on the DC bus, MathWorks Supercapacitor block (Stern), 10 F"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.01)
 

@@ -134,12 +134,23 @@ class ComponentSlave(Fmi2Slave):
         return datasheet_cls(**{f.name: getattr(self, f.name)
                                 for f in dataclasses.fields(datasheet_cls)})
 
+    INPUT_RANGES: dict[str, tuple[float, float]] = {}
+    """Physical plausibility of inputs (name -> lowest, highest): a value outside cannot be taken by
+    the model (it would leave its physical range, creating or destroying energy), and the step fails
+    with a message that says so. Far beyond every rating; a working vehicle never comes near."""
+
     def check_inputs(self, time_s: float) -> None:
         if self._input_getter is None:
             names = self._input_names
             self._input_getter = (operator.attrgetter(*names) if len(names) > 1 else
                                   (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
         if all(map(math.isfinite, self._input_getter(self))):
+            for name, (low, high) in self.INPUT_RANGES.items():
+                value = getattr(self, name)
+                if not low <= value <= high:
+                    raise ValueError(f"{self.instance_name}: input '{name}' = {value:.6g} at t = {time_s:.6g} s is "
+                                     f"beyond what the model can take ({low:g} to {high:g}): the upstream run has "
+                                     "diverged or is wired wrongly")
             return
         for name in self._input_names:
             value = getattr(self, name)

@@ -78,3 +78,22 @@ def test_a_full_battery_fmu_signals_its_limit_with_one_warning(fmu_dir):
         assert fmu.get("limit_active") and fmu.get("soc") == pytest.approx(1.0)
         warnings = [m for m in fmu.log if m.status == "WARNING" and "full" in m.message]
     assert len(warnings) == 1 and "not stored" in warnings[0].message
+
+
+@pytest.mark.parametrize("name, inputs, culprit", [
+    ("Battery", {"i_bat_a": -1e6}, "i_bat_a"),
+    ("Battery", {"i_bat_a": 2500.0}, "i_bat_a"),
+    ("Ultracapacitor", {"i_load_a": 1e6}, "i_load_a"),
+    ("Ultracapacitor", {"i_fc_bus_a": -2e4}, "i_fc_bus_a"),
+])
+def test_a_current_the_model_cannot_take_fails_the_step_instead_of_leaving_physics(fmu_dir, name, inputs, culprit):
+    """Finite but absurd: a battery at -1e6 A would show 39 kV, a UC at 1e6 A -70 kV in one step;
+    the step fails naming the input, and no output has left its physical range."""
+    with FmuInstance(fmu_dir / f"{name}.fmu", "extreme") as fmu:
+        fmu.initialize()
+        fmu.do_step(0.0, 0.1)
+        fmu.set_values(inputs)
+        with pytest.raises(FmuError) as err:
+            fmu.do_step(0.1, 0.1)
+    assert err.value.status in FAILED and f"input '{culprit}'" in str(err.value)
+    assert "beyond what the model can take" in str(err.value)

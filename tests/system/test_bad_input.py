@@ -312,10 +312,26 @@ def test_a_diverged_run_is_an_error_not_a_completed_run(tmp_path, fmu_dir):
         code = cli.main(["run", "--set", "drive_cycle.mass_kg=1e5", "--stop-time", "60", "--fmu-dir", str(fmu_dir),
                          "--out", str(out)])
     assert code == 1
-    assert "the run diverged at t = " in stderr.getvalue() and "physical range" in stderr.getvalue()
+    # the battery FMU refuses the current first (39 kA at 22.75 s), naming it
+    assert "input 'i_bat_a' = 39403.6 at t = 22.75 s is beyond what the model can take" in stderr.getvalue()
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["completed"] and "diverged" in summary["error"]
     assert 0 < summary["simulated_time_s"] < 60
+
+
+def test_the_master_stops_a_run_whose_signal_leaves_its_physical_range(fmu_dir):
+    """The master's own check, behind the FMUs': a signal outside the system description's ranges
+    (here a range drawn tight on purpose) stops the run at the first step outside, named."""
+    from orchestrator.masters.master import MasterError, MasterOptions, run_system
+    from orchestrator.system import vehicle_system
+
+    system = vehicle_system("udds")
+    system.ranges = {"ultracapacitor.v_bus_v": (295.0, 305.0)}
+    with pytest.raises(MasterError, match=r"the run diverged at t = .* ultracapacitor.v_bus_v = .* is outside its "
+                                          r"physical range \[295, 305\]") as err:
+        run_system(system, fmu_dir, MasterOptions(stop_time_s=300.0))
+    steps = err.value.result.steps
+    assert 100 < steps["time"].iloc[-1] < 300
 
 
 def test_replace_never_deletes_what_this_tool_did_not_write(tmp_path, monkeypatch):
