@@ -801,6 +801,42 @@ static char *decode_uri(const char *uri)
     return out;
 }
 
+/* The GUID of the FMU's modelDescription.xml beside its resources folder, compared with the one
+   the host passes: an instance of another build (or another FMU) is refused. 1: it matches, or the
+   model description cannot be read (a host that unpacked only the binary and resources); 0: it
+   differs, with the reason in why. */
+static int guid_matches(const char *resources, const char *guid, char *why, size_t n)
+{
+    char path[4096];
+    size_t len = strlen(resources);
+    while (len > 1 && resources[len - 1] == '/')
+        len--;
+    if (len + 32 >= sizeof path)
+        return 1;
+    memcpy(path, resources, len);
+    strcpy(path + len, "/../modelDescription.xml");
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return 1;
+    char head[8192];
+    size_t got = fread(head, 1, sizeof head - 1, f);
+    fclose(f);
+    head[got] = 0;
+    const char *at = strstr(head, " guid=\"");
+    if (!at)
+        return 1;
+    at += 7;
+    const char *end = strchr(at, '"');
+    if (!end)
+        return 1;
+    size_t glen = (size_t)(end - at);
+    if (strlen(guid) == glen && strncmp(at, guid, glen) == 0)
+        return 1;
+    snprintf(why, n, "the GUID %s does not match this FMU's model description (%.*s): the host's model "
+             "description belongs to another build", guid, (int)(glen < 200 ? glen : 200), at);
+    return 0;
+}
+
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
@@ -836,6 +872,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     char why[12288];
     if (!c->name || !c->guid || !c->resources) {
         logf_cb(functions, name, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    if (!guid_matches(c->resources, c->guid, why, sizeof why)) {
+        logf_cb(functions, name, "fmi2Instantiate: %s", why);
+        free(c->name);
+        free(c->guid);
+        free(c->resources);
+        free(c);
         return NULL;
     }
     if (!bind_python(c->resources, why, sizeof why)) {

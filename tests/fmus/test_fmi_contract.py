@@ -151,3 +151,22 @@ def test_a_host_sets_inputs_and_parameters_before_initialisation_ends_and_nothin
     assert fmu.step(0.0, 0.1) == OK
     assert _set_real(fmu, name, value) == ERROR and text in fmu.last_error()
     assert _get_real(fmu, "soc") == pytest.approx(0.8, abs=1e-3)
+
+
+def test_instantiation_with_another_builds_guid_is_refused(fmu_dir):
+    """The host's GUID must be the one of the FMU's model description: a mismatch (a model
+    description of another build) is named and no instance is made."""
+    path = str(fmu_dir / "Battery.fmu")
+    md = read_model_description(path)
+    log = []
+    logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: log.append(msg.decode()))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = logger
+    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=extract(path),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="foreign")
+    with pytest.raises(Exception, match="instantiate"):
+        slave.instantiate(loggingOn=False, callbacks=callbacks)
+    assert any("does not match this FMU's model description" in m and md.guid in m for m in log), log
+    good = Raw(fmu_dir, "Battery", "own")  # the FMU's own GUID instantiates as before
+    good.init()
+    assert good.step(0.0, 0.1) == OK
