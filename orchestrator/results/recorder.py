@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 CHUNK_ROWS = 1 << 15
-"""Rows of a streamed buffer: 6,554 s of steps at the default 0.2 s step, about 6 MB for the
+"""Rows of a streamed buffer: 1,638 s of steps at the default 0.05 s step, about 6 MB for the
 vehicle's 25 per-step signals and 14 MB for its 55 outputs."""
 STEPS_FILE, TIMESERIES_FILE = "steps.parquet", "timeseries.parquet"
 
