@@ -254,13 +254,29 @@ def _newest_source_mtime() -> float:
 
 
 def ensure_built(out_dir: Path = DEFAULT_OUT) -> list[Path]:
-    """Build the FMUs unless every one exists and is newer than all its sources."""
+    """Build the FMUs unless every one exists and is newer than all its sources. Commands started
+    at once share the folder: an exclusive lock on ``.build.lock`` in it makes one build while the
+    others wait and then find the FMUs built (no command reads a half-written FMU)."""
+    import fcntl
+
     out_dir = Path(out_dir)
     paths = [out_dir / f"{name}.fmu" for name in available_fmus()]
-    if all(p.is_file() for p in paths) and \
-            min(p.stat().st_mtime for p in paths) >= _newest_source_mtime():
+
+    def fresh() -> bool:
+        return all(p.is_file() for p in paths) and min(p.stat().st_mtime for p in paths) >= _newest_source_mtime()
+
+    if fresh():
         return paths
-    return build_all(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        lock = open(out_dir / ".build.lock", "a")  # noqa: SIM115 (held for the build)
+    except OSError as exc:
+        raise FmuBuildError(f"cannot build the FMUs into {out_dir} ({exc.strerror})") from None
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if fresh():  # another command built them while this one waited
+            return paths
+        return build_all(out_dir)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -161,3 +161,19 @@ def test_every_real_carries_the_unit_its_name_says(fmu_dir, name):
         if expected is not None:
             assert v.unit == expected, f"{name}.{v.name}: unit {v.unit}, its name says {expected}"
     assert md.generationTool.startswith("fchev-cosim") and md.coSimulation.needsExecutionTool is False
+
+
+def test_two_commands_building_the_fmus_at_once_both_get_whole_fmus(tmp_path):
+    """One builds while the other waits on the folder's build lock, then finds them built."""
+    import subprocess
+    import sys
+    import zipfile
+
+    script = "import sys; from pathlib import Path; from orchestrator.exchange.build import ensure_built; " \
+             "print(len(ensure_built(Path(sys.argv[1]))))"
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outputs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outputs
+    for fmu in tmp_path.glob("*.fmu"):
+        assert zipfile.ZipFile(fmu).testzip() is None
