@@ -60,6 +60,6 @@ def simulate(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_
         return Simulation(steps, frame, summary={"topology": topology, "completed": result.completed})
     summary = claims_summary(steps)
     claims, audit = summary.pop("claims"), summary.pop("first_law_audit")
-    summary.update(table=table_values(steps), economy=fuel_economy(steps, frame), topology=topology,
+    summary.update(table=table_values(steps), economy=fuel_economy(steps, frame, audit), topology=topology,
                    completed=result.completed, step_s=options.step_s, wall_time_s=result.wall_time_s)
     return Simulation(steps, frame, claims, audit, summary)

@@ -228,6 +228,18 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="replace an existing non-empty output folder (whole, once the run ends)")
 
 
+def _add_process_options(parser: argparse.ArgumentParser) -> None:
+    """The options of the studies that run their cases in local worker processes."""
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
+    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--out", type=Path, required=True)
+
+
+def _workers_problem(args: argparse.Namespace) -> None:
+    if args.workers < 0:
+        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
+
+
 def _add_dask_options(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
@@ -431,8 +443,7 @@ def _step_study(args: argparse.Namespace) -> int:
     steps = sorted(set(args.steps), reverse=True)
     if any(not 0 < s <= 1.0 for s in steps) or len(steps) < 2:
         raise ValueError(f"--steps {' '.join(map(str, args.steps))}: at least two steps, each in (0, 1] s")
-    if args.workers < 0:
-        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
+    _workers_problem(args)
     for cycle in args.cycles:
         from components.drive_cycle import load_cycle
 
@@ -452,14 +463,15 @@ def _deviations(args: argparse.Namespace) -> int:
     from orchestrator.deviation_study import deviation_study
     from orchestrator.exchange.build import ensure_built
 
-    if args.workers < 0:
-        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
+    _workers_problem(args)
+    if args.step is not None and not 0 < args.step <= 1.0:
+        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
     from components.drive_cycle import load_cycle
 
     load_cycle("occ")  # named before any run starts when it cannot be found
     ensure_built(args.fmu_dir)
     with WorkFolder(args.out, "deviations", resume=True):
-        deviation_study(args.out, args.fmu_dir, args.workers)
+        deviation_study(args.out, args.fmu_dir, args.workers, args.step)
     print(f"report: {args.out / 'deviations.md'}")
     return 0
 
@@ -742,16 +754,13 @@ def build_parser() -> argparse.ArgumentParser:
                              help="the steps in s, each half the one before (default 0.2 0.1 0.05 0.025 0.0125)")
     study_steps.add_argument("--stop-time", type=float, default=None, help="simulated time of each run (default: "
                              "each whole cycle)")
-    study_steps.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
-    study_steps.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
-    study_steps.add_argument("--out", type=Path, required=True)
+    _add_process_options(study_steps)
     study_steps.set_defaults(func=_step_study)
 
     deviations = commands.add_parser("deviations", help="each departure from the thesis measured: the FC loop, "
                                      "the load current, an auxiliary load")
-    deviations.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
-    deviations.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
-    deviations.add_argument("--out", type=Path, required=True)
+    deviations.add_argument("--step", type=float, default=None, help="communication step (default: the master's)")
+    _add_process_options(deviations)
     deviations.set_defaults(func=_deviations)
 
     parameters = commands.add_parser("parameters", help="the instances of a topology and every parameter --set "

@@ -45,7 +45,7 @@ def cases() -> list[dict]:
     return out
 
 
-def run_case(fmu_dir: str, case: dict) -> dict:
+def run_case(fmu_dir: str, case: dict, step_s: float | None = None) -> dict:
     """One co-simulation and the figures the study compares (a plain function: workers run it)."""
     from orchestrator.masters.master import MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, soc_corrected_hydrogen
@@ -55,7 +55,8 @@ def run_case(fmu_dir: str, case: dict) -> dict:
 
     source, _ = cycle_parameter(case["cycle"])
     system = vehicle_system(source, "flc", "wnn_pi", case["overrides"])
-    result = run_system(system, Path(fmu_dir), MasterOptions(monitor=MONITORED))
+    options = MasterOptions(monitor=MONITORED) if step_s is None else MasterOptions(step_s=step_s, monitor=MONITORED)
+    result = run_system(system, Path(fmu_dir), options)
     steps = result.steps
     t = table_values(steps)
     soc = 100 * steps["battery.soc"].to_numpy()
@@ -87,18 +88,13 @@ def thesis_rows() -> list[dict]:
     return rows
 
 
-def deviation_study(out_dir: Path, fmu_dir: Path, workers: int = 2, log=print) -> pd.DataFrame:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+def deviation_study(out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: float | None = None,
+                    log=print) -> pd.DataFrame:
+    """Every case at ``step_s`` (None: the default step), the table written into ``out_dir``."""
+    from orchestrator.tuning.distributed import map_in_processes
 
-    todo = cases()
-    if workers > 0:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows = list(pool.map(run_case, [str(fmu_dir)] * len(todo), todo))
-    else:
-        rows = [run_case(str(fmu_dir), c) for c in todo]
-    for row in rows:
-        log(f"  {row['study']} {row['cycle']} {row['case']}")
+    rows = map_in_processes(run_case, [(str(fmu_dir), case, step_s) for case in cases()], workers,
+                            lambda _, row: log(f"  {row['study']} {row['cycle']} {row['case']}"))
     table = pd.DataFrame(rows + thesis_rows())
     out_dir.mkdir(parents=True, exist_ok=True)
     table.to_csv(out_dir / "deviations.csv", index=False)

@@ -179,7 +179,7 @@ KG_H2_PER_GGE = 1.0
 """One kilogram of hydrogen is one gallon of gasoline equivalent (the US EPA's convention, 33.7 kWh)."""
 
 
-def fuel_economy(steps, interval) -> dict:
+def fuel_economy(steps, interval, balances: list[dict] | None = None) -> dict:
     """What ADVISOR and FASTSim users read first: distance, hydrogen (as used and corrected to the
     starting SOC), the SOC's change, km per kg of H2 and miles per gallon of gasoline equivalent."""
     from orchestrator.results.claims import soc_corrected_hydrogen
@@ -188,7 +188,7 @@ def fuel_economy(steps, interval) -> dict:
     if "drive_cycle.speed_mps" in interval and len(interval) > 1:
         t, v = interval["time"].to_numpy(), interval["drive_cycle.speed_mps"].to_numpy()
         distance_km = float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum()) / 1e3
-    h2 = soc_corrected_hydrogen(steps)
+    h2 = soc_corrected_hydrogen(steps, balances)
     soc = steps["battery.soc"].to_numpy()
 
     def per_kg(grams):
@@ -318,7 +318,7 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     summary["limits"] = limits_hit(interval.drop(columns=list(extra), errors="ignore"))
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
-        summary["economy"] = fuel_economy(steps, interval)
+        summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
         if config.reference:
             from orchestrator.masters.reference import run_reference
 

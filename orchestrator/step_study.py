@@ -61,21 +61,12 @@ def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time
 def step_study(out_dir: Path, fmu_dir: Path, cycles=CYCLES, steps_s=STEPS_S, controllers=CONTROLLERS,
                stop_time_s: float | None = None, workers: int = 2, log=print) -> dict:
     """Run every case and write the tables; returns the converged step and the tables."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from orchestrator.tuning.distributed import map_in_processes
 
     cases = [(c, k, s) for c in cycles for s in steps_s for k in controllers]
-    results = {}
-    if workers > 0:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {case: pool.submit(run_case, str(fmu_dir), case[0], case[1], case[2], stop_time_s)
-                       for case in cases}
-            for case, future in futures.items():
-                results[case] = future.result()
-                log(f"  {case[0]} {case[1]} {case[2]:g} s: {results[case]['loop_s']:.1f} s")
-    else:
-        for case in cases:
-            results[case] = run_case(str(fmu_dir), case[0], case[1], case[2], stop_time_s)
+    outcomes = map_in_processes(run_case, [(str(fmu_dir), c, k, s, stop_time_s) for c, k, s in cases], workers,
+                                lambda a, r: log(f"  {a[1]} {a[2]} {a[3]:g} s: {r['loop_s']:.1f} s"))
+    results = dict(zip(cases, outcomes, strict=True))
     value_rows, halving_rows = [], []
     for cycle in cycles:
         per_step: dict[float, dict] = {}

@@ -232,12 +232,13 @@ def energy_audit(steps: pd.DataFrame) -> dict:
             "h2_used_g": h2_g, "h2_lhv_energy_j": h2_g / 2.01588 * 241.83e3}
 
 
-def soc_corrected_hydrogen(steps: pd.DataFrame) -> dict:
+def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = None) -> dict:
     """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
     (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
     cell would have spent to put it back, through the run's own mean stack efficiency (LHV), FC
     converter efficiency and BAT converter charging efficiency (from the first-law audit). A run
-    that ends with more charge is credited with the hydrogen that charge cost."""
+    that ends with more charge is credited with the hydrogen that charge cost. ``balances``: the
+    run's first-law audit when it is already computed."""
     from components.battery import BatteryDatasheet, extract_constants
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
     from orchestrator.results.energy_audit import first_law_audit
@@ -245,7 +246,7 @@ def soc_corrected_hydrogen(steps: pd.DataFrame) -> dict:
     q_max_ah = extract_constants(BatteryDatasheet.default()).q_max_ah
     soc = steps["battery.soc"].to_numpy()
     deficit_j = (soc[0] - soc[-1]) * q_max_ah * 3600.0 * float(steps["battery.v_oc_v"].mean())
-    audit = {b["component"]: b for b in first_law_audit(steps)}
+    audit = {b["component"]: b for b in (balances if balances is not None else first_law_audit(steps))}
     fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit["BAT converter"]
     stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
     conv = fc_conv["output_j"] / fc_conv["source_j"] if fc_conv["source_j"] > 0 else 0.0

@@ -65,20 +65,21 @@ def squared_error(steps: pd.DataFrame) -> np.ndarray:
 
 def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[str, float]:
     """The figures of one run that the report and the studies state (see the module text)."""
-    from orchestrator.results.claims import evaluate_claims, soc_corrected_hydrogen
+    from orchestrator.results.claims import evaluate_claims
     from orchestrator.results.energy_audit import first_law_audit
     from orchestrator.results.regulation import regulation_metrics
 
     q: dict[str, float] = {}
     for claim in evaluate_claims(steps):
         q[f"claim: {claim.name} [{claim.limit}]"] = claim.value
-    reg = regulation_metrics(steps, limits_a)
+    balances = first_law_audit(steps)
+    reg = regulation_metrics(steps, limits_a, balances)
     v = steps["ultracapacitor.v_bus_v"].to_numpy()
     dt = np.diff(steps["time"].to_numpy())
     duration = float(np.sum(dt))
     q.update({
         "h2_used_g": reg["h2_used_g"],
-        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "h2_soc_corrected_g": reg["h2_soc_corrected_g"],
         "final_soc_pct": reg["final_soc_pct"],
         "bus_min_v": float(v.min()),
         "bus_max_v": float(v.max()),
@@ -89,21 +90,30 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
         "saturated_share": float(np.sum(dt[saturated(steps, limits_a)]) / duration),
         "ripple_v": reg["ripple_v"],
     })
-    for balance in first_law_audit(steps):
+    for balance in balances:
         q[f"residual: {balance['component']}"] = balance["residual_fraction"]
     return q
+
+
+def unsaturated_ise(members: dict[str, tuple[np.ndarray, np.ndarray]], dt: np.ndarray) -> tuple[float, dict]:
+    """``members``: per controller, (saturated per step, squared bus error per step) on one time
+    grid ``dt``. The share of the run where none of them is saturated, and each one's bus ISE there."""
+    free = ~np.logical_or.reduce([saturated_steps for saturated_steps, _ in members.values()])
+    total = float(np.sum(dt))
+    share = float(np.sum(dt[free]) / total) if total > 0 else float("nan")
+    return share, {c: float(np.sum(squared[free])) for c, (_, squared) in members.items()}
 
 
 def cycle_quantities(runs: dict[str, pd.DataFrame], limits: dict[str, tuple[float, float]]) -> dict:
     """Across the controllers of one cycle at one step: the ISE of each over the windows where
     none of them is saturated, the share of the cycle they cover, and the two orders."""
     n = min(len(s) for s in runs.values())
-    masks = [saturated(s.iloc[:n], limits[c]) for c, s in runs.items()]
-    free = ~np.logical_or.reduce(masks)
+    squared = {c: squared_error(s) for c, s in runs.items()}
     dt = np.diff(next(iter(runs.values()))["time"].to_numpy()[:n])
-    out: dict = {"unsaturated_share": float(np.sum(dt[free]) / np.sum(dt))}
-    ise_free = {c: float(np.sum(squared_error(s.iloc[:n])[free])) for c, s in runs.items()}
-    ise_all = {c: float(np.sum(squared_error(s))) for c, s in runs.items()}
+    share, ise_free = unsaturated_ise({c: (saturated(s.iloc[:n], limits[c]), squared[c][:n - 1])
+                                       for c, s in runs.items()}, dt)
+    ise_all = {c: float(np.sum(v)) for c, v in squared.items()}
+    out: dict = {"unsaturated_share": share}
     for c in runs:
         out[f"ise_unsaturated_v2s: {c}"] = ise_free[c]
     out["order_unsaturated"] = " < ".join(sorted(ise_free, key=ise_free.get))

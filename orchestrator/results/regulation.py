@@ -76,7 +76,9 @@ def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: 
     return times
 
 
-def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | None = None) -> dict[str, float]:
+def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | None = None,
+                       balances: list[dict] | None = None) -> dict[str, float]:
+    """The measures of the module text; ``balances``: the run's first-law audit when computed."""
     t = steps["time"].to_numpy()
     dt = np.diff(t)
     v = steps["ultracapacitor.v_bus_v"].to_numpy()
@@ -95,7 +97,7 @@ def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | 
         "recovery_s": float(np.mean(recovery_times(t, e, steps["drive_cycle.p_load_w"].to_numpy()) or [0.0])),
         "ripple_v": float(np.sqrt(np.mean((v - mean) ** 2))),
         "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
-        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "h2_soc_corrected_g": soc_corrected_hydrogen(steps, balances)["h2_soc_corrected_g"],
         "final_soc_pct": float(soc[-1]),
         "soc_swing_pp": float(soc.max() - soc.min()),
         "bat_at_limit_s": float("nan"),

@@ -31,6 +31,7 @@ import pandas as pd
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import hydrogen_claim
+from orchestrator.results.convergence import unsaturated_ise
 from orchestrator.tuning.distributed import close_client, connect, dask_evaluator, serial_evaluator
 from orchestrator.tuning.disturbance import load_trace, run_disturbance
 from orchestrator.tuning.fitness import FitnessSetup
@@ -251,16 +252,14 @@ def add_unsaturated_ise(controllers: pd.DataFrame, per_step: dict) -> pd.DataFra
     for (cycle, label, controller), arrays in per_step.items():
         groups.setdefault((cycle, label), {})[controller] = arrays
     for (cycle, label), members in groups.items():
-        n = min(len(a["dt"]) for a in members.values())
-        if any(len(a["dt"]) != n for a in members.values()):
+        if len({len(a["dt"]) for a in members.values()}) > 1:
             continue  # a run that stopped early has no common windows with the others
-        free = ~np.logical_or.reduce([a["saturated"][:n] for a in members.values()])
-        dt = next(iter(members.values()))["dt"][:n]
-        share = float(np.sum(dt[free]) / np.sum(dt)) if np.sum(dt) > 0 else math.nan
-        for controller, arrays in members.items():
+        share, ise = unsaturated_ise({c: (a["saturated"], a["squared_error"]) for c, a in members.items()},
+                                     next(iter(members.values()))["dt"])
+        for controller in members:
             row = ((controllers["cycle"] == cycle) & (controllers["tuning"] == label)
                    & (controllers["controller"] == controller))
-            controllers.loc[row, "ise_unsaturated_v2s"] = float(np.sum(arrays["squared_error"][:n][free]))
+            controllers.loc[row, "ise_unsaturated_v2s"] = ise[controller]
             controllers.loc[row, "unsaturated_share"] = share
     return controllers
 

@@ -57,6 +57,29 @@ class SerialEvaluator:
             self._pool = None
 
 
+def map_in_processes(function, argument_tuples: list[tuple], workers: int, done=None) -> list:
+    """``function(*arguments)`` for each tuple, in ``workers`` spawned processes (0: here, one after
+    another), results in the order given; ``done(arguments, result)`` is called as each arrives."""
+    if workers <= 0:
+        results = []
+        for arguments in argument_tuples:
+            results.append(function(*arguments))
+            if done:
+                done(arguments, results[-1])
+        return results
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(function, *arguments) for arguments in argument_tuples]
+        results = []
+        for arguments, future in zip(argument_tuples, futures, strict=True):
+            results.append(future.result())
+            if done:
+                done(arguments, results[-1])
+        return results
+
+
 def serial_evaluator(setup, space: Space, evaluate=evaluate_candidate) -> SerialEvaluator:
     """``evaluate(setup, parameters) -> fitness``: a picklable function (default: the tuner's)."""
     return SerialEvaluator(setup, space, evaluate)
