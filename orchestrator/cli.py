@@ -437,12 +437,17 @@ def _train_ann(args: argparse.Namespace) -> int:
 
 
 def _step_study(args: argparse.Namespace) -> int:
+    import math
+
     from orchestrator.exchange.build import ensure_built
     from orchestrator.step_study import step_study
 
     steps = sorted(set(args.steps), reverse=True)
     if any(not 0 < s <= 1.0 for s in steps) or len(steps) < 2:
         raise ValueError(f"--steps {' '.join(map(str, args.steps))}: at least two steps, each in (0, 1] s")
+    if any(not math.isclose(fine, coarse / 2, rel_tol=1e-9) for coarse, fine in zip(steps, steps[1:], strict=False)):
+        raise ValueError(f"--steps {' '.join(map(str, args.steps))}: each step must be half the one before "
+                         "(the study judges each figure's change on halving)")
     _workers_problem(args)
     for cycle in args.cycles:
         from components.drive_cycle import load_cycle
