@@ -25,11 +25,14 @@ PACKAGES = {"libtbb12": lambda: _has_library("libtbb.so.12"), "valgrind": lambda
 
 
 def _has_library(name: str) -> bool:
+    """Whether the dynamic loader finds ``name`` (loading it: ldconfig is not on a plain PATH)."""
+    import ctypes
+
     try:
-        listed = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True).stdout
+        ctypes.CDLL(name)
     except OSError:
         return False
-    return name in listed
+    return True
 
 
 def system_packages() -> int:

@@ -188,7 +188,7 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
         shocks = [(controller, "design", None) for controller in config.controllers]
         shocks += [(controller, f"seed {run['seed']}", run["parameters"]) for controller in config.controllers
                    for run in tuned[controller]]
-        shock_args = [(fmu_dir, c, params, config.step_s, trace) for c, _, params in shocks]
+        shock_args = [(fmu_dir, c, params, trace) for c, _, params in shocks]  # at the test's own step
         t0 = time.perf_counter()
         if client is None:
             outcomes = [judge_run(*a) for a in args]
@@ -267,9 +267,9 @@ def add_unsaturated_ise(controllers: pd.DataFrame, per_step: dict) -> pd.DataFra
 MEASURES = (("ise_v2s", "whole-cycle bus ISE (eq. 3.2)"), ("overshoot_v", "overshoot above 300 V (eq. 3.3)"),
             ("ise_unsaturated_v2s", "bus ISE where no controller is saturated"))
 DISTURBANCE_MEASURES = (("ise_v2s", "load steps: bus ISE, summed over the steps"),
-                        ("undershoot_v", "load steps: largest undershoot below 300 V"),
-                        ("overshoot_v", "load steps: largest overshoot above 300 V (eq. 3.3)"),
                         ("settling_fine_s", "load steps: longest settling within +/- 0.1 V"))
+"""The load steps' bus extremes are recorded in ``disturbance.csv`` but not judged: they are set by
+the UC's instant ESR jump and the sampling, not by the controller (:data:`disturbance.STEP_S`)."""
 
 
 def _rank(values: dict[str, list[float]]) -> dict:
@@ -307,8 +307,7 @@ def measure_verdicts(controllers: pd.DataFrame, disturbance: pd.DataFrame) -> di
     if len(disturbance):
         shocked = disturbance[disturbance["tuning"] != "design"]
         per_run = shocked.groupby(["controller", "tuning"]).agg(
-            ise_v2s=("ise_v2s", "sum"), undershoot_v=("undershoot_v", "max"), overshoot_v=("overshoot_v", "max"),
-            settling_fine_s=("settling_fine_s", "max")).reset_index()
+            ise_v2s=("ise_v2s", "sum"), settling_fine_s=("settling_fine_s", "max")).reset_index()
         for metric, label in DISTURBANCE_MEASURES:
             values = {c: g[metric].tolist() for c, g in per_run.groupby("controller")}
             if all(values.values()):
@@ -498,7 +497,8 @@ def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, ve
         lines += ["", "## Load steps (disturbance test)", "",
                   f"FC held at {shock.I_FC_FIXED_A:g} A (no EMS), battery from {100 * shock.SOC_INIT:g} % SOC, "
                   f"load {shock.BASE_LOAD_W:g} W stepped by +{shock.STEP_UP_W:g} W and back, then "
-                  f"-{shock.STEP_DOWN_W:g} W and back, {shock.SETTLE_S:g} s apart (`disturbance.csv`). Settling: "
+                  f"-{shock.STEP_DOWN_W:g} W and back, {shock.SETTLE_S:g} s apart, at a {shock.STEP_S:g} s step "
+                  f"(`disturbance.csv`; the bus extremes are the UC's ESR jump, not judged). Settling: "
                   f"time back within +/- {shock.SETTLE_BAND_V:g} V and +/- {shock.SETTLE_FINE_BAND_V:g} V.", "",
                   disturbance.to_markdown(index=False, floatfmt=".4g")]
     lines += ["", "## EMS strategies (the default controller's tuned preset)", "",

@@ -31,6 +31,12 @@ SETTLE_FINE_BAND_V = 0.1
 """The load steps here move the bus by well under 1 V (the UC on the bus takes the first current),
 so the settling time to +/- 1 V is zero for every controller; +/- 0.1 V tells them apart."""
 SOC_INIT = 0.70
+STEP_S = 0.025
+"""The test's own communication step: its ISE moves 2.9-3.0 % from 0.05 to 0.025 s, 1.0 % from
+0.025 to 0.0125 s and 0.2 % from 0.0125 to 0.00625 s (shipped presets), its settling by 0.3 %.
+The bus extremes are not converged at any step: a load step moves the bus at once by the UC's
+ESR times the current step (0.0696 Ohm x 10 A = 0.70 V, the same for every controller), and whether
+a sample falls on that jump decides them; they are recorded, not judged."""
 V_REF = 300.0
 EVENTS = (("+3 kW", STEP_UP_W), ("back from +3 kW", 0.0), ("-0.8 kW", -STEP_DOWN_W), ("back from -0.8 kW", 0.0))
 
@@ -96,8 +102,8 @@ def event_measures(steps: pd.DataFrame) -> list[dict]:
     return out
 
 
-def run_disturbance(fmu_dir: str, controller: str, parameters: dict | None, step_s: float,
-                    trace: str) -> list[dict]:
+def run_disturbance(fmu_dir: str, controller: str, parameters: dict | None, trace: str,
+                    step_s: float = STEP_S) -> list[dict]:
     """One controller through the load steps (a plain function: Dask workers run it)."""
     from orchestrator.masters.master import MasterOptions, run_system
 
