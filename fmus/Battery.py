@@ -10,13 +10,11 @@ The datasheet current limits are parameters; ``within_limits`` reports whether t
 respects them, and a violation is logged once per episode.
 """
 
-from fmu_support import NodeSlave, forget_vanished_packages
+from fchev_fmu.components.battery import DATA_FILE, BatteryDatasheet
+from fchev_fmu.components.battery import Battery as BatteryModel
+from fchev_fmu.fmu_support import NodeSlave
 from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.battery import DATA_FILE, BatteryDatasheet  # noqa: E402
-from components.battery import Battery as BatteryModel  # noqa: E402
 
 NODE_INPUTS = ("i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a")
 DIRECT_FEEDTHROUGH = {name: NODE_INPUTS for name in ("v_bat_v", "p_bat_w", "p_ohmic_w", "p_polarisation_w")}

@@ -10,11 +10,7 @@ IV-12 and IV-18. The vehicle (``orchestrator/data/vehicle.toml``) runs the tuned
 parameters.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
-from pythonfmu import DefaultExperiment, Integer, String
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.converters import (  # noqa: E402
+from fchev_fmu.components.converters import (
     DATA_FILE,
     ConverterDatasheet,
     ConverterInputs,
@@ -24,6 +20,8 @@ from components.converters import (  # noqa: E402
     gain_parameter_names,
     load_preset,
 )
+from fchev_fmu.fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment, Integer, String
 
 INPUTS = (
     ("v_bus_v", 300.0, "DC bus voltage (V)"),

@@ -15,12 +15,10 @@ the bus-voltage input at once (direct feedthrough: recomputed whenever the input
 import math
 from pathlib import Path
 
-from fmu_support import ComponentSlave, forget_vanished_packages
+from fchev_fmu.components.drive_cycle import load_cycle
+from fchev_fmu.components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle
+from fchev_fmu.fmu_support import ComponentSlave
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Real, String
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.drive_cycle import load_cycle  # noqa: E402
-from components.vehicle import AFTER_END_MODES, LoadProfile, Vehicle  # noqa: E402
 
 DIRECT_FEEDTHROUGH = {"i_load_a": ("v_bus_v",)}
 """Outputs that follow an input within a step: the load current is p_load_w / v_bus_v."""

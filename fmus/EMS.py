@@ -10,13 +10,9 @@ network, ``calibrated`` for the network trained from the calibrated sets, or a w
 network's weights.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
-from pythonfmu import DefaultExperiment, Integer, String
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.ems.ann import load_network  # noqa: E402
-from components.ems.fuzzy import default_surface  # noqa: E402
-from components.ems.strategies import (  # noqa: E402
+from fchev_fmu.components.ems.ann import load_network
+from fchev_fmu.components.ems.fuzzy import default_surface
+from fchev_fmu.components.ems.strategies import (
     DATA_FILE,
     NAMED_NETWORKS,
     NAMED_RULES,
@@ -25,6 +21,8 @@ from components.ems.strategies import (  # noqa: E402
     EnergyManager,
     shipped_file,
 )
+from fchev_fmu.fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment, Integer, String
 
 
 class EMS(ComponentSlave):

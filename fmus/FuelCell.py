@@ -4,13 +4,11 @@ Input ``i_fc_a`` is the stack current drawn by the boost converter; a negative v
 to zero (the stack's diode) and logged.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
+from fchev_fmu.components.fuel_cell import DATA_FILE, FuelCellDatasheet, FuelCellState
+from fchev_fmu.components.fuel_cell import FuelCell as FuelCellModel
+from fchev_fmu.fmu_support import ComponentSlave
 from pythonfmu import Boolean, DefaultExperiment
 from pythonfmu.enums import Fmi2Status
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.fuel_cell import DATA_FILE, FuelCellDatasheet, FuelCellState  # noqa: E402
-from components.fuel_cell import FuelCell as FuelCellModel  # noqa: E402
 
 
 class FuelCell(ComponentSlave):

@@ -11,18 +11,16 @@ defaults serve the 19-cell ultracapacitor of Table IV-5 behind the converter, th
 bus (Fig. II-5); ``orchestrator/data/topologies/`` sets the others.
 """
 
-from fmu_support import ComponentSlave, forget_vanished_packages
-from pythonfmu import DefaultExperiment, Integer, String
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.storage_converter import (  # noqa: E402
+from fchev_fmu.components.storage_converter import (
     DATA_FILE,
     CannotHoldBus,
     StorageConverterDatasheet,
     StorageConverterInputs,
     StorageConverterState,
 )
-from components.storage_converter import StorageConverter as StorageConverterModel  # noqa: E402
+from fchev_fmu.components.storage_converter import StorageConverter as StorageConverterModel
+from fchev_fmu.fmu_support import ComponentSlave
+from pythonfmu import DefaultExperiment, Integer, String
 
 INPUTS = (
     ("v_bus_v", 300.0, "DC bus voltage (V); bus_voltage mode"),

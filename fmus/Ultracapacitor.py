@@ -6,12 +6,10 @@ the current inputs at once (direct feedthrough through the ESR): they are recomp
 inputs are set, so a master can iterate the bus node within a step without stepping the FMU.
 """
 
-from fmu_support import NodeSlave, forget_vanished_packages
+from fchev_fmu.components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet
+from fchev_fmu.components.ultracapacitor import Ultracapacitor as UltracapacitorModel
+from fchev_fmu.fmu_support import NodeSlave
 from pythonfmu import Boolean, DefaultExperiment
-
-forget_vanished_packages()  # before importing components: see fmu_support
-from components.ultracapacitor import DATA_FILE, UltracapacitorDatasheet  # noqa: E402
-from components.ultracapacitor import Ultracapacitor as UltracapacitorModel  # noqa: E402
 
 DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a")
                       for name in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")}

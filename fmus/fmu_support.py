@@ -15,30 +15,17 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
-import sys
 from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-from components.parameters import load_table
+from .components.parameters import load_table
 
-
-def forget_vanished_packages(packages: tuple[str, ...] = ("components",)) -> None:
-    """Let the next import of ``packages`` find this FMU's own copy in its ``resources/``.
-
-    All Python FMUs in a process share one interpreter and so one ``sys.modules``: the first FMU
-    to import ``components`` fixes where it comes from. A host that extracts each FMU to a
-    temporary folder and deletes it after use (fmpy's ``simulate_fmu`` does) leaves that package
-    pointing at a folder that is gone, and the next FMU's ``import components.battery`` would fail.
-    Each wrapper calls this before its own imports: a package whose folder has vanished is
-    dropped from ``sys.modules`` (objects already made from it keep working)."""
-    for package in packages:
-        module = sys.modules.get(package)
-        if module is None or all(Path(p).is_dir() for p in getattr(module, "__path__", ())):
-            continue
-        for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
-            del sys.modules[name]
+RESOURCES_PACKAGE = __package__
+"""The package every FMU carries its Python in (``resources/fchev_fmu``: this support module and a
+copy of the physics): a name of its own, so that a host's own ``components`` module and the FMUs'
+physics never take each other's place in the one ``sys.modules`` of the host's interpreter."""
 
 
 class ComponentSlave(Fmi2Slave):
@@ -78,8 +65,8 @@ class ComponentSlave(Fmi2Slave):
         """One fixed parameter per field of the datasheet, default and metadata from the table.
 
         The table is read from this FMU's own resources: the interpreter is shared by every
-        pythonfmu FMU of the process, so the ``components`` package may have been imported from
-        another FMU's (possibly deleted) folder. Returns the datasheet with the defaults."""
+        pythonfmu FMU of the process, so the ``fchev_fmu`` package may have been imported from
+        another FMU's folder. Returns the datasheet with the defaults."""
         table = load_table(data_file, self.data_dir)
         for field in dataclasses.fields(datasheet_cls):
             p = table.parameters[field.name]
@@ -127,7 +114,7 @@ class ComponentSlave(Fmi2Slave):
     @property
     def data_dir(self) -> Path:
         """This FMU's own copy of the parameter data files."""
-        return Path(self.resources) / "components" / "data"
+        return Path(self.resources) / RESOURCES_PACKAGE / "components" / "data"
 
     # -- run time helpers -------------------------------------------------------------------
     def datasheet_values(self, datasheet_cls):

@@ -19,10 +19,18 @@ _MODULES: dict = {}
 
 
 def _use_folder(resources: str) -> None:
+    """Put this FMU's resources first on ``sys.path``. Folders that have vanished (a host that
+    extracted an FMU and deleted it after use, as fmpy's ``simulate_fmu`` does) leave ``sys.path``,
+    and the modules imported from them leave ``sys.modules``, so that the next FMU's imports find
+    its own copies (objects already made from the old ones keep working)."""
     for entry in [p for p in _ADDED_PATHS if not os.path.isdir(p)]:
         _ADDED_PATHS.discard(entry)
         while entry in sys.path:
             sys.path.remove(entry)
+        inside = os.path.join(entry, "")
+        gone = [n for n, m in list(sys.modules.items()) if (getattr(m, "__file__", None) or "").startswith(inside)]
+        for name in gone:
+            del sys.modules[name]
     if resources not in sys.path:
         sys.path.insert(0, resources)
         _ADDED_PATHS.add(resources)

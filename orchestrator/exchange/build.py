@@ -1,8 +1,9 @@
 """Build the project's FMUs with pythonfmu.
 
 Every ``fmus/<Name>.py`` whose name starts with a capital letter is one FMU. Each FMU embeds,
-in its ``resources/`` folder, the shared wrapper support (``fmus/fmu_support.py``), a copy of the
-physics package ``components`` with its parameter data files, the shipped drive cycles
+in its ``resources/`` folder the package ``fchev_fmu`` (the shared wrapper support
+``fmus/fmu_support.py`` and a copy of the physics package ``components`` with its parameter data
+files, under names that cannot meet a host's own modules), the shipped drive cycles
 (``cycles/``), and a ``requirements.txt`` listing
 the third-party packages the FMU imports from the host's Python (pythonfmu FMUs run in the host's
 interpreter and bring no interpreter of their own).
@@ -60,6 +61,8 @@ else:  # an installed wheel: its package data, FMUs built into the user's cache
     DEFAULT_OUT = _user_cache()
 COMPONENTS_SOURCE = Path(__import__("components").__file__).resolve().parent
 FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+RESOURCES_PACKAGE = "fchev_fmu"
+"""The FMUs' own package in their resources (see ``fmus/fmu_support.py``)."""
 FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 
 
@@ -68,20 +71,24 @@ def available_fmus() -> list[str]:
 
 
 def _stage_resources(staging: Path) -> list[Path]:
+    """The FMUs' shared resources: the package ``fchev_fmu`` (the wrapper support and a copy of the
+    physics, imported by the wrappers under that name), the shipped cycles and the requirements."""
     from components.ems.fuzzy import write_surface_cache
 
-    components = staging / "components"
+    package = staging / RESOURCES_PACKAGE
+    package.mkdir()
+    (package / "__init__.py").write_text('"""The Python of a fchev-cosim FMU: wrapper support and physics."""\n')
+    shutil.copy2(FMU_SOURCES / "fmu_support.py", package / "fmu_support.py")
+    components = package / "components"
     shutil.copytree(COMPONENTS_SOURCE, components,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz", "cycles"))
     for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
         write_surface_cache(rules)  # the EMS then starts without tabulating
     cycles = staging / "cycles"
     shutil.copytree(CYCLES_SOURCE, cycles)
-    support = staging / "fmu_support.py"
-    shutil.copy2(FMU_SOURCES / "fmu_support.py", support)
     requirements = staging / "requirements.txt"
     requirements.write_text(FMU_REQUIREMENTS)
-    return [components, cycles, support, requirements]
+    return [package, cycles, requirements]
 
 
 def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: RuntimeLibrary) -> Path:
@@ -189,14 +196,14 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
             dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
 
 
-ISOLATED_PACKAGES = ("pythonfmu", "fmu_support", "components")
+ISOLATED_PACKAGES = ("pythonfmu", RESOURCES_PACKAGE)
 
 
 @contextmanager
 def _isolated_imports():
     """The installed pythonfmu and the staged wrapper support and physics, for the length of a build.
 
-    After an FMU ran in this process, ``import pythonfmu`` (and ``fmu_support``, ``components``)
+    After an FMU ran in this process, ``import pythonfmu`` (and ``fchev_fmu``)
     finds that FMU's own copies: they come first on ``sys.path`` and are in ``sys.modules``, and
     its pythonfmu has no binaries, so a build with it would write FMUs without their Windows
     library, or fail to see the wrappers' slave classes (as would a wrapper module left in

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from components.numerics import bracketed_root
-from components.parameters import (
+from .numerics import bracketed_root
+from .parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,

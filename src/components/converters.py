@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from components.control.pi import (
+from .control.pi import (
     PIController,
     PIGains,
     check_limits,
@@ -38,10 +38,11 @@ from components.control.pi import (
     output_segments,
     pole_placement_pi,
 )
-from components.control.propagator import ramp_propagator
-from components.control.wavelet import MOTHER_WAVELETS, RecurrentWaveletNetwork, WaveletNetwork
-from components.parameters import (
+from .control.propagator import ramp_propagator
+from .control.wavelet import MOTHER_WAVELETS, RecurrentWaveletNetwork, WaveletNetwork
+from .parameters import (
     ParameterError,
+    data_files,
     dataclass_from_table,
     load_table,
     require_finite,
@@ -145,11 +146,10 @@ def thesis_network_defaults(data_dir: str | None = None) -> dict[str, float]:
 def load_tuned_preset(battery_control: str, data_dir: str | None = None) -> dict[str, float]:
     """The study-tuned parameters of ``battery_control`` (:data:`TUNED_PRESET_FILE`)."""
     import tomllib
-    from importlib import resources
     from pathlib import Path
 
     if data_dir is None:
-        text = resources.files("components.data").joinpath(TUNED_PRESET_FILE).read_text(encoding="utf-8")
+        text = data_files().joinpath(TUNED_PRESET_FILE).read_text(encoding="utf-8")
     else:
         text = (Path(data_dir) / TUNED_PRESET_FILE).read_text(encoding="utf-8")
     raw = tomllib.loads(text)

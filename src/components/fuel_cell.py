@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.constants import (
+from .constants import (
     ATM_PA,
     FARADAY_C_PER_MOL,
     GAS_CONSTANT_J_PER_MOL_K,
@@ -38,7 +38,7 @@ from components.constants import (
     NORMAL_MOLAR_VOLUME_L_PER_MOL,
     ZERO_CELSIUS_K,
 )
-from components.parameters import (
+from .parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,

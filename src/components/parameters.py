@@ -40,6 +40,15 @@ class ParameterError(ValueError):
         self.name = name
 
 
+DATA_PACKAGE = f"{__package__}.data"
+"""The shipped data files' package: ``components.data``, or the copy inside an FMU's resources."""
+
+
+def data_files():
+    """The folder of the shipped data files (an importlib resource: also inside a wheel)."""
+    return resources.files(DATA_PACKAGE)
+
+
 @dataclass(frozen=True)
 class Parameter:
     """One datasheet value with its metadata."""
@@ -67,7 +76,7 @@ def load_table(filename: str, directory: str | Path | None = None) -> ParameterT
     """Load a parameter table from ``directory``, by default the files shipped in
     :mod:`components.data`."""
     if directory is None:
-        text = resources.files("components.data").joinpath(filename).read_text(encoding="utf-8")
+        text = data_files().joinpath(filename).read_text(encoding="utf-8")
     else:
         text = (Path(directory) / filename).read_text(encoding="utf-8")
     raw = tomllib.loads(text)

@@ -38,8 +38,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.control.pi import hz_to_rad_s, pole_placement_pi
-from components.converters import (
+from .control.pi import hz_to_rad_s, pole_placement_pi
+from .converters import (
     MODE_BOOST,
     MODE_BUCK,
     MODE_IDLE,
@@ -48,7 +48,7 @@ from components.converters import (
     ConverterPair,
     ConverterState,
 )
-from components.parameters import (
+from .parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,

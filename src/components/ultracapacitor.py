@@ -24,14 +24,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.constants import (
+from .constants import (
     AVOGADRO_PER_MOL,
     FARADAY_C_PER_MOL,
     GAS_CONSTANT_J_PER_MOL_K,
     ZERO_CELSIUS_K,
 )
-from components.numerics import bracketed_root
-from components.parameters import (
+from .numerics import bracketed_root
+from .parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from components.drive_cycle import DriveCycle
-from components.parameters import (
+from .drive_cycle import DriveCycle
+from .parameters import (
     ParameterError,
     dataclass_from_table,
     load_table,

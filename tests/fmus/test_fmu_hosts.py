@@ -39,23 +39,24 @@ for name in sys.argv[2:]:
     print(name, result.dtype.names[1], float(result[-1][1]))
 mapped = sorted({line.split()[-1] for line in open("/proc/self/maps") if "libpython3" in line})
 print("libpython", sys.version_info[1], *mapped)
-import components
-print("components", components.__file__)
+print("components", sys.modules["fchev_fmu.components"].__file__, "components" in sys.modules)
 """
 EXPECTED = {"FuelCell": 52.5, "Ultracapacitor": 300.0, "Converters": 0.0, "DriveCycle": 0.0}
 
 
 def _check_fmpy_output(stdout: str, minor: int, embedded: bool = False) -> None:
     """Every FMU ran with its expected output, only the host's libpython is mapped, and with
-    ``embedded`` the ``components`` in use is an FMU's own copy (the project not installed)."""
+    ``embedded`` the physics in use is an FMU's own copy (the project not installed), under the
+    FMUs' own package name: no top-level ``components`` appears in the host."""
     lines = stdout.strip().splitlines()
     assert [line.split()[0] for line in lines[:-2]] == list(NAMES)
     for line in lines[:-2]:
         name, _, value = line.split()
         if name in EXPECTED:
             assert abs(float(value) - EXPECTED[name]) < 0.01, line
+    assert lines[-1].endswith(" False"), lines[-1]
     if embedded:
-        assert "/resources/components/" in lines[-1], lines[-1]
+        assert "/resources/fchev_fmu/components/" in lines[-1], lines[-1]
     libpython = lines[-2].split()
     assert libpython[0] == "libpython" and int(libpython[1]) == minor
     mapped = libpython[2:]

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.parameters import ParameterError, require_finite
+from ..parameters import ParameterError, require_finite
 
 
 @dataclass(frozen=True)

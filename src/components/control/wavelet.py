@@ -20,7 +20,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from components.parameters import ParameterError, require_finite
+from ..parameters import ParameterError, require_finite
 
 DEFAULT_MORLET_FREQUENCY = 1.75
 """Frequency w of the Morlet wavelet cos(w*x)*exp(-x^2/2); 1.75 is the value used in the wavelet

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from components.parameters import ParameterError
+from ..parameters import ParameterError
 
 SOC_RANGE = (0.0, 1.0)
 LOAD_RANGE_W = (-12000.0, 12000.0)

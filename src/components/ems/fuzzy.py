@@ -21,12 +21,11 @@ import io
 import tomllib
 import zipfile
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from components.parameters import ParameterError
+from ..parameters import ParameterError, data_files
 
 DATA_FILE = "ems_fuzzy.toml"
 OUTPUT_RESOLUTION_W = 1.0
@@ -140,7 +139,7 @@ def _trapezoids(section: dict) -> dict[str, Trapezoid]:
 
 def _system_text(path: str | Path | None) -> str:
     if path is None:
-        return resources.files("components.data").joinpath(DATA_FILE).read_text(encoding="utf-8")
+        return data_files().joinpath(DATA_FILE).read_text(encoding="utf-8")
     try:
         return Path(path).read_text(encoding="utf-8")
     except OSError as exc:

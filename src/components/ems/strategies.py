@@ -18,16 +18,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.ems.fuzzy import FuzzySurface, default_surface
-from components.ems.supervisor import MODE_FULL, MODE_NORMAL, MODE_RECHARGING, next_mode
-from components.parameters import (
+from ..parameters import (
     ParameterError,
+    data_files,
     dataclass_from_table,
     load_table,
     require_in_range,
     require_non_negative,
     require_positive,
 )
+from .fuzzy import FuzzySurface, default_surface
+from .supervisor import MODE_FULL, MODE_NORMAL, MODE_RECHARGING, next_mode
 
 DATA_FILE = "ems.toml"
 ANN_WEIGHTS_FILE = "ann_ems.json"
@@ -46,11 +47,10 @@ STRATEGIES = ("flc", "ann", "rule")
 def shipped_file(value: str, named: dict[str, str], data_dir=None):
     """The file a ``fuzzy_rules_file`` or ``ann_weights_file`` value selects: a shipped one by its
     name (from ``data_dir``, default the package's data) or the value itself as a path."""
-    from importlib import resources
     from pathlib import Path
 
     if value in named:
-        return (Path(data_dir) if data_dir is not None else resources.files("components.data")) / named[value]
+        return (Path(data_dir) if data_dir is not None else data_files()) / named[value]
     return Path(value)
 
 
@@ -118,11 +118,9 @@ class EnergyManager:
             raise ParameterError("strategy", f"unknown strategy '{strategy}'; valid: "
                                              f"{', '.join(STRATEGIES)}")
         if strategy == "ann" and network is None:
-            from importlib import resources
+            from .ann import load_network
 
-            from components.ems.ann import load_network
-
-            network = load_network(resources.files("components.data").joinpath(ANN_WEIGHTS_FILE))
+            network = load_network(data_files().joinpath(ANN_WEIGHTS_FILE))
         self.network = network
         self.strategy = strategy
         self.surface = surface if surface is not None else (
