@@ -77,20 +77,28 @@ def _parse_overrides(items: list[str]) -> dict:
 
 @contextmanager
 def _progress_bar(label: str):
-    """A progress bar on stderr, closed however the block ends (so an error prints on a clean
-    line); yields ``update(fraction)``."""
+    """A progress bar on stderr, drawn from the first report of progress (an error found before
+    it prints alone) and closed however the block ends (an error prints on a clean line); yields
+    ``update(fraction, phase=None)``, ``phase`` saying what the command is doing."""
     from tqdm import tqdm
 
-    bar = tqdm(total=100, desc=label, unit="%", leave=False, file=sys.stderr,
-               bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
+    bar = None
 
-    def update(fraction: float) -> None:
+    def update(fraction: float, phase: str | None = None) -> None:
+        nonlocal bar
+        described = label if phase is None else f"{label}: {phase}"
+        if bar is None:
+            bar = tqdm(total=100, desc=described, unit="%", leave=False, file=sys.stderr,
+                       bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
+        elif phase is not None:
+            bar.set_description_str(described, refresh=False)
         bar.update(round(100 * fraction) - bar.n)
 
     try:
         yield update
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
 
 
 def _config(args: argparse.Namespace, cycle: str, ems: str, control: str, ssp: Path | None = None,
@@ -159,7 +167,8 @@ def _run(args: argparse.Namespace) -> int:
     with StopRequest() as stop:
         try:
             with _progress_bar(label) as update:
-                summary = run_vehicle(config, args.out, update, replace=args.replace, stop_requested=stop)
+                summary = run_vehicle(config, args.out, update, replace=args.replace, stop_requested=stop,
+                                      notice=lambda text: print(f"note: {text}", file=sys.stderr))
         except RunFailed as exc:
             print(f"{'stopped by ' + stop.name + ': ' if exc.interrupted else 'error: '}{exc}\n"
                   f"partial results in {args.out}", file=sys.stderr)

@@ -21,6 +21,7 @@ from orchestrator.masters.master import (
     run_system,
 )
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
+from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
 from orchestrator.results.report import (
     FigureDrawer,
     report_markdown,
@@ -28,7 +29,7 @@ from orchestrator.results.report import (
     thesis_values,
     write_summary,
 )
-from orchestrator.system import SystemDescription, is_the_vehicle, vehicle_system
+from orchestrator.system import SystemDescription, is_the_vehicle, load_system, vehicle_system
 
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
@@ -65,12 +66,13 @@ class RunConfig:
     """Run this SSP file's system instead of the built-in vehicle; its selectors (drive cycle, EMS
     strategy, battery controller) replace ``cycle``, ``ems`` and ``battery_control``."""
 
-    def system(self) -> tuple[SystemDescription, SspExperiment]:
+    def system(self, on_build=None) -> tuple[SystemDescription, SspExperiment]:
         """The system to run, with its selectors and overrides set, and the experiment its SSP
-        states (empty without one). Fills in ``cycle``, ``ems`` and ``battery_control`` from an SSP."""
+        states (empty without one). Fills in ``cycle``, ``ems`` and ``battery_control`` from an SSP.
+        ``on_build()`` is called when the FMUs must be built first."""
         if self.ssp is None:
             cycle, _ = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
-            ensure_built(self.fmu_dir)
+            ensure_built(self.fmu_dir, on_build)
             return vehicle_system(cycle, self.ems, self.battery_control, self.overrides), SspExperiment()
         system, experiment = read_ssp(self.ssp)
         for key, value in self.overrides.items():
@@ -225,17 +227,23 @@ def check_disk_space(out_dir: Path, options: MasterOptions) -> None:
 
 
 def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool = False,
-                stop_requested=None) -> dict:
+                stop_requested=None, notice=None) -> dict:
     """Run, write timeseries.csv/.parquet, summary.json, the figures and report.md; return the summary.
 
     Everything that can be checked before simulating is (the cycle, the step and stop time, every
     parameter by name and type, that ``out_dir`` can be written and is not another run's); the
     outputs are written into a fresh folder moved to ``out_dir`` at the end (see
     :mod:`orchestrator.results.output_folder`). Raises RunFailed (after writing what was recorded)
-    when an FMU fails or ``stop_requested()`` turns true."""
+    when an FMU fails or ``stop_requested()`` turns true. ``progress(fraction, phase)`` hears what
+    the run is doing; ``notice(text)`` hears what the run should know before it starts (a cycle that
+    demands more than the sources' sustained ratings)."""
     from orchestrator.results.output_folder import OutputFolder
 
-    system, experiment = config.system()
+    def phase(what: str, fraction: float = 0.0) -> None:
+        if progress is not None:
+            progress(fraction, what)
+
+    system, experiment = config.system(on_build=lambda: phase("building the FMUs"))
     if not is_the_vehicle(c.name for c in system.components):
         raise ConfigurationError(f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) are "
                                  "not the vehicle's; run's claims, audit and report read the selected topology "
@@ -243,8 +251,8 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
                                  "in libcosim or ecos")
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
+    _, cycle = cycle_parameter(config.cycle)
     if stop_time_s is None:  # the cycle's length: the run-size checks apply to it as to --stop-time
-        _, cycle = cycle_parameter(config.cycle)
         stop_time_s = cycle.duration_s
     options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
                             algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
@@ -256,6 +264,9 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
     check_parameters(system, config.fmu_dir)
+    demand = demand_check(cycle, {c.name: c.parameters for c in system.components})
+    if demand.leans_on_uc and notice is not None:
+        notice(demand.message(config.cycle))
     folder = OutputFolder(out_dir, replace)  # a folder that cannot be written is named first
     try:
         check_disk_space(folder.path, options)
@@ -267,18 +278,20 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
         try:
             options = dataclasses.replace(options, record_dir=folder.path)
             drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
-            return _run_into(config, system, options, folder.path, progress, stop_requested, drawer)
+            return _run_into(config, system, options, folder.path, progress, stop_requested, drawer, demand)
         finally:
             if drawer is not None:
                 drawer.cancel()
 
 
 def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,
-              progress, stop_requested, drawer: FigureDrawer) -> dict:
+              progress, stop_requested, drawer: FigureDrawer, demand: DemandCheck) -> dict:
     step_s, stop_time_s = options.step_s, options.stop_time_s
     started = time.perf_counter()
     error = None
     interrupted = False
+    if progress is not None:
+        progress(0.0, "co-simulating")
     try:
         result = run_system(system, config.fmu_dir, options, progress, stop_requested)
     except MasterError as exc:
@@ -300,6 +313,8 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     steps = result.steps
     rec = result.recorder
     title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control}"
+    if progress is not None:
+        progress(1.0, "writing the results")
     draw = drawer.draw(title) if len(steps) > 1 else None  # in parallel with the writing
     try:
         result.recorder.write(out_dir)
@@ -310,18 +325,25 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     simulated = float(steps["time"].iloc[-1])
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
-    extra = ("drive_cycle.cycle_duration_s", "drive_cycle.speed_mps")
+    roles = system.signals or load_system().signals  # an SSP carries no roles; run takes the vehicle's only
+    storages = [roles["battery_power"], roles["uc_power"]]
+    extra = ("drive_cycle.cycle_duration_s", "drive_cycle.speed_mps", "drive_cycle.p_load_w", "drive_cycle.i_load_a",
+             roles["bus_voltage"], *storages)
     wanted = [c for c in rec.interval_columns if c.endswith(".limit_active") or c in extra]
     interval = rec.frame(wanted)  # one read of the interval records for the limits, the cycle, the distance
     summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
                                    if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
     summary["limits"] = limits_hit(interval.drop(columns=list(extra), errors="ignore"))
+    summary["demand_check"] = demand.as_dict()
+    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
     if len(steps) > 1:
         summary.update(claims_summary(steps), table=table_values(steps))
         summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
         if config.reference:
             from orchestrator.masters.reference import run_reference
 
+            if progress is not None:
+                progress(1.0, f"in-process reference at a {config.reference_step_s:g} s step")
             ref = run_reference(system, config.reference_step_s, simulated,
                                 record_every=max(1, round(0.01 / config.reference_step_s)))
             summary["reference_error"] = reference_errors(steps, ref.steps, config.reference_step_s)

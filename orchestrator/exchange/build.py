@@ -260,8 +260,9 @@ def _newest_source_mtime() -> float:
     return max(p.stat().st_mtime for p in sources)
 
 
-def ensure_built(out_dir: Path = DEFAULT_OUT) -> list[Path]:
-    """Build the FMUs unless every one exists and is newer than all its sources. Commands started
+def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
+    """Build the FMUs unless every one exists and is newer than all its sources (``on_build()`` is
+    called first when a build is needed: a command says what it is doing). Commands started
     at once share the folder: an exclusive lock on ``.build.lock`` in it makes one build while the
     others wait and then find the FMUs built (no command reads a half-written FMU)."""
     import fcntl
@@ -274,6 +275,8 @@ def ensure_built(out_dir: Path = DEFAULT_OUT) -> list[Path]:
 
     if fresh():
         return paths
+    if on_build is not None:
+        on_build()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         lock = open(out_dir / ".build.lock", "a")  # noqa: SIM115 (held for the build)

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from orchestrator.results.demand import unmet_demand_mask
+
 ROWS = (  # key, label, unit, how it is computed
     ("v_bus_v", "DC link voltage", "V", "range"),
     ("v_bus_mean_v", "DC link voltage, mean", "V", "mean"),
@@ -153,7 +155,9 @@ FIGURE_NAMES = ("power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.pn
 
 
 FIGURE_COLUMNS = [f"{instance}.{variable}" for instance, variables in {
-    "drive_cycle": ["p_load_w", "speed_mps"], "ultracapacitor": ["v_bus_v", "i_uc_a", "soc"], "battery": ["soc"],
+    "drive_cycle": ["p_load_w", "speed_mps", "i_load_a"],
+    "ultracapacitor": ["v_bus_v", "i_uc_a", "soc", "p_uc_w", "limit_active"],
+    "battery": ["soc", "p_bat_w", "limit_active"],
     "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
     "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"]}.items() for variable in variables]
 """The outputs :func:`figures` draws (a long run's records are read back for these only)."""
@@ -224,6 +228,7 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
         ("speed.png", "Vehicle speed", "speed (km/h)", [("speed", 3.6 * frame["drive_cycle.speed_mps"])], [],
          None, []),
     ]
+    unmet = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
     paths = []
     # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
     # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
@@ -242,6 +247,9 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
             handles += ax.plot(*envelope(x, np.asarray(values)), label=label, linewidth=0.8)
         for value, label, colour in limits:
             handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
+        if name == "speed.png" and unmet.any():
+            handles.append(ax.fill_between(x, 0, 1, where=unmet, transform=ax.get_xaxis_transform(), color="r",
+                                           alpha=0.25, linewidth=0, label="demand not met"))
         if right_label:
             right_ax = ax.twinx()
             for label, values in right_series:
@@ -423,6 +431,30 @@ def deviations_markdown(overrides: dict) -> list[str]:
     return lines + [""]
 
 
+def demand_markdown(summary: dict) -> list[str]:
+    """What the load demanded against what the sources gave: the check before the run and the
+    time the demand was not met (see :mod:`orchestrator.results.demand`)."""
+    check, unmet = summary.get("demand_check"), summary.get("unmet_demand")
+    if check is None or unmet is None:
+        return []
+    lines = ["## Demand", "",
+             f"Before the run: peak demand {check['peak_demand_w'] / 1e3:.2f} kW at {check['peak_time_s']:g} s against "
+             f"the sources' sustained {check['sustained_rating_w'] / 1e3:.2f} kW (stack at its rated point, pack at "
+             f"its continuous limit); above it for {check['time_above_rating_s']:g} s, the longest stretch taking "
+             f"{check['longest_excess_energy_j'] / 1e3:.2f} kJ of the {check['uc_buffer_j'] / 1e3:.2f} kJ the "
+             "ultracapacitor holds above the bus's lower limit.", ""]
+    if unmet["duration_s"] > 0:
+        causes = ", ".join(f"{name} {s:.1f} s" for name, s in unmet["by_cause_s"].items() if s > 0)
+        lines.append(f"**The sources did not meet the demand for {unmet['duration_s']:.1f} s** (first at "
+                     f"{unmet['first_time_s']:.1f} s; {causes}); the load drew "
+                     f"{unmet['energy_not_drawn_j'] / 1e3:.3g} kJ less than it demanded. The speed figure marks "
+                     "these times.")
+    else:
+        lines.append("The sources met the demand throughout: the load drew what it demanded, the bus stayed at or "
+                     "above its lower limit under load, and no storage on the bus was at its limit while discharging.")
+    return [*lines, ""]
+
+
 def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str]) -> str:
     cfg = summary["config"]
     lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control "
@@ -457,6 +489,7 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
         lines.append("No source reached a physical limit (battery full or empty, ultracapacitor empty or at "
                      "its surge voltage, stack above its maximum current).")
     lines.append("")
+    lines += demand_markdown(summary)
     heading = (f"## Results beside the thesis (Table {thesis['table']})" if thesis else
                "## Results (the thesis has no table for this cycle, EMS and controller)")
     lines += [heading, "",

@@ -119,6 +119,14 @@ class DriveCycle:
         )
 
 
+MAX_PLAUSIBLE_SPEED_MPS = 70.0
+"""252 km/h: above any road drive cycle (the fastest shipped, WLTC class 3b, reaches 131 km/h) and
+the top speed of any car of this class; a trace beyond it is in other units or corrupt."""
+MAX_PLAUSIBLE_ACCELERATION_MPS2 = 10.0
+"""About 1 g, the most road tyres transmit (US06, the most aggressive shipped cycle, peaks at
+3.8 m/s²); a trace beyond it is corrupt or sampled in other units."""
+
+
 def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
     if t.ndim != 1 or v.ndim != 1 or t.size != v.size:
         raise CycleError(f"cycle '{name}': time and speed must be 1-D of equal length")
@@ -143,6 +151,16 @@ def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
         k = int(np.flatnonzero(bad)[0])
         raise CycleError(f"cycle '{name}': speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is "
                          "not a finite, non-negative number")
+    if np.any(v > MAX_PLAUSIBLE_SPEED_MPS):
+        k = int(np.argmax(v > MAX_PLAUSIBLE_SPEED_MPS))
+        raise CycleError(f"cycle '{name}': speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
+                         f"beyond a plausible {MAX_PLAUSIBLE_SPEED_MPS:g} m/s: is the speed column in the unit "
+                         "its name says?")
+    accel = np.diff(v) / dt
+    if np.any(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2):
+        k = int(np.argmax(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2))
+        raise CycleError(f"cycle '{name}': acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
+                         f"(samples {k}-{k + 1}) is beyond a plausible ±{MAX_PLAUSIBLE_ACCELERATION_MPS2:g} m/s²")
 
 
 # -- readers -------------------------------------------------------------------------------------

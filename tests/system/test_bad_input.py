@@ -76,6 +76,8 @@ def files(tmp_path_factory, fmu_dir):
         "decreasing": text("decreasing.csv", "time_s,speed_mps\n0,0\n2,3\n1,0\n"),
         "negative": text("negative.csv", "time_s,speed_mps\n0,0\n1,-3\n2,0\n"),
         "bad_columns": text("columns.csv", "t,v\n0,0\n1,3\n"),
+        "too_fast": text("too_fast.csv", "time_s,speed_mps\n0,0\n10,50\n20,100000\n30,0\n"),
+        "jump": text("jump.csv", "time_s,speed_mps\n0,0\n1,30\n2,0\n"),
         "empty_cycle": text("empty.csv", "time_s,speed_mps\n"),
         "not_zip": text("not.ssp", "this is not an SSP"),
         "zero_step": ssp_variant("zero_step.ssp", zero_step),
@@ -119,6 +121,10 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--cycle", "{decreasing}", "--out", "{out}"], "time"),
     (["run", "--cycle", "{negative}", "--out", "{out}"], "negative"),
     (["run", "--cycle", "{bad_columns}", "--out", "{out}"], "time_s"),
+    (["run", "--cycle", "{too_fast}", "--out", "{out}"], "speed 100000 m/s (360000 km/h) at t = 20 s (sample 2) is "
+                                                         "beyond a plausible 70 m/s"),
+    (["run", "--cycle", "{jump}", "--out", "{out}"], "acceleration 30 m/s² from t = 0 s to 1 s (samples 0-1) is "
+                                                     "beyond a plausible ±10 m/s²"),
     (["run", "--cycle", "{empty_cycle}", "--out", "{out}"], "empty.csv"),
     (["run", "--ems", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
     (["run", "--battery-control", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),

@@ -108,6 +108,26 @@ def test_run_command_end_to_end(fmu_dir, tmp_path):
     assert np.allclose(mat["ultracapacitor"].v_bus_v, series["ultracapacitor.v_bus_v"])
     assert np.allclose(mat["time"], series["time"])
     assert "Table IV-19" in (out / "report.md").read_text()
+    assert summary["unmet_demand"]["duration_s"] == 0.0 and not summary["demand_check"]["leans_on_uc"]
+    assert "note:" not in proc.stderr and "The sources met the demand throughout" in (out / "report.md").read_text()
+
+
+def test_a_cycle_beyond_the_sources_is_named_before_the_run_and_its_unmet_demand_reported(fmu_dir, tmp_path):
+    """US06 demands 28 kW, twice the sources' sustained 14.1 kW: the run says so before it starts,
+    and the report says for how long the bus sagged below 290 V under the load (from 15.5 s on)."""
+    out = tmp_path / "us06"
+    proc = _cli("run", "--cycle", "us06", "--stop-time", "30", "--fmu-dir", str(fmu_dir), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "note: cycle 'us06' demands up to 28.0 kW (at 300 s), above the sources' sustained 14.1 kW" in proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    unmet = summary["unmet_demand"]
+    assert summary["demand_check"]["leans_on_uc"] and unmet["first_time_s"] == pytest.approx(15.5, abs=0.2)
+    assert unmet["duration_s"] == pytest.approx(unmet["by_cause_s"]["bus below 290 V under load"])
+    assert unmet["duration_s"] > 1.0
+    series = pd.read_csv(out / "timeseries.csv")
+    low = (series["ultracapacitor.v_bus_v"] < 290.0) & (series["drive_cycle.p_load_w"] > 0)
+    assert unmet["duration_s"] == pytest.approx(0.1 * low.sum(), abs=0.11)  # the records, counted again
+    assert f"did not meet the demand for {unmet['duration_s']:.1f} s" in (out / "report.md").read_text()
 
 
 def test_run_command_reports_failure_and_keeps_partial_results(fmu_dir, tmp_path):

@@ -1,0 +1,140 @@
+"""The load's demand against what the sources can give: named before a run, measured after it.
+
+Before the run (:func:`demand_check`): the cycle's electrical demand at the bus (the DriveCycle
+FMU's own load model, :func:`components.vehicle.interval_power_w`, with the run's vehicle
+parameters) against the sources' sustained ratings: the stack at its rated point
+(``i_nom_a`` x ``v_nom_v``) plus the pack at its continuous discharge limit
+(``i_discharge_max_a`` x its nominal voltage). Above that sum the ultracapacitor must cover the
+difference from its charge; the check says for how long and how much energy the longest such
+stretch takes, against the energy the UC holds between its initial voltage and the bus's lower
+limit. Converter losses are left out (they make the real margin smaller), so a cycle named here is
+certain to lean on the UC. Speed and acceleration beyond plausibility are refused by the cycle
+reader itself (:mod:`components.drive_cycle`).
+
+After the run (:func:`unmet_demand`): the intervals in which the load's demand was not supplied at
+the bus's rating: the load drew less power than it demanded (the bus was down), a storage that
+closes the bus node was at its limit while discharging, or the bus was below its lower limit
+while the load drew power.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+BUS_VOLTAGE_MIN_V = 290.0
+"""The bus's lower operating limit (the thesis's 290-325 V band, Sec. 4.6): below it the sources
+no longer hold the bus under the load."""
+
+
+@dataclass(frozen=True)
+class DemandCheck:
+    peak_demand_w: float
+    peak_time_s: float
+    sustained_rating_w: float
+    """Stack at its rated point plus pack at its continuous discharge limit."""
+    time_above_rating_s: float
+    longest_excess_energy_j: float
+    """Energy above the sustained rating over the longest stretch of demand above it."""
+    uc_buffer_j: float
+    """What the UC holds between its initial voltage and :data:`BUS_VOLTAGE_MIN_V`."""
+
+    @property
+    def leans_on_uc(self) -> bool:
+        return self.time_above_rating_s > 0.0
+
+    @property
+    def beyond_uc(self) -> bool:
+        return self.longest_excess_energy_j > self.uc_buffer_j
+
+    def message(self, cycle: str) -> str | None:
+        if not self.leans_on_uc:
+            return None
+        text = (f"cycle '{cycle}' demands up to {self.peak_demand_w / 1e3:.1f} kW (at {self.peak_time_s:g} s), above "
+                f"the sources' sustained {self.sustained_rating_w / 1e3:.1f} kW for {self.time_above_rating_s:g} s; "
+                f"its longest stretch takes {self.longest_excess_energy_j / 1e3:.1f} kJ from the ultracapacitor")
+        if self.beyond_uc:
+            return text + (f", more than the {self.uc_buffer_j / 1e3:.1f} kJ it holds above {BUS_VOLTAGE_MIN_V:g} V: "
+                           "the bus will sag below its limit")
+        return text + f" (it holds {self.uc_buffer_j / 1e3:.1f} kJ above {BUS_VOLTAGE_MIN_V:g} V)"
+
+    def as_dict(self) -> dict:
+        return {**asdict(self), "leans_on_uc": self.leans_on_uc, "beyond_uc": self.beyond_uc}
+
+
+def _table(dataclass_type, data_file: str, overrides: dict):
+    from components.parameters import dataclass_from_table, load_table
+
+    known = {k: v for k, v in overrides.items() if k in dataclass_type.__dataclass_fields__}
+    return dataclass_from_table(dataclass_type, load_table(data_file), **known)
+
+
+def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
+    """The cycle's demand against the sources; ``parameters`` maps an instance name (``drive_cycle``,
+    ``fuel_cell``, ``battery``, ``ultracapacitor``) to its parameter values in the run."""
+    from components import battery, fuel_cell, ultracapacitor, vehicle
+
+    car = _table(vehicle.Vehicle, vehicle.VEHICLE_PRESETS["thesis"], parameters.get("drive_cycle", {}))
+    load = vehicle.interval_power_w(cycle, car)
+    fc = _table(fuel_cell.FuelCellDatasheet, fuel_cell.DATA_FILE, parameters.get("fuel_cell", {}))
+    pack = _table(battery.BatteryDatasheet, battery.DATA_FILE, parameters.get("battery", {})).pack()
+    uc = _table(ultracapacitor.UltracapacitorDatasheet, ultracapacitor.DATA_FILE, parameters.get("ultracapacitor", {}))
+    rating_w = fc.i_nom_a * fc.v_nom_v + pack.i_discharge_max_a * pack.v_nom_v
+    buffer_j = max(0.0, 0.5 * uc.c_rated_f * (uc.v_init_v**2 - BUS_VOLTAGE_MIN_V**2))  # the bank's rated C
+    dt = np.diff(cycle.time_s)
+    excess = load - rating_w
+    above = excess > 0.0
+    longest = 0.0
+    run = 0.0
+    for k in np.flatnonzero(above | np.roll(above, 1)):  # the stretches of consecutive intervals above
+        run = run + excess[k] * dt[k] if above[k] else 0.0
+        longest = max(longest, run)
+    peak = int(np.argmax(load))
+    return DemandCheck(peak_demand_w=float(load[peak]), peak_time_s=float(cycle.time_s[peak + 1]),
+                       sustained_rating_w=float(rating_w), time_above_rating_s=float(dt[above].sum()),
+                       longest_excess_energy_j=float(longest), uc_buffer_j=float(buffer_j))
+
+
+def _causes(frame, bus_voltage: str, storage_powers: list[str]):
+    demanded = frame["drive_cycle.p_load_w"].to_numpy()
+    v_bus = frame[bus_voltage].to_numpy()
+    drawn = frame["drive_cycle.i_load_a"].to_numpy() * v_bus
+    short_w = np.where(demanded > 0.0, np.maximum(demanded - drawn, 0.0), 0.0)
+    short_w[short_w <= 1e-6 * np.maximum(demanded, 1.0)] = 0.0  # rounding of i = p / v, not a shortfall
+    causes = {"load not supplied": short_w > 0.0,
+              f"bus below {BUS_VOLTAGE_MIN_V:g} V under load": (v_bus < BUS_VOLTAGE_MIN_V) & (demanded > 0.0)}
+    for power in storage_powers:
+        limit = power.rpartition(".")[0] + ".limit_active"
+        if limit in frame and power in frame:
+            causes[f"{limit} while discharging"] = (frame[limit].to_numpy() > 0.5) & (frame[power].to_numpy() > 0.0)
+    return causes, short_w
+
+
+def unmet_demand_mask(frame, bus_voltage: str, storage_powers: list[str]) -> np.ndarray:
+    """Per record of ``frame``: the demand was not met (see :func:`unmet_demand`)."""
+    causes, _ = _causes(frame, bus_voltage, storage_powers)
+    return np.logical_or.reduce(list(causes.values()))
+
+
+def unmet_demand(frame, bus_voltage: str, storage_powers: list[str]) -> dict:
+    """Time (s) and first time at which the load's demand was not supplied at the bus's rating, in
+    the output-interval records ``frame``; the energy the load demanded but did not draw (J); and
+    each cause's time. ``storage_powers`` are the powers of the storages (positive discharging)
+    whose ``limit_active`` output sits beside them."""
+    time_s = frame["time"].to_numpy()
+    dt = np.diff(time_s, append=time_s[-1]) if len(time_s) else time_s
+    causes, short_w = _causes(frame, bus_voltage, storage_powers)
+    unmet = np.logical_or.reduce(list(causes.values()))
+    return {"duration_s": float(dt[unmet].sum()),
+            "first_time_s": float(time_s[unmet.argmax()]) if unmet.any() else None,
+            "energy_not_drawn_j": float((short_w * dt).sum()),
+            "by_cause_s": {name: float(dt[mask].sum()) for name, mask in causes.items()},
+            "intervals": _intervals(time_s, dt, unmet)}
+
+
+def _intervals(time_s, dt, mask, limit: int = 50) -> list[list[float]]:
+    """The first ``limit`` stretches [start, end] of ``mask``, for the speed figure."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8)))
+    starts, ends = edges[::2][:limit], edges[1::2][:limit]
+    return [[float(time_s[a]), float(time_s[b - 1] + dt[b - 1])] for a, b in zip(starts, ends, strict=True)]

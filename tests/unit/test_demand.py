@@ -1,0 +1,104 @@
+"""The load's demand against the sources: the check before a run and the unmet demand after it."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from components.drive_cycle import DriveCycle, load_cycle
+from orchestrator.results.demand import BUS_VOLTAGE_MIN_V, demand_check, unmet_demand, unmet_demand_mask
+
+SUSTAINED_W = 250.0 * 41.15 + 80.0 * 48.0
+"""The stack at its rated point (250 A, 41.15 V) and the pack at its continuous 80 A at 48 V."""
+
+
+def test_the_thesis_cycles_stay_within_the_sources_sustained_ratings():
+    for name in ("udds", "ftp", "occ"):
+        check = demand_check(load_cycle(name), {})
+        assert check.sustained_rating_w == pytest.approx(SUSTAINED_W)
+        assert check.peak_demand_w < SUSTAINED_W and check.time_above_rating_s == 0.0
+        assert check.message(name) is None
+
+
+def test_us06_leans_on_the_ultracapacitor_and_is_named():
+    check = demand_check(load_cycle("us06"), {})
+    assert check.peak_demand_w == pytest.approx(28.0e3, rel=0.01)
+    assert check.time_above_rating_s == pytest.approx(28.0)
+    assert 0 < check.longest_excess_energy_j < check.uc_buffer_j  # the UC can cover its longest stretch
+    assert check.uc_buffer_j == pytest.approx(0.5 * 10.0 * (300.0**2 - BUS_VOLTAGE_MIN_V**2))
+    assert "us06" in check.message("us06") and "above the sources' sustained 14.1 kW for 28 s" in check.message("us06")
+
+
+def test_the_check_reads_the_runs_parameters():
+    """A heavier car demands more; a smaller stack gives less; a stretch beyond the UC is named so."""
+    cycle = load_cycle("udds")
+    heavy = demand_check(cycle, {"drive_cycle": {"mass_kg": 3000.0}})
+    assert heavy.peak_demand_w > demand_check(cycle, {}).peak_demand_w * 1.5
+    small = demand_check(cycle, {"fuel_cell": {"i_nom_a": 100.0}})
+    assert small.sustained_rating_w == pytest.approx(100.0 * 41.15 + 80.0 * 48.0)
+    assert small.time_above_rating_s > 0 and not small.beyond_uc
+    tiny = demand_check(cycle, {"fuel_cell": {"i_nom_a": 20.0}, "battery": {"modules_in_series": 2}})
+    assert tiny.sustained_rating_w == pytest.approx(20.0 * 41.15 + 80.0 * 24.0)
+    assert tiny.beyond_uc and "more than the 29.5 kJ it holds above 290 V" in tiny.message("udds")
+
+
+def test_the_longest_stretch_is_the_energy_of_consecutive_intervals_above():
+    """Two stretches above the rating: 2 s at +1 kW and 3 s at +2 kW; the second is the longest."""
+    t = np.arange(0.0, 11.0)
+    cycle = DriveCycle("steps", t, np.zeros_like(t),
+                       load_w=np.array([0, 1, 1, 0, 0, 2, 2, 2, 0, 0, 0]) * 1e3 + SUSTAINED_W)
+    check = demand_check(cycle, {})
+    assert check.time_above_rating_s == pytest.approx(5.0)
+    assert check.longest_excess_energy_j == pytest.approx(6e3)
+
+
+def _frame(**columns) -> pd.DataFrame:
+    n = 10
+    base = {"time": np.arange(n) * 0.1, "drive_cycle.p_load_w": np.full(n, 3000.0),
+            "ultracapacitor.v_bus_v": np.full(n, 300.0), "ultracapacitor.p_uc_w": np.full(n, 100.0),
+            "ultracapacitor.limit_active": np.zeros(n), "battery.p_bat_w": np.full(n, 500.0),
+            "battery.limit_active": np.zeros(n)}
+    base["drive_cycle.i_load_a"] = base["drive_cycle.p_load_w"] / base["ultracapacitor.v_bus_v"]
+    for name, values in columns.items():
+        base[name.replace("__", ".")] = values
+    return pd.DataFrame(base)
+
+
+STORAGES = ["battery.p_bat_w", "ultracapacitor.p_uc_w"]
+
+
+def test_a_run_whose_sources_met_the_demand_has_none_unmet():
+    unmet = unmet_demand(_frame(), "ultracapacitor.v_bus_v", STORAGES)
+    assert unmet["duration_s"] == 0.0 and unmet["first_time_s"] is None and unmet["energy_not_drawn_j"] == 0.0
+
+
+@pytest.mark.parametrize("cause", ["load not supplied", "bus below 290 V under load",
+                                   "ultracapacitor.limit_active while discharging",
+                                   "battery.limit_active while discharging"])
+def test_each_cause_of_unmet_demand_is_measured(cause):
+    hit = np.zeros(10, dtype=bool)
+    hit[3:6] = True  # 0.3 s from t = 0.3 s
+    if cause == "load not supplied":  # the bus was down: the load drew nothing
+        frame = _frame(drive_cycle__i_load_a=np.where(hit, 0.0, 10.0))
+    elif cause.startswith("bus below"):
+        v = np.where(hit, 280.0, 300.0)
+        frame = _frame(ultracapacitor__v_bus_v=v, drive_cycle__i_load_a=3000.0 / v)
+    else:
+        frame = _frame(**{cause.split()[0].replace(".", "__"): hit.astype(float)})
+    unmet = unmet_demand(frame, "ultracapacitor.v_bus_v", STORAGES)
+    assert unmet["duration_s"] == pytest.approx(0.3)
+    assert unmet["first_time_s"] == pytest.approx(0.3)
+    assert unmet["by_cause_s"][cause] == pytest.approx(0.3)
+    assert sum(unmet["by_cause_s"].values()) == pytest.approx(0.3)
+    assert unmet["intervals"] == [pytest.approx([0.3, 0.6])]
+    assert unmet["energy_not_drawn_j"] == pytest.approx(3000.0 * 0.3 if cause == "load not supplied" else 0.0)
+    assert list(unmet_demand_mask(frame, "ultracapacitor.v_bus_v", STORAGES)) == list(hit)
+
+
+def test_a_storage_at_its_limit_while_charging_or_a_low_bus_without_load_is_not_unmet_demand():
+    hit = np.zeros(10)
+    hit[2:4] = 1.0
+    charging = _frame(ultracapacitor__limit_active=hit, ultracapacitor__p_uc_w=np.full(10, -200.0))
+    assert unmet_demand(charging, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
+    braking = _frame(ultracapacitor__v_bus_v=np.full(10, 280.0), drive_cycle__p_load_w=np.full(10, -500.0),
+                     drive_cycle__i_load_a=np.full(10, -500.0 / 280.0))
+    assert unmet_demand(braking, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
