@@ -10,7 +10,7 @@ from pathlib import Path
 
 from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
 from orchestrator.results.output_folder import WorkFolder
-from orchestrator.system import TOPOLOGIES, is_the_vehicle
+from orchestrator.system import TOPOLOGIES
 
 
 def _standalone(args: argparse.Namespace) -> int:
@@ -539,49 +539,30 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 
 def _external_master(args: argparse.Namespace) -> int:
-    """``libcosim`` and ``ecos``: run an SSP in that master (in a child process), write its steps,
-    claims and energy audit like ``run`` does."""
-    from orchestrator.exchange.ssp import instance_names, read_experiment
-    from orchestrator.masters.external import ExternalMasterError, run_isolated
-    from orchestrator.results.claims import MONITORED, claims_summary
-    from orchestrator.results.report import write_summary
+    """``libcosim`` and ``ecos``: run an SSP in that master (in a child process) and write what
+    ``run`` writes (see :func:`orchestrator.run.run_external`)."""
+    from orchestrator.exchange.ssp import read_experiment
+    from orchestrator.masters.master import MasterOptions
+    from orchestrator.run import run_external
 
     master = args.command
-
     experiment = read_experiment(args.ssp)
     stop = args.stop_time if args.stop_time is not None else experiment.stop_time_s
     if stop is None:
         print(f"error: {args.ssp} states no stop time; give --stop-time", file=sys.stderr)
         return 1
-    from orchestrator.masters.master import MasterOptions
-
     step = args.step if args.step is not None else experiment.step_s
     if step is not None:  # the same bounds on steps, stop time and records as our master's
         MasterOptions(step_s=step, stop_time_s=stop).validate()
-    folder = WorkFolder(args.out, master, resume=True)
-    summary = {"config": {"ssp": str(args.ssp), "stop_time_s": stop, "step_s": args.step or experiment.step_s},
-               "completed": True, "error": None}
-    try:
-        with _progress_bar(f"{master} {args.ssp.name}") as update:
-            result = run_isolated(master, args.ssp, stop, MONITORED, args.step, update)
-        steps = result.steps
-        summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
-    except ExternalMasterError as exc:
-        steps = exc.steps
-        summary.update(completed=False, error=str(exc))
-    steps.to_parquet(args.out / "steps.parquet", index=False)
-    vehicle = is_the_vehicle(instance_names(args.ssp))
-    if len(steps) > 1 and vehicle:
-        summary.update(claims_summary(steps))
-    write_summary(args.out, summary)
-    folder.close()
+    with WorkFolder(args.out, master, resume=True), _progress_bar(f"{master} {args.ssp.name}") as update:
+        summary = run_external(master, args.ssp, args.out, stop, args.step, update)
     if summary["error"]:
         print(f"error: {summary['error']}\npartial results in {args.out}", file=sys.stderr)
         return 1
-    claims = (f"{sum(c['holds'] for c in summary['claims'])}/{len(summary['claims'])} claims hold" if vehicle else
+    claims = (_claims_line(summary) if "claims" in summary else
               "not the vehicle's instances: its claims and audit (the selected topology's) not evaluated")
-    print(f"{stop:g} s simulated by {master} in {result.wall_time_s:.1f} s (loading {result.load_time_s:.1f} s); "
-          f"{claims}; steps: {args.out / 'steps.parquet'}")
+    print(f"{stop:g} s simulated by {master} in {summary['run_wall_time_s']:.1f} s (loading "
+          f"{summary['load_time_s']:.1f} s); {claims}; report: {args.out / 'report.md'}")
     return 0
 
 

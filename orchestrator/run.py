@@ -23,6 +23,7 @@ from orchestrator.masters.master import (
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
 from orchestrator.results.report import (
+    FIGURE_COLUMNS,
     FigureDrawer,
     report_markdown,
     table_values,
@@ -284,6 +285,38 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
                 drawer.cancel()
 
 
+def interval_columns(columns, roles: dict) -> set[str]:
+    """The output-interval records the evaluation reads (the limits, the cycle, the distance, the
+    demand), of the recorded ``columns``."""
+    storages = [roles["battery_power"], roles["uc_power"]]
+    wanted = {"drive_cycle.cycle_duration_s", "drive_cycle.speed_mps", "drive_cycle.p_load_w", "drive_cycle.i_load_a",
+              roles["bus_voltage"], *storages}
+    return {c for c in columns if c.endswith(".limit_active") or c in wanted}
+
+
+def evaluate_vehicle_run(summary: dict, steps, interval, roles: dict, demand: DemandCheck) -> None:
+    """Add to ``summary`` what a vehicle run is judged by: the cycle's length, the limits hit, the
+    demand before and the demand not met, and (for a run of more than one step) the claims, the
+    audits, the table values and the economy. ``steps`` holds the monitored signals at every step,
+    ``interval`` the :func:`interval_columns` at the output interval (or every step)."""
+    storages = [roles["battery_power"], roles["uc_power"]]
+    summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
+                                   if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
+    summary["limits"] = limits_hit(interval[["time", *[c for c in interval if c.endswith(".limit_active")]]])
+    summary["demand_check"] = demand.as_dict()
+    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
+    if len(steps) > 1:
+        summary.update(claims_summary(steps), table=table_values(steps))
+        summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
+
+
+def write_report(out_dir: Path, summary: dict, config: RunConfig, figure_names: list[str]) -> None:
+    """``report.md`` of an evaluated vehicle run, beside the thesis's table for its combination."""
+    thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower())
+    summary["thesis_table"] = thesis["table"] if thesis else None
+    (out_dir / "report.md").write_text(report_markdown(summary, thesis, figure_names))
+
+
 def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,
               progress, stop_requested, drawer: FigureDrawer, demand: DemandCheck) -> dict:
     step_s, stop_time_s = options.step_s, options.stop_time_s
@@ -326,33 +359,73 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
                    real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
     roles = system.signals or load_system().signals  # an SSP carries no roles; run takes the vehicle's only
-    storages = [roles["battery_power"], roles["uc_power"]]
-    extra = ("drive_cycle.cycle_duration_s", "drive_cycle.speed_mps", "drive_cycle.p_load_w", "drive_cycle.i_load_a",
-             roles["bus_voltage"], *storages)
-    wanted = [c for c in rec.interval_columns if c.endswith(".limit_active") or c in extra]
-    interval = rec.frame(wanted)  # one read of the interval records for the limits, the cycle, the distance
-    summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
-                                   if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
-    summary["limits"] = limits_hit(interval.drop(columns=list(extra), errors="ignore"))
-    summary["demand_check"] = demand.as_dict()
-    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
-    if len(steps) > 1:
-        summary.update(claims_summary(steps), table=table_values(steps))
-        summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
-        if config.reference:
-            from orchestrator.masters.reference import run_reference
+    interval = rec.frame(sorted(interval_columns(rec.interval_columns, roles)))
+    reference = None
+    if config.reference and len(steps) > 1:
+        from orchestrator.masters.reference import run_reference
 
-            if progress is not None:
-                progress(1.0, f"in-process reference at a {config.reference_step_s:g} s step")
-            ref = run_reference(system, config.reference_step_s, simulated,
-                                record_every=max(1, round(0.01 / config.reference_step_s)))
-            summary["reference_error"] = reference_errors(steps, ref.steps, config.reference_step_s)
-            summary["reference_wall_time_s"] = ref.wall_time_s
-        names = [p.name for p in draw()]
-        thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower())
-        summary["thesis_table"] = thesis["table"] if thesis else None
-        (out_dir / "report.md").write_text(report_markdown(summary, thesis, names))
+        if progress is not None:
+            progress(1.0, f"in-process reference at a {config.reference_step_s:g} s step")
+        reference = run_reference(system, config.reference_step_s, simulated,
+                                  record_every=max(1, round(0.01 / config.reference_step_s)))
+    evaluate_vehicle_run(summary, steps, interval, roles, demand)
+    if reference is not None:
+        summary["reference_error"] = reference_errors(steps, reference.steps, config.reference_step_s)
+        summary["reference_wall_time_s"] = reference.wall_time_s
+    if draw is not None:
+        write_report(out_dir, summary, config, [p.name for p in draw()])
     write_summary(out_dir, summary)
     if error is not None:
         raise RunFailed(error, interrupted)
+    return summary
+
+
+EXTERNAL_RECORD = tuple(dict.fromkeys((
+    *MONITORED, *FIGURE_COLUMNS, "drive_cycle.speed_mps", "drive_cycle.cycle_duration_s",
+    "battery.limit_active", "ultracapacitor.limit_active", "fuel_cell.limit_active")))
+"""What libcosim and ecos record at every step of the vehicle: the monitored signals, the
+figures' and the limits."""
+
+
+def run_external(master: str, ssp: Path, out_dir: Path, stop_time_s: float, step_s: float | None,
+                 progress=None) -> dict:
+    """Run the SSP in ``master`` (``libcosim`` or ``ecos``, in a child process) into ``out_dir``:
+    ``steps.parquet`` (every step), ``summary.json``, and for the vehicle the same claims, audits,
+    demand, report and figures as :func:`run_vehicle` writes. Returns the summary; a failed run's
+    summary says so (``completed`` false, ``error``) with what was recorded until then."""
+    from orchestrator.exchange.ssp import instance_names
+    from orchestrator.masters.external import ExternalMasterError, run_isolated
+    from orchestrator.results.report import figures
+
+    vehicle = is_the_vehicle(instance_names(ssp))
+    config = RunConfig(ssp=ssp, step_s=step_s, stop_time_s=stop_time_s)
+    system, _ = config.system()
+    summary = {"config": {"master": master, "ssp": str(ssp), "stop_time_s": stop_time_s, "step_s": step_s,
+                          "cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
+                          "algorithm": master, "overrides": {}},
+               "completed": True, "error": None}
+    demand = None
+    if vehicle:
+        _, cycle = cycle_parameter(config.cycle)
+        demand = demand_check(cycle, {c.name: c.parameters for c in system.components})
+    started = time.perf_counter()
+    try:
+        result = run_isolated(master, ssp, stop_time_s, EXTERNAL_RECORD if vehicle else MONITORED, step_s, progress)
+        steps = result.steps
+        summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
+        summary["config"]["step_s"] = result.step_s
+    except ExternalMasterError as exc:
+        steps = exc.steps
+        summary.update(completed=False, error=str(exc))
+    summary["wall_time_s"] = time.perf_counter() - started
+    steps.to_parquet(out_dir / "steps.parquet", index=False)
+    if len(steps):
+        simulated = float(steps["time"].iloc[-1])
+        run_wall = summary.get("run_wall_time_s", 0.0)
+        summary.update(simulated_time_s=simulated, real_time_factor=simulated / run_wall if run_wall > 0 else 0.0)
+    if vehicle and len(steps) > 1:
+        evaluate_vehicle_run(summary, steps, steps, load_system().signals, demand)
+        title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control} ({master})"
+        write_report(out_dir, summary, config, [p.name for p in figures(steps, out_dir, title)])
+    write_summary(out_dir, summary)
     return summary

@@ -232,6 +232,33 @@ def _system_parameter_set(root: ET.Element, name: str) -> bytes:
 _UNPACKED: list[str] = []
 
 
+def _parse_xml(source, where: str) -> ET.Element:
+    """The root of an SSP's XML file (a path or an open file), refusing a document type
+    declaration (an SSD or SSV needs none; entities could expand without bound) and naming the
+    file and the line of a syntax error."""
+    try:
+        data = source.read() if hasattr(source, "read") else Path(source).read_bytes()
+    except OSError as exc:
+        raise SspError(f"{where} cannot be read ({exc.strerror})") from None
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        raise SspError(f"{where} declares a document type or entities; an SSP's XML files take none")
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:
+        line, column = exc.position
+        raise SspError(f"{where} is not well-formed XML (line {line}, column {column + 1}: "
+                       f"{str(exc).split(':')[0]})") from None
+
+
+def _inside(folder: Path, source: str, where: str, what: str) -> Path:
+    """``source`` (a path relative to the SSP's root) within the unpacked ``folder``; a source
+    that resolves outside it (``..``, an absolute path, a link) is refused."""
+    path = (folder / source).resolve()
+    if not path.is_relative_to(folder.resolve()):
+        raise SspError(f"{where}: {what} '{source}' lies outside the SSP; an SSP's sources are paths inside it")
+    return path
+
+
 @atexit.register
 def _remove_unpacked() -> None:
     for folder in _UNPACKED:
@@ -290,12 +317,16 @@ def _bindings(component: ET.Element, folder: Path, where: str) -> dict[str, Any]
     for binding in component.iterfind(f"{_q(SSD, 'ParameterBindings')}/{_q(SSD, 'ParameterBinding')}"):
         if binding.get("prefix"):
             raise SspError(f"{where}: ParameterBinding prefixes are not supported")
+        if binding.find(_q(SSD, "ParameterMapping")) is not None:
+            raise SspError(f"{where}: ParameterMapping (.ssm) is not supported; bind the parameters by their names")
         source = binding.get("source")
         if source:
-            ssv_path = folder / source
+            ssv_path = _inside(folder, source, where, "parameter file")
             if not ssv_path.is_file():
                 raise SspError(f"{where}: parameter file {source} not found in the SSP")
-            parameter_set = ET.parse(ssv_path).getroot()
+            parameter_set = _parse_xml(ssv_path, f"{where}: parameter file {source}")
+            if parameter_set.tag != _q(SSV, "ParameterSet"):
+                raise SspError(f"{where}: parameter file {source} is not an SSP 1.0 parameter set (ssv:ParameterSet)")
         else:
             parameter_set = binding.find(f"{_q(SSD, 'ParameterValues')}/{_q(SSV, 'ParameterSet')}")
             if parameter_set is None:
@@ -304,11 +335,8 @@ def _bindings(component: ET.Element, folder: Path, where: str) -> dict[str, Any]
     return values
 
 
-def _ssd_root(ssd_path: Path, path: str | Path) -> ET.Element:
-    try:
-        root = ET.parse(ssd_path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise SspError(f"{path}: {SSD_NAME} cannot be read: {exc}") from None
+def _ssd_root(ssd_path, path: str | Path) -> ET.Element:
+    root = _parse_xml(ssd_path, f"{path}: {SSD_NAME}")
     if root.tag != _q(SSD, "SystemStructureDescription"):
         raise SspError(f"{path}: {SSD_NAME} is not an SSP 1.0 system structure description")
     return root
@@ -332,7 +360,11 @@ def _experiment(root: ET.Element) -> SspExperiment:
                            "number of seconds")
         return value
 
-    return SspExperiment(number(default.get("startTime", "0.0"), "startTime", False),
+    start = number(default.get("startTime", "0.0"), "startTime", False)
+    if start:
+        raise SspError(f"DefaultExperiment startTime={default.get('startTime')!r}: this project's masters start at "
+                       "0 s, where the drive cycle starts; give startTime 0")
+    return SspExperiment(start,
                          number(default.get("stopTime"), "stopTime", True),
                          number(fixed.get("baseStepSize") if fixed is not None else None, "baseStepSize", True))
 
@@ -370,6 +402,39 @@ def parameter_set_names(path: str | Path) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def _fmu_model_description(fmu: Path, where: str):
+    """The FMU's model description, and that it holds a co-simulation binary for this platform."""
+    import platform
+
+    with zipfile.ZipFile(fmu) as archive:
+        names = set(archive.namelist())
+    if "modelDescription.xml" not in names:
+        raise SspError(f"{where}: FMU {fmu.name} holds no modelDescription.xml")
+    try:
+        md = read_model_description(str(fmu))
+    except Exception as exc:  # fmpy's own exceptions for a model description it cannot read
+        raise SspError(f"{where}: FMU {fmu.name} has an unreadable modelDescription.xml ({exc})") from None
+    if md.coSimulation is None:
+        raise SspError(f"{where}: FMU {fmu.name} is not a co-simulation FMU")
+    folder = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "linux64")
+    suffix = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}[folder]
+    binary = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{suffix}"
+    if binary not in names:
+        raise SspError(f"{where}: FMU {fmu.name} has no binary for this platform ({binary})")
+    return md
+
+
+def boolean_signals(path: str | Path, signals) -> set[str]:
+    """Which of ``signals`` (``instance.variable``) are Booleans in the SSP's FMUs."""
+    system, _ = read_ssp(path)
+    booleans = set()
+    for component in system.components:
+        for v in read_model_description(component.fmu).modelVariables:
+            if v.type == "Boolean":
+                booleans.add(f"{component.name}.{v.name}")
+    return booleans & set(signals)
+
+
 def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
     """The system described by an SSP file or unpacked folder, with its FMUs extracted, and the
     experiment its SSD states."""
@@ -389,9 +454,10 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         if element.get("type", FMU_TYPE) != FMU_TYPE:
             raise SspError(f"{where}: type {element.get('type')} is not an FMU")
         source = element.get("source")
-        fmu = folder / source if source else None
+        fmu = _inside(folder, source, where, "FMU") if source else None
         if fmu is None or not fmu.is_file():
             raise SspError(f"{where}: FMU {source} not found in the SSP")
+        md = _fmu_model_description(fmu, where)
         period = None
         hint = element.find(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}/{_q(OSP, 'StepSizeHint')}")
         if hint is not None:  # the instance's own period in seconds, whatever base step the run uses
@@ -408,7 +474,7 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
                                     period_s=period))
         connectors[name] = {c.get("name") for c in element.iterfind(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}")}
-        declared = {v.name for v in read_model_description(str(fmu)).modelVariables}
+        declared = {v.name for v in md.modelVariables}
         unknown = sorted(connectors[name] - declared)
         if unknown:
             raise SspError(f"{where}: connector '{unknown[0]}' is not a variable of {Path(str(fmu)).name}")

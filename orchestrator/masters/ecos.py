@@ -47,10 +47,10 @@ def _last_error() -> str:
 def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
             progress=None, record_to: str | Path | None = None) -> ExternalResult:
     """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in ecos, in this process, recording
-    ``record`` (``instance.variable`` Real signals) at every step."""
+    ``record`` (``instance.variable`` Real or Boolean signals, a Boolean as 0 or 1) at every step."""
     from ecospy import EcosSimulation
 
-    from orchestrator.exchange.ssp import parameter_set_names
+    from orchestrator.exchange.ssp import boolean_signals, parameter_set_names
 
     ssp_path = Path(ssp_path)
     step = checked_step(ssp_path, stop_time_s, step_s, EcosError)
@@ -64,16 +64,17 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         sim.init(parameter_set=sets[0] if sets else None)
     except Exception as exc:
         raise EcosError(f"ecos cannot load or initialise {ssp_path}: {exc} ({_last_error()})") from None
-    identifiers = []
+    booleans = boolean_signals(ssp_path, record)
+    getters = []
     for name in record:
         instance, _, variable = name.partition(".")
-        identifiers.append(f"{instance}::{variable}")
+        getters.append((sim.get_bool if name in booleans else sim.get_real, f"{instance}::{variable}"))
     load_time = time.perf_counter() - started
     n_steps = int(round(stop_time_s / step))
     def advance() -> list[float]:
         try:
             sim.step()
-            return [sim.get_real(i) for i in identifiers]
+            return [float(get(i)) for get, i in getters]
         except Exception as exc:  # ecospy raises its own Exception with ecos's last error
             raise StepFailed(f"{exc} ({_last_error()})") from None
 

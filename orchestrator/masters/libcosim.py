@@ -57,9 +57,9 @@ def _last_error() -> str:
 def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
             progress=None, record_to: str | Path | None = None) -> LibcosimResult:
     """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in libcosim, in this process, recording
-    ``record`` (``instance.variable`` Real signals) at every step. ``step_s`` overrides the SSP's
-    base step. With ``record_to``, the rows go into that ``.npy`` file as they are made (column 0
-    the time, NaN until a step is done), so they survive the process."""
+    ``record`` (``instance.variable`` Real or Boolean signals, a Boolean as 0 or 1) at every step.
+    ``step_s`` overrides the SSP's base step. With ``record_to``, the rows go into that ``.npy``
+    file as they are made (column 0 the time, NaN until a step is done), so they survive the process."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -88,8 +88,11 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         if not execution.step():
             raise StepFailed(_last_error())
         row = []
-        for index, references in reads:
-            row.extend(observer.last_real_values(index, references))
+        for index, references, boolean in reads:
+            if boolean:
+                row.extend(float(b) for b in observer.last_boolean_values(index, references))
+            else:
+                row.extend(observer.last_real_values(index, references))
         return row
 
     steps, wall, failure = step_and_record(n_steps, step, record, record_to, advance, progress)
@@ -98,24 +101,27 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     return LibcosimResult(steps, wall, load_time, step)
 
 
-def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[int, list[int]]]:
-    """(slave index, value references) per run of consecutive signals of one instance."""
+def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[int, list[int], bool]]:
+    """(slave index, value references, Boolean) per run of consecutive signals of one instance and type."""
+    from libcosimpy.CosimEnums import CosimVariableType
+
     slaves = {info.name.decode(): info.index for info in execution.slave_infos()}
-    variables: dict[str, dict[str, int]] = {}
-    reads: list[tuple[int, list[int]]] = []
+    variables: dict[str, dict[str, tuple[int, bool]]] = {}
+    reads: list[tuple[int, list[int], bool]] = []
     for name in record:
         instance, _, variable = name.partition(".")
         if instance not in slaves:
             raise LibcosimError(f"'{name}': no instance '{instance}' in {ssp_path}")
         if instance not in variables:
-            variables[instance] = {v.name.decode(): v.reference for v in execution.slave_variables(slaves[instance])}
-        references = variables[instance]
-        if variable not in references:
+            variables[instance] = {v.name.decode(): (v.reference, v.type == CosimVariableType.BOOLEAN.value)
+                                   for v in execution.slave_variables(slaves[instance])}
+        if variable not in variables[instance]:
             raise LibcosimError(f"'{name}': {instance} has no variable '{variable}'")
-        if reads and reads[-1][0] == slaves[instance]:
-            reads[-1][1].append(references[variable])
+        reference, boolean = variables[instance][variable]
+        if reads and reads[-1][0] == slaves[instance] and reads[-1][2] == boolean:
+            reads[-1][1].append(reference)
         else:
-            reads.append((slaves[instance], [references[variable]]))
+            reads.append((slaves[instance], [reference], boolean))
     return reads
 
 

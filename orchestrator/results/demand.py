@@ -12,7 +12,8 @@ certain to lean on the UC. Speed and acceleration beyond plausibility are refuse
 reader itself (:mod:`components.drive_cycle`).
 
 After the run (:func:`unmet_demand`): the intervals in which the load's demand was not supplied at
-the bus's rating: the load drew less power than it demanded (the bus was down), a storage that
+the bus's rating: the load drew less power than it demanded (the bus was down: more than
+:data:`SHORTFALL_FRACTION` short), a storage that
 closes the bus node was at its limit while discharging, or the bus was below its lower limit
 while the load drew power.
 """
@@ -26,6 +27,12 @@ import numpy as np
 BUS_VOLTAGE_MIN_V = 290.0
 """The bus's lower operating limit (the thesis's 290-325 V band, Sec. 4.6): below it the sources
 no longer hold the bus under the load."""
+
+
+SHORTFALL_FRACTION = 0.01
+"""The load counts as not supplied when it draws more than 1 % less than it demands: a master that
+exchanges the bus voltage a step late (libcosim, ecos) draws up to 0.3 % off the demand at 0.02 s
+(measured on UDDS), which is coupling, not a shortfall; a bus that is down draws nothing."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +108,7 @@ def _causes(frame, bus_voltage: str, storage_powers: list[str]):
     v_bus = frame[bus_voltage].to_numpy()
     drawn = frame["drive_cycle.i_load_a"].to_numpy() * v_bus
     short_w = np.where(demanded > 0.0, np.maximum(demanded - drawn, 0.0), 0.0)
-    short_w[short_w <= 1e-6 * np.maximum(demanded, 1.0)] = 0.0  # rounding of i = p / v, not a shortfall
+    short_w[short_w <= SHORTFALL_FRACTION * demanded] = 0.0
     causes = {"load not supplied": short_w > 0.0,
               f"bus below {BUS_VOLTAGE_MIN_V:g} V under load": (v_bus < BUS_VOLTAGE_MIN_V) & (demanded > 0.0)}
     for power in storage_powers:

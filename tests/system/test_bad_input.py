@@ -65,6 +65,54 @@ def files(tmp_path_factory, fmu_dir):
         e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b' stopTime="20.0"', b"")
         return e
 
+    def bound_to(source: str, content: bytes | None):
+        """The first component's parameters read from ``source`` instead of its inline values."""
+        def change(e):
+            ssd = e["SystemStructure.ssd"]
+            start = ssd.index(b"<ssd:ParameterBinding>")
+            end = ssd.index(b"</ssd:ParameterBinding>", start) + len(b"</ssd:ParameterBinding>")
+            e["SystemStructure.ssd"] = ssd[:start] + f'<ssd:ParameterBinding source="{source}" />'.encode() + ssd[end:]
+            if content is not None:
+                e["resources/bound.ssv"] = content
+            return e
+        return change
+
+    def entities(e):
+        declaration = b'<!DOCTYPE x [<!ENTITY a "aaaaaaaaaa">]>\n'
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(
+            b"<ssd:SystemStructureDescription", declaration + b"<ssd:SystemStructureDescription", 1)
+        return e
+
+    def truncated_ssd(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"][:5000]
+        return e
+
+    def fmu_outside(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b'source="resources/EMS.fmu"',
+                                                                    b'source="../../EMS.fmu"')
+        return e
+
+    def fmu_without(member: str):
+        def change(e):
+            with zipfile.ZipFile(io.BytesIO(e["resources/Battery.fmu"])) as fmu:
+                kept = {i.filename: fmu.read(i.filename) for i in fmu.infolist() if not i.filename.startswith(member)}
+            buffer = io.BytesIO()
+            with zipfile.ZipFile(buffer, "w") as fmu:
+                for name, data in kept.items():
+                    fmu.writestr(name, data)
+            e["resources/Battery.fmu"] = buffer.getvalue()
+            return e
+        return change
+
+    def late_start(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b'startTime="0.0"', b'startTime="5.0"')
+        return e
+
+    def mapping(e):
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(
+            b"<ssd:ParameterBinding>", b'<ssd:ParameterBinding><ssd:ParameterMapping source="resources/map.ssm" />', 1)
+        return e
+
     repository = root / "a_repository"
     (repository / ".git").mkdir(parents=True)
     (repository / "notes.txt").write_text("mine")
@@ -86,6 +134,18 @@ def files(tmp_path_factory, fmu_dir):
         "unknown_connector": ssp_variant("connector.ssp", unknown_connector),
         "no_stop": ssp_variant("no_stop.ssp", no_stop),
         "good_ssp": str(ssp),
+        "malformed_ssv": ssp_variant("malformed_ssv.ssp", bound_to("resources/bound.ssv",
+                                                                   b"<ssv:ParameterSet><unclosed></ssv:ParameterSet>")),
+        "missing_ssv": ssp_variant("missing_ssv.ssp", bound_to("resources/none.ssv", None)),
+        "ssv_outside": ssp_variant("ssv_outside.ssp", bound_to("../../../etc/passwd", None)),
+        "not_a_parameter_set": ssp_variant("not_a_set.ssp", bound_to("resources/bound.ssv", b"<other/>")),
+        "entities": ssp_variant("entities.ssp", entities),
+        "truncated_ssd": ssp_variant("truncated.ssp", truncated_ssd),
+        "fmu_outside": ssp_variant("fmu_outside.ssp", fmu_outside),
+        "no_model_description": ssp_variant("no_md.ssp", fmu_without("modelDescription.xml")),
+        "no_binaries": ssp_variant("no_binaries.ssp", fmu_without("binaries/")),
+        "late_start_ssp": ssp_variant("late_start.ssp", late_start),
+        "mapping": ssp_variant("mapping.ssp", mapping),
         "a_file": text("a_file.txt", "x"),
         "thesis_network": str(Path(__file__).parents[2] / "src" / "components" / "data" / "ann_ems_thesis.json"),
         "existing": str(existing),
@@ -184,6 +244,20 @@ ROWS = [  # (command line, text the error must contain)
     (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "no parameter capacity"),
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step must lie in (0, 1] s"),
     (["export-ssp", "--cycle", "bogus", "--out", "{out}.ssp"], "bogus"),
+    (["run", "--ssp", "{malformed_ssv}", "--out", "{out}"], "component 'ems': parameter file resources/bound.ssv "
+                                                           "is not well-formed XML (line 1, column"),
+    (["run", "--ssp", "{missing_ssv}", "--out", "{out}"], "parameter file resources/none.ssv not found in the SSP"),
+    (["run", "--ssp", "{ssv_outside}", "--out", "{out}"], "parameter file '../../../etc/passwd' lies outside the SSP"),
+    (["run", "--ssp", "{not_a_parameter_set}", "--out", "{out}"], "is not an SSP 1.0 parameter set"),
+    (["run", "--ssp", "{entities}", "--out", "{out}"], "SystemStructure.ssd declares a document type or entities"),
+    (["run", "--ssp", "{truncated_ssd}", "--out", "{out}"], "SystemStructure.ssd is not well-formed XML (line"),
+    (["run", "--ssp", "{fmu_outside}", "--out", "{out}"], "FMU '../../EMS.fmu' lies outside the SSP"),
+    (["run", "--ssp", "{no_model_description}", "--out", "{out}"], "FMU Battery.fmu holds no modelDescription.xml"),
+    (["run", "--ssp", "{no_binaries}", "--out", "{out}"], "FMU Battery.fmu has no binary for this platform "
+                                                          "(binaries/linux64/Battery.so)"),
+    (["run", "--ssp", "{late_start_ssp}", "--out", "{out}"], "startTime='5.0': this project's masters start at 0 s"),
+    (["run", "--ssp", "{mapping}", "--out", "{out}"], "ParameterMapping (.ssm) is not supported"),
+    (["libcosim", "--ssp", "{late_start_ssp}", "--out", "{out}"], "startTime='5.0'"),
     (["libcosim", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),
     (["libcosim", "--ssp", "{no_stop}", "--out", "{out}"], "no stop time"),
     (["ecos", "--ssp", "{missing}", "--out", "{out}"], "missing.ssp"),

@@ -353,3 +353,24 @@ def test_the_ecos_command_line_applies_every_components_parameters(fmu_dir, tmp_
     csv = pd.read_csv(tmp_path / "cli.csv", skipinitialspace=True)
     assert csv["battery::soc[REAL]"].iloc[0] == pytest.approx(0.55, abs=1e-3)
     assert csv["ems::p_fc_ref_w[REAL]"].iloc[-1] > 1000.0  # rule's thermostat on below its SOC threshold
+
+
+@pytest.mark.parametrize("master", ["libcosim", "ecos"])
+def test_libcosim_and_ecos_runs_write_the_report_and_figures_of_run(vehicle_ssp, tmp_path, master):
+    """The vehicle in another master is judged as ``run`` judges it: the same claims, audits,
+    economy, demand, report and figures, from that master's own records (Booleans included)."""
+    out = tmp_path / master
+    proc = _cli(master, "--ssp", str(vehicle_ssp), "--stop-time", "60", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "thesis claims 13/13 hold" in proc.stdout and f"report: {out / 'report.md'}" in proc.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["master"] == master and summary["simulated_time_s"] == pytest.approx(60.0)
+    assert summary["economy"]["distance_km"] == pytest.approx(0.3186, rel=1e-3)  # UDDS to 60 s, trapezoidal
+    assert summary["unmet_demand"]["duration_s"] == 0.0
+    steps = pd.read_parquet(out / "steps.parquet")
+    assert set(steps["battery.limit_active"].unique()) <= {0.0, 1.0}  # a Boolean, read as one
+    assert summary["energy_audit"]["closes"]
+    report = (out / "report.md").read_text()
+    assert f"({master})" in report and "## Demand" in report and "## First-law audit" in report
+    for name in ("power_split.png", "bus_voltage.png", "soc.png", "speed.png"):
+        assert (out / name).stat().st_size > 10_000, name
