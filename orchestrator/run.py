@@ -18,6 +18,7 @@ from orchestrator.masters.master import (
     MasterError,
     MasterInterrupted,
     MasterOptions,
+    ParameterRefused,
     run_system,
 )
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
@@ -280,6 +281,9 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
             options = dataclasses.replace(options, record_dir=folder.path)
             drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
             return _run_into(config, system, options, folder.path, progress, stop_requested, drawer, demand)
+        except ParameterRefused as exc:  # nothing was simulated: nothing is written
+            folder.discard()
+            raise ConfigurationError(str(exc)) from None
         finally:
             if drawer is not None:
                 drawer.cancel()

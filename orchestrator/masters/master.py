@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,6 +112,15 @@ class MasterOptions:
         if self.output_interval_s is not None and self.output_interval_s < self.step_s:
             raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
                              f"{self.step_s} s")
+
+
+PARAMETER_REFUSAL = re.compile(r"ParameterError: parameter '(?P<name>[^']+)': (?P<reason>.*?)(?: \(in [^()]*\))?$")
+"""How an FMU's runtime reports a parameter its physics refuses (components.parameters.ParameterError)."""
+
+
+class ParameterRefused(ValueError):
+    """An FMU refused a parameter value when it initialised, before any step: the message names
+    ``instance.parameter`` and why, in one line."""
 
 
 class MasterError(RuntimeError):
@@ -348,7 +358,13 @@ class CoSimulation:
         ready: set[str] = set()
         for slot in self._init_order():
             self._check(slot, slot.pull_from(ready, slot.src_owners), "fmi2SetReal", start_time_s)
-            slot.fmu.exit_initialization(start_time_s)
+            try:
+                slot.fmu.exit_initialization(start_time_s)
+            except FmuError as exc:
+                refused = PARAMETER_REFUSAL.search(str(exc))
+                if refused is None:
+                    raise
+                raise ParameterRefused(f"parameter '{slot.name}.{refused['name']}': {refused['reason']}") from None
             self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
             ready.add(slot.name)
         for _ in range(2):

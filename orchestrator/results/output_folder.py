@@ -185,8 +185,11 @@ class OutputFolder:
             self._release()
         return self.out
 
+    _discarded = False
+
     def discard(self) -> None:
         """Remove the partial folder and release the lock; ``out`` keeps what it held."""
+        self._discarded = True
         try:
             shutil.rmtree(self.path, ignore_errors=True)
         finally:
@@ -203,7 +206,8 @@ class OutputFolder:
             self.discard()
             raise OutputFolderError(f"--out {self.out}: writing the outputs failed ({exc.strerror}); nothing was "
                                     "moved into place and the folder keeps what it held") from exc
-        self.commit()
+        if not self._discarded:
+            self.commit()
 
 
 class WorkFolder:

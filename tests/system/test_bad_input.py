@@ -193,6 +193,8 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--output-interval", "0.01", "--out", "{out}"], "shorter than the step"),
     (["run", "--set", "fuel_cell.n_cells=2.5", "--out", "{out}"], "needs a whole number"),
     (["run", "--set", "fuel_cell.n_cells=4294967361", "--out", "{out}"], "is a 32-bit integer"),
+    (["run", "--set", "battery.soc_init=2", "--out", "{out}"], "parameter 'battery.soc_init': must lie in [0.0, 1.0], "
+                                                               "got 2.0"),
     (["run", "--set", "battery.capacity=3", "--out", "{out}"], "'battery.capacity' is not a parameter of Battery.fmu"),
     (["run", "--set", "battery.soc_intt=0.5", "--out", "{out}"], "did you mean soc_init"),
     (["run", "--set", "nosuch.x=1", "--out", "{out}"], "no instance 'nosuch'"),
