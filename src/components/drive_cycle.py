@@ -80,7 +80,7 @@ class DriveCycle:
         t = np.asarray(self.time_s, dtype=float)
         v = np.asarray(self.speed_mps, dtype=float)
         key = np.ones(t.shape, dtype=bool) if self.key_on is None else np.asarray(self.key_on, bool)
-        _validate_trace(self.name, t, v)
+        _validate_trace(f"cycle '{self.name}'" + (f" ({self.source})" if self.source else ""), t, v)
         if key.shape != t.shape:
             raise CycleError(f"cycle '{self.name}': key_on has {key.size} samples, time {t.size}")
         object.__setattr__(self, "time_s", t)
@@ -127,39 +127,39 @@ MAX_PLAUSIBLE_ACCELERATION_MPS2 = 10.0
 3.8 m/s²); a trace beyond it is corrupt or sampled in other units."""
 
 
-def _validate_trace(name: str, t: np.ndarray, v: np.ndarray) -> None:
+def _validate_trace(where: str, t: np.ndarray, v: np.ndarray) -> None:
     if t.ndim != 1 or v.ndim != 1 or t.size != v.size:
-        raise CycleError(f"cycle '{name}': time and speed must be 1-D of equal length")
+        raise CycleError(f"{where}: time and speed must be 1-D of equal length")
     if t.size < 2:
-        raise CycleError(f"cycle '{name}': needs at least two samples, got {t.size}")
+        raise CycleError(f"{where}: needs at least two samples, got {t.size}")
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise CycleError(f"cycle '{name}': time is not finite at sample {k}")
+        raise CycleError(f"{where}: time is not finite at sample {k}")
     if t[0] != 0.0:
-        raise CycleError(f"cycle '{name}': the trace starts at t = {t[0]:g} s; a drive cycle must start at "
+        raise CycleError(f"{where}: the trace starts at t = {t[0]:g} s; a drive cycle must start at "
                          "t = 0 s (shift its time column)")
     dt = np.diff(t)
     if np.any(dt == 0):
         k = int(np.flatnonzero(dt == 0)[0]) + 1
-        raise CycleError(f"cycle '{name}': time {t[k]:g} s is duplicated (sample {k})")
+        raise CycleError(f"{where}: time {t[k]:g} s is duplicated (sample {k})")
     if np.any(dt < 0):
         k = int(np.flatnonzero(dt < 0)[0]) + 1
-        raise CycleError(f"cycle '{name}': time is not increasing at sample {k} "
+        raise CycleError(f"{where}: time is not increasing at sample {k} "
                          f"({t[k - 1]:g} s then {t[k]:g} s)")
     bad = ~np.isfinite(v) | (v < 0)
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
-        raise CycleError(f"cycle '{name}': speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is "
+        raise CycleError(f"{where}: speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is "
                          "not a finite, non-negative number")
     if np.any(v > MAX_PLAUSIBLE_SPEED_MPS):
         k = int(np.argmax(v > MAX_PLAUSIBLE_SPEED_MPS))
-        raise CycleError(f"cycle '{name}': speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
+        raise CycleError(f"{where}: speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
                          f"beyond a plausible {MAX_PLAUSIBLE_SPEED_MPS:g} m/s: is the speed column in the unit "
                          "its name says?")
     accel = np.diff(v) / dt
     if np.any(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2):
         k = int(np.argmax(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2))
-        raise CycleError(f"cycle '{name}': acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
+        raise CycleError(f"{where}: acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
                          f"(samples {k}-{k + 1}) is beyond a plausible ±{MAX_PLAUSIBLE_ACCELERATION_MPS2:g} m/s²")
 
 

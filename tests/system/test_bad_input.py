@@ -306,18 +306,40 @@ def test_a_second_run_into_the_same_folder_at_the_same_time_is_refused(tmp_path)
 
 
 def test_a_failed_run_replaces_an_old_folder_whole(tmp_path, fmu_dir):
-    """The old report must not survive beside a new failed run's summary."""
+    """The old report must not survive beside a new failed run's summary (a run that failed while
+    stepping: its cycle ends at 10 s and after_end is 'error')."""
+    from orchestrator.results.output_folder import write_marker
+
+    cycle = tmp_path / "short.csv"
+    cycle.write_text("time_s,speed_mps\n0,0\n5,3\n10,0\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.md").write_text(OLD_REPORT)
+    write_marker(out, "run")  # an earlier run's folder
+    code = cli.main(["run", "--cycle", str(cycle), "--set", "drive_cycle.after_end=error", "--stop-time", "20",
+                     "--fmu-dir", str(fmu_dir), "--out", str(out), "--replace"])
+    assert code == 1
+    report = (out / "report.md").read_text()  # the failed run's own, saying so
+    assert report != OLD_REPORT and "**stopped**" in report
+    assert "ended at 10 s" in (out / "summary.json").read_text()
+
+
+def test_a_refused_parameter_leaves_an_old_folder_as_it_was(tmp_path, fmu_dir):
+    """Refused before any step: nothing of the new run is written, the old one stays whole."""
     from orchestrator.results.output_folder import write_marker
 
     out = tmp_path / "out"
     out.mkdir()
     (out / "report.md").write_text(OLD_REPORT)
-    write_marker(out, "run")  # an earlier run's folder
-    code = cli.main(["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out),
-                     "--replace"])
+    write_marker(out, "run")
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        code = cli.main(["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out),
+                         "--replace"])
     assert code == 1
-    assert not (out / "report.md").exists()
-    assert "soc_init" in (out / "summary.json").read_text()
+    assert stderr.getvalue().strip().splitlines()[-1] == ("error: parameter 'battery.soc_init': must lie in "
+                                                          "[0.0, 1.0], got 1.5")
+    assert (out / "report.md").read_text() == OLD_REPORT and not (out / "summary.json").exists()
 
 
 @pytest.mark.parametrize("signal_name, code", [("SIGINT", 130), ("SIGTERM", 143)])
