@@ -174,9 +174,13 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
         reader = csv.reader(row for row in handle if not row.lstrip().startswith("#"))
         try:
             header = [h.strip() for h in next(reader)]
+            rows = [r for r in reader if any(cell.strip() for cell in r)]
         except StopIteration:
             raise CycleError(f"{path}: the file is empty") from None
-        rows = [r for r in reader if any(cell.strip() for cell in r)]
+        except csv.Error as exc:  # a field beyond the csv module's limit, a NUL byte
+            raise CycleError(f"{path}: line {reader.line_num}: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise CycleError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     if "time_s" not in header:
         raise CycleError(f"{path}: no 'time_s' column (columns: {', '.join(header)}); a cycle CSV "
                          f"needs 'time_s' and one of {', '.join(SPEED_UNITS)}")
@@ -216,7 +220,14 @@ def read_advisor_mat(path: str | Path, name: str | None = None) -> DriveCycle:
     if "cyc_mph" not in data:
         names = [k for k in data if not k.startswith("__")]
         raise CycleError(f"{path}: no variable 'cyc_mph' (variables: {', '.join(names)})")
-    table = np.asarray(data["cyc_mph"], dtype=float)
+    raw = np.asarray(data["cyc_mph"])
+    if raw.dtype.kind not in "iuf":
+        kind = {"c": "complex", "U": "text", "S": "text", "O": "a cell or struct"}.get(raw.dtype.kind, str(raw.dtype))
+        raise CycleError(f"{path}: 'cyc_mph' is {kind}; it must be a real numeric matrix (time s, speed mph)")
+    table = raw.astype(float)
+    if table.ndim == 2 and table.shape[0] == 2 and table.shape[1] > 2:
+        raise CycleError(f"{path}: 'cyc_mph' is 2 x {table.shape[1]}: its rows look like time and speed; an ADVISOR "
+                         "cycle holds them as two columns (transpose it)")
     if table.ndim != 2 or table.shape[1] < 2:
         raise CycleError(f"{path}: 'cyc_mph' must have two columns (time s, speed mph)")
     return DriveCycle(name or path.stem.removeprefix("CYC_").lower(), table[:, 0],

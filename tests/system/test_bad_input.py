@@ -113,6 +113,21 @@ def files(tmp_path_factory, fmu_dir):
             b"<ssd:ParameterBinding>", b'<ssd:ParameterBinding><ssd:ParameterMapping source="resources/map.ssm" />', 1)
         return e
 
+    import json
+
+    import numpy as np
+    from scipy.io import savemat
+
+    def mat(name: str, table) -> str:
+        savemat(root / name, {"cyc_mph": table})
+        return str(root / name)
+
+    network = json.loads((Path(__file__).parents[2] / "src" / "components" / "data" / "ann_ems.json").read_text())
+
+    def ann(name: str, **changes) -> str:
+        (root / name).write_text(json.dumps({**network, **changes}))
+        return str(root / name)
+
     repository = root / "a_repository"
     (repository / ".git").mkdir(parents=True)
     (repository / "notes.txt").write_text("mine")
@@ -134,6 +149,12 @@ def files(tmp_path_factory, fmu_dir):
         "unknown_connector": ssp_variant("connector.ssp", unknown_connector),
         "no_stop": ssp_variant("no_stop.ssp", no_stop),
         "good_ssp": str(ssp),
+        "wide_field": text("wide.csv", "time_s,speed_mps\n0,0\n1," + "1" * 200_000 + "\n2,0\n"),
+        "complex_mat": mat("complex.mat", np.array([[0, 0], [1, 3 + 2j], [2, 0]])),
+        "text_mat": mat("text.mat", np.array(["ab", "cd"])),
+        "transposed_mat": mat("transposed.mat", np.array([[0.0, 1.0, 2.0], [0.0, 3.0, 0.0]])),
+        "ann_unknown_key": ann("ann_unknown.json", unexpected=1),
+        "ann_other_scaling": ann("ann_scaling.json", scaling={"soc": [0, 1], "p_load_w": [-1, 1], "p_fc_w": [0, 1]}),
         "malformed_ssv": ssp_variant("malformed_ssv.ssp", bound_to("resources/bound.ssv",
                                                                    b"<ssv:ParameterSet><unclosed></ssv:ParameterSet>")),
         "missing_ssv": ssp_variant("missing_ssv.ssp", bound_to("resources/none.ssv", None)),
@@ -157,7 +178,10 @@ def files(tmp_path_factory, fmu_dir):
 
 
 def fill(args: list[str], files: dict, out: Path) -> list[str]:
-    return [str(out) if a == "{out}" else files.get(a[1:-1], a) if a.startswith("{") else a for a in args]
+    """Each ``{name}`` in an argument replaced by that file (``{out}``: the output folder)."""
+    import re
+
+    return [re.sub(r"\{(\w+)\}", lambda m: str(out) if m[1] == "out" else files.get(m[1], m[0]), a) for a in args]
 
 
 ROWS = [  # (command line, text the error must contain)
@@ -246,6 +270,16 @@ ROWS = [  # (command line, text the error must contain)
     (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "no parameter capacity"),
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step must lie in (0, 1] s"),
     (["export-ssp", "--cycle", "bogus", "--out", "{out}.ssp"], "bogus"),
+    (["run", "--cycle", "{wide_field}", "--out", "{out}"], "wide.csv: line 3: field larger than field limit"),
+    (["run", "--cycle", "{complex_mat}", "--out", "{out}"], "complex.mat: 'cyc_mph' is complex; it must be a real "
+                                                            "numeric matrix"),
+    (["run", "--cycle", "{text_mat}", "--out", "{out}"], "text.mat: 'cyc_mph' is text"),
+    (["run", "--cycle", "{transposed_mat}", "--out", "{out}"], "'cyc_mph' is 2 x 3: its rows look like time and "
+                                                               "speed"),
+    (["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_unknown_key}", "--out", "{out}"],
+     "is not a network file (unknown key 'unexpected'"),
+    (["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_other_scaling}", "--out", "{out}"],
+     "is not this EMS's"),
     (["run", "--ssp", "{malformed_ssv}", "--out", "{out}"], "component 'ems': parameter file resources/bound.ssv "
                                                            "is not well-formed XML (line 1, column"),
     (["run", "--ssp", "{missing_ssv}", "--out", "{out}"], "parameter file resources/none.ssv not found in the SSP"),

@@ -88,11 +88,27 @@ class FeedForwardNetwork:
 
     @classmethod
     def from_json(cls, raw: dict) -> FeedForwardNetwork:
+        """A network from its file's dict: every key is read, an unknown one refused, and the input
+        and output scaling must be the one this code applies (a network trained on other ranges
+        would be fed wrongly scaled inputs)."""
+        if not isinstance(raw, dict):
+            raise ValueError("the file holds no JSON object")
+        unknown = sorted(set(raw) - NETWORK_KEYS)
+        if unknown:
+            raise ValueError(f"unknown key '{unknown[0]}'; a network file has {', '.join(sorted(NETWORK_KEYS))}")
+        scaling = raw.get("scaling")
+        expected = {"soc": list(SOC_RANGE), "p_load_w": list(LOAD_RANGE_W), "p_fc_w": list(OUTPUT_RANGE_W)}
+        if scaling is not None and {k: list(v) for k, v in dict(scaling).items()} != expected:
+            raise ValueError(f"its scaling {scaling} is not this EMS's {expected}")
         return cls(tuple(raw["sizes"]), tuple(np.array(w, float) for w in raw["weights"]),
                    tuple(np.array(b, float) for b in raw["biases"]), raw.get("record", {}))
 
     def save(self, path: Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=1))
+
+
+NETWORK_KEYS = {"sizes", "weights", "biases", "record", "scaling"}
+"""What a network file holds (:meth:`FeedForwardNetwork.to_json`)."""
 
 
 def load_network(path: str | Path) -> FeedForwardNetwork:
