@@ -103,7 +103,7 @@ def main() -> None:
                                    str(vr[first_input]), str(value_in), str(vr[output]), "100", "0.01"],
                                   capture_output=True, text=True,
                                   env={"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root")})
-            value, load_s = proc.stdout.split() if proc.returncode == 0 else ("failed", "nan")
+            value, _, load_s = proc.stdout.split() if proc.returncode == 0 else ("failed", "", "nan")
             print(f"{name:16s} {float(load_s):8.3f} {output + ' = ' + value:>18s}")
 
         print(f"\none call in a Python host (µs, median of {args.calls}; pythonfmu's runtime / ours)")

@@ -11,6 +11,7 @@ interpreter whose host environment (fmpy, numpy, scipy) has not been made is ski
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -24,11 +25,12 @@ from fmpy import read_model_description
 from host_venvs import HOST_VERSIONS, find_interpreter, host_python  # beside this file (pytest puts it on sys.path)
 
 HERE = Path(__file__).parent
+REPO = HERE.parents[1]
 HOST_SOURCE = HERE / "native" / "c_host.c"
 SITE_PACKAGES = str(Path(numpy.__file__).resolve().parents[1])
 NAMES = ("EMS", "Battery", "Converters", "DriveCycle", "FuelCell", "Ultracapacitor", "EMS")
 """EMS twice: fmpy's simulate_fmu deletes each FMU's extraction folder after its run, so the second
-EMS must not find the first one's (vanished) ``components``."""
+EMS must not find the first one's (vanished) ``fchev_fmu``."""
 PLAIN_PATH = "/usr/bin:/bin"
 
 FMPY_SCRIPT = """
@@ -131,18 +133,42 @@ def test_a_python_3_12_host_runs_the_fmus_where_the_building_libpython_is_hidden
 
 
 # -- C hosts ------------------------------------------------------------------------------------
-# FMU: (input, value, output, expected, tolerance) after 100 steps of 10 ms
+# FMU: (input, value, output, expected change of the output over the steps, tolerance, steps of
+# 10 ms, input value at initialisation). Each change is derived here without the physics code and
+# is not zero: a doStep that did nothing fails.
+FARADAY_C_PER_MOL, M_H2_G_PER_MOL = 96485.33212, 2.01588
+
+
+def _udds_speed_mps(t_s: float) -> float:
+    rows = [line.split(",") for line in (REPO / "cycles" / "udds.csv").read_text().splitlines()
+            if line and not line.startswith("#")][1:]
+    return next(float(v) for t, v in rows if float(t) == t_s)
+
+
 C_CASES = {
-    "FuelCell": ("i_fc_a", 0.0, "v_fc_v", 52.5, 1e-9),
-    "Battery": ("i_bat_a", 0.0, "soc", 0.70, 1e-9),
-    "Ultracapacitor": ("i_load_a", 0.0, "v_bus_v", 300.0, 1e-2),
-    "DriveCycle": ("v_bus_v", 300.0, "speed_mps", 0.0, 1e-12),
-    "Converters": ("v_bus_v", 300.0, "i_bat_a", 0.0, 1e-9),
-    "EMS": ("p_load_w", 1000.0, "p_load_filtered_w", 1000.0, 1e-6),
+    # 250 A for 1 s: 65 cells x 250 C / 2F of hydrogen
+    "FuelCell": ("i_fc_a", 250.0, "h2_consumed_g", 65 * 250.0 / (2 * FARADAY_C_PER_MOL) * M_H2_G_PER_MOL, 1e-6,
+                 100, None),
+    # 40 A for 1 s: 40 As more extracted charge
+    "Battery": ("i_bat_a", 40.0, "it_ah", 40.0 / 3600.0, 1e-9, 100, None),
+    # 40 A for 1 s through the 69.6 mOhm ESR: R i^2 t
+    "Ultracapacitor": ("i_load_a", 40.0, "e_loss_j", 0.0696 * 40.0**2 * 1.0, 1e-6, 100, None),
+    # the UDDS trace's speed at 25 s, from standing
+    "DriveCycle": ("v_bus_v", 300.0, "speed_mps", None, 1e-9, 2500, None),
+    # bus at 296 V, below the battery loop's 300 V: the pack current from 0 to the loop's limit, the
+    # EMS limit input's 80 A start value
+    "Converters": ("v_bus_v", 296.0, "i_bat_a", 80.0, 1e-6, 100, None),
+    # a 1 kW load step at t = 0 through the 25 s first-order filter: 1000 (1 - exp(-1/25)) after 1 s
+    "EMS": ("p_load_w", 1000.0, "p_load_filtered_w", -1000.0 * math.expm1(-1.0 / 25.0), 1e-6, 100, 0.0),
     # storage 2.5 V below its 47.5 V reference: the bus reference 1.25 V below the bus, so after 1 s
-    # the charge current is kp e + ki e t = 20 x -1.25 + 200 x -1.25 x 1 = -275 A
-    "StorageConverter": ("v_store_v", 45.0, "i_store_a", -275.0, 0.5),
+    # the charge current, 0 before the first step, is kp e + ki e t = 20 x -1.25 + 200 x -1.25 x 1 = -275 A
+    "StorageConverter": ("v_store_v", 45.0, "i_store_a", -275.0, 0.5, 100, None),
 }
+
+
+def _expected(name: str) -> float:
+    expected = C_CASES[name][3]
+    return _udds_speed_mps(25.0) if expected is None else expected
 
 
 @pytest.fixture(scope="module")
@@ -165,21 +191,22 @@ def extract(fmu: Path, where: Path) -> Path:
     return where
 
 
-def run_c_host(host: Path, fmu_dir: Path, name: str, folder: Path, env: dict, steps: int = 100):
+def run_c_host(host: Path, fmu_dir: Path, name: str, folder: Path, env: dict, steps: int | None = None):
     md = read_model_description(str(fmu_dir / f"{name}.fmu"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    inp, value, out, _, _ = C_CASES[name]
+    inp, value, out, _, _, case_steps, at_init = C_CASES[name]
+    if at_init is not None:
+        env = {**env, "C_HOST_INPUT_AT_INIT": str(at_init)}
     return subprocess.run([str(host), str(folder / "binaries" / "linux64" / f"{name}.so"), md.guid,
-                           (folder / "resources").as_uri(), str(vr[inp]), str(value), str(vr[out]), str(steps),
-                           "0.01"], capture_output=True, text=True, timeout=120, env=env)
+                           (folder / "resources").as_uri(), str(vr[inp]), str(value), str(vr[out]),
+                           str(steps or case_steps), "0.01"], capture_output=True, text=True, timeout=120, env=env)
 
 
 def _assert_ran(proc, name):
     assert proc.returncode == 0, proc.stderr
     assert "corrupted" not in proc.stderr and "double free" not in proc.stderr, proc.stderr
-    result, _ = map(float, proc.stdout.split())
-    _, _, _, expected, tol = C_CASES[name]
-    assert result == pytest.approx(expected, abs=tol)
+    after, before, _ = map(float, proc.stdout.split())
+    assert after - before == pytest.approx(_expected(name), abs=C_CASES[name][4]), (after, before)
 
 
 @pytest.mark.parametrize("name", list(C_CASES))

@@ -55,7 +55,8 @@ static double now(void)
 int main(int argc, char **argv)
 {
     if (argc != 9) {
-        fprintf(stderr, "usage: c_host LIBRARY GUID RESOURCE_URI INPUT_VR INPUT_VALUE OUTPUT_VR STEPS STEP_S\n");
+        fprintf(stderr, "usage: c_host LIBRARY GUID RESOURCE_URI INPUT_VR INPUT_VALUE OUTPUT_VR STEPS STEP_S\n"
+                        "prints the output after the steps, before them, and the load time (s)\n");
         return 2;
     }
     double started = now();
@@ -89,8 +90,17 @@ int main(int argc, char **argv)
     fmi2ValueReference in_vr = (fmi2ValueReference)atoi(argv[4]), out_vr = (fmi2ValueReference)atoi(argv[6]);
     fmi2Real in_value = atof(argv[5]), out_value = 0.0, h = atof(argv[8]);
     int steps = atoi(argv[7]);
-    if (setup(c, 0, 0.0, 0.0, 0, 0.0) > 1 || enter(c) > 1 || set_real(c, &in_vr, 1, &in_value) > 1 || leave(c) > 1)
+    /* C_HOST_INPUT_AT_INIT: the input's value during initialisation; the command line's value is
+     * then set in step mode, before the first step (a step in the input at t = 0) */
+    const char *at_init = getenv("C_HOST_INPUT_AT_INIT");
+    fmi2Real init_value = at_init ? atof(at_init) : in_value;
+    if (setup(c, 0, 0.0, 0.0, 0, 0.0) > 1 || enter(c) > 1 || set_real(c, &in_vr, 1, &init_value) > 1 || leave(c) > 1)
         return 6;
+    if (at_init && set_real(c, &in_vr, 1, &in_value) > 1)
+        return 6;
+    fmi2Real before = 0.0;
+    if (get_real(c, &out_vr, 1, &before) > 1)
+        return 8;
     for (int k = 0; k < steps; k++)
         if (do_step(c, k * h, h, 1) > 1)
             return 7;
@@ -100,6 +110,6 @@ int main(int argc, char **argv)
         terminate(c);
         free_instance(c);
     }
-    printf("%.10g %.6f\n", out_value, load_s);
+    printf("%.17g %.17g %.6f\n", out_value, before, load_s);
     return 0;
 }
