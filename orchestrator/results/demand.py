@@ -5,7 +5,7 @@ FMU's own load model, :func:`components.vehicle.interval_power_w`, with the run'
 parameters) against the sources' sustained ratings: the stack at its rated point
 (``i_nom_a`` x ``v_nom_v``) plus the pack at its continuous discharge limit
 (``i_discharge_max_a`` x its nominal voltage). Above that sum the ultracapacitor must cover the
-difference from its charge; the check says for how long and how much energy the longest such
+difference from its charge; the check says for how long and how much energy the hardest such
 stretch takes, against the energy the UC holds between its initial voltage and the bus's lower
 limit. Converter losses are left out (they make the real margin smaller), so a cycle named here is
 certain to lean on the UC. Speed and acceleration beyond plausibility are refused by the cycle
@@ -42,8 +42,9 @@ class DemandCheck:
     sustained_rating_w: float
     """Stack at its rated point plus pack at its continuous discharge limit."""
     time_above_rating_s: float
-    longest_excess_energy_j: float
-    """Energy above the sustained rating over the longest stretch of demand above it."""
+    largest_excess_energy_j: float
+    """The most energy above the sustained rating that one stretch of demand above it takes (the
+    ultracapacitor must give it without a pause to recharge)."""
     uc_buffer_j: float
     """What the UC holds between its initial voltage and :data:`BUS_VOLTAGE_MIN_V`."""
 
@@ -53,14 +54,14 @@ class DemandCheck:
 
     @property
     def beyond_uc(self) -> bool:
-        return self.longest_excess_energy_j > self.uc_buffer_j
+        return self.largest_excess_energy_j > self.uc_buffer_j
 
     def message(self, cycle: str) -> str | None:
         if not self.leans_on_uc:
             return None
         text = (f"cycle '{cycle}' demands up to {self.peak_demand_w / 1e3:.1f} kW (at {self.peak_time_s:g} s), above "
                 f"the sources' sustained {self.sustained_rating_w / 1e3:.1f} kW for {self.time_above_rating_s:g} s; "
-                f"its longest stretch takes {self.longest_excess_energy_j / 1e3:.1f} kJ from the ultracapacitor")
+                f"its hardest stretch takes {self.largest_excess_energy_j / 1e3:.1f} kJ from the ultracapacitor")
         if self.beyond_uc:
             return text + (f", more than the {self.uc_buffer_j / 1e3:.1f} kJ it holds above {BUS_VOLTAGE_MIN_V:g} V: "
                            "the bus will sag below its limit")
@@ -92,15 +93,12 @@ def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
     dt = np.diff(cycle.time_s)
     excess = load - rating_w
     above = excess > 0.0
-    longest = 0.0
-    run = 0.0
-    for k in np.flatnonzero(above | np.roll(above, 1)):  # the stretches of consecutive intervals above
-        run = run + excess[k] * dt[k] if above[k] else 0.0
-        longest = max(longest, run)
+    starts, ends = _stretches(above)
+    stretch_energies = [float(excess[a:b] @ dt[a:b]) for a, b in zip(starts, ends, strict=True)]
     peak = int(np.argmax(load))
     return DemandCheck(peak_demand_w=float(load[peak]), peak_time_s=float(cycle.time_s[peak + 1]),
                        sustained_rating_w=float(rating_w), time_above_rating_s=float(dt[above].sum()),
-                       longest_excess_energy_j=float(longest), uc_buffer_j=float(buffer_j))
+                       largest_excess_energy_j=max(stretch_energies, default=0.0), uc_buffer_j=float(buffer_j))
 
 
 def _causes(frame, bus_voltage: str, storage_powers: list[str]):
@@ -140,8 +138,17 @@ def unmet_demand(frame, bus_voltage: str, storage_powers: list[str]) -> dict:
             "intervals": _intervals(time_s, dt, unmet)}
 
 
-def _intervals(time_s, dt, mask, limit: int = 50) -> list[list[float]]:
-    """The first ``limit`` stretches [start, end] of ``mask``, for the speed figure."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8)))
-    starts, ends = edges[::2][:limit], edges[1::2][:limit]
+def _stretches(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each run of true values of ``mask`` starts and ends (one past its last)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])))
+    return edges[::2], edges[1::2]
+
+
+INTERVALS_LISTED = 50
+"""The summary lists the first 50 stretches of unmet demand (the figure marks every one)."""
+
+
+def _intervals(time_s, dt, mask) -> list[list[float]]:
+    """The first :data:`INTERVALS_LISTED` stretches [start, end] of ``mask``."""
+    starts, ends = (e[:INTERVALS_LISTED] for e in _stretches(mask))
     return [[float(time_s[a]), float(time_s[b - 1] + dt[b - 1])] for a, b in zip(starts, ends, strict=True)]

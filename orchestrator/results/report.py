@@ -440,8 +440,8 @@ def demand_markdown(summary: dict) -> list[str]:
     lines = ["## Demand", "",
              f"Before the run: peak demand {check['peak_demand_w'] / 1e3:.2f} kW at {check['peak_time_s']:g} s against "
              f"the sources' sustained {check['sustained_rating_w'] / 1e3:.2f} kW (stack at its rated point, pack at "
-             f"its continuous limit); above it for {check['time_above_rating_s']:g} s, the longest stretch taking "
-             f"{check['longest_excess_energy_j'] / 1e3:.2f} kJ of the {check['uc_buffer_j'] / 1e3:.2f} kJ the "
+             f"its continuous limit); above it for {check['time_above_rating_s']:g} s, the hardest stretch taking "
+             f"{check['largest_excess_energy_j'] / 1e3:.2f} kJ of the {check['uc_buffer_j'] / 1e3:.2f} kJ the "
              "ultracapacitor holds above the bus's lower limit.", ""]
     if unmet["duration_s"] > 0:
         causes = ", ".join(f"{name} {s:.1f} s" for name, s in unmet["by_cause_s"].items() if s > 0)
