@@ -1202,6 +1202,9 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicat
     if (!isfinite(t) || fabs(t - c->time) > 1e-9 * fmax(1.0, fabs(c->time)) + 1e-6 * h)
         FAIL(c, fmi2Error, "fmi2DoStep: the communication point t = %.17g s is not the FMU's time %.17g s", t,
              c->time);
+    if (c->stop_defined && t + h > c->stop_time + 1e-9 * fmax(1.0, fabs(c->stop_time)) + 1e-6 * h)
+        FAIL(c, fmi2Error, "fmi2DoStep: the step from %.17g s by %g s ends after the stop time %.17g s set in "
+             "fmi2SetupExperiment", t, h, c->stop_time);
     PyGILState_STATE g = py.PyGILState_Ensure();
     PyObject *args[2] = {py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
     fmi2Status status;

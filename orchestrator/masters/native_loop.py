@@ -26,14 +26,14 @@ CHUNK_STEPS = 100
 
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _c_uint_p = ctypes.POINTER(ctypes.c_uint)
-_c_long_p = ctypes.POINTER(ctypes.c_long)
+_c_int64_p = ctypes.POINTER(ctypes.c_int64)
 _c_int_p = ctypes.POINTER(ctypes.c_int)
 
 
 class Slot(ctypes.Structure):
     _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
-                ("do_step", ctypes.c_void_p), ("multiple", ctypes.c_long), ("n_in", ctypes.c_size_t),
-                ("in_vr", _c_uint_p), ("in_buf", _c_double_p), ("src", _c_long_p), ("n_out", ctypes.c_size_t),
+                ("do_step", ctypes.c_void_p), ("multiple", ctypes.c_int64), ("n_in", ctypes.c_size_t),
+                ("in_vr", _c_uint_p), ("in_buf", _c_double_p), ("src", _c_int64_p), ("n_out", ctypes.c_size_t),
                 ("out_vr", _c_uint_p), ("dest", _c_double_p), ("public_", _c_double_p),
                 ("n_discrete_calls", ctypes.c_size_t), ("discrete_get", ctypes.c_void_p * 2),
                 ("discrete_vr", _c_uint_p * 2), ("discrete_n", ctypes.c_size_t * 2),
@@ -41,7 +41,7 @@ class Slot(ctypes.Structure):
 
 
 class Failure(ctypes.Structure):
-    _fields_ = [("step", ctypes.c_long), ("slot", ctypes.c_int), ("call", ctypes.c_int), ("status", ctypes.c_int),
+    _fields_ = [("step", ctypes.c_int64), ("slot", ctypes.c_int), ("call", ctypes.c_int), ("status", ctypes.c_int),
                 ("time", ctypes.c_double)]
 
 
@@ -120,7 +120,7 @@ class NativeLoop:
                 self._keep.append(src)
                 native.in_vr = ctypes.cast(s.in_vr, _c_uint_p)
                 native.in_buf = ctypes.cast(s.in_buf, _c_double_p)
-                native.src = src.ctypes.data_as(_c_long_p)
+                native.src = src.ctypes.data_as(_c_int64_p)
             native.n_out = s.n_all
             native.out_vr = ctypes.cast(s.all_vr, _c_uint_p)
             native.dest = ctypes.cast(s.held, _c_double_p)
@@ -137,7 +137,7 @@ class NativeLoop:
         self.hot = np.ascontiguousarray(sim.hot_idx, dtype=np.int64)
         self.rec, self.sim = rec, sim
         self.every, self.iterations, self.jacobi = every, iterations, int(jacobi)
-        self.count = ctypes.c_long(rec.interval_rows)
+        self.count = ctypes.c_int64(rec.interval_rows)
         self.failure = Failure()
 
     def run(self, k0: int, k1: int, h: float):
@@ -147,11 +147,11 @@ class NativeLoop:
         code = self.lib.fchev_step_loop(
             self.slots, len(self.slots), self.loop, self.n_loop, self.iterations, self.jacobi,
             ctypes.cast(self.sim.values, _c_double_p), ctypes.c_size_t(len(self.sim.values_view)),
-            self.hot.ctypes.data_as(_c_long_p), ctypes.c_size_t(len(self.hot)),
-            rec.time.ctypes.data_as(_c_double_p), rec.real.ctypes.data_as(_c_double_p), ctypes.c_long(self.every),
+            self.hot.ctypes.data_as(_c_int64_p), ctypes.c_size_t(len(self.hot)),
+            rec.time.ctypes.data_as(_c_double_p), rec.real.ctypes.data_as(_c_double_p), ctypes.c_int64(self.every),
             rec.interval_time.ctypes.data_as(_c_double_p), rec.interval.ctypes.data_as(_c_double_p),
-            ctypes.c_size_t(rec.interval.shape[1]), ctypes.byref(self.count), ctypes.c_long(rec.row0),
-            ctypes.c_long(k0), ctypes.c_long(k1),
+            ctypes.c_size_t(rec.interval.shape[1]), ctypes.byref(self.count), ctypes.c_int64(rec.row0),
+            ctypes.c_int64(k0), ctypes.c_int64(k1),
             ctypes.c_double(h), ctypes.byref(self.failure))
         rec.interval_rows = self.count.value
         if code == 0:

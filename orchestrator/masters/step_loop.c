@@ -9,8 +9,10 @@
  * outputs into `dest` (the shared buffer, or its held copy when multi-rate); multi-rate outputs
  * published at the end of their step; the algebraic-loop instances exchanged `iterations` times;
  * the per-step record (step row k+1 at buffer row k+1-row0: the buffer holds the rows from row0 on);
- * at the output interval the interval record with the discrete outputs. */
+ * at the output interval the interval record with the discrete outputs. Indices and counts are
+ * int64_t, as the numpy arrays that hold them, on every platform. */
 #include <stddef.h>
+#include <stdint.h>
 #include <string.h>
 
 typedef int (*set_real_t)(void *, const unsigned *, size_t, const double *);
@@ -23,11 +25,11 @@ typedef struct {
     set_real_t set_real;
     get_real_t get_real;
     do_step_t do_step;
-    long multiple;
+    int64_t multiple;
     size_t n_in;
     const unsigned *in_vr;
     double *in_buf;
-    const long *src; /* each input's place in `values` */
+    const int64_t *src; /* each input's place in `values` */
     size_t n_out;
     const unsigned *out_vr;
     double *dest;   /* where a step's outputs go */
@@ -40,7 +42,7 @@ typedef struct {
 } Slot;
 
 typedef struct {
-    long step;   /* the step that failed */
+    int64_t step;   /* the step that failed */
     int slot;    /* which instance */
     int call;    /* 0 fmi2SetReal, 1 fmi2DoStep, 2 fmi2GetReal, 3 discrete get */
     int status;
@@ -71,12 +73,12 @@ static int pull(Slot *s, const double *values)
 
 /* Steps k0 .. k1-1. Returns 0, or 1 with `failure` filled. */
 int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int iterations, int jacobi,
-                    double *values, size_t n_values, const long *hot, size_t n_hot, double *step_time,
-                    double *step_rows, long every, double *interval_time, double *interval_rows,
-                    size_t interval_width, long *interval_count, long row0, long k0, long k1, double h,
+                    double *values, size_t n_values, const int64_t *hot, size_t n_hot, double *step_time,
+                    double *step_rows, int64_t every, double *interval_time, double *interval_rows,
+                    size_t interval_width, int64_t *interval_count, int64_t row0, int64_t k0, int64_t k1, double h,
                     Failure *failure)
 {
-    for (long k = k0; k < k1; k++) {
+    for (int64_t k = k0; k < k1; k++) {
         double t = k * h;
         if (jacobi)
             for (int i = 0; i < n_slots; i++)
@@ -107,7 +109,7 @@ int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int i
         for (size_t j = 0; j < n_hot; j++)
             row[j] = values[hot[j]];
         if ((k + 1) % every == 0) {
-            long r = (*interval_count)++;
+            int64_t r = (*interval_count)++;
             interval_time[r] = t + h;
             double *out = interval_rows + (size_t)r * interval_width;
             memcpy(out, values, n_values * sizeof(double));

@@ -170,3 +170,15 @@ def test_instantiation_with_another_builds_guid_is_refused(fmu_dir):
     good = Raw(fmu_dir, "Battery", "own")  # the FMU's own GUID instantiates as before
     good.init()
     assert good.step(0.0, 0.1) == OK
+
+
+def test_a_step_past_the_stop_time_of_the_experiment_is_an_error(fmu_dir):
+    """fmi2SetupExperiment's stop time is kept: a step that would end after it is refused, one that
+    ends on it is taken."""
+    fmu = Raw(fmu_dir, "Battery")
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 1,
+                    ctypes.c_double(0.3)) == OK
+    assert fmu.call("fmi2EnterInitializationMode") == OK and fmu.call("fmi2ExitInitializationMode") == OK
+    assert fmu.step(0.0, 0.1) == OK and fmu.step(0.1, 0.1) == OK
+    assert fmu.step(0.2, 0.2) == ERROR and "ends after the stop time 0.29999999999999999 s" in fmu.last_error()
+    assert fmu.step(0.2, 0.1) == OK  # to the stop time exactly (within rounding), the instance intact
