@@ -34,14 +34,23 @@ DT = 0.01
 CASES = {
     "FuelCell": ({"i_fc_a": 150.0}, ["v_fc_v", "p_fc_w", "h2_flow_lpm", "h2_used_g", "efficiency"]),
     "Battery": ({"i_bat_a": 20.0}, ["v_bat_v", "soc", "p_bat_w"]),
-    "Ultracapacitor": ({"i_load_a": 30.0, "i_fc_bus_a": 20.0, "i_bat_bus_a": 5.0},
-                       ["v_bus_v", "i_uc_a", "soc"]),
+    "Ultracapacitor": ({"i_load_a": 30.0, "i_fc_bus_a": 20.0, "i_bat_bus_a": 5.0}, ["v_bus_v", "i_uc_a", "soc"]),
     "DriveCycle": ({"v_bus_v": 299.0}, ["p_load_w", "i_load_a", "speed_mps"]),
-    "Converters": ({"v_bus_v": 299.0, "v_fc_v": 45.0, "v_bat_v": 50.0, "i_fc_max_a": 40.0,
-                    "i_bat_max_a": 80.0, "i_bat_chg_max_a": 20.0},
-                   ["i_fc_a", "i_bat_a", "i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck"]),
-    "EMS": ({"p_load_w": 2500.0, "soc_bat": 0.7, "soc_uc": 0.85, "v_fc_v": 45.0, "v_bus_v": 299.0},
-            ["p_fc_ref_w", "i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"]),
+    "Converters": (
+        {
+            "v_bus_v": 299.0,
+            "v_fc_v": 45.0,
+            "v_bat_v": 50.0,
+            "i_fc_max_a": 40.0,
+            "i_bat_max_a": 80.0,
+            "i_bat_chg_max_a": 20.0,
+        },
+        ["i_fc_a", "i_bat_a", "i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck"],
+    ),
+    "EMS": (
+        {"p_load_w": 2500.0, "soc_bat": 0.7, "soc_uc": 0.85, "v_fc_v": 45.0, "v_bus_v": 299.0},
+        ["p_fc_ref_w", "i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"],
+    ),
 }
 
 
@@ -109,6 +118,7 @@ def direct_step_us(name: str, steps: int) -> float:
         def one():
             model.step(state, 2500.0, 0.7, DT)
             model.outputs(state, 0.7, 45.0)
+
     start = time.perf_counter()
     for _ in range(steps):
         one()
@@ -128,15 +138,17 @@ def main() -> None:
             build_all(Path(tmp) / f"b{k}")
             build_times.append(time.perf_counter() - start)
         fmu_dir = Path(tmp) / "b0"
-        print(f"build of all FMUs ({len(CASES)}): first (cold, with imports) "
-              f"{build_times[0]:.3f} s; median {statistics.median(build_times):.3f} s over "
-              f"{args.repeats} builds")
+        print(
+            f"build of all FMUs ({len(CASES)}): first (cold, with imports) "
+            f"{build_times[0]:.3f} s; median {statistics.median(build_times):.3f} s over "
+            f"{args.repeats} builds"
+        )
         print(f"{'FMU':16s} {'FMU step us':>12s} {'direct us':>10s} {'ratio':>7s}")
         for name in CASES:
-            fmu_us = statistics.median(fmu_step_us(fmu_dir / f"{name}.fmu", name, args.steps)
-                                       for _ in range(args.repeats))
-            direct_us = statistics.median(direct_step_us(name, args.steps)
-                                          for _ in range(args.repeats))
+            fmu_us = statistics.median(
+                fmu_step_us(fmu_dir / f"{name}.fmu", name, args.steps) for _ in range(args.repeats)
+            )
+            direct_us = statistics.median(direct_step_us(name, args.steps) for _ in range(args.repeats))
             print(f"{name:16s} {fmu_us:12.2f} {direct_us:10.2f} {fmu_us / direct_us:7.2f}")
 
     system = load_system()
@@ -153,9 +165,11 @@ def main() -> None:
         system.evaluate(soc, p)
     direct_us = (time.perf_counter() - start) / len(points) * 1e6
     worst = max(abs(surface(s, p) - system.evaluate(s, p)) for s, p in points)
-    print(f"fuzzy controller: tabulated surface {surface_us:.2f} us per evaluation, direct Mamdani "
-          f"{direct_us:.1f} us (ratio {direct_us / surface_us:.0f}); surface built in {build_s:.2f} s; "
-          f"largest difference {worst:.2f} W on these points")
+    print(
+        f"fuzzy controller: tabulated surface {surface_us:.2f} us per evaluation, direct Mamdani "
+        f"{direct_us:.1f} us (ratio {direct_us / surface_us:.0f}); surface built in {build_s:.2f} s; "
+        f"largest difference {worst:.2f} W on these points"
+    )
 
 
 if __name__ == "__main__":

@@ -28,9 +28,15 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, workers in (("serial", 0), ("Dask, 1 worker", 1), ("Dask, 2 workers", 2)):
-            config = StudyConfig(seeds=(0,), particles=args.particles, iterations=args.iterations,
-                                 tune_stop_time_s=args.stop_time, judge_stop_time_s=args.stop_time, workers=workers,
-                                 fmu_dir=Path(tmp) / "fmus")
+            config = StudyConfig(
+                seeds=(0,),
+                particles=args.particles,
+                iterations=args.iterations,
+                tune_stop_time_s=args.stop_time,
+                judge_stop_time_s=args.stop_time,
+                workers=workers,
+                fmu_dir=Path(tmp) / "fmus",
+            )
             started = time.perf_counter()
             study = run_study(config, Path(tmp) / label.replace(" ", "-").replace(",", ""), log=lambda *_: None)
             rows.append((label, time.perf_counter() - started, study["co_simulations"]))

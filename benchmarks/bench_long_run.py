@@ -22,15 +22,33 @@ from pathlib import Path
 
 
 def run(hours: float, out: Path) -> dict:
-    command = [sys.executable, "-m", "orchestrator", "run", "--cycle", "udds", "--stop-time", f"{hours * 3600:g}",
-               "--set", "drive_cycle.after_end=repeat", "--out", str(out), "--replace"]
+    command = [
+        sys.executable,
+        "-m",
+        "orchestrator",
+        "run",
+        "--cycle",
+        "udds",
+        "--stop-time",
+        f"{hours * 3600:g}",
+        "--set",
+        "drive_cycle.after_end=repeat",
+        "--out",
+        str(out),
+        "--replace",
+    ]
     started = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - started
     files = sum(p.stat().st_size for p in out.iterdir())
-    return {"hours": hours, "exit": os.waitstatus_to_exitcode(status), "wall_s": wall,
-            "peak_mb": usage.ru_maxrss / 1024, "files_mb": files / 2**20}
+    return {
+        "hours": hours,
+        "exit": os.waitstatus_to_exitcode(status),
+        "wall_s": wall,
+        "peak_mb": usage.ru_maxrss / 1024,
+        "files_mb": files / 2**20,
+    }
 
 
 def main() -> None:

@@ -42,14 +42,20 @@ def main() -> None:
         jacobi = compare_masters(ssp, out / "jacobi", args.stop_time, "jacobi", 0)
         bare = {name: run_isolated(name, ssp, args.stop_time, ()) for name in ("libcosim", "ecos")}
     ours = gs["ours"]["wall_time_s"]
-    print(f"UDDS 0-{args.stop_time:g} s, step {STEP_S * 1e3:g} ms, {round(args.stop_time / STEP_S)} steps; "
-          f"stepping-loop wall time (ratio to our default master)")
-    rows = [("our master, Gauss-Seidel, 1 bus exchange", ours),
-            ("our master, Jacobi, no loop iteration", jacobi["ours"]["wall_time_s"])]
+    print(
+        f"UDDS 0-{args.stop_time:g} s, step {STEP_S * 1e3:g} ms, {round(args.stop_time / STEP_S)} steps; "
+        f"stepping-loop wall time (ratio to our default master)"
+    )
+    rows = [
+        ("our master, Gauss-Seidel, 1 bus exchange", ours),
+        ("our master, Jacobi, no loop iteration", jacobi["ours"]["wall_time_s"]),
+    ]
     for name in ("libcosim", "ecos"):
         observed = statistics.median([gs["against"][name]["wall_time_s"], jacobi["against"][name]["wall_time_s"]])
-        rows += [(f"{name}, every step observed (median of 2)", observed),
-                 (f"{name}, to the end, nothing observed", bare[name].wall_time_s)]
+        rows += [
+            (f"{name}, every step observed (median of 2)", observed),
+            (f"{name}, to the end, nothing observed", bare[name].wall_time_s),
+        ]
     for label, wall in rows:
         per_step_us = 1e6 * wall * STEP_S / args.stop_time
         print(f"  {label:46s} {wall:7.2f} s   x{wall / ours:5.2f}   {per_step_us:6.0f} us/step")

@@ -29,9 +29,14 @@ sys.path.insert(0, str(REPO))
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 
-CASES = {"FuelCell": ("i_fc_a", 100.0, "v_fc_v"), "Battery": ("i_bat_a", 20.0, "soc"),
-         "Ultracapacitor": ("i_load_a", 40.0, "v_bus_v"), "DriveCycle": ("v_bus_v", 300.0, "speed_mps"),
-         "Converters": ("v_bus_v", 299.0, "i_bat_a"), "EMS": ("p_load_w", 2000.0, "p_fc_ref_w")}
+CASES = {
+    "FuelCell": ("i_fc_a", 100.0, "v_fc_v"),
+    "Battery": ("i_bat_a", 20.0, "soc"),
+    "Ultracapacitor": ("i_load_a", 40.0, "v_bus_v"),
+    "DriveCycle": ("v_bus_v", 300.0, "speed_mps"),
+    "Converters": ("v_bus_v", 299.0, "i_bat_a"),
+    "EMS": ("p_load_w", 2000.0, "p_fc_ref_w"),
+}
 
 
 def call_costs_us(folder: Path, name: str, calls: int) -> dict[str, float]:
@@ -42,8 +47,12 @@ def call_costs_us(folder: Path, name: str, calls: int) -> dict[str, float]:
     inputs = [v.valueReference for v in md.modelVariables if v.causality == "input"]
     outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     values = {v.valueReference: float(v.start or 0.0) for v in md.modelVariables if v.causality == "input"}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=f"bench_{folder.name}")
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=str(folder),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=f"bench_{folder.name}",
+    )
     slave.instantiate(loggingOn=False)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
@@ -89,8 +98,9 @@ def main() -> None:
     ensure_built(DEFAULT_OUT)
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "c_host"
-        subprocess.run([shutil.which("gcc"), "-O1", "-o", str(exe), str(REPO / "tests/fmus/native/c_host.c"),
-                        "-ldl"], check=True)
+        subprocess.run(
+            [shutil.which("gcc"), "-O1", "-o", str(exe), str(REPO / "tests/fmus/native/c_host.c"), "-ldl"], check=True
+        )
         print(f"{'FMU':16s} {'load s':>8s} {'output after 1 s':>18s}")
         for name, (first_input, value_in, output) in CASES.items():
             folder = Path(tmp) / name
@@ -99,23 +109,41 @@ def main() -> None:
             md = read_model_description(str(DEFAULT_OUT / f"{name}.fmu"))
             vr = {v.name: v.valueReference for v in md.modelVariables}
             library = folder / "binaries/linux64" / f"{name}.so"
-            proc = subprocess.run([str(exe), str(library), md.guid, (folder / "resources").as_uri(),
-                                   str(vr[first_input]), str(value_in), str(vr[output]), "100", "0.01"],
-                                  capture_output=True, text=True,
-                                  env={"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root")})
+            proc = subprocess.run(
+                [
+                    str(exe),
+                    str(library),
+                    md.guid,
+                    (folder / "resources").as_uri(),
+                    str(vr[first_input]),
+                    str(value_in),
+                    str(vr[output]),
+                    "100",
+                    "0.01",
+                ],
+                capture_output=True,
+                text=True,
+                env={"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root")},
+            )
             value, _, load_s = proc.stdout.split() if proc.returncode == 0 else ("failed", "", "nan")
             print(f"{name:16s} {float(load_s):8.3f} {output + ' = ' + value:>18s}")
 
         print(f"\none call in a Python host (µs, median of {args.calls}; pythonfmu's runtime / ours)")
-        print(f"{'FMU':16s} " + " ".join(f"{c + ' ours':>17s} {'pythonfmu':>9s} {'ratio':>5s}"
-                                          for c in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")))
+        print(
+            f"{'FMU':16s} "
+            + " ".join(
+                f"{c + ' ours':>17s} {'pythonfmu':>9s} {'ratio':>5s}"
+                for c in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+            )
+        )
         for name in CASES:
             ours_dir = Path(tmp) / name
             theirs_dir = with_pythonfmu_runtime(ours_dir, name)
             ours = call_costs_us(ours_dir, name, args.calls)
             theirs = call_costs_us(theirs_dir, name, args.calls)
-            print(f"{name:16s} " + " ".join(f"{ours[c]:17.2f} {theirs[c]:9.2f} {theirs[c] / ours[c]:5.2f}"
-                                            for c in ours))
+            print(
+                f"{name:16s} " + " ".join(f"{ours[c]:17.2f} {theirs[c]:9.2f} {theirs[c] / ours[c]:5.2f}" for c in ours)
+            )
     sys.stdout.flush()
     os._exit(0)  # pythonfmu's runtime corrupts the heap at exit (see FMI-NOTES); ours does not need this
 

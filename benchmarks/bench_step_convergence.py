@@ -38,21 +38,29 @@ def main() -> None:
     args = parser.parse_args()
     ensure_built(DEFAULT_OUT)
     fine = run_reference(vehicle_system("udds"), 1e-3, args.stop_time, record_every=10)
-    print(f"reference: in-process, exact bus, 1 ms, {fine.wall_time_s:.1f} s wall; EMS period "
-          f"{EMS_PERIOD_S} s or the step")
-    print(f"{'step s':>7s} {'loop s':>7s} {'v_bus max V':>12s} {'v_bus RMS V':>12s} {'SOC max pp':>11s} "
-          f"{'H2 %':>8s} {'bus min..max V':>15s} {'claims':>7s}")
+    print(
+        f"reference: in-process, exact bus, 1 ms, {fine.wall_time_s:.1f} s wall; EMS period "
+        f"{EMS_PERIOD_S} s or the step"
+    )
+    print(
+        f"{'step s':>7s} {'loop s':>7s} {'v_bus max V':>12s} {'v_bus RMS V':>12s} {'SOC max pp':>11s} "
+        f"{'H2 %':>8s} {'bus min..max V':>15s} {'claims':>7s}"
+    )
     for step in (float(s) for s in args.steps.split(",")):
         system = vehicle_system("udds")
-        options = MasterOptions(step_s=step, stop_time_s=args.stop_time, monitor=MONITORED,
-                                output_interval_s=max(step, 0.1))
+        options = MasterOptions(
+            step_s=step, stop_time_s=args.stop_time, monitor=MONITORED, output_interval_s=max(step, 0.1)
+        )
         result = run_system(system, DEFAULT_OUT, options)
         err = reference_errors(result.steps, fine.steps, 1e-3)
         claims = evaluate_claims(result.steps)
         v = result.steps["ultracapacitor.v_bus_v"]
-        print(f"{step:7g} {result.wall_time_s:7.2f} {err['v_bus_max_v']:12.3f} {err['v_bus_rms_v']:12.4f} "
-              f"{err['soc_bat_max_pp']:11.4f} {100 * err['h2_relative']:8.4f} "
-              f"{v.min():7.2f}..{v.max():6.2f} {sum(c.holds for c in claims):3d}/{len(claims)}", flush=True)
+        print(
+            f"{step:7g} {result.wall_time_s:7.2f} {err['v_bus_max_v']:12.3f} {err['v_bus_rms_v']:12.4f} "
+            f"{err['soc_bat_max_pp']:11.4f} {100 * err['h2_relative']:8.4f} "
+            f"{v.min():7.2f}..{v.max():6.2f} {sum(c.holds for c in claims):3d}/{len(claims)}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -37,19 +37,28 @@ def main() -> None:
     start = time.perf_counter()
     value = evaluate_candidate(setup, {})
     span = "full UDDS" if args.stop_time is None else f"{args.stop_time:g} s of UDDS"
-    print(f"one fitness evaluation, {span} at {DEFAULT_STEP_S:g} s: {time.perf_counter() - start:.2f} s "
-          f"(fitness {value:.6g})")
+    print(
+        f"one fitness evaluation, {span} at {DEFAULT_STEP_S:g} s: {time.perf_counter() - start:.2f} s "
+        f"(fitness {value:.6g})"
+    )
     walls = {}
     for label, workers in (("serial", 0), ("dask, 2 workers", 2)):
         with tempfile.TemporaryDirectory() as tmp:
-            config = TuneConfig(battery_control=args.battery_control, particles=args.particles,
-                                iterations=args.iterations, stop_time_s=args.stop_time, workers=workers,
-                                compare=False)
+            config = TuneConfig(
+                battery_control=args.battery_control,
+                particles=args.particles,
+                iterations=args.iterations,
+                stop_time_s=args.stop_time,
+                workers=workers,
+                compare=False,
+            )
             start = time.perf_counter()
             result = run_tuning(config, Path(tmp), log=lambda *_: None)
             walls[label] = time.perf_counter() - start
-            print(f"{args.particles}x{args.iterations} PSO, {span} per evaluation, {label}: "
-                  f"{walls[label]:.1f} s, best fitness {result.best_fitness:.6g}")
+            print(
+                f"{args.particles}x{args.iterations} PSO, {span} per evaluation, {label}: "
+                f"{walls[label]:.1f} s, best fitness {result.best_fitness:.6g}"
+            )
     print(f"speed-up with 2 Dask workers: {walls['serial'] / walls['dask, 2 workers']:.2f}")
 
 

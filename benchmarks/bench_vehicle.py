@@ -44,16 +44,21 @@ from orchestrator.system import vehicle_system  # noqa: E402
 
 
 def cosim(cycle: str, stop: float | None = None):
-    return run_system(vehicle_system(cycle), DEFAULT_OUT, MasterOptions(step_s=DEFAULT_STEP_S, stop_time_s=stop,
-                                                                         monitor=MONITORED))
+    return run_system(
+        vehicle_system(cycle), DEFAULT_OUT, MasterOptions(step_s=DEFAULT_STEP_S, stop_time_s=stop, monitor=MONITORED)
+    )
 
 
 def whole_command(cycle: str, out: Path) -> tuple[float, int]:
     """Wall time (s) of one ``run`` command in a fresh process, and the largest peak resident memory
     (MB) of the children run so far (run FTP, the longest, first to read its own)."""
     started = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--cycle", cycle, "--out", str(out)],
-                          capture_output=True, text=True, cwd=REPO)
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "run", "--cycle", cycle, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     wall = time.perf_counter() - started
     if proc.returncode != 0:
         raise RuntimeError(proc.stderr[-2000:])
@@ -86,8 +91,10 @@ def main() -> None:
     loops = [cosim("udds") for _ in range(args.repeats)]
     loop = statistics.median(r.wall_time_s for r in loops)
     stop = loops[0].stop_time_s
-    print(f"UDDS stepping loop: {spread([r.wall_time_s for r in loops])}, real-time factor {stop / loop:.0f}, "
-          f"{1e6 * loop * DEFAULT_STEP_S / stop:.0f} us per step")
+    print(
+        f"UDDS stepping loop: {spread([r.wall_time_s for r in loops])}, real-time factor {stop / loop:.0f}, "
+        f"{1e6 * loop * DEFAULT_STEP_S / stop:.0f} us per step"
+    )
 
     busy = multiprocessing.get_context("fork").Process(target=spin, args=(time.perf_counter() + 60.0,))
     busy.start()
@@ -98,8 +105,7 @@ def main() -> None:
         busy.join()
     print(f"UDDS stepping loop with the other core busy: {loaded:.2f} s (x{loaded / loop:.2f} the quiet loop)")
 
-    ref = statistics.median(run_reference(vehicle_system("udds"), DEFAULT_STEP_S, stop).wall_time_s
-                            for _ in range(3))
+    ref = statistics.median(run_reference(vehicle_system("udds"), DEFAULT_STEP_S, stop).wall_time_s for _ in range(3))
     print(f"in-process model at the same step: {ref:.2f} s; co-simulation / in-process = {loop / ref:.2f}")
 
     if not args.skip_libcosim:
@@ -109,8 +115,10 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             ssp = write_ssp(vehicle_system("udds"), DEFAULT_OUT, Path(tmp) / "vehicle.ssp", DEFAULT_STEP_S, stop)
             lib = run_ssp_isolated(ssp, stop, ())
-        print(f"libcosim, same SSP and step, nothing observed: {lib.wall_time_s:.2f} s; libcosim / ours = "
-              f"{lib.wall_time_s / loop:.1f}")
+        print(
+            f"libcosim, same SSP and step, nothing observed: {lib.wall_time_s:.2f} s; libcosim / ours = "
+            f"{lib.wall_time_s / loop:.1f}"
+        )
 
     for cycle in ("ftp", "occ"):
         try:
@@ -119,15 +127,19 @@ def main() -> None:
             print(f"{cycle}: not run ({exc})")
             continue
         per_s = result.wall_time_s / result.stop_time_s
-        print(f"{cycle}: {result.stop_time_s:.0f} s simulated in {result.wall_time_s:.2f} s; loop per simulated "
-              f"second x{per_s / (loop / stop):.2f} UDDS's")
+        print(
+            f"{cycle}: {result.stop_time_s:.0f} s simulated in {result.wall_time_s:.2f} s; loop per simulated "
+            f"second x{per_s / (loop / stop):.2f} UDDS's"
+        )
 
     fine = run_reference(vehicle_system("udds"), 1e-3, stop, record_every=10)
     err = reference_errors(loops[0].steps, fine.steps, 1e-3)
     claims = evaluate_claims(loops[0].steps)
-    print(f"error against the 1 ms exact-bus reference ({fine.wall_time_s:.0f} s to compute): bus RMS "
-          f"{err['v_bus_rms_v']:.3f} V, largest {err['v_bus_max_v']:.2f} V; SOC {err['soc_bat_max_pp']:.3f} pp; "
-          f"H2 {100 * err['h2_relative']:+.3f} %; claims {sum(c.holds for c in claims)}/{len(claims)} hold")
+    print(
+        f"error against the 1 ms exact-bus reference ({fine.wall_time_s:.0f} s to compute): bus RMS "
+        f"{err['v_bus_rms_v']:.3f} V, largest {err['v_bus_max_v']:.2f} V; SOC {err['soc_bat_max_pp']:.3f} pp; "
+        f"H2 {100 * err['h2_relative']:+.3f} %; claims {sum(c.holds for c in claims)}/{len(claims)} hold"
+    )
     print(f"this process's peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024} MB")
 
 

@@ -46,13 +46,18 @@ class Battery(NodeSlave):
             ("i_filtered_a", "Current through the response-time filter, i* (A)"),
             ("v_oc_v", "Equilibrium open-circuit voltage at the extracted charge (V)"),
             ("p_ohmic_w", "Loss in the internal resistance R*i^2 (W)"),
-            ("p_polarisation_w", "Loss in the polarisation term, K*Q/(Q-it)*i* (charging K*Q/(it+0.1Q)*i*) "
-                                 "times the current (W)"),
+            (
+                "p_polarisation_w",
+                "Loss in the polarisation term, K*Q/(Q-it)*i* (charging K*Q/(it+0.1Q)*i*) times the current (W)",
+            ),
         ):
             self.register_output(name, text)
         self.register_output("within_limits", "Current within the datasheet limits", kind=Boolean)
-        self.register_output("limit_active", "Full and charged, or empty and discharged: the charge stays at its "
-                                             "bound and the current is not stored", kind=Boolean)
+        self.register_output(
+            "limit_active",
+            "Full and charged, or empty and discharged: the charge stays at its bound and the current is not stored",
+            kind=Boolean,
+        )
         self.publish(self.model.outputs(self.state, 0.0))
 
     def _pack_current(self) -> float:
@@ -78,10 +83,19 @@ class Battery(NodeSlave):
         self.publish(out)
         self._stale = False
         if not out.within_limits and not self._violating:
-            self.log(f"{self.instance_name}: current {current:.6g} A at t = "
-                     f"{current_time + step_size:.6g} s exceeds the pack's limits", Fmi2Status.warning)
+            self.log(
+                f"{self.instance_name}: current {current:.6g} A at t = "
+                f"{current_time + step_size:.6g} s exceeds the pack's limits",
+                Fmi2Status.warning,
+            )
         self._violating = not out.within_limits
-        self.warn_while("charge limit", out.limit_active, lambda: (
-            f"the pack is {'full' if out.soc >= 0.5 else 'empty'} and current {current:.6g} A still flows: it is "
-            "not stored"), current_time)
+        self.warn_while(
+            "charge limit",
+            out.limit_active,
+            lambda: (
+                f"the pack is {'full' if out.soc >= 0.5 else 'empty'} and current {current:.6g} A still flows: it is "
+                "not stored"
+            ),
+            current_time,
+        )
         return True

@@ -56,31 +56,43 @@ class Converters(ComponentSlave):
         gains = default_gains(defaults, str(self.data_dir))
         for name in gain_parameter_names():
             self.register_parameter(name, gains[name], _gain_description(name))
-        self.register_parameter("battery_control", "wnn_pi",
-                                "BAT outer loop: pi, wnn_pi or rwnn_pi", kind=String)
-        self.register_parameter("mother_wavelet", "mexican_hat",
-                                "Mother wavelet: mexican_hat, mexican_hat_derivative or morlet",
-                                kind=String)
-        self.register_parameter("preset", "", "Gain preset overriding the parameters it names: "
-                                              "'' (none), 'thesis', 'tuned' (the controller study's preset of "
-                                              "the selected battery_control), or a preset file", kind=String)
+        self.register_parameter("battery_control", "wnn_pi", "BAT outer loop: pi, wnn_pi or rwnn_pi", kind=String)
+        self.register_parameter(
+            "mother_wavelet",
+            "mexican_hat",
+            "Mother wavelet: mexican_hat, mexican_hat_derivative or morlet",
+            kind=String,
+        )
+        self.register_parameter(
+            "preset",
+            "",
+            "Gain preset overriding the parameters it names: "
+            "'' (none), 'thesis', 'tuned' (the controller study's preset of "
+            "the selected battery_control), or a preset file",
+            kind=String,
+        )
         for name, start, text in INPUTS:
             self.register_input(name, start, text)
         self.model = None
         self.register_state("state", ConverterState())
         for name, text in OUTPUTS:
             self.register_output(name, text)
-        self.register_output("bat_mode", "BAT converter mode: 1 boost (discharge), -1 buck "
-                                         "(charge), 0 idle", kind=Integer)
+        self.register_output(
+            "bat_mode", "BAT converter mode: 1 boost (discharge), -1 buck (charge), 0 idle", kind=Integer
+        )
 
     def exit_initialization_mode(self):
         values = {name: getattr(self, name) for name in self._parameter_names}
         if self.preset:
             values.update(load_preset(self.preset, str(self.data_dir), self.battery_control))
         datasheet = ConverterDatasheet(**{f: values[f] for f in ConverterDatasheet.__dataclass_fields__})
-        self.model = ConverterPair(datasheet, {n: values[n] for n in gain_parameter_names()},
-                                   battery_control=self.battery_control,
-                                   mother_wavelet=self.mother_wavelet, data_dir=str(self.data_dir))
+        self.model = ConverterPair(
+            datasheet,
+            {n: values[n] for n in gain_parameter_names()},
+            battery_control=self.battery_control,
+            mother_wavelet=self.mother_wavelet,
+            data_dir=str(self.data_dir),
+        )
         self.check_inputs(0.0)
         self._inputs().validate()
         initial = self.model.initial_state()
@@ -88,8 +100,9 @@ class Converters(ComponentSlave):
             setattr(self.state, name, getattr(initial, name))
 
     def _inputs(self) -> ConverterInputs:
-        return ConverterInputs(self.v_bus_v, self.v_fc_v, self.v_bat_v, self.i_fc_max_a,
-                               self.i_bat_max_a, self.i_bat_chg_max_a)
+        return ConverterInputs(
+            self.v_bus_v, self.v_fc_v, self.v_bat_v, self.i_fc_max_a, self.i_bat_max_a, self.i_bat_chg_max_a
+        )
 
     def do_step(self, current_time, step_size):
         inputs = self._inputs()
@@ -100,17 +113,28 @@ class Converters(ComponentSlave):
         if not (inputs.v_bus_v > 0 and inputs.v_fc_v > 0 and inputs.v_bat_v > 0) or self._warning_active:
             for name in ("v_bus_v", "v_fc_v", "v_bat_v"):
                 value = getattr(inputs, name)
-                self.warn_while(name, not value > 0, lambda n=name, v=value: (
-                    f"input '{n}' = {v:g} V is not up: "
-                    f"{'both converters' if n == 'v_bus_v' else 'that converter'} idle until it is"), current_time)
+                self.warn_while(
+                    name,
+                    not value > 0,
+                    lambda n=name, v=value: (
+                        f"input '{n}' = {v:g} V is not up: "
+                        f"{'both converters' if n == 'v_bus_v' else 'that converter'} idle until it is"
+                    ),
+                    current_time,
+                )
         self.publish(self.model.step(self.state, inputs, step_size))
         return True
 
 
 def _gain_description(name: str) -> str:
-    loops = {"fc_kpv": "FC voltage loop Kp (A/V)", "fc_kiv": "FC voltage loop Ki (A/(V s))",
-             "fc_kpc": "FC current loop Kp (V/A)", "fc_kic": "FC current loop Ki (V/(A s))",
-             "bat_kpc": "BAT current loop Kp (V/A)", "bat_kic": "BAT current loop Ki (V/(A s))"}
+    loops = {
+        "fc_kpv": "FC voltage loop Kp (A/V)",
+        "fc_kiv": "FC voltage loop Ki (A/(V s))",
+        "fc_kpc": "FC current loop Kp (V/A)",
+        "fc_kic": "FC current loop Ki (V/(A s))",
+        "bat_kpc": "BAT current loop Kp (V/A)",
+        "bat_kic": "BAT current loop Ki (V/(A s))",
+    }
     if name in loops:
         return loops[name] + "; default by pole placement"
     kind, _, rest = name.partition("_")

@@ -30,29 +30,47 @@ class DriveCycle(ComponentSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.register_parameter("cycle", "udds", "Drive cycle: udds, ftp, occ, or a cycle file (.csv "
-                                "with time_s and speed_mps|speed_kmh|speed_mph, ADVISOR .mat, EPA .txt)",
-                                kind=String)
-        self.register_parameter("after_end", "stop", "After the trace ends: stop (stand, auxiliary "
-                                "load only), repeat, or error", kind=String)
+        self.register_parameter(
+            "cycle",
+            "udds",
+            "Drive cycle: udds, ftp, occ, or a cycle file (.csv "
+            "with time_s and speed_mps|speed_kmh|speed_mph, ADVISOR .mat, EPA .txt)",
+            kind=String,
+        )
+        self.register_parameter(
+            "after_end",
+            "stop",
+            "After the trace ends: stop (stand, auxiliary load only), repeat, or error",
+            kind=String,
+        )
         self.register_datasheet(Vehicle, "vehicle_thesis.toml")
-        self.register_parameter("load_voltage_v", 0.0, "Voltage the load current is computed against (V): 0 draws "
-                                "p_load_w / v_bus_v (the power drawn is p_load_w); a fixed value draws p_load_w / "
-                                "load_voltage_v, as the thesis injects P / 300 V (Sec. 4.3, Fig. IV-3)")
+        self.register_parameter(
+            "load_voltage_v",
+            0.0,
+            "Voltage the load current is computed against (V): 0 draws "
+            "p_load_w / v_bus_v (the power drawn is p_load_w); a fixed value draws p_load_w / "
+            "load_voltage_v, as the thesis injects P / 300 V (Sec. 4.3, Fig. IV-3)",
+        )
         self.register_input("v_bus_v", 300.0, "DC bus voltage (V, > 0)")
         self.profile = None
         self.t_s = 0.0
         self.window_s = 0.0
         for name in ("t_s", "window_s"):
-            self.register_variable(Real(name, causality=Fmi2Causality.local,
-                                        variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact,
-                                        description="internal state (time, last step size)"))
+            self.register_variable(
+                Real(
+                    name,
+                    causality=Fmi2Causality.local,
+                    variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.exact,
+                    description="internal state (time, last step size)",
+                )
+            )
         self.p_load_w = 0.0
         self.speed_mps = 0.0
         self.cycle_finished = False
-        self.register_output("p_load_w", "Load power drawn from the bus, mean over the coming "
-                                         "step (W, negative when braking)")
+        self.register_output(
+            "p_load_w", "Load power drawn from the bus, mean over the coming step (W, negative when braking)"
+        )
         self.i_load_a = 0.0
         self.register_output("i_load_a", "Load current drawn from the bus, p_load_w / v_bus_v (A)")
         self.register_output("speed_mps", "Vehicle speed (m/s)")
@@ -74,11 +92,14 @@ class DriveCycle(ComponentSlave):
 
     def exit_initialization_mode(self):
         if self.after_end not in AFTER_END_MODES:
-            raise ValueError(f"{self.instance_name}: parameter 'after_end' = {self.after_end!r}; "
-                             f"valid: {', '.join(AFTER_END_MODES)}")
+            raise ValueError(
+                f"{self.instance_name}: parameter 'after_end' = {self.after_end!r}; valid: {', '.join(AFTER_END_MODES)}"
+            )
         if not (math.isfinite(self.load_voltage_v) and 0.0 <= self.load_voltage_v <= 1000.0):
-            raise ValueError(f"{self.instance_name}: parameter 'load_voltage_v' = {self.load_voltage_v!r}: 0 (the bus "
-                             "voltage) or a voltage up to 1000 V")
+            raise ValueError(
+                f"{self.instance_name}: parameter 'load_voltage_v' = {self.load_voltage_v!r}: 0 (the bus "
+                "voltage) or a voltage up to 1000 V"
+            )
         vehicle = self.datasheet_values(Vehicle)
         cycle = load_cycle(self.cycle, search=[Path(self.resources) / "cycles"])
         self.profile = LoadProfile(cycle, vehicle, self.after_end)
@@ -98,7 +119,11 @@ class DriveCycle(ComponentSlave):
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self.warn_while("bus down", not self.v_bus_v > 0, lambda: f"input 'v_bus_v' = {self.v_bus_v:g} V: the bus "
-                        "is not up, the load draws no current until it is", current_time)
+        self.warn_while(
+            "bus down",
+            not self.v_bus_v > 0,
+            lambda: f"input 'v_bus_v' = {self.v_bus_v:g} V: the bus is not up, the load draws no current until it is",
+            current_time,
+        )
         self._update(current_time + step_size, step_size)
         return True

@@ -33,13 +33,23 @@ class EMS(ComponentSlave):
         super().__init__(**kwargs)
         self.register_datasheet(EmsParameters, DATA_FILE)
         self.register_parameter("strategy", "flc", "FC power strategy: flc, ann or rule", kind=String)
-        self.register_parameter("fuzzy_rules_file", "", "Membership functions and rules of the "
-                                                        "flc strategy ('' = shipped design, 'calibrated' = "
-                                                        "calibrated to the thesis, or a file)", kind=String)
-        self.register_parameter("ann_weights_file", "", "Weights of the ann strategy's network "
-                                                        "('' = shipped, 'thesis' = the shipped (80, 60, 30) "
-                                                        "network, 'calibrated' = trained from the calibrated "
-                                                        "sets, or a file)", kind=String)
+        self.register_parameter(
+            "fuzzy_rules_file",
+            "",
+            "Membership functions and rules of the "
+            "flc strategy ('' = shipped design, 'calibrated' = "
+            "calibrated to the thesis, or a file)",
+            kind=String,
+        )
+        self.register_parameter(
+            "ann_weights_file",
+            "",
+            "Weights of the ann strategy's network "
+            "('' = shipped, 'thesis' = the shipped (80, 60, 30) "
+            "network, 'calibrated' = trained from the calibrated "
+            "sets, or a file)",
+            kind=String,
+        )
         for name, start, text in (
             ("p_load_w", 0.0, "Load power drawn from the bus (W)"),
             ("soc_bat", 0.7, "Battery state of charge (1)"),
@@ -58,8 +68,11 @@ class EMS(ComponentSlave):
             ("p_load_filtered_w", "Load power after the 25 s low-pass filter (W)"),
         ):
             self.register_output(name, text)
-        self.register_output("supervisor_mode", "SOC supervision: 0 normal, 1 recharging by the FC, "
-                                                "2 full (charging stopped)", kind=Integer)
+        self.register_output(
+            "supervisor_mode",
+            "SOC supervision: 0 normal, 1 recharging by the FC, 2 full (charging stopped)",
+            kind=Integer,
+        )
 
     def exit_initialization_mode(self):
         params = self.datasheet_values(EmsParameters)
@@ -72,7 +85,10 @@ class EMS(ComponentSlave):
         self.check_inputs(0.0)
         initial = self.model.initial_state(self.p_load_w, self.soc_bat)
         self.state.p_load_filtered_w, self.state.mode, self.state.rule_on = (
-            initial.p_load_filtered_w, initial.mode, initial.rule_on)
+            initial.p_load_filtered_w,
+            initial.mode,
+            initial.rule_on,
+        )
         self._publish()
 
     def _publish(self):
@@ -82,8 +98,12 @@ class EMS(ComponentSlave):
 
     def do_step(self, current_time, step_size):
         self.check_inputs(current_time)
-        self.warn_while("fc down", not self.v_fc_v > 0, lambda: f"input 'v_fc_v' = {self.v_fc_v:g} V: the stack is "
-                        "not up, no FC current is allowed until it is", current_time)
+        self.warn_while(
+            "fc down",
+            not self.v_fc_v > 0,
+            lambda: f"input 'v_fc_v' = {self.v_fc_v:g} V: the stack is not up, no FC current is allowed until it is",
+            current_time,
+        )
         self.model.step(self.state, self.p_load_w, self.soc_bat, step_size)
         self._publish()
         return True

@@ -40,8 +40,7 @@ class FuelCell(ComponentSlave):
             ("h2_consumed_g", "Cumulative stoichiometric H2 consumption (g); h2_used_g less this left unreacted"),
         ):
             self.register_output(name, text)
-        self.register_output("limit_active", "Current above the stack's maximum operating point i_max_a",
-                             kind=Boolean)
+        self.register_output("limit_active", "Current above the stack's maximum operating point i_max_a", kind=Boolean)
         self.publish(self.model.outputs(self.model.initial_state(), 0.0))
 
     def exit_initialization_mode(self):
@@ -56,8 +55,11 @@ class FuelCell(ComponentSlave):
     def _current(self, time_s: float) -> float:
         if self.i_fc_a < 0:
             if not self._clamping:
-                self.log(f"{self.instance_name}: negative stack current {self.i_fc_a:.6g} A at "
-                         f"t = {time_s:.6g} s clamped to 0 (the stack's diode)", Fmi2Status.warning)
+                self.log(
+                    f"{self.instance_name}: negative stack current {self.i_fc_a:.6g} A at "
+                    f"t = {time_s:.6g} s clamped to 0 (the stack's diode)",
+                    Fmi2Status.warning,
+                )
             self._clamping = True
             return 0.0
         self._clamping = False
@@ -72,6 +74,10 @@ class FuelCell(ComponentSlave):
         i = self._current(current_time)
         self.model.step(self.state, i, step_size)
         self._update_outputs(i)
-        self.warn_while("current limit", self.limit_active, lambda: f"stack current {i:.6g} A is above the maximum "
-                        f"operating point {self.model.datasheet.i_max_a:g} A", current_time)
+        self.warn_while(
+            "current limit",
+            self.limit_active,
+            lambda: f"stack current {i:.6g} A is above the maximum operating point {self.model.datasheet.i_max_a:g} A",
+            current_time,
+        )
         return True

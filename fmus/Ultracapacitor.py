@@ -11,8 +11,9 @@ from fchev_fmu.components.ultracapacitor import Ultracapacitor as Ultracapacitor
 from fchev_fmu.fmu_support import NodeSlave
 from pythonfmu import Boolean, DefaultExperiment
 
-DIRECT_FEEDTHROUGH = {name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a")
-                      for name in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")}
+DIRECT_FEEDTHROUGH = {
+    name: ("i_load_a", "i_fc_bus_a", "i_bat_bus_a") for name in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")
+}
 """Outputs that follow the inputs within a step: the node current and the terminal voltage through
 the ESR."""
 
@@ -44,8 +45,12 @@ class Ultracapacitor(NodeSlave):
             ("e_loss_j", "ESR and self-discharge loss so far (J)"),
         ):
             self.register_output(name, text)
-        self.register_output("limit_active", "Empty and discharged, or at the surge voltage and charged: the charge "
-                                             "stays at its bound and the current is not stored", kind=Boolean)
+        self.register_output(
+            "limit_active",
+            "Empty and discharged, or at the surge voltage and charged: the charge "
+            "stays at its bound and the current is not stored",
+            kind=Boolean,
+        )
         self._refresh()
 
     def _node_current(self) -> float:
@@ -66,7 +71,13 @@ class Ultracapacitor(NodeSlave):
         self.check_inputs(current_time)
         self.model.step(self.state, self._node_current(), step_size)
         self._refresh()
-        self.warn_while("charge limit", self.limit_active, lambda: (
-            f"the module is {'at its surge voltage' if self.soc > 0.5 else 'empty'} and current {self.i_uc_a:.6g} A "
-            "still flows: it is not stored"), current_time)
+        self.warn_while(
+            "charge limit",
+            self.limit_active,
+            lambda: (
+                f"the module is {'at its surge voltage' if self.soc > 0.5 else 'empty'} and current "
+                f"{self.i_uc_a:.6g} A still flows: it is not stored"
+            ),
+            current_time,
+        )
         return True

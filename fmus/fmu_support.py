@@ -42,6 +42,7 @@ class ComponentSlave(Fmi2Slave):
         super().__init_subclass__(**kwargs)
         own = cls.__dict__.get("exit_initialization_mode")
         if own is not None:
+
             def exit_initialization_mode(self, _own=own):
                 result = _own(self)
                 self._fmi_initialized = True
@@ -73,32 +74,45 @@ class ComponentSlave(Fmi2Slave):
             setattr(self, p.name, p.value)
             description = f"{p.description} [{p.unit}] (source: {p.source})"
             kind = Integer if isinstance(p.value, int) and not isinstance(p.value, bool) else Real
-            self.register_variable(kind(p.name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed,
-                                        description=description))
+            self.register_variable(
+                kind(
+                    p.name,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=description,
+                )
+            )
             self._parameter_names.append(p.name)
         return self.datasheet_values(datasheet_cls)
 
     def register_input(self, name: str, start: float, description: str) -> None:
         setattr(self, name, start)
-        self.register_variable(Real(name, causality=Fmi2Causality.input,
-                                    variability=Fmi2Variability.continuous,
-                                    description=description))
+        self.register_variable(
+            Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous, description=description)
+        )
         self._input_names.append(name)
 
     def register_output(self, name: str, description: str, kind=Real) -> None:
         if not hasattr(self, name):
             setattr(self, name, {Real: 0.0, Integer: 0, Boolean: False}[kind])
         variability = Fmi2Variability.continuous if kind is Real else Fmi2Variability.discrete
-        self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
-                                    initial=Fmi2Initial.exact, description=description))
+        self.register_variable(
+            kind(
+                name,
+                causality=Fmi2Causality.output,
+                variability=variability,
+                initial=Fmi2Initial.exact,
+                description=description,
+            )
+        )
         self._output_names.append(name)
         self._published.clear()
 
     def register_parameter(self, name: str, value, description: str, kind=Real) -> None:
         setattr(self, name, value)
-        self.register_variable(kind(name, causality=Fmi2Causality.parameter,
-                                    variability=Fmi2Variability.fixed, description=description))
+        self.register_variable(
+            kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, description=description)
+        )
         self._parameter_names.append(name)
 
     def register_state(self, state_attr: str, state) -> None:
@@ -106,10 +120,15 @@ class ComponentSlave(Fmi2Slave):
         getFMUstate/setFMUstate save and restore them."""
         setattr(self, state_attr, state)
         for field in dataclasses.fields(state):
-            self.register_variable(Real(f"{state_attr}.{field.name}", causality=Fmi2Causality.local,
-                                        variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact,
-                                        description=f"internal state {field.name}"))
+            self.register_variable(
+                Real(
+                    f"{state_attr}.{field.name}",
+                    causality=Fmi2Causality.local,
+                    variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.exact,
+                    description=f"internal state {field.name}",
+                )
+            )
 
     @property
     def data_dir(self) -> Path:
@@ -118,8 +137,7 @@ class ComponentSlave(Fmi2Slave):
 
     # -- run time helpers -------------------------------------------------------------------
     def datasheet_values(self, datasheet_cls):
-        return datasheet_cls(**{f.name: getattr(self, f.name)
-                                for f in dataclasses.fields(datasheet_cls)})
+        return datasheet_cls(**{f.name: getattr(self, f.name) for f in dataclasses.fields(datasheet_cls)})
 
     INPUT_RANGES: dict[str, tuple[float, float]] = {}
     """Physical plausibility of inputs (name -> lowest, highest): a value outside cannot be taken by
@@ -129,21 +147,25 @@ class ComponentSlave(Fmi2Slave):
     def check_inputs(self, time_s: float) -> None:
         if self._input_getter is None:
             names = self._input_names
-            self._input_getter = (operator.attrgetter(*names) if len(names) > 1 else
-                                  (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+            self._input_getter = (
+                operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
+            )
         if all(map(math.isfinite, self._input_getter(self))):
             for name, (low, high) in self.INPUT_RANGES.items():
                 value = getattr(self, name)
                 if not low <= value <= high:
-                    raise ValueError(f"{self.instance_name}: input '{name}' = {value:.6g} at t = {time_s:.6g} s is "
-                                     f"beyond what the model can take ({low:g} to {high:g}): the upstream run has "
-                                     "diverged or is wired wrongly")
+                    raise ValueError(
+                        f"{self.instance_name}: input '{name}' = {value:.6g} at t = {time_s:.6g} s is "
+                        f"beyond what the model can take ({low:g} to {high:g}): the upstream run has "
+                        "diverged or is wired wrongly"
+                    )
             return
         for name in self._input_names:
             value = getattr(self, name)
             if not math.isfinite(value):
-                raise ValueError(f"{self.instance_name}: input '{name}' is {value!r} at "
-                                 f"t = {time_s:.6g} s; inputs must be finite")
+                raise ValueError(
+                    f"{self.instance_name}: input '{name}' is {value!r} at t = {time_s:.6g} s; inputs must be finite"
+                )
 
     def warn_while(self, condition: str, active: bool, message, time_s: float) -> None:
         """Log ``message()`` as a warning when ``condition`` becomes active (once per episode). The
@@ -160,8 +182,9 @@ class ComponentSlave(Fmi2Slave):
         known = self._published.get(type(outputs))
         if known is None:
             names = tuple(n for n in self._output_names if hasattr(outputs, n))
-            getter = (operator.attrgetter(*names) if len(names) > 1 else
-                      (lambda o, g=operator.attrgetter(names[0]): (g(o),)))
+            getter = (
+                operator.attrgetter(*names) if len(names) > 1 else (lambda o, g=operator.attrgetter(names[0]): (g(o),))
+            )
             known = self._published[type(outputs)] = (names, getter)
         names, getter = known
         self.__dict__.update(zip(names, getter(outputs), strict=True))
@@ -172,12 +195,19 @@ class ComponentSlave(Fmi2Slave):
     # (one dict update). pythonfmu's generic path looks every variable up on every call.
     def _index_reals(self) -> None:
         self._real_names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
-        self._discrete_names = {vr: (v.name, int if isinstance(v, Integer) else bool)
-                                for vr, v in self.vars.items() if isinstance(v, Integer | Boolean)}
-        plain = {vr: v.name for vr, v in self.vars.items()
-                 if isinstance(v, Real) and v.setter is not None and "." not in v.name}
-        self._plain_settable = {vr: name for vr, name in plain.items()
-                                if not isinstance(getattr(type(self), name, None), property)}
+        self._discrete_names = {
+            vr: (v.name, int if isinstance(v, Integer) else bool)
+            for vr, v in self.vars.items()
+            if isinstance(v, Integer | Boolean)
+        }
+        plain = {
+            vr: v.name
+            for vr, v in self.vars.items()
+            if isinstance(v, Real) and v.setter is not None and "." not in v.name
+        }
+        self._plain_settable = {
+            vr: name for vr, name in plain.items() if not isinstance(getattr(type(self), name, None), property)
+        }
         self._getters_for: dict[tuple, object] = {}
         self._setters_for: dict[tuple, tuple | None] = {}
 
@@ -191,8 +221,9 @@ class ComponentSlave(Fmi2Slave):
                 names = [self._real_names[vr] for vr in key]
             except KeyError:
                 return super().get_real(vrs)  # not a Real: pythonfmu raises its TypeError
-            getter = (operator.attrgetter(*names) if len(names) > 1 else
-                      (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+            getter = (
+                operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
+            )
             self._getters_for[key] = getter
         return getter(self)
 
@@ -206,8 +237,9 @@ class ComponentSlave(Fmi2Slave):
             if any(f is None or f[1] is not kind for f in found):
                 return fallback(vrs)  # not of this type: pythonfmu raises its TypeError
             names = [f[0] for f in found]
-            getter = (operator.attrgetter(*names) if len(names) > 1 else
-                      (lambda s, g=operator.attrgetter(names[0]): (g(s),)))
+            getter = (
+                operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
+            )
             self._getters_for[key] = getter
         return getter(self)
 
@@ -227,16 +259,25 @@ class ComponentSlave(Fmi2Slave):
             if v is None:
                 continue  # pythonfmu names an unknown value reference
             if v.causality not in (Fmi2Causality.input, Fmi2Causality.parameter):
-                raise ValueError(f"{self.instance_name}: '{v.name}' is {v.causality.name}: a host may not set it "
-                                 "(only inputs, and parameters before initialisation ends)")
-            if v.causality == Fmi2Causality.parameter and v.variability in (Fmi2Variability.fixed,
-                                                                           Fmi2Variability.constant):
+                raise ValueError(
+                    f"{self.instance_name}: '{v.name}' is {v.causality.name}: a host may not set it "
+                    "(only inputs, and parameters before initialisation ends)"
+                )
+            if v.causality == Fmi2Causality.parameter and v.variability in (
+                Fmi2Variability.fixed,
+                Fmi2Variability.constant,
+            ):
                 fixed = True
         if fixed and self._fmi_initialized:
-            names = [self.vars[vr].name for vr in vrs if vr in self.vars
-                     and self.vars[vr].causality == Fmi2Causality.parameter]
-            raise ValueError(f"{self.instance_name}: parameter '{names[0]}' is fixed: it can be set only before "
-                             "fmi2ExitInitializationMode")
+            names = [
+                self.vars[vr].name
+                for vr in vrs
+                if vr in self.vars and self.vars[vr].causality == Fmi2Causality.parameter
+            ]
+            raise ValueError(
+                f"{self.instance_name}: parameter '{names[0]}' is fixed: it can be set only before "
+                "fmi2ExitInitializationMode"
+            )
         return fixed
 
     def set_integer(self, vrs, values):

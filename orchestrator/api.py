@@ -31,9 +31,16 @@ class Simulation:
     summary: dict = field(default_factory=dict)
 
 
-def simulate(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi", overrides: dict | None = None,
-             step_s: float | None = None, stop_time_s: float | None = None, topology: str = "uc_on_bus",
-             fmu_dir: str | Path | None = None) -> Simulation:
+def simulate(
+    cycle: str = "udds",
+    ems: str = "flc",
+    battery_control: str = "wnn_pi",
+    overrides: dict | None = None,
+    step_s: float | None = None,
+    stop_time_s: float | None = None,
+    topology: str = "uc_on_bus",
+    fmu_dir: str | Path | None = None,
+) -> Simulation:
     """Co-simulate one case: ``cycle`` a name (udds, ftp, occ) or a cycle file; ``overrides`` maps
     ``instance.parameter`` to a value (checked against the FMUs like ``--set``); ``step_s`` the
     communication step (default: the converged default); ``topology`` one of the system
@@ -51,8 +58,11 @@ def simulate(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_
     system = vehicle_system(source, ems, battery_control, overrides, topology=topology)
     check_parameters(system, folder)
     vehicle = is_the_vehicle(c.name for c in system.components)
-    options = MasterOptions(step_s=step_s if step_s is not None else DEFAULT_STEP_S, stop_time_s=stop_time_s,
-                            monitor=MONITORED if vehicle else ())
+    options = MasterOptions(
+        step_s=step_s if step_s is not None else DEFAULT_STEP_S,
+        stop_time_s=stop_time_s,
+        monitor=MONITORED if vehicle else (),
+    )
     options.validate()
     result = run_system(system, folder, options)
     steps, frame = result.steps, result.frame
@@ -60,6 +70,12 @@ def simulate(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_
         return Simulation(steps, frame, summary={"topology": topology, "completed": result.completed})
     summary = claims_summary(steps)
     claims, audit = summary.pop("claims"), summary.pop("first_law_audit")
-    summary.update(table=table_values(steps), economy=fuel_economy(steps, frame, audit), topology=topology,
-                   completed=result.completed, step_s=options.step_s, wall_time_s=result.wall_time_s)
+    summary.update(
+        table=table_values(steps),
+        economy=fuel_economy(steps, frame, audit),
+        topology=topology,
+        completed=result.completed,
+        step_s=options.step_s,
+        wall_time_s=result.wall_time_s,
+    )
     return Simulation(steps, frame, claims, audit, summary)

@@ -33,15 +33,22 @@ def cases() -> list[dict]:
         for loop, overrides in (("design", {}), ("thesis_fc_loop", {"converters.preset": "thesis_fc_loop"})):
             out.append({"study": "fc_loop", "cycle": cycle, "case": loop, "overrides": overrides})
     for basis, volts in (("P / v_bus", 0.0), ("P / 300 V", 300.0)):
-        out.append({"study": "load_current", "cycle": "udds", "case": basis,
-                    "overrides": {"drive_cycle.load_voltage_v": volts}})
+        out.append(
+            {
+                "study": "load_current",
+                "cycle": "udds",
+                "case": basis,
+                "overrides": {"drive_cycle.load_voltage_v": volts},
+            }
+        )
     for sets in ("design", "calibrated"):
         for aux in AUX_AT_BUS_W:
             overrides = {"drive_cycle.aux_power_w": aux / scale}
             if sets == "calibrated":
                 overrides["ems.fuzzy_rules_file"] = "calibrated"
-            out.append({"study": "aux_load", "cycle": "udds", "case": f"{sets} sets, aux {aux:g} W",
-                        "overrides": overrides})
+            out.append(
+                {"study": "aux_load", "cycle": "udds", "case": f"{sets} sets, aux {aux:g} W", "overrides": overrides}
+            )
     return out
 
 
@@ -61,16 +68,32 @@ def run_case(fmu_dir: str, case: dict, step_s: float | None = None) -> dict:
     t = table_values(steps)
     soc = 100 * steps["battery.soc"].to_numpy()
     fc_off = float(((steps["converters.i_fc_a"].to_numpy()[1:] <= 0.0) * steps["time"].diff().to_numpy()[1:]).sum())
-    load_wh = float((steps["ultracapacitor.v_bus_v"] * steps["drive_cycle.i_load_a"]).to_numpy()[1:]
-                    @ steps["time"].diff().to_numpy()[1:]) / 3600.0
-    return {"study": case["study"], "cycle": case["cycle"], "case": case["case"],
-            "bus_min_v": t["v_bus_v"][0], "bus_max_v": t["v_bus_v"][1],
-            "fc_current_min_a": float(steps["converters.i_fc_a"].iloc[1:].min()), "fc_current_max_a": t["i_fc_max_a"],
-            "fc_voltage_min_v": t["v_fc_v"][0], "fc_voltage_max_v": float(steps["fuel_cell.v_fc_v"].iloc[1:].max()),
-            "fc_off_s": fc_off, "soc_min_pct": float(soc.min()), "soc_max_pct": float(soc.max()),
-            "soc_end_pct": float(soc[-1]), "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
-            "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
-            "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()), "load_energy_wh": load_wh}
+    load_wh = (
+        float(
+            (steps["ultracapacitor.v_bus_v"] * steps["drive_cycle.i_load_a"]).to_numpy()[1:]
+            @ steps["time"].diff().to_numpy()[1:]
+        )
+        / 3600.0
+    )
+    return {
+        "study": case["study"],
+        "cycle": case["cycle"],
+        "case": case["case"],
+        "bus_min_v": t["v_bus_v"][0],
+        "bus_max_v": t["v_bus_v"][1],
+        "fc_current_min_a": float(steps["converters.i_fc_a"].iloc[1:].min()),
+        "fc_current_max_a": t["i_fc_max_a"],
+        "fc_voltage_min_v": t["v_fc_v"][0],
+        "fc_voltage_max_v": float(steps["fuel_cell.v_fc_v"].iloc[1:].max()),
+        "fc_off_s": fc_off,
+        "soc_min_pct": float(soc.min()),
+        "soc_max_pct": float(soc.max()),
+        "soc_end_pct": float(soc[-1]),
+        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+        "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()),
+        "load_energy_wh": load_wh,
+    }
 
 
 def thesis_rows() -> list[dict]:
@@ -80,21 +103,35 @@ def thesis_rows() -> list[dict]:
     for cycle in ("udds", "ftp", "occ"):
         th = thesis_values("flc", "wnn_pi", cycle)
         if th:
-            rows.append({"study": "fc_loop", "cycle": cycle, "case": f"thesis, Table {th['table']}",
-                         "bus_min_v": th["v_bus_v"][0], "bus_max_v": th["v_bus_v"][1],
-                         "fc_current_max_a": th.get("i_fc_max_a"), "fc_voltage_min_v": th["v_fc_v"][0],
-                         "fc_voltage_max_v": th["v_fc_v"][1], "soc_min_pct": th["soc_bat_pct"][0],
-                         "soc_max_pct": th["soc_bat_pct"][1]})
+            rows.append(
+                {
+                    "study": "fc_loop",
+                    "cycle": cycle,
+                    "case": f"thesis, Table {th['table']}",
+                    "bus_min_v": th["v_bus_v"][0],
+                    "bus_max_v": th["v_bus_v"][1],
+                    "fc_current_max_a": th.get("i_fc_max_a"),
+                    "fc_voltage_min_v": th["v_fc_v"][0],
+                    "fc_voltage_max_v": th["v_fc_v"][1],
+                    "soc_min_pct": th["soc_bat_pct"][0],
+                    "soc_max_pct": th["soc_bat_pct"][1],
+                }
+            )
     return rows
 
 
-def deviation_study(out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: float | None = None,
-                    log=print) -> pd.DataFrame:
+def deviation_study(
+    out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: float | None = None, log=print
+) -> pd.DataFrame:
     """Every case at ``step_s`` (None: the default step), the table written into ``out_dir``."""
     from orchestrator.tuning.distributed import map_in_processes
 
-    rows = map_in_processes(run_case, [(str(fmu_dir), case, step_s) for case in cases()], workers,
-                            lambda _, row: log(f"  {row['study']} {row['cycle']} {row['case']}"))
+    rows = map_in_processes(
+        run_case,
+        [(str(fmu_dir), case, step_s) for case in cases()],
+        workers,
+        lambda _, row: log(f"  {row['study']} {row['cycle']} {row['case']}"),
+    )
     table = pd.DataFrame(rows + thesis_rows())
     out_dir.mkdir(parents=True, exist_ok=True)
     table.to_csv(out_dir / "deviations.csv", index=False)
@@ -103,23 +140,56 @@ def deviation_study(out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: floa
 
 
 COLUMNS = {
-    "fc_loop": ["cycle", "case", "bus_min_v", "bus_max_v", "fc_current_min_a", "fc_current_max_a", "fc_voltage_min_v",
-                "fc_voltage_max_v", "fc_off_s", "soc_min_pct", "soc_max_pct", "soc_end_pct", "h2_used_g",
-                "h2_soc_corrected_g"],
-    "load_current": ["case", "load_energy_wh", "bus_min_v", "bus_max_v", "soc_end_pct", "h2_used_g",
-                     "h2_soc_corrected_g"],
-    "aux_load": ["case", "soc_min_pct", "soc_max_pct", "soc_end_pct", "h2_used_g", "h2_stoich_mean_lpm",
-                 "load_energy_wh"],
+    "fc_loop": [
+        "cycle",
+        "case",
+        "bus_min_v",
+        "bus_max_v",
+        "fc_current_min_a",
+        "fc_current_max_a",
+        "fc_voltage_min_v",
+        "fc_voltage_max_v",
+        "fc_off_s",
+        "soc_min_pct",
+        "soc_max_pct",
+        "soc_end_pct",
+        "h2_used_g",
+        "h2_soc_corrected_g",
+    ],
+    "load_current": [
+        "case",
+        "load_energy_wh",
+        "bus_min_v",
+        "bus_max_v",
+        "soc_end_pct",
+        "h2_used_g",
+        "h2_soc_corrected_g",
+    ],
+    "aux_load": [
+        "case",
+        "soc_min_pct",
+        "soc_max_pct",
+        "soc_end_pct",
+        "h2_used_g",
+        "h2_stoich_mean_lpm",
+        "load_energy_wh",
+    ],
 }
 
 
 def markdown(table: pd.DataFrame) -> str:
-    lines = ["# Deviations from the thesis, measured", "",
-             "Made by `python -m orchestrator deviations` (FLC EMS, WNN-PI preset, default step).", ""]
-    titles = {"fc_loop": "The FC converter's loop: design against the thesis's, beside Tables IV-14/15",
-              "load_current": "The load current: P / v_bus against the thesis's P / 300 V (UDDS)",
-              "aux_load": f"An auxiliary load at the bus (UDDS); thesis Table IV-14: SOC 67.23-75.41 %, mean H2 "
-                          f"{THESIS_UDDS_H2_MEAN_LPM} l/min"}
+    lines = [
+        "# Deviations from the thesis, measured",
+        "",
+        "Made by `python -m orchestrator deviations` (FLC EMS, WNN-PI preset, default step).",
+        "",
+    ]
+    titles = {
+        "fc_loop": "The FC converter's loop: design against the thesis's, beside Tables IV-14/15",
+        "load_current": "The load current: P / v_bus against the thesis's P / 300 V (UDDS)",
+        "aux_load": f"An auxiliary load at the bus (UDDS); thesis Table IV-14: SOC 67.23-75.41 %, mean H2 "
+        f"{THESIS_UDDS_H2_MEAN_LPM} l/min",
+    }
     for study, columns in COLUMNS.items():
         part = table[table["study"] == study]
         if len(part):

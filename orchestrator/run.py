@@ -80,8 +80,11 @@ class RunConfig:
         for key, value in self.overrides.items():
             instance, _, name = key.partition(".")
             system.set_parameter(instance, name, value)
-        selectors = {"cycle": ("drive_cycle", "cycle"), "ems": ("ems", "strategy"),
-                     "battery_control": ("converters", "battery_control")}
+        selectors = {
+            "cycle": ("drive_cycle", "cycle"),
+            "ems": ("ems", "strategy"),
+            "battery_control": ("converters", "battery_control"),
+        }
         parameters = {c.name: c.parameters for c in system.components}
         for field_name, (instance, parameter) in selectors.items():
             value = parameters.get(instance, {}).get(parameter)
@@ -113,8 +116,9 @@ def limits_hit(frame) -> list[dict]:
     for column in [c for c in frame.columns if c.endswith(".limit_active")]:
         active = frame[column].to_numpy() > 0.5
         if active.any():
-            hits.append({"limit": column, "first_time_s": float(time_s[active.argmax()]),
-                         "duration_s": float(dt[active].sum())})
+            hits.append(
+                {"limit": column, "first_time_s": float(time_s[active.argmax()]), "duration_s": float(dt[active].sum())}
+            )
     return hits
 
 
@@ -151,9 +155,10 @@ def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
                     raise ConfigurationError(f"'{where}' = {value!r}: must be finite")
                 if var.type == "Integer" and float(value) != int(value):
                     raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter needs a whole number")
-                if var.type == "Integer" and not -2**31 <= int(value) < 2**31:
-                    raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter is a 32-bit integer "
-                                             f"(-2^31 to 2^31 - 1)")
+                if var.type == "Integer" and not -(2**31) <= int(value) < 2**31:
+                    raise ConfigurationError(
+                        f"'{where}' = {value!r}: an Integer parameter is a 32-bit integer (-2^31 to 2^31 - 1)"
+                    )
             elif var.type == "Boolean" and not isinstance(value, bool | int | float):
                 raise ConfigurationError(f"'{where}' = {value!r}: a Boolean parameter needs true or false (1 or 0)")
 
@@ -161,7 +166,7 @@ def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
 def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     t = reference_steps["time"].to_numpy()
     t = t[t <= steps["time"].iloc[-1] + 1e-9]
-    ref = reference_steps.iloc[:len(t)]
+    ref = reference_steps.iloc[: len(t)]
 
     def at(column):
         return np.interp(t, steps["time"], steps[column])
@@ -169,9 +174,13 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     dv = at("ultracapacitor.v_bus_v") - ref["ultracapacitor.v_bus_v"].to_numpy()
     dsoc = at("battery.soc") - ref["battery.soc"].to_numpy()
     h2_ref = float(ref["fuel_cell.h2_used_g"].iloc[-1])
-    errors = {"reference_step_s": reference_step_s, "v_bus_max_v": float(np.abs(dv).max()),
-              "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))), "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
-              "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0}
+    errors = {
+        "reference_step_s": reference_step_s,
+        "v_bus_max_v": float(np.abs(dv).max()),
+        "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))),
+        "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
+        "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0,
+    }
     ours, theirs = energy_audit(steps[steps["time"] <= t[-1] + 1e-9]), energy_audit(ref)
     for key in ("fc_stack_j", "battery_j", "ultracapacitor_j", "load_j"):
         errors[f"{key[:-2]}_energy_error_wh"] = (ours[key] - theirs[key]) / 3600.0
@@ -198,10 +207,15 @@ def fuel_economy(steps, interval, balances: list[dict] | None = None) -> dict:
     def per_kg(grams):
         return distance_km / (grams / 1e3) if grams > 0 else float("nan")
 
-    return {"distance_km": distance_km, "h2_used_g": h2["h2_used_g"], "h2_soc_corrected_g": h2["h2_soc_corrected_g"],
-            "delta_soc_pp": float(100 * (soc[-1] - soc[0])), "km_per_kg_h2": per_kg(h2["h2_used_g"]),
-            "km_per_kg_h2_soc_corrected": per_kg(h2["h2_soc_corrected_g"]),
-            "mpgge_soc_corrected": per_kg(h2["h2_soc_corrected_g"]) / KM_PER_MILE * KG_H2_PER_GGE}
+    return {
+        "distance_km": distance_km,
+        "h2_used_g": h2["h2_used_g"],
+        "h2_soc_corrected_g": h2["h2_soc_corrected_g"],
+        "delta_soc_pp": float(100 * (soc[-1] - soc[0])),
+        "km_per_kg_h2": per_kg(h2["h2_used_g"]),
+        "km_per_kg_h2_soc_corrected": per_kg(h2["h2_soc_corrected_g"]),
+        "mpgge_soc_corrected": per_kg(h2["h2_soc_corrected_g"]) / KM_PER_MILE * KG_H2_PER_GGE,
+    }
 
 
 DISK_BYTES_PER_RECORDED_BYTE = 3.0
@@ -223,13 +237,16 @@ def check_disk_space(out_dir: Path, options: MasterOptions) -> None:
     need = options.stop_time_s / options.step_s * ESTIMATED_BYTES_PER_STEP * DISK_BYTES_PER_RECORDED_BYTE
     free = shutil.disk_usage(folder).free
     if need > free:
-        raise ConfigurationError(f"stop time {options.stop_time_s:g} s at a {options.step_s:g} s step needs about "
-                                 f"{need / 2**30:.1f} GiB for its output files; {folder} has "
-                                 f"{free / 2**30:.1f} GiB free")
+        raise ConfigurationError(
+            f"stop time {options.stop_time_s:g} s at a {options.step_s:g} s step needs about "
+            f"{need / 2**30:.1f} GiB for its output files; {folder} has "
+            f"{free / 2**30:.1f} GiB free"
+        )
 
 
-def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool = False,
-                stop_requested=None, notice=None) -> dict:
+def run_vehicle(
+    config: RunConfig, out_dir: Path, progress=None, replace: bool = False, stop_requested=None, notice=None
+) -> dict:
     """Run, write timeseries.csv/.parquet, summary.json, the figures and report.md; return the summary.
 
     Everything that can be checked before simulating is (the cycle, the step and stop time, every
@@ -247,18 +264,25 @@ def run_vehicle(config: RunConfig, out_dir: Path, progress=None, replace: bool =
 
     system, experiment = config.system(on_build=lambda: phase("building the FMUs"))
     if not is_the_vehicle(c.name for c in system.components):
-        raise ConfigurationError(f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) are "
-                                 "not the vehicle's; run's claims, audit and report read the selected topology "
-                                 "(Fig. II-6): drive the other topologies with compare-topologies, or this SSP "
-                                 "in libcosim or ecos")
+        raise ConfigurationError(
+            f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) are "
+            "not the vehicle's; run's claims, audit and report read the selected topology "
+            "(Fig. II-6): drive the other topologies with compare-topologies, or this SSP "
+            "in libcosim or ecos"
+        )
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
     _, cycle = cycle_parameter(config.cycle)
     if stop_time_s is None:  # the cycle's length: the run-size checks apply to it as to --stop-time
         stop_time_s = cycle.duration_s
-    options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
-                            algorithm=config.algorithm, algebraic_iterations=config.algebraic_iterations,
-                            output_interval_s=config.output_interval_s, monitor=MONITORED)
+    options = MasterOptions(
+        step_s=step_s,
+        stop_time_s=stop_time_s,
+        algorithm=config.algorithm,
+        algebraic_iterations=config.algebraic_iterations,
+        output_interval_s=config.output_interval_s,
+        monitor=MONITORED,
+    )
     try:
         options.validate()
         for component in system.components:  # every instance's period fits the step
@@ -293,8 +317,14 @@ def interval_columns(columns, roles: dict) -> set[str]:
     """The output-interval records the evaluation reads (the limits, the cycle, the distance, the
     demand), of the recorded ``columns``."""
     storages = [roles["battery_power"], roles["uc_power"]]
-    wanted = {"drive_cycle.cycle_duration_s", "drive_cycle.speed_mps", "drive_cycle.p_load_w", "drive_cycle.i_load_a",
-              roles["bus_voltage"], *storages}
+    wanted = {
+        "drive_cycle.cycle_duration_s",
+        "drive_cycle.speed_mps",
+        "drive_cycle.p_load_w",
+        "drive_cycle.i_load_a",
+        roles["bus_voltage"],
+        *storages,
+    }
     return {c for c in columns if c.endswith(".limit_active") or c in wanted}
 
 
@@ -304,8 +334,11 @@ def evaluate_vehicle_run(summary: dict, steps, interval, roles: dict, demand: De
     audits, the table values and the economy. ``steps`` holds the monitored signals at every step,
     ``interval`` the :func:`interval_columns` at the output interval (or every step)."""
     storages = [roles["battery_power"], roles["uc_power"]]
-    summary["cycle_duration_s"] = (float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
-                                   if "drive_cycle.cycle_duration_s" in interval and len(interval) else None)
+    summary["cycle_duration_s"] = (
+        float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
+        if "drive_cycle.cycle_duration_s" in interval and len(interval)
+        else None
+    )
     summary["limits"] = limits_hit(interval[["time", *[c for c in interval if c.endswith(".limit_active")]]])
     summary["demand_check"] = demand.as_dict()
     summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
@@ -321,8 +354,16 @@ def write_report(out_dir: Path, summary: dict, config: RunConfig, figure_names: 
     (out_dir / "report.md").write_text(report_markdown(summary, thesis, figure_names))
 
 
-def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptions, out_dir: Path,
-              progress, stop_requested, drawer: FigureDrawer, demand: DemandCheck) -> dict:
+def _run_into(
+    config: RunConfig,
+    system: SystemDescription,
+    options: MasterOptions,
+    out_dir: Path,
+    progress,
+    stop_requested,
+    drawer: FigureDrawer,
+    demand: DemandCheck,
+) -> dict:
     step_s, stop_time_s = options.step_s, options.stop_time_s
     started = time.perf_counter()
     error = None
@@ -336,12 +377,20 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
         error = str(exc)
         interrupted = isinstance(exc, MasterInterrupted)
     summary = {
-        "config": {"cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
-                   "step_s": step_s, "algorithm": config.algorithm,
-                   "algebraic_iterations": config.algebraic_iterations,
-                   "stop_time_s": stop_time_s, "overrides": config.overrides,
-                   "ssp": str(config.ssp) if config.ssp else None},
-        "completed": error is None, "error": error, "interrupted": interrupted,
+        "config": {
+            "cycle": config.cycle,
+            "ems": config.ems,
+            "battery_control": config.battery_control,
+            "step_s": step_s,
+            "algorithm": config.algorithm,
+            "algebraic_iterations": config.algebraic_iterations,
+            "stop_time_s": stop_time_s,
+            "overrides": config.overrides,
+            "ssp": str(config.ssp) if config.ssp else None,
+        },
+        "completed": error is None,
+        "error": error,
+        "interrupted": interrupted,
         "wall_time_s": time.perf_counter() - started,
     }
     if result is None:
@@ -360,8 +409,11 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
             draw()
         raise
     simulated = float(steps["time"].iloc[-1])
-    summary.update(simulated_time_s=simulated, run_wall_time_s=result.wall_time_s,
-                   real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0)
+    summary.update(
+        simulated_time_s=simulated,
+        run_wall_time_s=result.wall_time_s,
+        real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0,
+    )
     roles = system.signals or load_system().signals  # an SSP carries no roles; run takes the vehicle's only
     interval = rec.frame(sorted(interval_columns(rec.interval_columns, roles)))
     reference = None
@@ -370,8 +422,9 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
 
         if progress is not None:
             progress(1.0, f"in-process reference at a {config.reference_step_s:g} s step")
-        reference = run_reference(system, config.reference_step_s, simulated,
-                                  record_every=max(1, round(0.01 / config.reference_step_s)))
+        reference = run_reference(
+            system, config.reference_step_s, simulated, record_every=max(1, round(0.01 / config.reference_step_s))
+        )
     evaluate_vehicle_run(summary, steps, interval, roles, demand)
     if reference is not None:
         summary["reference_error"] = reference_errors(steps, reference.steps, config.reference_step_s)
@@ -384,15 +437,26 @@ def _run_into(config: RunConfig, system: SystemDescription, options: MasterOptio
     return summary
 
 
-EXTERNAL_RECORD = tuple(dict.fromkeys((
-    *MONITORED, *FIGURE_COLUMNS, "drive_cycle.speed_mps", "drive_cycle.cycle_duration_s",
-    "battery.limit_active", "ultracapacitor.limit_active", "fuel_cell.limit_active")))
+EXTERNAL_RECORD = tuple(
+    dict.fromkeys(
+        (
+            *MONITORED,
+            *FIGURE_COLUMNS,
+            "drive_cycle.speed_mps",
+            "drive_cycle.cycle_duration_s",
+            "battery.limit_active",
+            "ultracapacitor.limit_active",
+            "fuel_cell.limit_active",
+        )
+    )
+)
 """What libcosim and ecos record at every step of the vehicle: the monitored signals, the
 figures' and the limits."""
 
 
-def run_external(master: str, ssp: Path, out_dir: Path, stop_time_s: float, step_s: float | None,
-                 progress=None) -> dict:
+def run_external(
+    master: str, ssp: Path, out_dir: Path, stop_time_s: float, step_s: float | None, progress=None
+) -> dict:
     """Run the SSP in ``master`` (``libcosim`` or ``ecos``, in a child process) into ``out_dir``:
     ``steps.parquet`` (every step), ``summary.json``, and for the vehicle the same claims, audits,
     demand, report and figures as :func:`run_vehicle` writes. Returns the summary; a failed run's
@@ -404,10 +468,21 @@ def run_external(master: str, ssp: Path, out_dir: Path, stop_time_s: float, step
     vehicle = is_the_vehicle(instance_names(ssp))
     config = RunConfig(ssp=ssp, step_s=step_s, stop_time_s=stop_time_s)
     system, _ = config.system()
-    summary = {"config": {"master": master, "ssp": str(ssp), "stop_time_s": stop_time_s, "step_s": step_s,
-                          "cycle": config.cycle, "ems": config.ems, "battery_control": config.battery_control,
-                          "algorithm": master, "overrides": {}},
-               "completed": True, "error": None}
+    summary = {
+        "config": {
+            "master": master,
+            "ssp": str(ssp),
+            "stop_time_s": stop_time_s,
+            "step_s": step_s,
+            "cycle": config.cycle,
+            "ems": config.ems,
+            "battery_control": config.battery_control,
+            "algorithm": master,
+            "overrides": {},
+        },
+        "completed": True,
+        "error": None,
+    }
     demand = None
     if vehicle:
         _, cycle = cycle_parameter(config.cycle)

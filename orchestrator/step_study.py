@@ -47,25 +47,41 @@ def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time
     source, _ = cycle_parameter(cycle)
     system = vehicle_system(source, "flc", controller)
     started = time.perf_counter()
-    result = run_system(system, Path(fmu_dir), MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
-                                                             monitor=MONITORED + SIGNALS))
+    result = run_system(
+        system, Path(fmu_dir), MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + SIGNALS)
+    )
     steps = result.steps
     if not result.completed:
         raise RuntimeError(f"{cycle} {controller} at {step_s:g} s did not complete: {result.error}")
     keep = ["time", "ultracapacitor.v_bus_v", *SIGNALS]
-    return {"quantities": run_quantities(steps, controller_limits(controller)),
-            "signals": steps[keep].copy(), "loop_s": time.perf_counter() - started,
-            "duration_s": float(steps["time"].iloc[-1])}
+    return {
+        "quantities": run_quantities(steps, controller_limits(controller)),
+        "signals": steps[keep].copy(),
+        "loop_s": time.perf_counter() - started,
+        "duration_s": float(steps["time"].iloc[-1]),
+    }
 
 
-def step_study(out_dir: Path, fmu_dir: Path, cycles=CYCLES, steps_s=STEPS_S, controllers=CONTROLLERS,
-               stop_time_s: float | None = None, workers: int = 2, log=print) -> dict:
+def step_study(
+    out_dir: Path,
+    fmu_dir: Path,
+    cycles=CYCLES,
+    steps_s=STEPS_S,
+    controllers=CONTROLLERS,
+    stop_time_s: float | None = None,
+    workers: int = 2,
+    log=print,
+) -> dict:
     """Run every case and write the tables; returns the converged step and the tables."""
     from orchestrator.tuning.distributed import map_in_processes
 
     cases = [(c, k, s) for c in cycles for s in steps_s for k in controllers]
-    outcomes = map_in_processes(run_case, [(str(fmu_dir), c, k, s, stop_time_s) for c, k, s in cases], workers,
-                                lambda a, r: log(f"  {a[1]} {a[2]} {a[3]:g} s: {r['loop_s']:.1f} s"))
+    outcomes = map_in_processes(
+        run_case,
+        [(str(fmu_dir), c, k, s, stop_time_s) for c, k, s in cases],
+        workers,
+        lambda a, r: log(f"  {a[1]} {a[2]} {a[3]:g} s: {r['loop_s']:.1f} s"),
+    )
     results = dict(zip(cases, outcomes, strict=True))
     value_rows, halving_rows = [], []
     for cycle in cycles:
@@ -74,13 +90,18 @@ def step_study(out_dir: Path, fmu_dir: Path, cycles=CYCLES, steps_s=STEPS_S, con
         for step in steps_s:
             runs = {k: results[(cycle, k, step)] for k in controllers}
             q = {f"{k}: {name}": v for k, r in runs.items() for name, v in r["quantities"].items()}
-            q.update(cycle_quantities({k: r["signals"] for k, r in runs.items()},
-                                      {k: controller_limits(k) for k in controllers}))
+            q.update(
+                cycle_quantities(
+                    {k: r["signals"] for k, r in runs.items()}, {k: controller_limits(k) for k in controllers}
+                )
+            )
             per_step[step] = q
             durations[step] = next(iter(runs.values()))["duration_s"]
             value_rows += [{"cycle": cycle, "step_s": step, "quantity": name, "value": v} for name, v in q.items()]
-            value_rows += [{"cycle": cycle, "step_s": step, "quantity": f"{k}: loop_s", "value": r["loop_s"]}
-                           for k, r in runs.items()]
+            value_rows += [
+                {"cycle": cycle, "step_s": step, "quantity": f"{k}: loop_s", "value": r["loop_s"]}
+                for k, r in runs.items()
+            ]
         halving_rows += [{"cycle": cycle, **row} for row in halving_table(per_step, durations)]
     values, halving = pd.DataFrame(value_rows), pd.DataFrame(halving_rows)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -94,8 +115,10 @@ def step_study(out_dir: Path, fmu_dir: Path, cycles=CYCLES, steps_s=STEPS_S, con
 def report(halving: pd.DataFrame, converged: dict) -> str:
     lines = ["# Step study: each figure's change when the communication step is halved", ""]
     for cycle, step in converged.items():
-        lines.append(f"- {cycle}: coarsest step at which every figure holds on halving: "
-                     f"{'none of those tried' if step is None else f'{step:g} s'}")
+        lines.append(
+            f"- {cycle}: coarsest step at which every figure holds on halving: "
+            f"{'none of those tried' if step is None else f'{step:g} s'}"
+        )
     lines += ["", "Figures that change beyond their tolerance on halving (step, value, at half the step, change):", ""]
     failing = halving[~halving["passes"]] if not halving.empty else halving
     if failing.empty:
@@ -107,6 +130,9 @@ def report(halving: pd.DataFrame, converged: dict) -> str:
         numeric = halving[halving["tolerance"] > 0].copy()
         numeric["use"] = numeric["change"].abs() / numeric["tolerance"]
         worst = numeric.loc[numeric.groupby(["cycle", "step_s"])["use"].idxmax()]
-        lines.append(worst[["cycle", "step_s", "quantity", "value", "half_step_value", "change", "tolerance"]]
-                     .to_markdown(index=False, floatfmt=".4g"))
+        lines.append(
+            worst[["cycle", "step_s", "quantity", "value", "half_step_value", "change", "tolerance"]].to_markdown(
+                index=False, floatfmt=".4g"
+            )
+        )
     return "\n".join(lines) + "\n"

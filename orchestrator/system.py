@@ -41,8 +41,10 @@ class Component:
             return self.step_multiple
         ratio = self.period_s / base_step_s
         if ratio > 1 and abs(ratio - round(ratio)) > 1e-6 * ratio:
-            raise SystemDescriptionError(f"instance '{self.name}': its period {self.period_s:g} s is not a whole "
-                                         f"number of {base_step_s:g} s steps; choose a step that divides it")
+            raise SystemDescriptionError(
+                f"instance '{self.name}': its period {self.period_s:g} s is not a whole "
+                f"number of {base_step_s:g} s steps; choose a step that divides it"
+            )
         return max(1, round(ratio))
 
 
@@ -68,8 +70,9 @@ class SystemDescription:
         for c in self.components:
             if c.name == name:
                 return c
-        raise SystemDescriptionError(f"system '{self.name}' has no instance '{name}' (instances: "
-                           f"{', '.join(c.name for c in self.components)})")
+        raise SystemDescriptionError(
+            f"system '{self.name}' has no instance '{name}' (instances: {', '.join(c.name for c in self.components)})"
+        )
 
     def set_parameter(self, instance: str, name: str, value: Any) -> None:
         self.component(instance).parameters[name] = value
@@ -83,17 +86,20 @@ class SystemDescription:
             raise SystemDescriptionError(f"system '{self.name}': duplicate instance names in {names}")
         for c in self.components:
             if not isinstance(c.step_multiple, int) or c.step_multiple < 1:
-                raise SystemDescriptionError(f"instance '{c.name}': step_multiple must be a whole number >= 1, "
-                                   f"got {c.step_multiple!r}")
+                raise SystemDescriptionError(
+                    f"instance '{c.name}': step_multiple must be a whole number >= 1, got {c.step_multiple!r}"
+                )
             if c.period_s is not None and not (isinstance(c.period_s, int | float) and 0 < c.period_s < math.inf):
-                raise SystemDescriptionError(f"instance '{c.name}': period_s must be a positive number of "
-                                             f"seconds, got {c.period_s!r}")
+                raise SystemDescriptionError(
+                    f"instance '{c.name}': period_s must be a positive number of seconds, got {c.period_s!r}"
+                )
         for dst, src in self.connections.items():
             for end in (dst, src):
                 instance, _, variable = end.partition(".")
                 if instance not in names or not variable:
-                    raise SystemDescriptionError(f"connection {src} -> {dst}: '{end}' is not "
-                                       "<instance>.<variable> of this system")
+                    raise SystemDescriptionError(
+                        f"connection {src} -> {dst}: '{end}' is not <instance>.<variable> of this system"
+                    )
         for name in self.algebraic_loop:
             if name not in names:
                 raise SystemDescriptionError(f"algebraic_loop names unknown instance '{name}'")
@@ -101,30 +107,48 @@ class SystemDescription:
             instance, _, variable = signal.partition(".")
             if instance not in names or not variable:
                 raise SystemDescriptionError(f"ranges: '{signal}' is not <instance>.<variable> of this system")
-            if (not isinstance(bounds, list | tuple) or len(bounds) != 2
-                    or not all(isinstance(b, int | float) and math.isfinite(b) for b in bounds)
-                    or bounds[0] >= bounds[1]):
-                raise SystemDescriptionError(f"ranges: '{signal}' needs [lowest, highest], two finite numbers in "
-                                             f"increasing order, got {bounds!r}")
+            if (
+                not isinstance(bounds, list | tuple)
+                or len(bounds) != 2
+                or not all(isinstance(b, int | float) and math.isfinite(b) for b in bounds)
+                or bounds[0] >= bounds[1]
+            ):
+                raise SystemDescriptionError(
+                    f"ranges: '{signal}' needs [lowest, highest], two finite numbers in "
+                    f"increasing order, got {bounds!r}"
+                )
 
 
 def _from_dict(raw: dict) -> SystemDescription:
-    components = [Component(name=c["name"], fmu=c["fmu"], parameters=dict(c.get("parameters", {})),
-                            step_multiple=c.get("step_multiple", 1), period_s=c.get("period_s"))
-                  for c in raw["components"]]
-    system = SystemDescription(name=raw.get("name", "system"), components=components,
-                               connections=dict(raw.get("connections", {})),
-                               algebraic_loop=list(raw.get("algebraic_loop", [])),
-                               description=raw.get("description", ""), topology=dict(raw.get("topology", {})),
-                               signals=dict(raw.get("signals", {})),
-                               ranges={k: tuple(v) if isinstance(v, list) else v
-                                       for k, v in raw.get("ranges", {}).items()})
+    components = [
+        Component(
+            name=c["name"],
+            fmu=c["fmu"],
+            parameters=dict(c.get("parameters", {})),
+            step_multiple=c.get("step_multiple", 1),
+            period_s=c.get("period_s"),
+        )
+        for c in raw["components"]
+    ]
+    system = SystemDescription(
+        name=raw.get("name", "system"),
+        components=components,
+        connections=dict(raw.get("connections", {})),
+        algebraic_loop=list(raw.get("algebraic_loop", [])),
+        description=raw.get("description", ""),
+        topology=dict(raw.get("topology", {})),
+        signals=dict(raw.get("signals", {})),
+        ranges={k: tuple(v) if isinstance(v, list) else v for k, v in raw.get("ranges", {}).items()},
+    )
     system.validate()
     return system
 
 
-TOPOLOGIES = {"uc_on_bus": "vehicle.toml", "battery_on_bus": "topologies/battery_on_bus.toml",
-              "fully_active": "topologies/fully_active.toml"}
+TOPOLOGIES = {
+    "uc_on_bus": "vehicle.toml",
+    "battery_on_bus": "topologies/battery_on_bus.toml",
+    "fully_active": "topologies/fully_active.toml",
+}
 """The thesis's three topologies (Sec. 4.4.4): its selected one (Fig. II-6), the vehicle; the battery
 on the bus (Fig. II-5); every source behind a converter (Fig. II-4)."""
 
@@ -156,13 +180,20 @@ def tuned_parameters(battery_control: str) -> dict[str, float]:
     try:
         return load_tuned_preset(battery_control)
     except FileNotFoundError:
-        raise SystemDescriptionError(f"the tuned controller presets ({TUNED_PRESET_FILE}) are missing: "
-                                     "reinstall the package or run controller-study --install") from None
+        raise SystemDescriptionError(
+            f"the tuned controller presets ({TUNED_PRESET_FILE}) are missing: "
+            "reinstall the package or run controller-study --install"
+        ) from None
 
 
-def vehicle_system(cycle: str = "udds", ems: str = "flc", battery_control: str = "wnn_pi",
-                   overrides: dict[str, Any] | None = None, tuned: bool = True,
-                   topology: str = "uc_on_bus") -> SystemDescription:
+def vehicle_system(
+    cycle: str = "udds",
+    ems: str = "flc",
+    battery_control: str = "wnn_pi",
+    overrides: dict[str, Any] | None = None,
+    tuned: bool = True,
+    topology: str = "uc_on_bus",
+) -> SystemDescription:
     """The vehicle (in ``topology``, default the selected one) with the run's selectors set;
     ``overrides`` maps ``instance.parameter`` to a value.
 

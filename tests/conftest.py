@@ -20,6 +20,7 @@ def pytest_runtest_makereport(item, call):
         report.outcome = "failed"
         report.longrepr = f"skipped, and FCHEV_NO_SKIP=1 allows no skip: {reason}"
 
+
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 
 

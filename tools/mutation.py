@@ -31,8 +31,10 @@ TARGETS = {
     "convergence": ("orchestrator/results/convergence.py", ["tests/unit/test_convergence.py"]),
     "pso": ("orchestrator/tuning/pso.py", ["tests/unit/test_pso.py"]),
     "battery": ("src/components/battery.py", ["tests/unit/test_battery.py", "tests/unit/test_physical_limits.py"]),
-    "ultracapacitor": ("src/components/ultracapacitor.py", ["tests/unit/test_ultracapacitor.py",
-                                                            "tests/unit/test_physical_limits.py"]),
+    "ultracapacitor": (
+        "src/components/ultracapacitor.py",
+        ["tests/unit/test_ultracapacitor.py", "tests/unit/test_physical_limits.py"],
+    ),
     "fuel_cell": ("src/components/fuel_cell.py", ["tests/unit/test_fuel_cell.py"]),
 }
 """Module and its own tests; the tests must not need the FMUs (a mutant of the physics would
@@ -47,14 +49,17 @@ EXCLUDED_OPERATORS = [
 def _config(module: str, tests: list[str], timeout_s: float) -> str:
     command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -p no:randomly {' '.join(tests)}"
     excluded = ", ".join(json.dumps(r) for r in EXCLUDED_OPERATORS)
-    return (f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout_s}\nexcluded-modules = []\n'
-            f'test-command = "{command}"\n\n[cosmic-ray.distributor]\nname = "local"\n\n'
-            f'[cosmic-ray.filters.operators-filter]\nexclude-operators = [{excluded}]\n')
+    return (
+        f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout_s}\nexcluded-modules = []\n'
+        f'test-command = "{command}"\n\n[cosmic-ray.distributor]\nname = "local"\n\n'
+        f"[cosmic-ray.filters.operators-filter]\nexclude-operators = [{excluded}]\n"
+    )
 
 
 def _survivors(session: Path, worktree: Path, env: dict) -> tuple[dict, list[dict]]:
-    dump = subprocess.run(["cosmic-ray", "dump", str(session)], capture_output=True, text=True, cwd=worktree,
-                          env=env, check=True)
+    dump = subprocess.run(
+        ["cosmic-ray", "dump", str(session)], capture_output=True, text=True, cwd=worktree, env=env, check=True
+    )
     counts = {"killed": 0, "survived": 0, "incompetent": 0, "timeout": 0, "skipped": 0}
     survivors = []
     for line in dump.stdout.splitlines():
@@ -74,11 +79,17 @@ def _survivors(session: Path, worktree: Path, env: dict) -> tuple[dict, list[dic
         else:
             counts["survived"] += 1
             mutation = item["mutations"][0]
-            changed = [d[1:] for d in (result.get("diff") or "").splitlines() if d.startswith("+") and not
-                       d.startswith("+++")]
-            survivors.append({"line": mutation["start_pos"][0], "operator": mutation["operator_name"],
-                              "function": mutation.get("definition_name"), "mutant": changed[0].strip()
-                              if changed else ""})
+            changed = [
+                d[1:] for d in (result.get("diff") or "").splitlines() if d.startswith("+") and not d.startswith("+++")
+            ]
+            survivors.append(
+                {
+                    "line": mutation["start_pos"][0],
+                    "operator": mutation["operator_name"],
+                    "function": mutation.get("definition_name"),
+                    "mutant": changed[0].strip() if changed else "",
+                }
+            )
     return counts, sorted(survivors, key=lambda s: s["line"])
 
 
@@ -94,8 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     worktree = Path(tempfile.mkdtemp(prefix="fchev-mutation-")) / "repo"
-    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(worktree), "HEAD"], check=True,
-                   capture_output=True)
+    subprocess.run(
+        ["git", "-C", str(REPO), "worktree", "add", "--detach", str(worktree), "HEAD"], check=True, capture_output=True
+    )
     env = {**os.environ, "PYTHONPATH": f"{worktree / 'src'}{os.pathsep}{worktree}"}
     summary = {}
     try:
@@ -109,28 +121,39 @@ def main(argv: list[str] | None = None) -> int:
             config.write_text(_config(module, tests, args.timeout))
             session.unlink(missing_ok=True)
             started = time.perf_counter()
-            for step in (["cosmic-ray", "init", str(config), str(session)],
-                         ["cr-filter-operators", str(session), str(config)],
-                         ["cosmic-ray", "exec", str(config), str(session)]):
+            for step in (
+                ["cosmic-ray", "init", str(config), str(session)],
+                ["cr-filter-operators", str(session), str(config)],
+                ["cosmic-ray", "exec", str(config), str(session)],
+            ):
                 subprocess.run(step, cwd=worktree, env=env, check=True, capture_output=True)
             counts, survivors = _survivors(session, worktree, env)
             tried = counts["killed"] + counts["survived"] + counts["timeout"]
-            summary[name] = {"module": module, "tests": tests, **counts,
-                             "score": counts["killed"] / tried if tried else float("nan"),
-                             "wall_time_s": time.perf_counter() - started}
+            summary[name] = {
+                "module": module,
+                "tests": tests,
+                **counts,
+                "score": counts["killed"] / tried if tried else float("nan"),
+                "wall_time_s": time.perf_counter() - started,
+            }
             (out / f"{name}.json").write_text(json.dumps({**summary[name], "survivors": survivors}, indent=2))
-            print(f"{name}: {counts['killed']} killed, {counts['survived']} survived, {counts['timeout']} timed "
-                  f"out, {counts['incompetent']} incompetent; score {summary[name]['score']:.1%} "
-                  f"({summary[name]['wall_time_s']:.0f} s)", flush=True)
+            print(
+                f"{name}: {counts['killed']} killed, {counts['survived']} survived, {counts['timeout']} timed "
+                f"out, {counts['incompetent']} incompetent; score {summary[name]['score']:.1%} "
+                f"({summary[name]['wall_time_s']:.0f} s)",
+                flush=True,
+            )
     finally:
         subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(worktree)], capture_output=True)
         shutil.rmtree(worktree.parent, ignore_errors=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     lines = ["| module | tests | mutants | killed | survived | timed out | score |", "|---|---|---|---|---|---|---|"]
     for s in summary.values():
-        lines.append(f"| `{s['module']}` | {', '.join(f'`{t}`' for t in s['tests'])} | "
-                     f"{s['killed'] + s['survived'] + s['timeout']} | {s['killed']} | {s['survived']} | "
-                     f"{s['timeout']} | {s['score']:.1%} |")
+        lines.append(
+            f"| `{s['module']}` | {', '.join(f'`{t}`' for t in s['tests'])} | "
+            f"{s['killed'] + s['survived'] + s['timeout']} | {s['killed']} | {s['survived']} | "
+            f"{s['timeout']} | {s['score']:.1%} |"
+        )
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

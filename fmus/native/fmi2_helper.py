@@ -51,8 +51,9 @@ def _slave_class(module):
 def create_slave(resources: str, instance_name: str, visible: bool):
     """A new slave of the FMU whose resources folder is ``resources``."""
     if not os.path.isdir(resources):
-        raise RuntimeError(f"the FMU's resources folder {resources} does not exist (was the FMU's extraction "
-                           "folder deleted?)")
+        raise RuntimeError(
+            f"the FMU's resources folder {resources} does not exist (was the FMU's extraction folder deleted?)"
+        )
     marker = os.path.join(resources, "slavemodule.txt")
     try:
         with open(marker, encoding="utf-8") as f:
@@ -61,8 +62,9 @@ def create_slave(resources: str, instance_name: str, visible: bool):
         raise RuntimeError(f"cannot read {marker} ({exc.strerror}): the FMU's resources folder is incomplete") from None
     path = os.path.join(resources, f"{name}.py")
     if not os.path.isfile(path):
-        raise RuntimeError(f"the slave module {path} named by slavemodule.txt is missing: the FMU's resources "
-                           "folder is incomplete")
+        raise RuntimeError(
+            f"the slave module {path} named by slavemodule.txt is missing: the FMU's resources folder is incomplete"
+        )
     _use_folder(resources)
     module = _MODULES.get(path)
     if module is None:
@@ -83,9 +85,11 @@ def describe(exc: BaseException, tb) -> tuple:
     """(FMI status, message) for an exception raised by a slave or by loading it."""
     version = ".".join(map(str, sys.version_info[:3]))
     if isinstance(exc, ModuleNotFoundError) and exc.name and exc.name.split(".")[0] in ("numpy", "scipy"):
-        return FMI2_ERROR, (f"{exc.name.split('.')[0]} is not importable by {sys.executable} (Python {version}): "
-                            "pip install numpy scipy for that interpreter, or set FCHEV_FMU_PYTHON to a Python or "
-                            "venv that has them")
+        return FMI2_ERROR, (
+            f"{exc.name.split('.')[0]} is not importable by {sys.executable} (Python {version}): "
+            "pip install numpy scipy for that interpreter, or set FCHEV_FMU_PYTHON to a Python or "
+            "venv that has them"
+        )
     text = f"{type(exc).__name__}: {exc}"
     frames = traceback.extract_tb(tb) if tb is not None else []
     if frames:

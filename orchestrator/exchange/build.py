@@ -80,8 +80,9 @@ def _stage_resources(staging: Path) -> list[Path]:
     (package / "__init__.py").write_text('"""The Python of a fchev-cosim FMU: wrapper support and physics."""\n')
     shutil.copy2(FMU_SOURCES / "fmu_support.py", package / "fmu_support.py")
     components = package / "components"
-    shutil.copytree(COMPONENTS_SOURCE, components,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz", "cycles"))
+    shutil.copytree(
+        COMPONENTS_SOURCE, components, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.surface.npz", "cycles")
+    )
     for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
         write_surface_cache(rules)  # the EMS then starts without tabulating
     cycles = staging / "cycles"
@@ -98,8 +99,7 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: Runt
     if not script.is_file():
         raise FmuBuildError(f"no FMU source {script}; known FMUs: {', '.join(available_fmus())}")
     try:
-        path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
-                                         **FMU_OPTIONS))
+        path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files, **FMU_OPTIONS))
         _post_process(path, runtime, _direct_feedthrough(script))
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
@@ -132,10 +132,25 @@ class RuntimeLibrary:
         header.write_text(f"#define FCHEV_HELPER_SOURCE {_c_string(HELPER_SOURCE.read_text())}\n")
         self.path = work_dir / "fmi2_runtime.so"
         # messages are cut to their buffers on purpose: -Wno-format-truncation
-        command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
-                   "-Wno-unused-parameter", "-Wno-format-truncation",
-                   f"-I{Path(fmpy.__file__).parent / 'c-code'}", f"-I{work_dir}",
-                   str(RUNTIME_SOURCE), "-o", str(self.path), "-ldl", "-lpthread", "-lm"]
+        command = [
+            compiler,
+            "-shared",
+            "-fPIC",
+            "-O2",
+            "-fvisibility=hidden",
+            "-Wall",
+            "-Wextra",
+            "-Wno-unused-parameter",
+            "-Wno-format-truncation",
+            f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+            f"-I{work_dir}",
+            str(RUNTIME_SOURCE),
+            "-o",
+            str(self.path),
+            "-ldl",
+            "-lpthread",
+            "-lm",
+        ]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
             raise FmuBuildError(f"compiling {RUNTIME_SOURCE.name} failed:\n{proc.stderr}")
@@ -153,11 +168,13 @@ def _c_string(text: str) -> str:
 def runtime_description() -> str:
     """``resources/fmu_runtime.txt``: what the FMU needs of a Python, and the interpreter of the
     build (the runtime's second choice, after $FCHEV_FMU_PYTHON)."""
-    return (f"# How this FMU's native runtime finds Python: see docs/using-the-fmus.md\n"
-            f"requires_python=>={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}\n"
-            f"requires_packages={' '.join(FMU_REQUIREMENTS.split())}\n"
-            f"built_with={Path(sys.executable).absolute()}\n"
-            f"built_with_version={'.'.join(map(str, sys.version_info[:3]))}\n")
+    return (
+        f"# How this FMU's native runtime finds Python: see docs/using-the-fmus.md\n"
+        f"requires_python=>={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}\n"
+        f"requires_packages={' '.join(FMU_REQUIREMENTS.split())}\n"
+        f"built_with={Path(sys.executable).absolute()}\n"
+        f"built_with_version={'.'.join(map(str, sys.version_info[:3]))}\n"
+    )
 
 
 def _direct_feedthrough(script: Path) -> dict[str, tuple[str, ...]]:
@@ -184,12 +201,18 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
     with zipfile.ZipFile(fmu) as src:
         files = {info.filename: src.read(info.filename) for info in src.infolist() if not info.is_dir()}
     if f"binaries/win64/{fmu.stem}.dll" not in files:
-        raise FmuBuildError(f"{fmu.name}: pythonfmu wrote no win64 binary (is the pythonfmu in use the "
-                            "installed package, not a copy from an FMU's resources?)")
+        raise FmuBuildError(
+            f"{fmu.name}: pythonfmu wrote no win64 binary (is the pythonfmu in use the "
+            "installed package, not a copy from an FMU's resources?)"
+        )
     files[binary] = runtime.data
     files[f"resources/{RUNTIME_DESCRIPTION}"] = runtime_description().encode("utf-8")
-    files["modelDescription.xml"] = complete(files["modelDescription.xml"], feedthrough,
-                                             f">={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}", FMU_REQUIREMENTS.split())
+    files["modelDescription.xml"] = complete(
+        files["modelDescription.xml"],
+        feedthrough,
+        f">={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}",
+        FMU_REQUIREMENTS.split(),
+    )
     files["modelDescription.xml"] = with_guid(files["modelDescription.xml"], content_guid(files))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for name in sorted(files):
@@ -254,8 +277,12 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
 def _newest_source_mtime() -> float:
     """Everything that goes into an FMU: wrappers, native runtime, physics and data, cycles, and this
     build with its unit table."""
-    sources = [p for folder in (FMU_SOURCES, COMPONENTS_SOURCE, CYCLES_SOURCE) for p in folder.rglob("*")
-               if p.is_file() and "__pycache__" not in p.parts]
+    sources = [
+        p
+        for folder in (FMU_SOURCES, COMPONENTS_SOURCE, CYCLES_SOURCE)
+        for p in folder.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
+    ]
     sources += [Path(__file__), Path(__file__).with_name("units.py"), Path(__file__).with_name("model_description.py")]
     return max(p.stat().st_mtime for p in sources)
 
@@ -290,12 +317,11 @@ def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="build_fmus.py (or python -m orchestrator build-fmus)",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"output folder (default: {DEFAULT_OUT})")
-    parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of "
-                                                 f"{', '.join(available_fmus())})")
+    parser = argparse.ArgumentParser(
+        prog="build_fmus.py (or python -m orchestrator build-fmus)", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available_fmus())})")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     try:

@@ -33,24 +33,77 @@ PLATFORM = "linux64"
 REL_TOL = 1e-4
 
 EXPERIMENTS = [
-    Experiment("FuelCell", "current ramp 0 -> 250 A in 20 s, then held", 30.0, 0.01,
-               {"i_fc_a": ([0.0, 20.0, 30.0], [0.0, 250.0, 250.0])}, [], {}),
-    Experiment("Battery", "40 A discharge for 10 min, 20 A charge for 5 min, from the default 70 % SOC", 900.0, 1.0,
-               {"i_bat_a": ([0.0, 600.0, 600.0, 900.0], [40.0, 40.0, -20.0, -20.0])}, [], {}),
-    Experiment("Ultracapacitor", "40 A discharge for 10 s from 300 V, then rest", 20.0, 0.01,
-               {"i_load_a": ([0.0, 10.0, 10.0, 20.0], [40.0, 40.0, 0.0, 0.0]),
-                "i_fc_bus_a": ([0.0, 20.0], [0.0, 0.0]), "i_bat_bus_a": ([0.0, 20.0], [0.0, 0.0])}, [], {}),
-    Experiment("DriveCycle", "the first 60 s of UDDS on a 300 V bus", 60.0, 0.1,
-               {"v_bus_v": ([0.0, 60.0], [300.0, 300.0])}, [], {}),
-    Experiment("Converters", "the bus sags from 300 V to 296 V over 1 s, FC limit 40 A", 5.0, 0.01,
-               {"v_bus_v": ([0.0, 1.0, 2.0, 5.0], [300.0, 300.0, 296.0, 296.0]),
-                "v_fc_v": ([0.0, 5.0], [45.0, 45.0]), "v_bat_v": ([0.0, 5.0], [50.0, 50.0]),
-                "i_fc_max_a": ([0.0, 5.0], [40.0, 40.0]), "i_bat_max_a": ([0.0, 5.0], [80.0, 80.0]),
-                "i_bat_chg_max_a": ([0.0, 5.0], [20.0, 20.0])}, [], {}),
-    Experiment("EMS", "a 2.5 kW load step at 10 s, battery at 65 % SOC", 100.0, 0.1,
-               {"p_load_w": ([0.0, 10.0, 10.0, 100.0], [0.0, 0.0, 2500.0, 2500.0]),
-                "soc_bat": ([0.0, 100.0], [0.65, 0.65]), "soc_uc": ([0.0, 100.0], [0.85, 0.85]),
-                "v_fc_v": ([0.0, 100.0], [45.0, 45.0]), "v_bus_v": ([0.0, 100.0], [300.0, 300.0])}, [], {}),
+    Experiment(
+        "FuelCell",
+        "current ramp 0 -> 250 A in 20 s, then held",
+        30.0,
+        0.01,
+        {"i_fc_a": ([0.0, 20.0, 30.0], [0.0, 250.0, 250.0])},
+        [],
+        {},
+    ),
+    Experiment(
+        "Battery",
+        "40 A discharge for 10 min, 20 A charge for 5 min, from the default 70 % SOC",
+        900.0,
+        1.0,
+        {"i_bat_a": ([0.0, 600.0, 600.0, 900.0], [40.0, 40.0, -20.0, -20.0])},
+        [],
+        {},
+    ),
+    Experiment(
+        "Ultracapacitor",
+        "40 A discharge for 10 s from 300 V, then rest",
+        20.0,
+        0.01,
+        {
+            "i_load_a": ([0.0, 10.0, 10.0, 20.0], [40.0, 40.0, 0.0, 0.0]),
+            "i_fc_bus_a": ([0.0, 20.0], [0.0, 0.0]),
+            "i_bat_bus_a": ([0.0, 20.0], [0.0, 0.0]),
+        },
+        [],
+        {},
+    ),
+    Experiment(
+        "DriveCycle",
+        "the first 60 s of UDDS on a 300 V bus",
+        60.0,
+        0.1,
+        {"v_bus_v": ([0.0, 60.0], [300.0, 300.0])},
+        [],
+        {},
+    ),
+    Experiment(
+        "Converters",
+        "the bus sags from 300 V to 296 V over 1 s, FC limit 40 A",
+        5.0,
+        0.01,
+        {
+            "v_bus_v": ([0.0, 1.0, 2.0, 5.0], [300.0, 300.0, 296.0, 296.0]),
+            "v_fc_v": ([0.0, 5.0], [45.0, 45.0]),
+            "v_bat_v": ([0.0, 5.0], [50.0, 50.0]),
+            "i_fc_max_a": ([0.0, 5.0], [40.0, 40.0]),
+            "i_bat_max_a": ([0.0, 5.0], [80.0, 80.0]),
+            "i_bat_chg_max_a": ([0.0, 5.0], [20.0, 20.0]),
+        },
+        [],
+        {},
+    ),
+    Experiment(
+        "EMS",
+        "a 2.5 kW load step at 10 s, battery at 65 % SOC",
+        100.0,
+        0.1,
+        {
+            "p_load_w": ([0.0, 10.0, 10.0, 100.0], [0.0, 0.0, 2500.0, 2500.0]),
+            "soc_bat": ([0.0, 100.0], [0.65, 0.65]),
+            "soc_uc": ([0.0, 100.0], [0.85, 0.85]),
+            "v_fc_v": ([0.0, 100.0], [45.0, 45.0]),
+            "v_bus_v": ([0.0, 100.0], [300.0, 300.0]),
+        },
+        [],
+        {},
+    ),
 ]
 
 
@@ -62,8 +115,10 @@ class Options:
     rel_tol: float
 
     def write(self, path: Path) -> None:
-        path.write_text(f"StartTime, {self.start_time_s!r}\nStopTime, {self.stop_time_s!r}\n"
-                        f"StepSize, {self.step_s!r}\nRelTol, {self.rel_tol!r}\n")
+        path.write_text(
+            f"StartTime, {self.start_time_s!r}\nStopTime, {self.stop_time_s!r}\n"
+            f"StepSize, {self.step_s!r}\nRelTol, {self.rel_tol!r}\n"
+        )
 
     @classmethod
     def read(cls, path: Path) -> Options:
@@ -113,9 +168,15 @@ def _outputs(fmu: Path) -> list[str]:
 
 
 def simulate(fmu: Path, inputs: np.ndarray, options: Options) -> pd.DataFrame:
-    result = simulate_fmu(str(fmu), start_time=options.start_time_s, stop_time=options.stop_time_s,
-                          step_size=options.step_s, output_interval=options.step_s, input=inputs,
-                          output=_outputs(fmu))
+    result = simulate_fmu(
+        str(fmu),
+        start_time=options.start_time_s,
+        stop_time=options.stop_time_s,
+        step_size=options.step_s,
+        output_interval=options.step_s,
+        input=inputs,
+        output=_outputs(fmu),
+    )
     return pd.DataFrame({name: result[name].astype(float) for name in result.dtype.names})
 
 
@@ -139,17 +200,19 @@ def write_cross_check(fmu_dir: Path, out_dir: Path, version: str) -> list[Path]:
 
 
 def _readme(experiment: Experiment, inputs: list[str], outputs: list[str]) -> str:
-    return (f"# {experiment.fmu}\n\n{experiment.title}.\n\n"
-            f"- Inputs (`{experiment.fmu}_in.csv`, linear between rows; a repeated time is a step): "
-            f"{', '.join(inputs)}.\n"
-            f"- Outputs compared (`{experiment.fmu}_ref.csv`): {', '.join(outputs)}.\n"
-            f"- Options (`{experiment.fmu}_ref.opt`): start 0 s, stop {experiment.stop_time_s:g} s, "
-            f"communication step {experiment.step_s:g} s, relative tolerance {REL_TOL:g}. Default parameters.\n"
-            "- Reference computed with fmpy's co-simulation master on Linux x86-64.\n\n"
-            "The FMU runs Python: its native runtime binds, at instantiation, to the Python already in "
-            "the host process or to one found through $FCHEV_FMU_PYTHON, the interpreter recorded at "
-            "build, or python3 on PATH (Python 3.11 or newer with numpy and scipy). See "
-            "`resources/fmu_runtime.txt` inside the FMU.\n")
+    return (
+        f"# {experiment.fmu}\n\n{experiment.title}.\n\n"
+        f"- Inputs (`{experiment.fmu}_in.csv`, linear between rows; a repeated time is a step): "
+        f"{', '.join(inputs)}.\n"
+        f"- Outputs compared (`{experiment.fmu}_ref.csv`): {', '.join(outputs)}.\n"
+        f"- Options (`{experiment.fmu}_ref.opt`): start 0 s, stop {experiment.stop_time_s:g} s, "
+        f"communication step {experiment.step_s:g} s, relative tolerance {REL_TOL:g}. Default parameters.\n"
+        "- Reference computed with fmpy's co-simulation master on Linux x86-64.\n\n"
+        "The FMU runs Python: its native runtime binds, at instantiation, to the Python already in "
+        "the host process or to one found through $FCHEV_FMU_PYTHON, the interpreter recorded at "
+        "build, or python3 on PATH (Python 3.11 or newer with numpy and scipy). See "
+        "`resources/fmu_runtime.txt` inside the FMU.\n"
+    )
 
 
 def replay(folder: Path) -> dict[str, float]:

@@ -41,8 +41,9 @@ def _version() -> str:
         return "unknown"
 
 
-def complete(xml_text: bytes, direct_feedthrough: dict[str, tuple[str, ...]], requires_python: str,
-             packages: list[str]) -> bytes:
+def complete(
+    xml_text: bytes, direct_feedthrough: dict[str, tuple[str, ...]], requires_python: str, packages: list[str]
+) -> bytes:
     """The completed modelDescription (its GUID still pythonfmu's: see :func:`with_content_guid`)."""
     root = ET.fromstring(add_units(xml_text))
     index = _index_of(root)
@@ -84,14 +85,24 @@ def _vendor_annotation(root: ET.Element, requires_python: str, packages: list[st
     if annotations is None:
         annotations = ET.Element("VendorAnnotations")
         children = list(root)
-        after = ("CoSimulation", "ModelExchange", "UnitDefinitions", "TypeDefinitions", "LogCategories",
-                 "DefaultExperiment")
+        after = (
+            "CoSimulation",
+            "ModelExchange",
+            "UnitDefinitions",
+            "TypeDefinitions",
+            "LogCategories",
+            "DefaultExperiment",
+        )
         position = max((k + 1 for k, c in enumerate(children) if c.tag in after), default=0)
         root.insert(position, annotations)
     tool = ET.SubElement(annotations, "Tool", name=VENDOR)
-    ET.SubElement(tool, "Python", requires=requires_python, packages=" ".join(packages),
-                  runtime="binaries/linux64: fmi2_runtime (binds to a Python at instantiation; "
-                          "see resources/fmu_runtime.txt)")
+    ET.SubElement(
+        tool,
+        "Python",
+        requires=requires_python,
+        packages=" ".join(packages),
+        runtime="binaries/linux64: fmi2_runtime (binds to a Python at instantiation; see resources/fmu_runtime.txt)",
+    )
 
 
 def content_guid(files: dict[str, bytes]) -> str:

@@ -100,8 +100,9 @@ def _coerce(fmi_type: str, value: Any, where: str) -> Any:
         raise SspError(f"{where}: value {value!r} is not a valid {fmi_type}") from None
 
 
-def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, step_s: float,
-              stop_time_s: float | None = None) -> Path:
+def write_ssp(
+    system: SystemDescription, fmu_dir: str | Path, out: str | Path, step_s: float, stop_time_s: float | None = None
+) -> Path:
     """Write ``system`` with its FMUs (found in ``fmu_dir``, or at a component's ``.fmu`` path)
     as the SSP ``out``; ``step_s`` is the base communication step recorded for other masters."""
     system.validate()
@@ -112,8 +113,7 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
     for c in system.components:
         path = Path(c.fmu) if c.fmu.endswith(".fmu") else fmu_dir / f"{c.fmu}.fmu"
         if not path.is_file():
-            raise SspError(f"instance '{c.name}': FMU {path} not found (build the FMUs with "
-                           "python build_fmus.py)")
+            raise SspError(f"instance '{c.name}': FMU {path} not found (build the FMUs with python build_fmus.py)")
         fmus[c.name] = path.resolve()
     archived: dict[Path, str] = {}  # one copy of each FMU file, under a name of its own
     for name, path in fmus.items():
@@ -139,8 +139,14 @@ def write_ssp(system: SystemDescription, fmu_dir: str | Path, out: str | Path, s
             if found is None or found.causality != kind:
                 raise SspError(f"connection {src} -> {dst}: '{end}' is not an {kind} of {fmus[instance].name}")
             ends.append((instance, variable))
-        ET.SubElement(connections, _q(SSD, "Connection"), startElement=ends[0][0], startConnector=ends[0][1],
-                      endElement=ends[1][0], endConnector=ends[1][1])
+        ET.SubElement(
+            connections,
+            _q(SSD, "Connection"),
+            startElement=ends[0][0],
+            startConnector=ends[0][1],
+            endElement=ends[1][0],
+            endConnector=ends[1][1],
+        )
     if system.algebraic_loop:
         annotation = _annotation(ssd_system, MASTER_ANNOTATION)
         ET.SubElement(annotation, _q(FCHEV, "AlgebraicLoop"), instances=" ".join(system.algebraic_loop))
@@ -199,17 +205,20 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str], se
     binding = ET.SubElement(ET.SubElement(element, _q(SSD, "ParameterBindings")), _q(SSD, "ParameterBinding"))
     # every component's set carries the system's name: ecos applies one named set
     # (``ecos simulate --parameterSet <system>``), and so gets all of them
-    parameter_set = ET.SubElement(ET.SubElement(binding, _q(SSD, "ParameterValues")), _q(SSV, "ParameterSet"),
-                                  version="1.0", name=set_name)
+    parameter_set = ET.SubElement(
+        ET.SubElement(binding, _q(SSD, "ParameterValues")), _q(SSV, "ParameterSet"), version="1.0", name=set_name
+    )
     parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
     for v, unit, value in values:
-        typed = ET.SubElement(ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, v.type),
-                              value=_format(value))
+        typed = ET.SubElement(
+            ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, v.type), value=_format(value)
+        )
         if unit:
             typed.set("unit", unit)
     if c.multiple_at(step_s) != 1:
-        ET.SubElement(_annotation(element, OSP_ANNOTATION), _q(OSP, "StepSizeHint"),
-                      value=repr(step_s * c.multiple_at(step_s)))
+        ET.SubElement(
+            _annotation(element, OSP_ANNOTATION), _q(OSP, "StepSizeHint"), value=repr(step_s * c.multiple_at(step_s))
+        )
     return element
 
 
@@ -246,8 +255,9 @@ def _parse_xml(source, where: str) -> ET.Element:
         return ET.fromstring(data)
     except ET.ParseError as exc:
         line, column = exc.position
-        raise SspError(f"{where} is not well-formed XML (line {line}, column {column + 1}: "
-                       f"{str(exc).split(':')[0]})") from None
+        raise SspError(
+            f"{where} is not well-formed XML (line {line}, column {column + 1}: {str(exc).split(':')[0]})"
+        ) from None
 
 
 def _inside(folder: Path, source: str, where: str, what: str) -> Path:
@@ -356,17 +366,22 @@ def _experiment(root: ET.Element) -> SspExperiment:
         except ValueError:
             raise SspError(f"DefaultExperiment {what}={text!r} is not a number") from None
         if not math.isfinite(value) or (positive and value <= 0) or value < 0:
-            raise SspError(f"DefaultExperiment {what}={text!r} must be a finite{' positive' if positive else ''} "
-                           "number of seconds")
+            raise SspError(
+                f"DefaultExperiment {what}={text!r} must be a finite{' positive' if positive else ''} number of seconds"
+            )
         return value
 
     start = number(default.get("startTime", "0.0"), "startTime", False)
     if start:
-        raise SspError(f"DefaultExperiment startTime={default.get('startTime')!r}: this project's masters start at "
-                       "0 s, where the drive cycle starts; give startTime 0")
-    return SspExperiment(start,
-                         number(default.get("stopTime"), "stopTime", True),
-                         number(fixed.get("baseStepSize") if fixed is not None else None, "baseStepSize", True))
+        raise SspError(
+            f"DefaultExperiment startTime={default.get('startTime')!r}: this project's masters start at "
+            "0 s, where the drive cycle starts; give startTime 0"
+        )
+    return SspExperiment(
+        start,
+        number(default.get("stopTime"), "stopTime", True),
+        number(fixed.get("baseStepSize") if fixed is not None else None, "baseStepSize", True),
+    )
 
 
 def read_experiment(path: str | Path) -> SspExperiment:
@@ -469,10 +484,12 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
                 raise SspError(f"{where}: StepSizeHint value {hint.get('value')!r} is not a number") from None
             ratio = period / experiment.step_s
             if not math.isfinite(period) or period <= 0 or abs(ratio - max(1, round(ratio))) > 1e-9 * max(1.0, ratio):
-                raise SspError(f"{where}: step {hint.get('value')} s is not a multiple of the base "
-                               f"step {experiment.step_s} s")
-        components.append(Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where),
-                                    period_s=period))
+                raise SspError(
+                    f"{where}: step {hint.get('value')} s is not a multiple of the base step {experiment.step_s} s"
+                )
+        components.append(
+            Component(name=name, fmu=str(fmu), parameters=_bindings(element, folder, where), period_s=period)
+        )
         connectors[name] = {c.get("name") for c in element.iterfind(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}")}
         declared = {v.name for v in md.modelVariables}
         unknown = sorted(connectors[name] - declared)
@@ -483,11 +500,15 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
     for connection in ssd_system.iterfind(f"{_q(SSD, 'Connections')}/{_q(SSD, 'Connection')}"):
         src = f"{connection.get('startElement')}.{connection.get('startConnector')}"
         dst = f"{connection.get('endElement')}.{connection.get('endConnector')}"
-        for element_name, connector_name in ((connection.get("startElement"), connection.get("startConnector")),
-                                             (connection.get("endElement"), connection.get("endConnector"))):
+        for element_name, connector_name in (
+            (connection.get("startElement"), connection.get("startConnector")),
+            (connection.get("endElement"), connection.get("endConnector")),
+        ):
             if connector_name not in connectors.get(element_name, ()):
-                raise SspError(f"{path}: connection {src} -> {dst}: component '{element_name}' declares no "
-                               f"connector '{connector_name}'")
+                raise SspError(
+                    f"{path}: connection {src} -> {dst}: component '{element_name}' declares no "
+                    f"connector '{connector_name}'"
+                )
         if len(connection):
             raise SspError(f"{path}: connection {src} -> {dst}: transformations are not supported")
         if dst in connections:
@@ -495,10 +516,13 @@ def read_ssp(path: str | Path) -> tuple[SystemDescription, SspExperiment]:
         connections[dst] = src
 
     loop = ssd_system.find(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}/{_q(FCHEV, 'AlgebraicLoop')}")
-    system = SystemDescription(name=ssd_system.get("name", root.get("name", "system")), components=components,
-                               connections=connections,
-                               algebraic_loop=loop.get("instances", "").split() if loop is not None else [],
-                               description=ssd_system.get("description", ""))
+    system = SystemDescription(
+        name=ssd_system.get("name", root.get("name", "system")),
+        components=components,
+        connections=connections,
+        algebraic_loop=loop.get("instances", "").split() if loop is not None else [],
+        description=ssd_system.get("description", ""),
+    )
     try:
         system.validate()
     except SystemDescriptionError as exc:

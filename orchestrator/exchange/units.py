@@ -52,10 +52,23 @@ UNITS: dict[str, tuple[dict[str, int], float, float]] = {
 # names without a unit suffix: the converters' loop gains (A/V on the bus-voltage error, V/A on
 # the current error) and their integrator states
 NAMED = {
-    "fc_kpv": "A/V", "fc_kiv": "A/(V.s)", "fc_kpc": "V/A", "fc_kic": "V/(A.s)",
-    "bat_kpc": "V/A", "bat_kic": "V/(A.s)",
-    "pi_kp": "A/V", "pi_ki": "A/(V.s)", "wnn_kp": "A/V", "wnn_ki": "A/(V.s)", "rwnn_kp": "A/V", "rwnn_ki": "A/(V.s)",
-    "state.fc_z": "A.s", "state.bat_z": "A.s", "state.fc_zv": "V.s", "state.bat_zv": "V.s", "state.rwnn_y": "A",
+    "fc_kpv": "A/V",
+    "fc_kiv": "A/(V.s)",
+    "fc_kpc": "V/A",
+    "fc_kic": "V/(A.s)",
+    "bat_kpc": "V/A",
+    "bat_kic": "V/(A.s)",
+    "pi_kp": "A/V",
+    "pi_ki": "A/(V.s)",
+    "wnn_kp": "A/V",
+    "wnn_ki": "A/(V.s)",
+    "rwnn_kp": "A/V",
+    "rwnn_ki": "A/(V.s)",
+    "state.fc_z": "A.s",
+    "state.bat_z": "A.s",
+    "state.fc_zv": "V.s",
+    "state.bat_zv": "V.s",
+    "state.rwnn_y": "A",
 }
 NAMED_PATTERNS = (
     (re.compile(r"r?wnn_[ab]_\d+$"), "V"),  # a wavelon's dilation and translation act on the error in V
@@ -64,11 +77,34 @@ NAMED_PATTERNS = (
 
 # name suffix -> unit; the longest matching suffix wins
 SUFFIXES = {
-    "_v": "V", "_a": "A", "_w": "W", "_s": "s", "_hz": "Hz", "_g": "g", "_kg": "kg", "_m": "m", "_m2": "m2",
-    "_mps": "m/s", "_mps2": "m/s2", "_kg_per_m3": "kg/m3", "_lpm": "l/min", "_ah": "A.h",
-    "_per_ah": "1/(A.h)", "_c": "C", "_per_c": "1/C", "_ohm": "Ohm", "_f": "F", "_f_per_m": "F/m",
-    "_h": "H", "_v_per_s": "V/s", "_v_per_c": "V/C", "_j_per_mol": "J/mol", "_j": "J", "_atm": "atm",
-    "temperature_c": "degC", "temperature_k": "K",
+    "_v": "V",
+    "_a": "A",
+    "_w": "W",
+    "_s": "s",
+    "_hz": "Hz",
+    "_g": "g",
+    "_kg": "kg",
+    "_m": "m",
+    "_m2": "m2",
+    "_mps": "m/s",
+    "_mps2": "m/s2",
+    "_kg_per_m3": "kg/m3",
+    "_lpm": "l/min",
+    "_ah": "A.h",
+    "_per_ah": "1/(A.h)",
+    "_c": "C",
+    "_per_c": "1/C",
+    "_ohm": "Ohm",
+    "_f": "F",
+    "_f_per_m": "F/m",
+    "_h": "H",
+    "_v_per_s": "V/s",
+    "_v_per_c": "V/C",
+    "_j_per_mol": "J/mol",
+    "_j": "J",
+    "_atm": "atm",
+    "temperature_c": "degC",
+    "temperature_k": "K",
 }
 
 

@@ -32,16 +32,23 @@ import pandas as pd
 
 from orchestrator.exchange.ssp import read_experiment
 
-COMPARED = ("ultracapacitor.v_bus_v", "battery.soc", "ultracapacitor.soc", "fuel_cell.h2_used_g",
-            "fuel_cell.h2_flow_lpm", "converters.i_fc_a", "converters.i_bat_a", "drive_cycle.i_load_a")
+COMPARED = (
+    "ultracapacitor.v_bus_v",
+    "battery.soc",
+    "ultracapacitor.soc",
+    "fuel_cell.h2_used_g",
+    "fuel_cell.h2_flow_lpm",
+    "converters.i_fc_a",
+    "converters.i_bat_a",
+    "drive_cycle.i_load_a",
+)
 
 
 class CrosscheckError(RuntimeError):
     """One of the masters failed; the message names it and carries the end of its error output."""
 
 
-def differences(ours: pd.DataFrame, theirs: pd.DataFrame, step_s: float,
-                columns: tuple[str, ...] = COMPARED) -> dict:
+def differences(ours: pd.DataFrame, theirs: pd.DataFrame, step_s: float, columns: tuple[str, ...] = COMPARED) -> dict:
     """Largest and RMS difference per signal over the steps both recorded, the time of the
     largest, and the relative difference of the hydrogen used at the end."""
     a = ours.assign(step=(ours["time"] / step_s).round().astype(int)).set_index("step")
@@ -54,19 +61,28 @@ def differences(ours: pd.DataFrame, theirs: pd.DataFrame, step_s: float,
     for column in columns:
         d = (a[column] - b[column]).to_numpy()
         k = int(np.abs(d).argmax())
-        result["signals"][column] = {"max_abs": float(abs(d[k])), "at_s": float(a["time"].iloc[k]),
-                                     "rms": float(np.sqrt(np.mean(d * d)))}
+        result["signals"][column] = {
+            "max_abs": float(abs(d[k])),
+            "at_s": float(a["time"].iloc[k]),
+            "rms": float(np.sqrt(np.mean(d * d))),
+        }
     h2_ours, h2_theirs = float(a["fuel_cell.h2_used_g"].iloc[-1]), float(b["fuel_cell.h2_used_g"].iloc[-1])
-    result["h2_used_g"] = {"ours": h2_ours, "theirs": h2_theirs,
-                           "relative": h2_ours / h2_theirs - 1 if h2_theirs > 0 else 0.0}
+    result["h2_used_g"] = {
+        "ours": h2_ours,
+        "theirs": h2_theirs,
+        "relative": h2_ours / h2_theirs - 1 if h2_theirs > 0 else 0.0,
+    }
     return result
 
 
 def _child(label: str, argv: list[str]) -> None:
     done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True)
     if done.returncode != 0:
-        how = (f"was killed by signal {-done.returncode}" if done.returncode < 0
-               else f"exited with status {done.returncode}")
+        how = (
+            f"was killed by signal {-done.returncode}"
+            if done.returncode < 0
+            else f"exited with status {done.returncode}"
+        )
         lines = [line.rsplit("\r", 1)[-1] for line in (done.stderr or done.stdout).strip().splitlines()]
         tail = "\n".join(line for line in lines[-8:] if line.strip())  # progress-bar redraws dropped
         raise CrosscheckError(f"{label} {how}:\n{tail}")
@@ -76,9 +92,15 @@ OTHER_MASTERS = ("libcosim", "ecos")
 MASTER_PACKAGES = {"libcosim": "PyPI libcosimpy", "ecos": "PyPI ecospy, which needs Debian's libtbb12"}
 
 
-def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
-                    algorithm: str = "gauss_seidel", algebraic_iterations: int = 1,
-                    step_s: float | None = None, others: tuple[str, ...] = OTHER_MASTERS) -> dict:
+def compare_masters(
+    ssp: str | Path,
+    out_dir: str | Path,
+    stop_time_s: float,
+    algorithm: str = "gauss_seidel",
+    algebraic_iterations: int = 1,
+    step_s: float | None = None,
+    others: tuple[str, ...] = OTHER_MASTERS,
+) -> dict:
     """Run ``ssp`` for ``stop_time_s`` in our master and in each of ``others`` (results under
     ``out_dir/ours`` and ``out_dir/<master>``), and write ``out_dir/comparison.json`` and
     ``comparison.md``: per other master, the differences against ours."""
@@ -92,15 +114,31 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
     if step_s is not None:
         common += ["--step", repr(float(step_s))]
     ours_dir = out_dir / "ours"
-    _child("our master", ["run", *common, "--algorithm", algorithm, "--algebraic-iterations",
-                          str(algebraic_iterations), "--out", str(ours_dir)])
+    _child(
+        "our master",
+        [
+            "run",
+            *common,
+            "--algorithm",
+            algorithm,
+            "--algebraic-iterations",
+            str(algebraic_iterations),
+            "--out",
+            str(ours_dir),
+        ],
+    )
     ours_summary = json.loads((ours_dir / "summary.json").read_text())
     ours_steps = pd.read_parquet(ours_dir / "steps.parquet")
     step = ours_summary["config"]["step_s"]
-    result = {"ssp": str(ssp), "step_s": step, "algorithm": algorithm, "algebraic_iterations": algebraic_iterations,
-              "ours": {"wall_time_s": ours_summary["run_wall_time_s"],
-                       "claims_hold": ours_summary["thesis_claims_hold"]},
-              "against": {}, "did_not_run": {}}
+    result = {
+        "ssp": str(ssp),
+        "step_s": step,
+        "algorithm": algorithm,
+        "algebraic_iterations": algebraic_iterations,
+        "ours": {"wall_time_s": ours_summary["run_wall_time_s"], "claims_hold": ours_summary["thesis_claims_hold"]},
+        "against": {},
+        "did_not_run": {},
+    }
     for master in others:
         theirs_dir = out_dir / master
         try:  # a master that cannot load (ecos without Debian's libtbb12) is named, the others compared
@@ -110,34 +148,52 @@ def compare_masters(ssp: str | Path, out_dir: str | Path, stop_time_s: float,
             continue
         theirs_summary = json.loads((theirs_dir / "summary.json").read_text())
         compared = differences(ours_steps, pd.read_parquet(theirs_dir / "steps.parquet"), step)
-        compared.update(wall_time_s=theirs_summary["run_wall_time_s"], load_time_s=theirs_summary["load_time_s"],
-                        claims_hold=theirs_summary["thesis_claims_hold"],
-                        wall_time_ratio=theirs_summary["run_wall_time_s"] / ours_summary["run_wall_time_s"])
+        compared.update(
+            wall_time_s=theirs_summary["run_wall_time_s"],
+            load_time_s=theirs_summary["load_time_s"],
+            claims_hold=theirs_summary["thesis_claims_hold"],
+            wall_time_ratio=theirs_summary["run_wall_time_s"] / ours_summary["run_wall_time_s"],
+        )
         result["against"][master] = compared
     (out_dir / "comparison.json").write_text(json.dumps(result, indent=2))
     (out_dir / "comparison.md").write_text(comparison_markdown(result))
     if not result["against"]:
-        raise CrosscheckError("no other master ran: " + "; ".join(f"{m}: {e.splitlines()[0]}"
-                                                                  for m, e in result["did_not_run"].items()))
+        raise CrosscheckError(
+            "no other master ran: " + "; ".join(f"{m}: {e.splitlines()[0]}" for m, e in result["did_not_run"].items())
+        )
     return result
 
 
 def comparison_markdown(result: dict) -> str:
-    lines = [f"# Our master against {', '.join(result['against'])} on {Path(result['ssp']).name}", "",
-             f"Step {result['step_s'] * 1e3:g} ms; our master: {result['algorithm']}, "
-             f"{result['algebraic_iterations']} bus exchange(s) per step; stepping loop "
-             f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); the thesis claims hold: "
-             f"{result['ours']['claims_hold']}.", ""]
+    lines = [
+        f"# Our master against {', '.join(result['against'])} on {Path(result['ssp']).name}",
+        "",
+        f"Step {result['step_s'] * 1e3:g} ms; our master: {result['algorithm']}, "
+        f"{result['algebraic_iterations']} bus exchange(s) per step; stepping loop "
+        f"{result['ours']['wall_time_s']:.2f} s (per-step recording included); the thesis claims hold: "
+        f"{result['ours']['claims_hold']}.",
+        "",
+    ]
     for master, error in result.get("did_not_run", {}).items():
         lines += [f"## {master}: did not run", "", error, ""]
     for master, d in result["against"].items():
-        lines += [f"## {master}", "", f"{d['steps_compared']} steps compared (to {d['until_s']:g} s).", "",
-                  "| signal | largest difference | at | RMS difference |", "|---|---|---|---|"]
+        lines += [
+            f"## {master}",
+            "",
+            f"{d['steps_compared']} steps compared (to {d['until_s']:g} s).",
+            "",
+            "| signal | largest difference | at | RMS difference |",
+            "|---|---|---|---|",
+        ]
         for name, s in d["signals"].items():
             lines.append(f"| {name} | {s['max_abs']:.3g} | {s['at_s']:g} s | {s['rms']:.3g} |")
         h2 = d["h2_used_g"]
-        lines += ["", f"Hydrogen used: {h2['ours']:.6g} g (ours) and {h2['theirs']:.6g} g ({master}), relative "
-                      f"difference {h2['relative']:.3g}. Stepping loop: {d['wall_time_s']:.2f} s "
-                      f"(x{d['wall_time_ratio']:.2f} ours), loading {d['load_time_s']:.2f} s. "
-                      f"The thesis claims hold: {d['claims_hold']}.", ""]
+        lines += [
+            "",
+            f"Hydrogen used: {h2['ours']:.6g} g (ours) and {h2['theirs']:.6g} g ({master}), relative "
+            f"difference {h2['relative']:.3g}. Stepping loop: {d['wall_time_s']:.2f} s "
+            f"(x{d['wall_time_ratio']:.2f} ours), loading {d['load_time_s']:.2f} s. "
+            f"The thesis claims hold: {d['claims_hold']}.",
+            "",
+        ]
     return "\n".join(lines)

@@ -44,8 +44,14 @@ def _last_error() -> str:
         return "no message"
 
 
-def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
-            progress=None, record_to: str | Path | None = None) -> ExternalResult:
+def run_ssp(
+    ssp_path: str | Path,
+    stop_time_s: float,
+    record: Sequence[str],
+    step_s: float | None = None,
+    progress=None,
+    record_to: str | Path | None = None,
+) -> ExternalResult:
     """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in ecos, in this process, recording
     ``record`` (``instance.variable`` Real or Boolean signals, a Boolean as 0 or 1) at every step."""
     from ecospy import EcosSimulation
@@ -56,8 +62,10 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     step = checked_step(ssp_path, stop_time_s, step_s, EcosError)
     sets = parameter_set_names(ssp_path)
     if len(sets) > 1:
-        raise EcosError(f"{ssp_path}: ecos applies one named parameter set, and the components' sets have "
-                        f"different names ({', '.join(sets)}); export the SSP with this project's export-ssp")
+        raise EcosError(
+            f"{ssp_path}: ecos applies one named parameter set, and the components' sets have "
+            f"different names ({', '.join(sets)}); export the SSP with this project's export-ssp"
+        )
     started = time.perf_counter()
     try:
         sim = EcosSimulation(step_size=step, ssp_path=str(ssp_path))
@@ -71,6 +79,7 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         getters.append((sim.get_bool if name in booleans else sim.get_real, f"{instance}::{variable}"))
     load_time = time.perf_counter() - started
     n_steps = int(round(stop_time_s / step))
+
     def advance() -> list[float]:
         try:
             sim.step()
@@ -85,8 +94,9 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     return ExternalResult(steps, wall, load_time, step)
 
 
-def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
-                     step_s: float | None = None, progress=None) -> ExternalResult:
+def run_ssp_isolated(
+    ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None, progress=None
+) -> ExternalResult:
     """:func:`run_ssp` in a child process: a crash of ecos becomes an :class:`EcosError` with the
     steps done."""
     return run_isolated("ecos", ssp_path, stop_time_s, record, step_s, progress, EcosError)

@@ -45,8 +45,7 @@ class ExternalResult:
     step_s: float
 
 
-def checked_step(ssp_path: Path, stop_time_s: float, step_s: float | None,
-                 error: type[ExternalMasterError]) -> float:
+def checked_step(ssp_path: Path, stop_time_s: float, step_s: float | None, error: type[ExternalMasterError]) -> float:
     """The SSP read with the same checks as our master's before the other master sees it, and the
     step to use (``step_s``, else the SSP's base step)."""
     from orchestrator.exchange.ssp import read_ssp
@@ -73,8 +72,9 @@ class StepFailed(Exception):
     """Raised by a master's ``advance`` when its step failed; the message says how."""
 
 
-def step_and_record(n_steps: int, step_s: float, record: Sequence[str], record_to, advance,
-                    progress=None) -> tuple[pd.DataFrame, float, str | None]:
+def step_and_record(
+    n_steps: int, step_s: float, record: Sequence[str], record_to, advance, progress=None
+) -> tuple[pd.DataFrame, float, str | None]:
     """Step ``n_steps`` times through ``advance()``, which steps the master once and returns the
     recorded signals (raising StepFailed when the step failed). Returns the steps done, the wall
     time of the loop, and the failure's message (None if every step was done)."""
@@ -104,15 +104,29 @@ def frame(rows: np.ndarray, record: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(done, columns=["time", *record])
 
 
-def run_isolated(master: str, ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
-                 step_s: float | None = None, progress=None,
-                 error: type[ExternalMasterError] = ExternalMasterError) -> ExternalResult:
+def run_isolated(
+    master: str,
+    ssp_path: str | Path,
+    stop_time_s: float,
+    record: Sequence[str],
+    step_s: float | None = None,
+    progress=None,
+    error: type[ExternalMasterError] = ExternalMasterError,
+) -> ExternalResult:
     """Run ``master`` (``libcosim`` or ``ecos``) on ``ssp_path`` in a child process; a failure is
     raised as ``error``."""
     with tempfile.TemporaryDirectory(prefix=f"{master}_") as folder:
         rows_path = Path(folder) / "rows.npy"
-        command = [sys.executable, "-m", MODULES[master], str(Path(ssp_path).resolve()),
-                   repr(float(stop_time_s)), repr(float(step_s)) if step_s else "-", str(rows_path), *record]
+        command = [
+            sys.executable,
+            "-m",
+            MODULES[master],
+            str(Path(ssp_path).resolve()),
+            repr(float(stop_time_s)),
+            repr(float(step_s)) if step_s else "-",
+            str(rows_path),
+            *record,
+        ]
         child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         while child.poll() is None:
             time.sleep(0.25)
@@ -125,10 +139,12 @@ def run_isolated(master: str, ssp_path: str | Path, stop_time_s: float, record: 
         out, err = child.communicate()
         steps = frame(np.load(rows_path), record) if rows_path.is_file() else pd.DataFrame(columns=["time"])
         if child.returncode != 0:
-            how = (f"aborted (signal {-child.returncode})" if child.returncode < 0
-                   else f"failed (exit status {child.returncode})")
-            when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else \
-                " during loading or initialisation"
+            how = (
+                f"aborted (signal {-child.returncode})"
+                if child.returncode < 0
+                else f"failed (exit status {child.returncode})"
+            )
+            when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else " during loading or initialisation"
             raise error(f"{master} {how}{when}: {failure_message(err)}", steps)
         timing = json.loads(out.strip().splitlines()[-1])
         return ExternalResult(steps, timing["wall_time_s"], timing["load_time_s"], timing["step_s"])
@@ -139,7 +155,7 @@ def failure_message(stderr: str) -> str:
     lines = [line.strip() for line in stderr.strip().splitlines() if line.strip()]
     for k, line in enumerate(lines):
         if line.startswith("what():"):
-            return " ".join([line[len("what():"):].strip(), *lines[k + 1:k + 3]])
+            return " ".join([line[len("what():") :].strip(), *lines[k + 1 : k + 3]])
     for line in reversed(lines):
         if "error" in line.lower():
             return line
@@ -154,6 +170,5 @@ def child_main(run_ssp: Callable[..., ExternalResult], argv: list[str]) -> int:
     except ExternalMasterError as exc:
         print(str(exc), file=sys.stderr)
         return 1
-    print(json.dumps({"wall_time_s": result.wall_time_s, "load_time_s": result.load_time_s,
-                      "step_s": result.step_s}))
+    print(json.dumps({"wall_time_s": result.wall_time_s, "load_time_s": result.load_time_s, "step_s": result.step_s}))
     return 0

@@ -82,8 +82,7 @@ class LogMessage:
 class FmuError(RuntimeError):
     """An FMI call of one instance failed."""
 
-    def __init__(self, instance: str, call: str, time_s: float | None, status: str,
-                 log: list[LogMessage]):
+    def __init__(self, instance: str, call: str, time_s: float | None, status: str, log: list[LogMessage]):
         errors = [m.message for m in log if m.status in ("ERROR", "FATAL", "DISCARD")]
         detail = errors[-1] if errors else (log[-1].message if log else "no log message")
         when = f" at t = {time_s:.6g} s" if time_s is not None else ""
@@ -107,8 +106,12 @@ class FmuInstance:
         self.log: list[LogMessage] = []
         self._callbacks = self._make_callbacks()
         cs = self.model_description.coSimulation
-        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
-                               modelIdentifier=cs.modelIdentifier, instanceName=instance_name)
+        self.slave = FMU2Slave(
+            guid=self.model_description.guid,
+            unzipDirectory=self._unzip_dir,
+            modelIdentifier=cs.modelIdentifier,
+            instanceName=instance_name,
+        )
         self._freed = False
         self.failed = False
         self.initialized = False
@@ -125,8 +128,13 @@ class FmuInstance:
         def logger(_env, _name, status, category, message):
             # the message is a printf format: '%%' stands for '%'
             text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
-            self.log.append(LogMessage(STATUS_NAMES[status] if 0 <= status < 6 else str(status),
-                                       (category or b"").decode("utf-8", "replace"), text))
+            self.log.append(
+                LogMessage(
+                    STATUS_NAMES[status] if 0 <= status < 6 else str(status),
+                    (category or b"").decode("utf-8", "replace"),
+                    text,
+                )
+            )
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -149,18 +157,20 @@ class FmuInstance:
         try:
             return self.variables[name].valueReference
         except KeyError:
-            raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable "
-                           f"'{name}'") from None
+            raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable '{name}'") from None
 
     def set_values(self, values: dict[str, Any]) -> None:
         """Set variables by name, each with its declared FMI type."""
         for name, value in values.items():
             var = self.variables.get(name)
             if var is None:
-                raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable "
-                               f"'{name}'")
-            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
-                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[var.type]
+                raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable '{name}'")
+            setter = {
+                "Real": self.slave.setReal,
+                "Integer": self.slave.setInteger,
+                "Boolean": self.slave.setBoolean,
+                "String": self.slave.setString,
+            }[var.type]
             if var.type == "String":
                 value = str(value)
             elif var.type == "Integer":
@@ -172,27 +182,34 @@ class FmuInstance:
 
     def get(self, name: str) -> Any:
         var = self.variables[name]
-        getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
-                  "Boolean": self.slave.getBoolean, "String": self.slave.getString}[var.type]
+        getter = {
+            "Real": self.slave.getReal,
+            "Integer": self.slave.getInteger,
+            "Boolean": self.slave.getBoolean,
+            "String": self.slave.getString,
+        }[var.type]
         return getter([var.valueReference])[0]
 
     # -- life cycle ---------------------------------------------------------------------------
-    def enter_initialization(self, parameters: dict[str, Any] | None = None, start_time: float = 0.0,
-                             stop_time: float | None = None) -> None:
+    def enter_initialization(
+        self, parameters: dict[str, Any] | None = None, start_time: float = 0.0, stop_time: float | None = None
+    ) -> None:
         """Set up the experiment, enter initialisation mode and set the parameters."""
-        self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time,
-                   time_s=start_time)
-        self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode,
-                   time_s=start_time)
+        self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time, time_s=start_time)
+        self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, time_s=start_time)
         self.set_values(parameters or {})
 
     def exit_initialization(self, start_time: float = 0.0) -> None:
-        self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode,
-                   time_s=start_time)
+        self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode, time_s=start_time)
         self.initialized = True
 
-    def initialize(self, parameters: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
-                   start_time: float = 0.0, stop_time: float | None = None) -> None:
+    def initialize(
+        self,
+        parameters: dict[str, Any] | None = None,
+        inputs: dict[str, Any] | None = None,
+        start_time: float = 0.0,
+        stop_time: float | None = None,
+    ) -> None:
         self.enter_initialization(parameters, start_time, stop_time)
         self.set_values(inputs or {})
         self.exit_initialization(start_time)
@@ -218,4 +235,3 @@ class FmuInstance:
 
     def __exit__(self, *exc) -> None:
         self.free()
-

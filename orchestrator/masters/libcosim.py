@@ -54,8 +54,14 @@ def _last_error() -> str:
         return "no message"
 
 
-def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None,
-            progress=None, record_to: str | Path | None = None) -> LibcosimResult:
+def run_ssp(
+    ssp_path: str | Path,
+    stop_time_s: float,
+    record: Sequence[str],
+    step_s: float | None = None,
+    progress=None,
+    record_to: str | Path | None = None,
+) -> LibcosimResult:
     """Co-simulate ``ssp_path`` from 0 to ``stop_time_s`` in libcosim, in this process, recording
     ``record`` (``instance.variable`` Real or Boolean signals, a Boolean as 0 or 1) at every step.
     ``step_s`` overrides the SSP's base step. With ``record_to``, the rows go into that ``.npy``
@@ -69,8 +75,11 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
     log_output_level(CosimLogLevel.ERROR)
     started = time.perf_counter()
     try:
-        execution = (CosimExecution.from_ssp_file(str(ssp_path)) if step_s is None else
-                     CosimExecution.from_ssp_file(str(ssp_path), round(step_s * NANOSECONDS)))
+        execution = (
+            CosimExecution.from_ssp_file(str(ssp_path))
+            if step_s is None
+            else CosimExecution.from_ssp_file(str(ssp_path), round(step_s * NANOSECONDS))
+        )
     except AssertionError:
         raise LibcosimError(f"libcosim cannot load {ssp_path}: {_last_error()}") from None
     observer = CosimObserver.create_last_value()
@@ -84,6 +93,7 @@ def run_ssp(ssp_path: str | Path, stop_time_s: float, record: Sequence[str], ste
         if not execution.simulate_until(round(n_steps * step * NANOSECONDS)):
             raise LibcosimError(f"libcosim: the run to {stop_time_s:g} s failed: {_last_error()}")
         return LibcosimResult(pd.DataFrame(columns=["time"]), time.perf_counter() - started, load_time, step)
+
     def advance() -> list[float]:
         if not execution.step():
             raise StepFailed(_last_error())
@@ -113,8 +123,10 @@ def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[in
         if instance not in slaves:
             raise LibcosimError(f"'{name}': no instance '{instance}' in {ssp_path}")
         if instance not in variables:
-            variables[instance] = {v.name.decode(): (v.reference, v.type == CosimVariableType.BOOLEAN.value)
-                                   for v in execution.slave_variables(slaves[instance])}
+            variables[instance] = {
+                v.name.decode(): (v.reference, v.type == CosimVariableType.BOOLEAN.value)
+                for v in execution.slave_variables(slaves[instance])
+            }
         if variable not in variables[instance]:
             raise LibcosimError(f"'{name}': {instance} has no variable '{variable}'")
         reference, boolean = variables[instance][variable]
@@ -125,8 +137,9 @@ def _observed(execution, record: Sequence[str], ssp_path: Path) -> list[tuple[in
     return reads
 
 
-def run_ssp_isolated(ssp_path: str | Path, stop_time_s: float, record: Sequence[str],
-                     step_s: float | None = None, progress=None) -> LibcosimResult:
+def run_ssp_isolated(
+    ssp_path: str | Path, stop_time_s: float, record: Sequence[str], step_s: float | None = None, progress=None
+) -> LibcosimResult:
     """:func:`run_ssp` in a child process (:mod:`orchestrator.masters.external`): an FMU failure that
     aborts libcosim becomes a :class:`LibcosimError` with the FMU's message and the steps done."""
     return run_isolated("libcosim", ssp_path, stop_time_s, record, step_s, progress, LibcosimError)

@@ -95,14 +95,18 @@ class MasterOptions:
             if steps < 1:
                 raise ValueError(f"stop time {self.stop_time_s:g} s is shorter than one step of {self.step_s:g} s")
             if steps > MAX_STEPS:
-                raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps; "
-                                 f"the limit is {MAX_STEPS:.0e} (hours of stepping): use a longer step or a "
-                                 "shorter run")
+                raise ValueError(
+                    f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps; "
+                    f"the limit is {MAX_STEPS:.0e} (hours of stepping): use a longer step or a "
+                    "shorter run"
+                )
             need = steps * ESTIMATED_BYTES_PER_STEP
             if self.record_dir is None and need > MAX_RECORD_BYTES:
-                raise ValueError(f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps, "
-                                 f"about {need / 2**30:.1f} GiB of records (the limit is "
-                                 f"{MAX_RECORD_BYTES / 2**30:.0f} GiB): use a longer step or a shorter run")
+                raise ValueError(
+                    f"stop time {self.stop_time_s:g} s at a {self.step_s:g} s step is {steps:.3g} steps, "
+                    f"about {need / 2**30:.1f} GiB of records (the limit is "
+                    f"{MAX_RECORD_BYTES / 2**30:.0f} GiB): use a longer step or a shorter run"
+                )
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm '{self.algorithm}'; valid: {', '.join(ALGORITHMS)}")
         if self.algebraic_iterations < 0:
@@ -110,8 +114,7 @@ class MasterOptions:
         if self.output_interval_s is not None and not math.isfinite(self.output_interval_s):
             raise ValueError(f"output interval {self.output_interval_s} s must be finite")
         if self.output_interval_s is not None and self.output_interval_s < self.step_s:
-            raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step "
-                             f"{self.step_s} s")
+            raise ValueError(f"output interval {self.output_interval_s} s is shorter than the step {self.step_s} s")
 
 
 PARAMETER_REFUSAL = re.compile(r"ParameterError: parameter '(?P<name>[^']+)': (?P<reason>.*?)(?: \(in [^()]*\))?$")
@@ -172,10 +175,10 @@ class _Slot:
         self.fmu = fmu
         self.multiple = step_multiple
         md = fmu.model_description
-        self.real_outputs = [v.name for v in md.modelVariables
-                             if v.causality == "output" and v.type == "Real"]
-        self.discrete_outputs = [v for v in md.modelVariables
-                                 if v.causality == "output" and v.type in ("Integer", "Boolean")]
+        self.real_outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.discrete_outputs = [
+            v for v in md.modelVariables if v.causality == "output" and v.type in ("Integer", "Boolean")
+        ]
         self.n_all = n = len(self.real_outputs)
         self.all_vr = (ctypes.c_uint * n)(*[fmu.vr(v) for v in self.real_outputs])
         self.hot_outputs: list[str] = []  # connected or monitored: recorded at every step
@@ -194,16 +197,23 @@ class _Slot:
             refs = [v.valueReference for v in self.discrete_outputs if v.type == kind]
             if refs:
                 buf = (ctypes.c_int * len(refs))()
-                self._discrete.append((dll[f"fmi2Get{kind}"], (ctypes.c_uint * len(refs))(*refs),
-                                       ctypes.c_size_t(len(refs)), buf, np.frombuffer(buf, dtype=np.intc)))
-        self.discrete_outputs = [v for kind in ("Integer", "Boolean") for v in self.discrete_outputs
-                                 if v.type == kind]  # in the order they are read
+                self._discrete.append(
+                    (
+                        dll[f"fmi2Get{kind}"],
+                        (ctypes.c_uint * len(refs))(*refs),
+                        ctypes.c_size_t(len(refs)),
+                        buf,
+                        np.frombuffer(buf, dtype=np.intc),
+                    )
+                )
+        self.discrete_outputs = [
+            v for kind in ("Integer", "Boolean") for v in self.discrete_outputs if v.type == kind
+        ]  # in the order they are read
 
     def use_output(self, variable: str) -> int:
         """Index of ``variable`` among this instance's Real outputs; marks it as recorded every step."""
         if variable not in self.real_outputs:
-            raise SystemDescriptionError(f"'{self.name}.{variable}' is not a Real output of "
-                                         f"{self.fmu.path.name}")
+            raise SystemDescriptionError(f"'{self.name}.{variable}' is not a Real output of {self.fmu.path.name}")
         if variable not in self.hot_outputs:
             self.hot_outputs.append(variable)
         return self.real_outputs.index(variable)
@@ -278,8 +288,9 @@ class CoSimulation:
             for c in system.components:
                 path = Path(c.fmu) if c.fmu.endswith(".fmu") else self.fmu_dir / f"{c.fmu}.fmu"
                 if not path.is_file():
-                    raise MasterError(f"instance '{c.name}': FMU {path} not found (build the FMUs "
-                                      "with python build_fmus.py)")
+                    raise MasterError(
+                        f"instance '{c.name}': FMU {path} not found (build the FMUs with python build_fmus.py)"
+                    )
                 self.slots.append(_Slot(c.name, FmuInstance(path, c.name), c.multiple_at(options.step_s)))
             self._by_name = {s.name: s for s in self.slots}
             self._wire()
@@ -301,8 +312,7 @@ class CoSimulation:
             slot = self._by_name[instance]
             var = slot.fmu.variables.get(variable)
             if var is None or var.causality != "input":
-                raise SystemDescriptionError(f"connection destination '{dst}' is not an input of "
-                                             f"{slot.fmu.path.name}")
+                raise SystemDescriptionError(f"connection destination '{dst}' is not an input of {slot.fmu.path.name}")
             per_dst[instance][0].append(variable)
             per_dst[instance][1].append(self._source(src))
         for ref in (*self.options.monitor, *self.system.ranges):
@@ -318,8 +328,9 @@ class CoSimulation:
             names, sources = per_dst[slot.name]
             slot.bind_inputs(names, [src.col0 + k for src, k in sources], self.values_view)
             slot.src_owners = [src.name for src, _ in sources]
-        self.hot_idx = np.array([slot.col0 + slot.real_outputs.index(v) for slot in self.slots
-                                 for v in slot.hot_outputs], dtype=np.intp)
+        self.hot_idx = np.array(
+            [slot.col0 + slot.real_outputs.index(v) for slot in self.slots for v in slot.hot_outputs], dtype=np.intp
+        )
         loop = set(self.system.algebraic_loop)
         self._loop = [s for s in self.slots if s.name in loop]
         hot = [f"{s.name}.{v}" for s in self.slots for v in s.hot_outputs]
@@ -334,20 +345,22 @@ class CoSimulation:
     def check_physical(self, rec: Recorder, first: int) -> None:
         """Stop a run that diverged: in the step rows ``first:`` of the recorder's buffer, a value
         not finite, or a signal outside its physical range (the system description's ``ranges``)."""
-        rows = rec.real[first:rec.rows]
-        if np.isfinite(rows).all() and all(((rows[:, j] >= lo) & (rows[:, j] <= hi)).all()
-                                           for _, j, lo, hi in self._ranges):
+        rows = rec.real[first : rec.rows]
+        if np.isfinite(rows).all() and all(
+            ((rows[:, j] >= lo) & (rows[:, j] <= hi)).all() for _, j, lo, hi in self._ranges
+        ):
             return
         for k, row in enumerate(rows):
             t = rec.time[first + k]
             if not np.isfinite(row).all():
                 j = int(np.flatnonzero(~np.isfinite(row))[0])
-                raise MasterError(f"the run diverged at t = {t:.6g} s: {rec.step_columns[j]} is {row[j]} "
-                                  "(not finite)")
+                raise MasterError(f"the run diverged at t = {t:.6g} s: {rec.step_columns[j]} is {row[j]} (not finite)")
             for ref, j, lo, hi in self._ranges:
                 if not lo <= row[j] <= hi:
-                    raise MasterError(f"the run diverged at t = {t:.6g} s: {ref} = {row[j]:.6g} is outside its "
-                                      f"physical range [{lo:g}, {hi:g}] (the system description's ranges)")
+                    raise MasterError(
+                        f"the run diverged at t = {t:.6g} s: {ref} = {row[j]:.6g} is outside its "
+                        f"physical range [{lo:g}, {hi:g}] (the system description's ranges)"
+                    )
 
     # -- set-up -------------------------------------------------------------------------------
     def initialize(self, start_time_s: float = 0.0) -> None:
@@ -377,8 +390,7 @@ class CoSimulation:
         remaining, done, order = list(self.slots), set(), []
         while remaining:
             ready = [s for s in remaining if all(src in done or src == s.name for src in s.src_owners)]
-            pick = ready[0] if ready else min(remaining, key=lambda s: sum(
-                src not in done for src in s.src_owners))
+            pick = ready[0] if ready else min(remaining, key=lambda s: sum(src not in done for src in s.src_owners))
             order.append(pick)
             done.add(pick.name)
             remaining.remove(pick)
@@ -462,8 +474,9 @@ class CoSimulation:
                         continue
                     if not jacobi and (status := slot.pull()) > 1:
                         check(slot, status, "fmi2SetReal", t)
-                    if (status := slot._step(slot.component, ctypes.c_double(t), ctypes.c_double(h * slot.multiple),
-                                             1)) > 1:
+                    if (
+                        status := slot._step(slot.component, ctypes.c_double(t), ctypes.c_double(h * slot.multiple), 1)
+                    ) > 1:
                         check(slot, status, "fmi2DoStep", t)
                     if (status := slot.read_step()) > 1:
                         check(slot, status, "fmi2GetReal", t)
@@ -488,8 +501,7 @@ class CoSimulation:
             failure = None
         wall = time.perf_counter() - started
         rec.finish()
-        result = RunResult(rec, stop, error is None, error, wall, h,
-                           logs={s.name: list(s.fmu.log) for s in self.slots})
+        result = RunResult(rec, stop, error is None, error, wall, h, logs={s.name: list(s.fmu.log) for s in self.slots})
         if failure is not None:
             failure.result = result
             raise failure
@@ -532,8 +544,9 @@ class CoSimulation:
         self.free()
 
 
-def run_system(system: SystemDescription, fmu_dir: str | Path, options: MasterOptions,
-               progress=None, stop_requested=None) -> RunResult:
+def run_system(
+    system: SystemDescription, fmu_dir: str | Path, options: MasterOptions, progress=None, stop_requested=None
+) -> RunResult:
     """Instantiate, initialise and run; an FMU failure raises MasterError with ``.result`` set
     (None if it failed before the first step)."""
     with CoSimulation(system, fmu_dir, options) as sim:

@@ -31,18 +31,36 @@ _c_int_p = ctypes.POINTER(ctypes.c_int)
 
 
 class Slot(ctypes.Structure):
-    _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
-                ("do_step", ctypes.c_void_p), ("multiple", ctypes.c_int64), ("n_in", ctypes.c_size_t),
-                ("in_vr", _c_uint_p), ("in_buf", _c_double_p), ("src", _c_int64_p), ("n_out", ctypes.c_size_t),
-                ("out_vr", _c_uint_p), ("dest", _c_double_p), ("public_", _c_double_p),
-                ("n_discrete_calls", ctypes.c_size_t), ("discrete_get", ctypes.c_void_p * 2),
-                ("discrete_vr", _c_uint_p * 2), ("discrete_n", ctypes.c_size_t * 2),
-                ("discrete_buf", _c_int_p * 2)]
+    _fields_ = [
+        ("component", ctypes.c_void_p),
+        ("set_real", ctypes.c_void_p),
+        ("get_real", ctypes.c_void_p),
+        ("do_step", ctypes.c_void_p),
+        ("multiple", ctypes.c_int64),
+        ("n_in", ctypes.c_size_t),
+        ("in_vr", _c_uint_p),
+        ("in_buf", _c_double_p),
+        ("src", _c_int64_p),
+        ("n_out", ctypes.c_size_t),
+        ("out_vr", _c_uint_p),
+        ("dest", _c_double_p),
+        ("public_", _c_double_p),
+        ("n_discrete_calls", ctypes.c_size_t),
+        ("discrete_get", ctypes.c_void_p * 2),
+        ("discrete_vr", _c_uint_p * 2),
+        ("discrete_n", ctypes.c_size_t * 2),
+        ("discrete_buf", _c_int_p * 2),
+    ]
 
 
 class Failure(ctypes.Structure):
-    _fields_ = [("step", ctypes.c_int64), ("slot", ctypes.c_int), ("call", ctypes.c_int), ("status", ctypes.c_int),
-                ("time", ctypes.c_double)]
+    _fields_ = [
+        ("step", ctypes.c_int64),
+        ("slot", ctypes.c_int),
+        ("call", ctypes.c_int),
+        ("status", ctypes.c_int),
+        ("time", ctypes.c_double),
+    ]
 
 
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger/fmi2GetBoolean")
@@ -145,14 +163,29 @@ class NativeLoop:
         rec = self.rec
         self.count.value = rec.interval_rows
         code = self.lib.fchev_step_loop(
-            self.slots, len(self.slots), self.loop, self.n_loop, self.iterations, self.jacobi,
-            ctypes.cast(self.sim.values, _c_double_p), ctypes.c_size_t(len(self.sim.values_view)),
-            self.hot.ctypes.data_as(_c_int64_p), ctypes.c_size_t(len(self.hot)),
-            rec.time.ctypes.data_as(_c_double_p), rec.real.ctypes.data_as(_c_double_p), ctypes.c_int64(self.every),
-            rec.interval_time.ctypes.data_as(_c_double_p), rec.interval.ctypes.data_as(_c_double_p),
-            ctypes.c_size_t(rec.interval.shape[1]), ctypes.byref(self.count), ctypes.c_int64(rec.row0),
-            ctypes.c_int64(k0), ctypes.c_int64(k1),
-            ctypes.c_double(h), ctypes.byref(self.failure))
+            self.slots,
+            len(self.slots),
+            self.loop,
+            self.n_loop,
+            self.iterations,
+            self.jacobi,
+            ctypes.cast(self.sim.values, _c_double_p),
+            ctypes.c_size_t(len(self.sim.values_view)),
+            self.hot.ctypes.data_as(_c_int64_p),
+            ctypes.c_size_t(len(self.hot)),
+            rec.time.ctypes.data_as(_c_double_p),
+            rec.real.ctypes.data_as(_c_double_p),
+            ctypes.c_int64(self.every),
+            rec.interval_time.ctypes.data_as(_c_double_p),
+            rec.interval.ctypes.data_as(_c_double_p),
+            ctypes.c_size_t(rec.interval.shape[1]),
+            ctypes.byref(self.count),
+            ctypes.c_int64(rec.row0),
+            ctypes.c_int64(k0),
+            ctypes.c_int64(k1),
+            ctypes.c_double(h),
+            ctypes.byref(self.failure),
+        )
         rec.interval_rows = self.count.value
         if code == 0:
             rec.rows = k1 + 1 - rec.row0

@@ -33,11 +33,24 @@ from components.vehicle import LoadProfile, Vehicle, load_vehicle
 from orchestrator.system import SystemDescription
 
 SIGNALS = (
-    "ultracapacitor.v_bus_v", "ultracapacitor.i_uc_a", "ultracapacitor.soc", "battery.soc",
-    "battery.v_bat_v", "fuel_cell.v_fc_v", "fuel_cell.h2_used_g", "fuel_cell.h2_flow_lpm",
-    "converters.i_fc_a", "converters.i_bat_a", "converters.i_fc_bus_a", "converters.i_bat_bus_a",
-    "converters.d_fc", "converters.d_bat_boost", "converters.d_bat_buck", "drive_cycle.p_load_w",
-    "drive_cycle.i_load_a", "ems.p_fc_ref_w",
+    "ultracapacitor.v_bus_v",
+    "ultracapacitor.i_uc_a",
+    "ultracapacitor.soc",
+    "battery.soc",
+    "battery.v_bat_v",
+    "fuel_cell.v_fc_v",
+    "fuel_cell.h2_used_g",
+    "fuel_cell.h2_flow_lpm",
+    "converters.i_fc_a",
+    "converters.i_bat_a",
+    "converters.i_fc_bus_a",
+    "converters.i_bat_bus_a",
+    "converters.d_fc",
+    "converters.d_bat_boost",
+    "converters.d_bat_buck",
+    "drive_cycle.p_load_w",
+    "drive_cycle.i_load_a",
+    "ems.p_fc_ref_w",
 )
 
 
@@ -58,20 +71,25 @@ def build_models(system: SystemDescription):
     p = {c.name: dict(c.parameters) for c in system.components}
     fc = FuelCell(FuelCellDatasheet.default(**_split(p["fuel_cell"], FuelCellDatasheet)))
     bat = Battery(BatteryDatasheet.default(**_split(p["battery"], BatteryDatasheet)))
-    uc = Ultracapacitor(UltracapacitorDatasheet.default(**_split(p["ultracapacitor"],
-                                                                 UltracapacitorDatasheet)))
+    uc = Ultracapacitor(UltracapacitorDatasheet.default(**_split(p["ultracapacitor"], UltracapacitorDatasheet)))
     conv_params = dict(p["converters"])
     if conv_params.get("preset"):
         conv_params.update(load_preset(conv_params["preset"]))
-    conv = ConverterPair(ConverterDatasheet.default(**_split(conv_params, ConverterDatasheet)),
-                         {k: v for k, v in conv_params.items()
-                          if k not in ConverterDatasheet.__dataclass_fields__
-                          and k not in ("battery_control", "mother_wavelet", "preset")},
-                         battery_control=conv_params.get("battery_control", "wnn_pi"),
-                         mother_wavelet=conv_params.get("mother_wavelet", "mexican_hat"))
+    conv = ConverterPair(
+        ConverterDatasheet.default(**_split(conv_params, ConverterDatasheet)),
+        {
+            k: v
+            for k, v in conv_params.items()
+            if k not in ConverterDatasheet.__dataclass_fields__
+            and k not in ("battery_control", "mother_wavelet", "preset")
+        },
+        battery_control=conv_params.get("battery_control", "wnn_pi"),
+        mother_wavelet=conv_params.get("mother_wavelet", "mexican_hat"),
+    )
     ems_params = p["ems"]
-    ems = EnergyManager(EmsParameters.default(**_split(ems_params, EmsParameters)),
-                        strategy=ems_params.get("strategy", "flc"))
+    ems = EnergyManager(
+        EmsParameters.default(**_split(ems_params, EmsParameters)), strategy=ems_params.get("strategy", "flc")
+    )
     dc = p["drive_cycle"]
     vehicle = load_vehicle("thesis")
     vehicle = Vehicle(**{**vehicle.__dict__, **_split(dc, Vehicle)})
@@ -79,8 +97,9 @@ def build_models(system: SystemDescription):
     return fc, bat, uc, conv, ems, profile
 
 
-def run_reference(system: SystemDescription, step_s: float = 1e-3, stop_time_s: float | None = None,
-                  record_every: int = 1) -> ReferenceResult:
+def run_reference(
+    system: SystemDescription, step_s: float = 1e-3, stop_time_s: float | None = None, record_every: int = 1
+) -> ReferenceResult:
     fc, bat, uc, conv, ems, profile = build_models(system)
     h = step_s
     stop = profile.cycle.duration_s if stop_time_s is None else stop_time_s
@@ -102,11 +121,26 @@ def run_reference(system: SystemDescription, step_s: float = 1e-3, stop_time_s: 
 
     def record(row: int, t: float):
         times[row] = t
-        rows[row] = (v_bus, i_uc, uo.soc, bo.soc, v_bat, v_fc, sf.h2_used_g, fco.h2_flow_lpm,
-                     co.i_fc_a if co else 0.0, co.i_bat_a if co else 0.0,
-                     co.i_fc_bus_a if co else 0.0, co.i_bat_bus_a if co else 0.0,
-                     co.d_fc if co else 0.0, co.d_bat_boost if co else 0.0,
-                     co.d_bat_buck if co else 0.0, p_load, p_load / v_bus, eo.p_fc_ref_w)
+        rows[row] = (
+            v_bus,
+            i_uc,
+            uo.soc,
+            bo.soc,
+            v_bat,
+            v_fc,
+            sf.h2_used_g,
+            fco.h2_flow_lpm,
+            co.i_fc_a if co else 0.0,
+            co.i_bat_a if co else 0.0,
+            co.i_fc_bus_a if co else 0.0,
+            co.i_bat_bus_a if co else 0.0,
+            co.d_fc if co else 0.0,
+            co.d_bat_boost if co else 0.0,
+            co.d_bat_buck if co else 0.0,
+            p_load,
+            p_load / v_bus,
+            eo.p_fc_ref_w,
+        )
 
     eo = ems.outputs(se, bo.soc, v_fc)
     record(0, 0.0)
@@ -115,8 +149,7 @@ def run_reference(system: SystemDescription, step_s: float = 1e-3, stop_time_s: 
         p_load = profile.mean_power_w(t, t + h)
         ems.step(se, p_load, bo.soc, h)
         eo = ems.outputs(se, bo.soc, v_fc)
-        co = conv.step(sc, ConverterInputs(v_bus, v_fc, v_bat, eo.i_fc_max_a, eo.i_bat_max_a,
-                                           eo.i_bat_chg_max_a), h)
+        co = conv.step(sc, ConverterInputs(v_bus, v_fc, v_bat, eo.i_fc_max_a, eo.i_bat_max_a, eo.i_bat_chg_max_a), h)
         fc.step(sf, co.i_fc_a, h)
         fco = fc.outputs(sf, co.i_fc_a)
         bat.step(sb, co.i_bat_a, h)

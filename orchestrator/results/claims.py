@@ -34,12 +34,31 @@ import pandas as pd
 from orchestrator.results.energy_audit import AUDIT_SIGNALS, per_step_energy
 
 MONITORED = AUDIT_SIGNALS + (
-    "converters.i_fc_ref_a", "converters.i_bat_ref_a", "ems.i_fc_max_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a",
-    "ultracapacitor.v_bus_v", "ultracapacitor.i_uc_a", "ultracapacitor.soc", "battery.soc",
-    "battery.v_bat_v", "battery.p_bat_w", "fuel_cell.v_fc_v", "fuel_cell.p_fc_w",
-    "fuel_cell.h2_used_g", "fuel_cell.h2_flow_lpm", "fuel_cell.efficiency", "converters.i_fc_a",
-    "converters.i_bat_a", "converters.i_fc_bus_a", "converters.i_bat_bus_a", "converters.d_fc",
-    "converters.d_bat_boost", "converters.d_bat_buck", "drive_cycle.p_load_w", "drive_cycle.i_load_a",
+    "converters.i_fc_ref_a",
+    "converters.i_bat_ref_a",
+    "ems.i_fc_max_a",
+    "ems.i_bat_max_a",
+    "ems.i_bat_chg_max_a",
+    "ultracapacitor.v_bus_v",
+    "ultracapacitor.i_uc_a",
+    "ultracapacitor.soc",
+    "battery.soc",
+    "battery.v_bat_v",
+    "battery.p_bat_w",
+    "fuel_cell.v_fc_v",
+    "fuel_cell.p_fc_w",
+    "fuel_cell.h2_used_g",
+    "fuel_cell.h2_flow_lpm",
+    "fuel_cell.efficiency",
+    "converters.i_fc_a",
+    "converters.i_bat_a",
+    "converters.i_fc_bus_a",
+    "converters.i_bat_bus_a",
+    "converters.d_fc",
+    "converters.d_bat_boost",
+    "converters.d_bat_buck",
+    "drive_cycle.p_load_w",
+    "drive_cycle.i_load_a",
     "ems.p_fc_ref_w",
 )
 """Signals the master records at every step for the claims, the audit and the report."""
@@ -55,18 +74,24 @@ V_BUS_REF_V = 300.0
 FC_CURRENT_CAP_A = 250.0
 REGULATION_BAND = 0.02
 REGULATION_TIME_SHARE = 0.99
-REGULATION_SOURCE = ("project's regulation figure: the thesis asks the bus 'stable at 300 V' (Sec. 3.1) without a "
-                     "band; +/- 2 % for 99 % of the time is this project's reading of 'stable'")
+REGULATION_SOURCE = (
+    "project's regulation figure: the thesis asks the bus 'stable at 300 V' (Sec. 3.1) without a "
+    "band; +/- 2 % for 99 % of the time is this project's reading of 'stable'"
+)
 FC_SLEW_LIMIT_W_PER_S = 9000.0 / 25.0
 SLEW_WINDOW_S = 1.0
-FC_SLEW_SOURCE = ("the design's own protection of the stack: the EMS's 25 s load filter (Sec. 4.7) lets a "
-                  "full-scale (9 kW) step of the FC reference rise at most 9 kW / 25 s = 360 W/s; the thesis "
-                  "gives no slew figure")
+FC_SLEW_SOURCE = (
+    "the design's own protection of the stack: the EMS's 25 s load filter (Sec. 4.7) lets a "
+    "full-scale (9 kW) step of the FC reference rise at most 9 kW / 25 s = 360 W/s; the thesis "
+    "gives no slew figure"
+)
 FAST_LOAD_TAU_S = 1.0
 FAST_LOAD_SHARE = 0.5
-FAST_LOAD_SOURCE = ("the design's division of labour (Sec. 2.4, 4.5): the ultracapacitor, directly on the bus, "
-                    "takes the fast transients; here: the least-squares share of the load's power fluctuation "
-                    "faster than 1 s that the ultracapacitor's power follows")
+FAST_LOAD_SOURCE = (
+    "the design's division of labour (Sec. 2.4, 4.5): the ultracapacitor, directly on the bus, "
+    "takes the fast transients; here: the least-squares share of the load's power fluctuation "
+    "faster than 1 s that the ultracapacitor's power follows"
+)
 
 
 ENFORCED, EMERGENT = "enforced", "emergent"
@@ -105,8 +130,18 @@ def _held_time(steps: pd.DataFrame, active: np.ndarray) -> float:
     return float(np.sum(np.diff(t)[np.asarray(active)[1:]]))
 
 
-def _bound(steps: pd.DataFrame, name: str, column: str, bound: float, side: str, unit: str, scale: float = 1.0,
-           enforced_by: str = "", active: np.ndarray | None = None, source: str = THESIS) -> Claim:
+def _bound(
+    steps: pd.DataFrame,
+    name: str,
+    column: str,
+    bound: float,
+    side: str,
+    unit: str,
+    scale: float = 1.0,
+    enforced_by: str = "",
+    active: np.ndarray | None = None,
+    source: str = THESIS,
+) -> Claim:
     v, t = _extreme(steps, column, "min" if side == ">=" else "max")
     v *= scale
     slack = CLAIM_TOLERANCE * max(abs(bound), 1.0)
@@ -115,9 +150,17 @@ def _bound(steps: pd.DataFrame, name: str, column: str, bound: float, side: str,
     if active is None and enforced_by:
         values = steps[column].to_numpy() * scale
         active = values <= bound + slack if side == ">=" else values >= bound - slack
-    return Claim(f"{name} {side} {bound:g}{unit}", bool(holds), v, t, f"{side} {bound:g}{unit}",
-                 ENFORCED if enforced_by else EMERGENT, enforced_by,
-                 _held_time(steps, active) if enforced_by else float("nan"), source)
+    return Claim(
+        f"{name} {side} {bound:g}{unit}",
+        bool(holds),
+        v,
+        t,
+        f"{side} {bound:g}{unit}",
+        ENFORCED if enforced_by else EMERGENT,
+        enforced_by,
+        _held_time(steps, active) if enforced_by else float("nan"),
+        source,
+    )
 
 
 def high_pass(t: np.ndarray, x: np.ndarray, tau_s: float) -> np.ndarray:
@@ -168,38 +211,115 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
     total = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     inside = _held_time(steps, np.abs(v - V_BUS_REF_V) <= REGULATION_BAND * V_BUS_REF_V)
     fraction = inside / total if total > 0 else 1.0
-    claims.append(Claim(f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least "
-                        f"{100 * REGULATION_TIME_SHARE:g} % of the time", fraction >= REGULATION_TIME_SHARE,
-                        fraction, float("nan"), f">= {REGULATION_TIME_SHARE:g}", source=REGULATION_SOURCE))
+    claims.append(
+        Claim(
+            f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least {100 * REGULATION_TIME_SHARE:g} % of the time",
+            fraction >= REGULATION_TIME_SHARE,
+            fraction,
+            float("nan"),
+            f">= {REGULATION_TIME_SHARE:g}",
+            source=REGULATION_SOURCE,
+        )
+    )
     claims += [
         _bound(steps, "battery SOC", "battery.soc", 60.0, ">=", "%", 100.0),
-        _bound(steps, "battery SOC", "battery.soc", 90.0, "<=", "%", 100.0,
-               enforced_by="the SOC supervisor's charging stop: no charge current at 90 %",
-               active=steps["ems.i_bat_chg_max_a"].to_numpy() <= 0.0),
-        _bound(steps, "FC current", "converters.i_fc_a", 0.0, ">=", "A",
-               enforced_by="the FC voltage loop's lower saturation (0 A) and the boost's diode",
-               active=steps["converters.i_fc_a"].to_numpy() <= 0.0),
-        _bound(steps, "FC current", "converters.i_fc_a", FC_CURRENT_CAP_A, "<=", "A",
-               enforced_by="the EMS's current cap i_fc_limit_a (250 A) on the FC voltage loop", active=at_fc_cap),
-        _bound(steps, "battery current", "converters.i_bat_a", -20.0, ">=", "A",
-               enforced_by="the battery controller's saturation bat_ref_min_a and the EMS's charge limit"),
-        _bound(steps, "battery current", "converters.i_bat_a", 80.0, "<=", "A",
-               enforced_by="the battery controller's saturation bat_ref_max_a and the EMS's discharge limit"),
+        _bound(
+            steps,
+            "battery SOC",
+            "battery.soc",
+            90.0,
+            "<=",
+            "%",
+            100.0,
+            enforced_by="the SOC supervisor's charging stop: no charge current at 90 %",
+            active=steps["ems.i_bat_chg_max_a"].to_numpy() <= 0.0,
+        ),
+        _bound(
+            steps,
+            "FC current",
+            "converters.i_fc_a",
+            0.0,
+            ">=",
+            "A",
+            enforced_by="the FC voltage loop's lower saturation (0 A) and the boost's diode",
+            active=steps["converters.i_fc_a"].to_numpy() <= 0.0,
+        ),
+        _bound(
+            steps,
+            "FC current",
+            "converters.i_fc_a",
+            FC_CURRENT_CAP_A,
+            "<=",
+            "A",
+            enforced_by="the EMS's current cap i_fc_limit_a (250 A) on the FC voltage loop",
+            active=at_fc_cap,
+        ),
+        _bound(
+            steps,
+            "battery current",
+            "converters.i_bat_a",
+            -20.0,
+            ">=",
+            "A",
+            enforced_by="the battery controller's saturation bat_ref_min_a and the EMS's charge limit",
+        ),
+        _bound(
+            steps,
+            "battery current",
+            "converters.i_bat_a",
+            80.0,
+            "<=",
+            "A",
+            enforced_by="the battery controller's saturation bat_ref_max_a and the EMS's discharge limit",
+        ),
     ]
     for column in ("converters.d_fc", "converters.d_bat_boost", "converters.d_bat_buck"):
-        claims.append(_bound(steps, column.split(".")[1], column, 0.9, "<=", "",
-                             enforced_by="the converters' duty clamp duty_max (0.9)"))
-    claims.append(_bound(steps, "FC voltage (ohmic region)", "fuel_cell.v_fc_v", 39.2, ">=", "V",
-                         enforced_by="the 250 A cap: the polarisation curve reaches 39.2 V only at the 320 A "
-                                     "maximum operating point", active=at_fc_cap))
+        claims.append(
+            _bound(
+                steps,
+                column.split(".")[1],
+                column,
+                0.9,
+                "<=",
+                "",
+                enforced_by="the converters' duty clamp duty_max (0.9)",
+            )
+        )
+    claims.append(
+        _bound(
+            steps,
+            "FC voltage (ohmic region)",
+            "fuel_cell.v_fc_v",
+            39.2,
+            ">=",
+            "V",
+            enforced_by="the 250 A cap: the polarisation curve reaches 39.2 V only at the 320 A "
+            "maximum operating point",
+            active=at_fc_cap,
+        )
+    )
     slew, when = fc_power_slew(steps)
-    claims.append(Claim(f"FC power slew <= {FC_SLEW_LIMIT_W_PER_S:g} W/s over {SLEW_WINDOW_S:g} s",
-                        slew <= FC_SLEW_LIMIT_W_PER_S, slew, when, f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
-                        source=FC_SLEW_SOURCE))
+    claims.append(
+        Claim(
+            f"FC power slew <= {FC_SLEW_LIMIT_W_PER_S:g} W/s over {SLEW_WINDOW_S:g} s",
+            slew <= FC_SLEW_LIMIT_W_PER_S,
+            slew,
+            when,
+            f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
+            source=FC_SLEW_SOURCE,
+        )
+    )
     share = fast_load_share(steps)
-    claims.append(Claim(f"ultracapacitor carries >= {100 * FAST_LOAD_SHARE:g} % of the load faster than "
-                        f"{FAST_LOAD_TAU_S:g} s", share >= FAST_LOAD_SHARE, share, float("nan"),
-                        f">= {FAST_LOAD_SHARE:g}", source=FAST_LOAD_SOURCE))
+    claims.append(
+        Claim(
+            f"ultracapacitor carries >= {100 * FAST_LOAD_SHARE:g} % of the load faster than {FAST_LOAD_TAU_S:g} s",
+            share >= FAST_LOAD_SHARE,
+            share,
+            float("nan"),
+            f">= {FAST_LOAD_SHARE:g}",
+            source=FAST_LOAD_SOURCE,
+        )
+    )
     return claims
 
 
@@ -226,10 +346,18 @@ def energy_audit(steps: pd.DataFrame) -> dict:
     residual = sources - e["load_j"] - converter_losses
     relative = residual / max(traction, MIN_AUDIT_BASIS_J)
     h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1])
-    return {**e, "converter_losses_j": converter_losses, "traction_energy_j": traction,
-            "sources_j": sources, "residual_j": residual, "residual_fraction_of_traction": relative,
-            "closes": bool(abs(relative) <= AUDIT_TOLERANCE), "tolerance": AUDIT_TOLERANCE,
-            "h2_used_g": h2_g, "h2_lhv_energy_j": h2_g / 2.01588 * 241.83e3}
+    return {
+        **e,
+        "converter_losses_j": converter_losses,
+        "traction_energy_j": traction,
+        "sources_j": sources,
+        "residual_j": residual,
+        "residual_fraction_of_traction": relative,
+        "closes": bool(abs(relative) <= AUDIT_TOLERANCE),
+        "tolerance": AUDIT_TOLERANCE,
+        "h2_used_g": h2_g,
+        "h2_lhv_energy_j": h2_g / 2.01588 * 241.83e3,
+    }
 
 
 def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = None) -> dict:
@@ -255,18 +383,29 @@ def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = No
     chain = stack * conv * charge
     h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1] - steps["fuel_cell.h2_used_g"].iloc[0])
     correction_g = deficit_j / chain / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL if chain > 0 else float("nan")
-    return {"h2_used_g": h2_g, "battery_deficit_j": float(deficit_j), "chain_efficiency": float(chain),
-            "correction_g": float(correction_g), "h2_soc_corrected_g": float(h2_g + correction_g)}
+    return {
+        "h2_used_g": h2_g,
+        "battery_deficit_j": float(deficit_j),
+        "chain_efficiency": float(chain),
+        "correction_g": float(correction_g),
+        "h2_soc_corrected_g": float(h2_g + correction_g),
+    }
 
 
 def hydrogen_claim(flc: dict, rule: dict, cycle: str) -> Claim:
     """flc uses less SOC-corrected hydrogen than rule on ``cycle`` (both from
     :func:`soc_corrected_hydrogen`)."""
     a, b = flc["h2_soc_corrected_g"], rule["h2_soc_corrected_g"]
-    return Claim(f"flc uses less SOC-corrected hydrogen than rule on {cycle}", bool(a < b), a / b if b else math.nan,
-                 float("nan"), "flc / rule < 1", EMERGENT,
-                 source="thesis Sec. 4.7 (the FLC shares the load so the fuel cell uses less hydrogen); the rule "
-                        "baseline is this project's thermostat strategy")
+    return Claim(
+        f"flc uses less SOC-corrected hydrogen than rule on {cycle}",
+        bool(a < b),
+        a / b if b else math.nan,
+        float("nan"),
+        "flc / rule < 1",
+        EMERGENT,
+        source="thesis Sec. 4.7 (the FLC shares the load so the fuel cell uses less hydrogen); the rule "
+        "baseline is this project's thermostat strategy",
+    )
 
 
 AUDIT = "audit"
@@ -276,18 +415,29 @@ ranges and the energy balance."""
 
 
 def audit_claim(audit: dict) -> Claim:
-    return Claim("energy audit closes within 0.5 % of traction energy", audit["closes"],
-                 audit["residual_fraction_of_traction"], float("nan"), "|residual| <= 0.5 %", AUDIT,
-                 source="the bus's energy balance (Kirchhoff's current law at one voltage)")
+    return Claim(
+        "energy audit closes within 0.5 % of traction energy",
+        audit["closes"],
+        audit["residual_fraction_of_traction"],
+        float("nan"),
+        "|residual| <= 0.5 %",
+        AUDIT,
+        source="the bus's energy balance (Kirchhoff's current law at one voltage)",
+    )
 
 
 def first_law_claim(balances: list[dict]) -> Claim:
     failing = [b["component"] for b in balances if not b["closes"]]
     worst = max(balances, key=lambda b: abs(b.get("worst_fraction", b["residual_fraction"])) / b["tolerance"])
-    return Claim("first-law balance closes for every component", not failing,
-                 worst.get("worst_fraction", worst["residual_fraction"]), float("nan"),
-                 "each |residual| within its tolerance" + (f" (fails: {', '.join(failing)})" if failing else ""),
-                 AUDIT, source=f"orchestrator/results/energy_audit.py; largest relative residual: {worst['component']}")
+    return Claim(
+        "first-law balance closes for every component",
+        not failing,
+        worst.get("worst_fraction", worst["residual_fraction"]),
+        float("nan"),
+        "each |residual| within its tolerance" + (f" (fails: {', '.join(failing)})" if failing else ""),
+        AUDIT,
+        source=f"orchestrator/results/energy_audit.py; largest relative residual: {worst['component']}",
+    )
 
 
 def claims_summary(steps: pd.DataFrame) -> dict:
@@ -308,6 +458,11 @@ def claims_summary(steps: pd.DataFrame) -> dict:
             chosen = [c for c in members if c.kind == kind]
             if chosen:
                 counts[f"{group}_{kind}"] = {"hold": sum(c.holds for c in chosen), "of": len(chosen)}
-    return {"claims": [c.as_dict() for c in ordered], "energy_audit": audit, "first_law_audit": balances,
-            "claim_counts": counts, "thesis_claims_hold": all(c.holds for c in thesis),
-            "all_claims_hold": all(c.holds for c in ordered)}
+    return {
+        "claims": [c.as_dict() for c in ordered],
+        "energy_audit": audit,
+        "first_law_audit": balances,
+        "claim_counts": counts,
+        "thesis_claims_hold": all(c.holds for c in thesis),
+        "all_claims_hold": all(c.holds for c in ordered),
+    }

@@ -77,19 +77,21 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
     v = steps["ultracapacitor.v_bus_v"].to_numpy()
     dt = np.diff(steps["time"].to_numpy())
     duration = float(np.sum(dt))
-    q.update({
-        "h2_used_g": reg["h2_used_g"],
-        "h2_soc_corrected_g": reg["h2_soc_corrected_g"],
-        "final_soc_pct": reg["final_soc_pct"],
-        "bus_min_v": float(v.min()),
-        "bus_max_v": float(v.max()),
-        "outside_1pct_s": reg["outside_1pct_s"],
-        "outside_2pct_s": reg["outside_2pct_s"],
-        "outside_290_325_s": float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)])),
-        "ise_v2s": reg["ise_v2s"],
-        "saturated_share": float(np.sum(dt[saturated(steps, limits_a)]) / duration),
-        "ripple_v": reg["ripple_v"],
-    })
+    q.update(
+        {
+            "h2_used_g": reg["h2_used_g"],
+            "h2_soc_corrected_g": reg["h2_soc_corrected_g"],
+            "final_soc_pct": reg["final_soc_pct"],
+            "bus_min_v": float(v.min()),
+            "bus_max_v": float(v.max()),
+            "outside_1pct_s": reg["outside_1pct_s"],
+            "outside_2pct_s": reg["outside_2pct_s"],
+            "outside_290_325_s": float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)])),
+            "ise_v2s": reg["ise_v2s"],
+            "saturated_share": float(np.sum(dt[saturated(steps, limits_a)]) / duration),
+            "ripple_v": reg["ripple_v"],
+        }
+    )
     for balance in balances:
         q[f"residual: {balance['component']}"] = balance["residual_fraction"]
     return q
@@ -110,8 +112,9 @@ def cycle_quantities(runs: dict[str, pd.DataFrame], limits: dict[str, tuple[floa
     n = min(len(s) for s in runs.values())
     squared = {c: squared_error(s) for c, s in runs.items()}
     dt = np.diff(next(iter(runs.values()))["time"].to_numpy()[:n])
-    share, ise_free = unsaturated_ise({c: (saturated(s.iloc[:n], limits[c]), squared[c][:n - 1])
-                                       for c, s in runs.items()}, dt)
+    share, ise_free = unsaturated_ise(
+        {c: (saturated(s.iloc[:n], limits[c]), squared[c][: n - 1]) for c, s in runs.items()}, dt
+    )
     ise_all = {c: float(np.sum(v)) for c, v in squared.items()}
     out: dict = {"unsaturated_share": share}
     for c in runs:
@@ -131,15 +134,24 @@ def judge_change(quantity: str, coarse, fine, coarse_step_s: float, duration_s: 
         from orchestrator.results import energy_audit as audit
 
         name = name.removeprefix("residual: ")
-        tol = {"battery": audit.BATTERY_TOLERANCE, "ultracapacitor": audit.ULTRACAPACITOR_TOLERANCE,
-               "FC converter": audit.CONVERTER_TOLERANCE, "BAT converter": audit.CONVERTER_TOLERANCE
-               }.get(name, audit.TOLERANCE) * AUDIT_SHARE_OF_TOLERANCE
+        tol = {
+            "battery": audit.BATTERY_TOLERANCE,
+            "ultracapacitor": audit.ULTRACAPACITOR_TOLERANCE,
+            "FC converter": audit.CONVERTER_TOLERANCE,
+            "BAT converter": audit.CONVERTER_TOLERANCE,
+        }.get(name, audit.TOLERANCE) * AUDIT_SHARE_OF_TOLERANCE
         return Verdict(quantity, coarse, fine, delta, tol, abs(delta) <= tol)
     if name.startswith("outside_"):
         scale = max(abs(coarse), 1e-12)
         floor = TIME_FLOOR_STEPS * coarse_step_s
-        return Verdict(quantity, coarse, fine, delta / scale, RELATIVE_TOLERANCE,
-                       abs(delta) <= max(RELATIVE_TOLERANCE * abs(coarse), floor))
+        return Verdict(
+            quantity,
+            coarse,
+            fine,
+            delta / scale,
+            RELATIVE_TOLERANCE,
+            abs(delta) <= max(RELATIVE_TOLERANCE * abs(coarse), floor),
+        )
     reference, floor = _reference(name)
     scale = max(abs(coarse - reference), floor / RELATIVE_TOLERANCE, 1e-12)
     change = delta / scale
@@ -180,8 +192,17 @@ def halving_table(values: dict[float, dict], durations: dict[float, float]) -> l
             if quantity not in values[fine]:
                 continue
             v = judge_change(quantity, value, values[fine][quantity], coarse, durations[coarse])
-            rows.append({"quantity": quantity, "step_s": coarse, "value": v.coarse, "half_step_value": v.fine,
-                         "change": v.change, "tolerance": v.tolerance, "passes": v.passes})
+            rows.append(
+                {
+                    "quantity": quantity,
+                    "step_s": coarse,
+                    "value": v.coarse,
+                    "half_step_value": v.fine,
+                    "change": v.change,
+                    "tolerance": v.tolerance,
+                    "passes": v.passes,
+                }
+            )
     return rows
 
 

@@ -59,12 +59,16 @@ class DemandCheck:
     def message(self, cycle: str) -> str | None:
         if not self.leans_on_uc:
             return None
-        text = (f"cycle '{cycle}' demands up to {self.peak_demand_w / 1e3:.1f} kW (at {self.peak_time_s:g} s), above "
-                f"the sources' sustained {self.sustained_rating_w / 1e3:.1f} kW for {self.time_above_rating_s:g} s; "
-                f"its hardest stretch takes {self.largest_excess_energy_j / 1e3:.1f} kJ from the ultracapacitor")
+        text = (
+            f"cycle '{cycle}' demands up to {self.peak_demand_w / 1e3:.1f} kW (at {self.peak_time_s:g} s), above "
+            f"the sources' sustained {self.sustained_rating_w / 1e3:.1f} kW for {self.time_above_rating_s:g} s; "
+            f"its hardest stretch takes {self.largest_excess_energy_j / 1e3:.1f} kJ from the ultracapacitor"
+        )
         if self.beyond_uc:
-            return text + (f", more than the {self.uc_buffer_j / 1e3:.1f} kJ it holds above {BUS_VOLTAGE_MIN_V:g} V: "
-                           "the bus will sag below its limit")
+            return text + (
+                f", more than the {self.uc_buffer_j / 1e3:.1f} kJ it holds above {BUS_VOLTAGE_MIN_V:g} V: "
+                "the bus will sag below its limit"
+            )
         return text + f" (it holds {self.uc_buffer_j / 1e3:.1f} kJ above {BUS_VOLTAGE_MIN_V:g} V)"
 
     def as_dict(self) -> dict:
@@ -96,9 +100,14 @@ def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
     starts, ends = _stretches(above)
     stretch_energies = [float(excess[a:b] @ dt[a:b]) for a, b in zip(starts, ends, strict=True)]
     peak = int(np.argmax(load))
-    return DemandCheck(peak_demand_w=float(load[peak]), peak_time_s=float(cycle.time_s[peak + 1]),
-                       sustained_rating_w=float(rating_w), time_above_rating_s=float(dt[above].sum()),
-                       largest_excess_energy_j=max(stretch_energies, default=0.0), uc_buffer_j=float(buffer_j))
+    return DemandCheck(
+        peak_demand_w=float(load[peak]),
+        peak_time_s=float(cycle.time_s[peak + 1]),
+        sustained_rating_w=float(rating_w),
+        time_above_rating_s=float(dt[above].sum()),
+        largest_excess_energy_j=max(stretch_energies, default=0.0),
+        uc_buffer_j=float(buffer_j),
+    )
 
 
 def _causes(frame, bus_voltage: str, storage_powers: list[str]):
@@ -107,8 +116,10 @@ def _causes(frame, bus_voltage: str, storage_powers: list[str]):
     drawn = frame["drive_cycle.i_load_a"].to_numpy() * v_bus
     short_w = np.where(demanded > 0.0, np.maximum(demanded - drawn, 0.0), 0.0)
     short_w[short_w <= SHORTFALL_FRACTION * demanded] = 0.0
-    causes = {"load not supplied": short_w > 0.0,
-              f"bus below {BUS_VOLTAGE_MIN_V:g} V under load": (v_bus < BUS_VOLTAGE_MIN_V) & (demanded > 0.0)}
+    causes = {
+        "load not supplied": short_w > 0.0,
+        f"bus below {BUS_VOLTAGE_MIN_V:g} V under load": (v_bus < BUS_VOLTAGE_MIN_V) & (demanded > 0.0),
+    }
     for power in storage_powers:
         limit = power.rpartition(".")[0] + ".limit_active"
         if limit in frame and power in frame:
@@ -131,11 +142,13 @@ def unmet_demand(frame, bus_voltage: str, storage_powers: list[str]) -> dict:
     dt = np.diff(time_s, append=time_s[-1]) if len(time_s) else time_s
     causes, short_w = _causes(frame, bus_voltage, storage_powers)
     unmet = np.logical_or.reduce(list(causes.values()))
-    return {"duration_s": float(dt[unmet].sum()),
-            "first_time_s": float(time_s[unmet.argmax()]) if unmet.any() else None,
-            "energy_not_drawn_j": float((short_w * dt).sum()),
-            "by_cause_s": {name: float(dt[mask].sum()) for name, mask in causes.items()},
-            "intervals": _intervals(time_s, dt, unmet)}
+    return {
+        "duration_s": float(dt[unmet].sum()),
+        "first_time_s": float(time_s[unmet.argmax()]) if unmet.any() else None,
+        "energy_not_drawn_j": float((short_w * dt).sum()),
+        "by_cause_s": {name: float(dt[mask].sum()) for name, mask in causes.items()},
+        "intervals": _intervals(time_s, dt, unmet),
+    }
 
 
 def _stretches(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -57,11 +57,22 @@ MIN_BASIS_J = 1e3
 a residual cannot close because nothing flowed (a diverged run with no throughput fails)."""
 E_LHV_PER_CELL_V = H2_LHV_J_PER_MOL / (2 * FARADAY_C_PER_MOL)
 
-AUDIT_SIGNALS = ("fuel_cell.e_oc_v", "fuel_cell.v_act_v", "fuel_cell.v_ohm_v", "fuel_cell.u_h2",
-                 "fuel_cell.h2_consumed_g", "fuel_cell.h2_stoich_lpm", "battery.v_oc_v", "battery.p_ohmic_w",
-                 "battery.p_polarisation_w",
-                 "ultracapacitor.e_stored_j", "ultracapacitor.e_terminal_j", "ultracapacitor.e_loss_j",
-                 "converters.p_fc_loss_w", "converters.p_bat_loss_w")
+AUDIT_SIGNALS = (
+    "fuel_cell.e_oc_v",
+    "fuel_cell.v_act_v",
+    "fuel_cell.v_ohm_v",
+    "fuel_cell.u_h2",
+    "fuel_cell.h2_consumed_g",
+    "fuel_cell.h2_stoich_lpm",
+    "battery.v_oc_v",
+    "battery.p_ohmic_w",
+    "battery.p_polarisation_w",
+    "ultracapacitor.e_stored_j",
+    "ultracapacitor.e_terminal_j",
+    "ultracapacitor.e_loss_j",
+    "converters.p_fc_loss_w",
+    "converters.p_bat_loss_w",
+)
 """Outputs the audit needs besides the claims' signals (recorded at every step)."""
 
 
@@ -70,27 +81,39 @@ def per_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
     return np.asarray(power_w, dtype=float)[1:] * np.diff(t)
 
 
-def _balance(name: str, source: np.ndarray, terms: dict[str, np.ndarray], throughput: np.ndarray,
-             tolerance: float = TOLERANCE, direction: np.ndarray | None = None) -> dict:
+def _balance(
+    name: str,
+    source: np.ndarray,
+    terms: dict[str, np.ndarray],
+    throughput: np.ndarray,
+    tolerance: float = TOLERANCE,
+    direction: np.ndarray | None = None,
+) -> dict:
     """``source - sum(terms)`` over the run, and, given the per-step ``direction`` (> 0
     discharging), over the discharging and the charging steps apart: a balance of a storage element
     over a whole cycle nets out its two directions, where an error in one would hide."""
+
     def summed(mask):
         src = float(np.sum(source[mask]))
         parts = {k: float(np.sum(v[mask])) for k, v in terms.items()}
         basis = float(np.sum(throughput[mask]))
         residual = src - sum(parts.values())
         fraction = residual / max(basis, MIN_BASIS_J)
-        return {"source_j": src, **parts, "residual_j": residual, "throughput_j": basis,
-                "residual_fraction": fraction, "closes": bool(abs(fraction) <= tolerance)}
+        return {
+            "source_j": src,
+            **parts,
+            "residual_j": residual,
+            "throughput_j": basis,
+            "residual_fraction": fraction,
+            "closes": bool(abs(fraction) <= tolerance),
+        }
 
     everything = np.ones(len(source), dtype=bool)
     out = {"component": name, **summed(everything), "tolerance": tolerance}
     if direction is not None:
         phases = {"discharging": summed(direction > 0), "charging": summed(direction < 0)}
         out["phases"] = phases
-        out["worst_fraction"] = max((abs(p["residual_fraction"]) for p in phases.values()),
-                                    default=0.0)
+        out["worst_fraction"] = max((abs(p["residual_fraction"]) for p in phases.values()), default=0.0)
         out["closes"] = out["closes"] and all(p["closes"] for p in phases.values())
     return out
 
@@ -108,10 +131,16 @@ def fuel_cell_balance(steps: pd.DataFrame, n_cells: int | None = None) -> dict:
     u_h2 = np.where(u_h2 > 0, u_h2, 1.0)
     supplied = np.diff(steps["fuel_cell.h2_used_g"].to_numpy()) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
     heat_v = stack_lhv_v - steps["fuel_cell.e_oc_v"] + steps["fuel_cell.v_act_v"] + steps["fuel_cell.v_ohm_v"]
-    return _balance("fuel cell", supplied, {
-        "electric_j": per_step_energy(t, steps["fuel_cell.v_fc_v"].to_numpy() * i_fc),
-        "heat_j": per_step_energy(t, heat_v.to_numpy() * i_fc),
-        "unreacted_j": per_step_energy(t, stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0))}, supplied)
+    return _balance(
+        "fuel cell",
+        supplied,
+        {
+            "electric_j": per_step_energy(t, steps["fuel_cell.v_fc_v"].to_numpy() * i_fc),
+            "heat_j": per_step_energy(t, heat_v.to_numpy() * i_fc),
+            "unreacted_j": per_step_energy(t, stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0)),
+        },
+        supplied,
+    )
 
 
 def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dict]:
@@ -128,10 +157,18 @@ def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dic
 
     i_bat, v_bat = col["converters.i_bat_a"], col["battery.v_bat_v"]
     terminal_bat = e(v_bat * i_bat)
-    battery = _balance("battery", e(col["battery.v_oc_v"] * i_bat), {
-        "terminal_j": terminal_bat, "ohmic_j": e(col["battery.p_ohmic_w"]),
-        "polarisation_j": e(col["battery.p_polarisation_w"])},
-        np.abs(terminal_bat), BATTERY_TOLERANCE, direction=i_bat[1:])
+    battery = _balance(
+        "battery",
+        e(col["battery.v_oc_v"] * i_bat),
+        {
+            "terminal_j": terminal_bat,
+            "ohmic_j": e(col["battery.p_ohmic_w"]),
+            "polarisation_j": e(col["battery.p_polarisation_w"]),
+        },
+        np.abs(terminal_bat),
+        BATTERY_TOLERANCE,
+        direction=i_bat[1:],
+    )
 
     i_uc = col["ultracapacitor.i_uc_a"]
     terminal_uc = e(v_bus * i_uc)
@@ -139,18 +176,36 @@ def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dic
     # is the one its inputs held then, which the per-step records (taken after the loop's
     # exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
     held_uc = np.diff(col["ultracapacitor.e_terminal_j"])
-    uc = _balance("ultracapacitor", -np.diff(col["ultracapacitor.e_stored_j"]), {
-        "terminal_j": held_uc, "loss_j": np.diff(col["ultracapacitor.e_loss_j"])},
-        np.abs(held_uc), ULTRACAPACITOR_TOLERANCE, direction=held_uc)
+    uc = _balance(
+        "ultracapacitor",
+        -np.diff(col["ultracapacitor.e_stored_j"]),
+        {"terminal_j": held_uc, "loss_j": np.diff(col["ultracapacitor.e_loss_j"])},
+        np.abs(held_uc),
+        ULTRACAPACITOR_TOLERANCE,
+        direction=held_uc,
+    )
 
-    fc_conv = _balance("FC converter", electric, {
-        "output_j": e(v_bus * col["converters.i_fc_bus_a"]), "loss_j": e(col["converters.p_fc_loss_w"])},
-        np.abs(electric), CONVERTER_TOLERANCE)
-    bat_conv = _balance("BAT converter", terminal_bat, {
-        "output_j": e(v_bus * col["converters.i_bat_bus_a"]), "loss_j": e(col["converters.p_bat_loss_w"])},
-        np.abs(terminal_bat), CONVERTER_TOLERANCE, direction=i_bat[1:])
+    fc_conv = _balance(
+        "FC converter",
+        electric,
+        {"output_j": e(v_bus * col["converters.i_fc_bus_a"]), "loss_j": e(col["converters.p_fc_loss_w"])},
+        np.abs(electric),
+        CONVERTER_TOLERANCE,
+    )
+    bat_conv = _balance(
+        "BAT converter",
+        terminal_bat,
+        {"output_j": e(v_bus * col["converters.i_bat_bus_a"]), "loss_j": e(col["converters.p_bat_loss_w"])},
+        np.abs(terminal_bat),
+        CONVERTER_TOLERANCE,
+        direction=i_bat[1:],
+    )
 
     load = e(v_bus * col["drive_cycle.i_load_a"])
-    bus = _balance("bus", e(v_bus * (col["converters.i_fc_bus_a"] + col["converters.i_bat_bus_a"])), {
-        "load_j": load, "ultracapacitor_in_j": -terminal_uc}, np.abs(load))
+    bus = _balance(
+        "bus",
+        e(v_bus * (col["converters.i_fc_bus_a"] + col["converters.i_bat_bus_a"])),
+        {"load_j": load, "ultracapacitor_in_j": -terminal_uc},
+        np.abs(load),
+    )
     return [fc, battery, uc, fc_conv, bat_conv, bus]

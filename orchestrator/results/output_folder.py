@@ -100,8 +100,13 @@ def clean_leftovers(out: Path) -> list[Path]:
         return removed
     for sibling in siblings:
         m = pattern.match(sibling.name)
-        if m and sibling.is_dir() and not sibling.is_symlink() and not _process_alive(int(m.group(2))) \
-                and marker_of(sibling) is not None:
+        if (
+            m
+            and sibling.is_dir()
+            and not sibling.is_symlink()
+            and not _process_alive(int(m.group(2)))
+            and marker_of(sibling) is not None
+        ):
             shutil.rmtree(sibling, ignore_errors=True)
             removed.append(sibling)
     return removed
@@ -148,11 +153,15 @@ class OutputFolder:
         _refuse_unusable(self.out)
         if _is_nonempty_dir(self.out):
             if not replace:
-                raise OutputFolderError(f"--out {self.out} is not empty (it holds an earlier run?); give --replace to "
-                                        "replace it, or another folder")
+                raise OutputFolderError(
+                    f"--out {self.out} is not empty (it holds an earlier run?); give --replace to "
+                    "replace it, or another folder"
+                )
             if marker_of(self.out) is None:
-                raise OutputFolderError(f"--out {self.out} holds files this tool did not write (no {MARKER}): "
-                                        "--replace replaces only an earlier output of this tool; give another folder")
+                raise OutputFolderError(
+                    f"--out {self.out} holds files this tool did not write (no {MARKER}): "
+                    "--replace replaces only an earlier output of this tool; give another folder"
+                )
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -204,8 +213,10 @@ class OutputFolder:
     def __exit__(self, exc_type, exc, tb) -> None:
         if isinstance(exc, OSError) and exc.errno in WRITE_FAILURES:
             self.discard()
-            raise OutputFolderError(f"--out {self.out}: writing the outputs failed ({exc.strerror}); nothing was "
-                                    "moved into place and the folder keeps what it held") from exc
+            raise OutputFolderError(
+                f"--out {self.out}: writing the outputs failed ({exc.strerror}); nothing was "
+                "moved into place and the folder keeps what it held"
+            ) from exc
         if not self._discarded:
             self.commit()
 
@@ -221,14 +232,18 @@ class WorkFolder:
         if _is_nonempty_dir(self.out):
             marker = marker_of(self.out)
             if marker is None:
-                raise OutputFolderError(f"--out {self.out} holds files this tool did not write (no {MARKER}); give "
-                                        "an empty or new folder")
+                raise OutputFolderError(
+                    f"--out {self.out} holds files this tool did not write (no {MARKER}); give an empty or new folder"
+                )
             if marker.get("command") != command:
-                raise OutputFolderError(f"--out {self.out} holds the output of '{marker.get('command')}', not of "
-                                        f"'{command}'; give another folder")
+                raise OutputFolderError(
+                    f"--out {self.out} holds the output of '{marker.get('command')}', not of "
+                    f"'{command}'; give another folder"
+                )
             if not resume:
-                raise OutputFolderError(f"--out {self.out} holds an earlier '{command}'; give --resume to continue it, "
-                                        "or another folder")
+                raise OutputFolderError(
+                    f"--out {self.out} holds an earlier '{command}'; give --resume to continue it, or another folder"
+                )
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

@@ -29,8 +29,15 @@ STEPS_FILE, TIMESERIES_FILE = "steps.parquet", "timeseries.parquet"
 
 
 class Recorder:
-    def __init__(self, step_columns: list[str], real_columns: list[str], discrete_columns: list[str],
-                 n_steps: int, output_every: int, spill_dir: Path | None = None):
+    def __init__(
+        self,
+        step_columns: list[str],
+        real_columns: list[str],
+        discrete_columns: list[str],
+        n_steps: int,
+        output_every: int,
+        spill_dir: Path | None = None,
+    ):
         self.step_columns = step_columns
         self.interval_columns = real_columns + discrete_columns
         self.output_every = max(1, output_every)
@@ -56,8 +63,9 @@ class Recorder:
         appending full buffers to the files when streaming."""
         if self.spill_dir is None:
             return
-        if (self.rows + n_steps > len(self.time)
-                or self.interval_rows + n_steps // self.output_every + 1 > len(self.interval_time)):
+        if self.rows + n_steps > len(self.time) or self.interval_rows + n_steps // self.output_every + 1 > len(
+            self.interval_time
+        ):
             self.flush()
 
     def step_row(self, row: int, time_s: float) -> np.ndarray:
@@ -76,9 +84,13 @@ class Recorder:
 
     def flush(self) -> None:
         """Append the buffered rows to the Parquet files and empty the buffers."""
-        self._append(STEPS_FILE, self.step_columns, self.time[:self.rows], self.real[:self.rows])
-        self._append(TIMESERIES_FILE, self.interval_columns, self.interval_time[:self.interval_rows],
-                     self.interval[:self.interval_rows])
+        self._append(STEPS_FILE, self.step_columns, self.time[: self.rows], self.real[: self.rows])
+        self._append(
+            TIMESERIES_FILE,
+            self.interval_columns,
+            self.interval_time[: self.interval_rows],
+            self.interval[: self.interval_rows],
+        )
         self.row0 += self.rows
         self.rows = self.interval_rows = 0
 
@@ -107,8 +119,8 @@ class Recorder:
         """Every recorded communication step (connected and monitored outputs, or ``columns``)."""
         if self.spill_dir is not None:
             return self._read(STEPS_FILE, columns)
-        frame = pd.DataFrame(self.real[:self.rows], columns=self.step_columns)
-        frame.insert(0, "time", self.time[:self.rows])
+        frame = pd.DataFrame(self.real[: self.rows], columns=self.step_columns)
+        frame.insert(0, "time", self.time[: self.rows])
         return frame if columns is None else frame[["time", *columns]]
 
     def frame(self, columns: list[str] | None = None) -> pd.DataFrame:
@@ -133,7 +145,7 @@ class Recorder:
         for group in range(source.num_row_groups):
             table = source.read_row_group(group, columns=names)
             for j, column in enumerate(table.columns):
-                values[row:row + len(table), j] = column.to_numpy()
+                values[row : row + len(table), j] = column.to_numpy()
             row += len(table)
         return pd.DataFrame(values, columns=names, copy=False)
 
@@ -168,8 +180,9 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
 
     with open(path, "wb") as f:
         f.write(_csv_header(frame.columns))
-        pa_csv.write_csv(pa.Table.from_pandas(frame, preserve_index=False), f,
-                         pa_csv.WriteOptions(include_header=False))
+        pa_csv.write_csv(
+            pa.Table.from_pandas(frame, preserve_index=False), f, pa_csv.WriteOptions(include_header=False)
+        )
 
 
 def write_csv_from_parquet(parquet: Path, path: Path) -> None:

@@ -76,8 +76,9 @@ def recovery_times(t: np.ndarray, error_v: np.ndarray, p_load_w: np.ndarray, n: 
     return times
 
 
-def regulation_metrics(steps: pd.DataFrame, bat_limits_a: tuple[float, float] | None = None,
-                       balances: list[dict] | None = None) -> dict[str, float]:
+def regulation_metrics(
+    steps: pd.DataFrame, bat_limits_a: tuple[float, float] | None = None, balances: list[dict] | None = None
+) -> dict[str, float]:
     """The measures of the module text; ``balances``: the run's first-law audit when computed."""
     t = steps["time"].to_numpy()
     dt = np.diff(t)

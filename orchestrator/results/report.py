@@ -42,6 +42,7 @@ ROWS = (  # key, label, unit, how it is computed
 
 def table_values(steps: pd.DataFrame) -> dict[str, float | list[float]]:
     """This run's values of the thesis' table rows, from every step."""
+
     def rng(series: pd.Series) -> list[float]:
         return [float(series.min()), float(series.max())] if len(series) else [math.nan, math.nan]
 
@@ -99,33 +100,45 @@ def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
     lines = ["## What the compared quantities mean", ""]
     cycle_s = summary.get("cycle_duration_s")
     if cycle_s and summary["simulated_time_s"] < cycle_s - 1e-6:
-        lines.append(f"- **A partial run**: {summary['simulated_time_s']:.0f} s of the cycle's {cycle_s:.0f} s; the "
-                     "thesis' table is for the whole cycle, so its ranges and maxima are not comparable with "
-                     "this run's.")
+        lines.append(
+            f"- **A partial run**: {summary['simulated_time_s']:.0f} s of the cycle's {cycle_s:.0f} s; the "
+            "thesis' table is for the whole cycle, so its ranges and maxima are not comparable with "
+            "this run's."
+        )
     eff = thesis.get("fc_efficiency_mean_pct") if thesis else None
-    lines.append(f"- **FC efficiency**: here the stack's electric power over the LHV of the hydrogen supplied: "
-                 f"{v['fc_efficiency_mean_pct']:.1f} % on average while conducting, {v['fc_lhv_efficiency_pct']:.1f} % "
-                 "as electric energy over the hydrogen's LHV energy for the run (about 50 % at the nominal point, "
-                 "Table IV-2). "
-                 + (f"The thesis' {eff:g} % is not an LHV stack efficiency (no PEM stack reaches it; its own "
-                    "datasheet gives 50 % at the nominal point) and the thesis does not define it." if eff else ""))
+    lines.append(
+        f"- **FC efficiency**: here the stack's electric power over the LHV of the hydrogen supplied: "
+        f"{v['fc_efficiency_mean_pct']:.1f} % on average while conducting, {v['fc_lhv_efficiency_pct']:.1f} % "
+        "as electric energy over the hydrogen's LHV energy for the run (about 50 % at the nominal point, "
+        "Table IV-2). "
+        + (
+            f"The thesis' {eff:g} % is not an LHV stack efficiency (no PEM stack reaches it; its own "
+            "datasheet gives 50 % at the nominal point) and the thesis does not define it."
+            if eff
+            else ""
+        )
+    )
     if thesis and thesis.get("h2_flow_max_lpm") and thesis.get("i_fc_max_a"):
         from components.fuel_cell import FuelCell
 
         stack = FuelCell()
         i_th, q_th = float(thesis["i_fc_max_a"]), float(thesis["h2_flow_max_lpm"])
         stoich, supplied = stack.stoichiometric_lpm(i_th), stack.supplied_lpm(i_th)
-        lines.append(f"- **H2 flow**: `h2_flow_lpm` is the hydrogen the regulator supplies at nominal utilisation, "
-                     "in litres at the stack's temperature and fuel pressure; `h2_stoich_lpm` the stoichiometric "
-                     "consumption N·i/(2F) in normal litres (0 °C, 101.325 kPa). At the thesis' own peak current "
-                     f"({i_th:g} A) the stoichiometric flow is {stoich:.2f} l/min and the supplied flow "
-                     f"{supplied:.2f} l/min, against its {q_th:g} l/min ({100 * (q_th / stoich - 1):+.2f} % "
-                     f"and {100 * (q_th / supplied - 1):+.2f} %). This run: supplied max "
-                     f"{v['h2_flow_max_lpm']:.2f}, stoichiometric max {v['h2_stoich_max_lpm']:.2f} l/min.")
-    lines.append(f"- **Load power**: mean over the run {v['p_load_mean_w'] / 1e3:.2f} kW (braking counted negative), "
-                 f"of the traction power alone {v['p_traction_mean_w'] / 1e3:.2f} kW, over the steps that draw power "
-                 f"{v['p_load_driving_mean_w'] / 1e3:.2f} kW, against the thesis' stated \"7 kW average\" (it says "
-                 "neither over what nor whether braking counts; README.md, 'Drive cycles and the vehicle load').")
+        lines.append(
+            f"- **H2 flow**: `h2_flow_lpm` is the hydrogen the regulator supplies at nominal utilisation, "
+            "in litres at the stack's temperature and fuel pressure; `h2_stoich_lpm` the stoichiometric "
+            "consumption N·i/(2F) in normal litres (0 °C, 101.325 kPa). At the thesis' own peak current "
+            f"({i_th:g} A) the stoichiometric flow is {stoich:.2f} l/min and the supplied flow "
+            f"{supplied:.2f} l/min, against its {q_th:g} l/min ({100 * (q_th / stoich - 1):+.2f} % "
+            f"and {100 * (q_th / supplied - 1):+.2f} %). This run: supplied max "
+            f"{v['h2_flow_max_lpm']:.2f}, stoichiometric max {v['h2_stoich_max_lpm']:.2f} l/min."
+        )
+    lines.append(
+        f"- **Load power**: mean over the run {v['p_load_mean_w'] / 1e3:.2f} kW (braking counted negative), "
+        f"of the traction power alone {v['p_traction_mean_w'] / 1e3:.2f} kW, over the steps that draw power "
+        f'{v["p_load_driving_mean_w"] / 1e3:.2f} kW, against the thesis\' stated "7 kW average" (it says '
+        "neither over what nor whether braking counts; README.md, 'Drive cycles and the vehicle load')."
+    )
     return lines + [""]
 
 
@@ -145,21 +158,33 @@ def _fmt(value) -> str:
 def table_markdown(values: dict, thesis: dict | None) -> str:
     lines = ["| quantity | unit | this run | thesis |", "|---|---|---|---|"]
     for key, label, unit, _ in ROWS:
-        lines.append(f"| {label} | {unit} | {_fmt(values.get(key))} | "
-                     f"{_fmt(thesis.get(key)) if thesis else '—'} |")
+        lines.append(f"| {label} | {unit} | {_fmt(values.get(key))} | {_fmt(thesis.get(key)) if thesis else '—'} |")
     return "\n".join(lines)
 
 
-FIGURE_NAMES = ("power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
-                "converter_currents.png", "hydrogen.png", "speed.png")
+FIGURE_NAMES = (
+    "power_split.png",
+    "bus_voltage.png",
+    "duty_cycles.png",
+    "soc.png",
+    "fc_voltage_efficiency.png",
+    "converter_currents.png",
+    "hydrogen.png",
+    "speed.png",
+)
 
 
-FIGURE_COLUMNS = [f"{instance}.{variable}" for instance, variables in {
-    "drive_cycle": ["p_load_w", "speed_mps", "i_load_a"],
-    "ultracapacitor": ["v_bus_v", "i_uc_a", "soc", "p_uc_w", "limit_active"],
-    "battery": ["soc", "p_bat_w", "limit_active"],
-    "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
-    "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"]}.items() for variable in variables]
+FIGURE_COLUMNS = [
+    f"{instance}.{variable}"
+    for instance, variables in {
+        "drive_cycle": ["p_load_w", "speed_mps", "i_load_a"],
+        "ultracapacitor": ["v_bus_v", "i_uc_a", "soc", "p_uc_w", "limit_active"],
+        "battery": ["soc", "p_bat_w", "limit_active"],
+        "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
+        "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"],
+    }.items()
+    for variable in variables
+]
 """The outputs :func:`figures` draws (a long run's records are read back for these only)."""
 
 
@@ -200,33 +225,89 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
     band = V_REF_V * 0.02
     # (file, title, left axis label, left series, limit lines, right axis label, right series)
     specs = [
-        ("power_split.png", "Power split", "power (kW)", [
-            ("load", frame["drive_cycle.p_load_w"] / 1e3),
-            ("FC (bus side)", frame["converters.i_fc_bus_a"] * v_bus / 1e3),
-            ("BAT (bus side)", frame["converters.i_bat_bus_a"] * v_bus / 1e3),
-            ("UC", frame["ultracapacitor.i_uc_a"] * v_bus / 1e3)], [], None, []),
-        ("bus_voltage.png", "DC bus voltage", "voltage (V)", [("bus", v_bus)],
-         [(290.0, "claim: 290 V", "r"), (325.0, "claim: 325 V", "r"), (V_REF_V - band, "300 V ± 2 %", "g"),
-          (V_REF_V + band, None, "g")], None, []),
-        ("duty_cycles.png", "Duty cycles", "duty cycle", [
-            ("FC boost", frame["converters.d_fc"]), ("BAT boost d1", frame["converters.d_bat_boost"]),
-            ("BAT buck d2", frame["converters.d_bat_buck"])], [(0.9, "claim: duty ≤ 0.9", "r")], None, []),
-        ("soc.png", "State of charge", "battery SOC (%)", [("battery", 100 * frame["battery.soc"])],
-         [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
-         "ultracapacitor SOC (%)", [("ultracapacitor", 100 * frame["ultracapacitor.soc"])]),
-        ("fc_voltage_efficiency.png", "Fuel cell voltage and efficiency", "stack voltage (V)", [
-            ("stack voltage", frame["fuel_cell.v_fc_v"])], [(39.2, "claim: ≥ 39.2 V", "r")],
-         "stack efficiency (%)", [("stack efficiency", 100 * frame["fuel_cell.efficiency"])]),
-        ("converter_currents.png", "Converter currents", "current (A)", [
-            ("FC converter in", frame["converters.i_fc_a"]), ("FC converter out", frame["converters.i_fc_bus_a"]),
-            ("BAT converter in", frame["converters.i_bat_a"]),
-            ("BAT converter out", frame["converters.i_bat_bus_a"])],
-         [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
-         None, []),
-        ("hydrogen.png", "Hydrogen", "H2 flow (l/min)", [("H2 flow", frame["fuel_cell.h2_flow_lpm"])], [],
-         "H2 used (g)", [("H2 used", frame["fuel_cell.h2_used_g"])]),
-        ("speed.png", "Vehicle speed", "speed (km/h)", [("speed", 3.6 * frame["drive_cycle.speed_mps"])], [],
-         None, []),
+        (
+            "power_split.png",
+            "Power split",
+            "power (kW)",
+            [
+                ("load", frame["drive_cycle.p_load_w"] / 1e3),
+                ("FC (bus side)", frame["converters.i_fc_bus_a"] * v_bus / 1e3),
+                ("BAT (bus side)", frame["converters.i_bat_bus_a"] * v_bus / 1e3),
+                ("UC", frame["ultracapacitor.i_uc_a"] * v_bus / 1e3),
+            ],
+            [],
+            None,
+            [],
+        ),
+        (
+            "bus_voltage.png",
+            "DC bus voltage",
+            "voltage (V)",
+            [("bus", v_bus)],
+            [
+                (290.0, "claim: 290 V", "r"),
+                (325.0, "claim: 325 V", "r"),
+                (V_REF_V - band, "300 V ± 2 %", "g"),
+                (V_REF_V + band, None, "g"),
+            ],
+            None,
+            [],
+        ),
+        (
+            "duty_cycles.png",
+            "Duty cycles",
+            "duty cycle",
+            [
+                ("FC boost", frame["converters.d_fc"]),
+                ("BAT boost d1", frame["converters.d_bat_boost"]),
+                ("BAT buck d2", frame["converters.d_bat_buck"]),
+            ],
+            [(0.9, "claim: duty ≤ 0.9", "r")],
+            None,
+            [],
+        ),
+        (
+            "soc.png",
+            "State of charge",
+            "battery SOC (%)",
+            [("battery", 100 * frame["battery.soc"])],
+            [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
+            "ultracapacitor SOC (%)",
+            [("ultracapacitor", 100 * frame["ultracapacitor.soc"])],
+        ),
+        (
+            "fc_voltage_efficiency.png",
+            "Fuel cell voltage and efficiency",
+            "stack voltage (V)",
+            [("stack voltage", frame["fuel_cell.v_fc_v"])],
+            [(39.2, "claim: ≥ 39.2 V", "r")],
+            "stack efficiency (%)",
+            [("stack efficiency", 100 * frame["fuel_cell.efficiency"])],
+        ),
+        (
+            "converter_currents.png",
+            "Converter currents",
+            "current (A)",
+            [
+                ("FC converter in", frame["converters.i_fc_a"]),
+                ("FC converter out", frame["converters.i_fc_bus_a"]),
+                ("BAT converter in", frame["converters.i_bat_a"]),
+                ("BAT converter out", frame["converters.i_bat_bus_a"]),
+            ],
+            [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
+            None,
+            [],
+        ),
+        (
+            "hydrogen.png",
+            "Hydrogen",
+            "H2 flow (l/min)",
+            [("H2 flow", frame["fuel_cell.h2_flow_lpm"])],
+            [],
+            "H2 used (g)",
+            [("H2 used", frame["fuel_cell.h2_used_g"])],
+        ),
+        ("speed.png", "Vehicle speed", "speed (km/h)", [("speed", 3.6 * frame["drive_cycle.speed_mps"])], [], None, []),
     ]
     unmet = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
     paths = []
@@ -248,22 +329,39 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
         for value, label, colour in limits:
             handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
         if name == "speed.png" and unmet.any():
-            handles.append(ax.fill_between(x, 0, 1, where=unmet, transform=ax.get_xaxis_transform(), color="r",
-                                           alpha=0.25, linewidth=0, label="demand not met"))
+            handles.append(
+                ax.fill_between(
+                    x,
+                    0,
+                    1,
+                    where=unmet,
+                    transform=ax.get_xaxis_transform(),
+                    color="r",
+                    alpha=0.25,
+                    linewidth=0,
+                    label="demand not met",
+                )
+            )
         if right_label:
             right_ax = ax.twinx()
             for label, values in right_series:
-                handles += right_ax.plot(*envelope(x, np.asarray(values)), label=label, linewidth=0.8,
-                                         color="tab:purple")
+                handles += right_ax.plot(
+                    *envelope(x, np.asarray(values)), label=label, linewidth=0.8, color="tab:purple"
+                )
             right_ax.set_ylabel(right_label)
         ax.set_title(f"{heading}: {title}" if title else heading)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         shown = [h for h in handles if h.get_label() and not h.get_label().startswith("_")]
-        ax.legend(shown, [h.get_label() for h in shown], loc="upper left", bbox_to_anchor=(1.08 if right_label
-                                                                                           else 1.01, 1.0),
-                  fontsize=8, borderaxespad=0.0)
+        ax.legend(
+            shown,
+            [h.get_label() for h in shown],
+            loc="upper left",
+            bbox_to_anchor=(1.08 if right_label else 1.01, 1.0),
+            fontsize=8,
+            borderaxespad=0.0,
+        )
         path = out_dir / name
         fig.savefig(path, dpi=110)
         paths.append(path)
@@ -378,37 +476,50 @@ def claims_markdown(summary: dict) -> list[str]:
         c = counts.get(key)
         return f"{c['hold']}/{c['of']}" if c else "0/0"
 
-    lines = ["## Claims", "",
-             f"The thesis' own: {count('thesis_enforced')} enforced by a saturation (they cannot fail while it is "
-             f"there), {count('thesis_emergent')} emergent, {count('thesis_audit')} audit. Added emergent claims: "
-             f"{count('added_emergent')}; first-law audit: {count('added_audit')}.", "",
-             "| claim | kind | holds | value | at (s) | saturation active (s) | kept by / source |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "## Claims",
+        "",
+        f"The thesis' own: {count('thesis_enforced')} enforced by a saturation (they cannot fail while it is "
+        f"there), {count('thesis_emergent')} emergent, {count('thesis_audit')} audit. Added emergent claims: "
+        f"{count('added_emergent')}; first-law audit: {count('added_audit')}.",
+        "",
+        "| claim | kind | holds | value | at (s) | saturation active (s) | kept by / source |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for c in summary["claims"]:
         kind = c.get("kind", "emergent")
         why = c.get("enforced_by") or c.get("source") or ""
-        lines.append(f"| {c['name']} | {kind} | {'yes' if c['holds'] else '**no**'} | {_number(c['value'])} | "
-                     f"{_number(c['time_s'])} | {_number(c.get('limit_active_s')) if kind == 'enforced' else ''} | "
-                     f"{why} |")
+        lines.append(
+            f"| {c['name']} | {kind} | {'yes' if c['holds'] else '**no**'} | {_number(c['value'])} | "
+            f"{_number(c['time_s'])} | {_number(c.get('limit_active_s')) if kind == 'enforced' else ''} | "
+            f"{why} |"
+        )
     return lines + [""]
 
 
 def first_law_markdown(balances: list[dict]) -> list[str]:
     if not balances:
         return []
-    lines = ["## First-law audit, component by component", "",
-             "Each from the FMUs' own outputs (orchestrator/results/energy_audit.py); residual relative to the "
-             "component's throughput; the storage elements also per direction.", "",
-             "| component | source (Wh) | terms (Wh) | residual (Wh) | residual | by direction | closes |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "## First-law audit, component by component",
+        "",
+        "Each from the FMUs' own outputs (orchestrator/results/energy_audit.py); residual relative to the "
+        "component's throughput; the storage elements also per direction.",
+        "",
+        "| component | source (Wh) | terms (Wh) | residual (Wh) | residual | by direction | closes |",
+        "|---|---|---|---|---|---|---|",
+    ]
     skip = {"source_j", "residual_j", "throughput_j"}
     for b in balances:
-        terms = ", ".join(f"{k[:-2].replace('_', ' ')} {v / 3600:.3f}" for k, v in b.items()
-                          if k.endswith("_j") and k not in skip)
+        terms = ", ".join(
+            f"{k[:-2].replace('_', ' ')} {v / 3600:.3f}" for k, v in b.items() if k.endswith("_j") and k not in skip
+        )
         phases = "; ".join(f"{name} {100 * p['residual_fraction']:+.3f} %" for name, p in b.get("phases", {}).items())
-        lines.append(f"| {b['component']} | {b['source_j'] / 3600:.3f} | {terms} | {b['residual_j'] / 3600:.4f} | "
-                     f"{100 * b['residual_fraction']:+.4f} % (tolerance {100 * b['tolerance']:g} %) | {phases} | "
-                     f"{'yes' if b['closes'] else '**no**'} |")
+        lines.append(
+            f"| {b['component']} | {b['source_j'] / 3600:.3f} | {terms} | {b['residual_j'] / 3600:.4f} | "
+            f"{100 * b['residual_fraction']:+.4f} % (tolerance {100 * b['tolerance']:g} %) | {phases} | "
+            f"{'yes' if b['closes'] else '**no**'} |"
+        )
     return lines + [""]
 
 
@@ -421,13 +532,19 @@ def deviations() -> list[dict]:
 
 
 def deviations_markdown(overrides: dict) -> list[str]:
-    lines = ["## Deviations from the thesis", "",
-             "Where this run's model departs from the thesis, and why (`docs/deviations.md` measures each):", ""]
+    lines = [
+        "## Deviations from the thesis",
+        "",
+        "Where this run's model departs from the thesis, and why (`docs/deviations.md` measures each):",
+        "",
+    ]
     for d in deviations():
         set_here = [p for p in d.get("parameters", []) if p in overrides]
         note = "".join(f" This run sets `{p}` = {overrides[p]!r}." for p in set_here)
-        lines.append(f"- **Deviation: {d['name']}.** Thesis: {d['thesis']}. Here: {d['here']}. "
-                     f"{' '.join(d['reason'].split())}{note}")
+        lines.append(
+            f"- **Deviation: {d['name']}.** Thesis: {d['thesis']}. Here: {d['here']}. "
+            f"{' '.join(d['reason'].split())}{note}"
+        )
     return lines + [""]
 
 
@@ -437,48 +554,64 @@ def demand_markdown(summary: dict) -> list[str]:
     check, unmet = summary.get("demand_check"), summary.get("unmet_demand")
     if check is None or unmet is None:
         return []
-    lines = ["## Demand", "",
-             f"Before the run: peak demand {check['peak_demand_w'] / 1e3:.2f} kW at {check['peak_time_s']:g} s against "
-             f"the sources' sustained {check['sustained_rating_w'] / 1e3:.2f} kW (stack at its rated point, pack at "
-             f"its continuous limit); above it for {check['time_above_rating_s']:g} s, the hardest stretch taking "
-             f"{check['largest_excess_energy_j'] / 1e3:.2f} kJ of the {check['uc_buffer_j'] / 1e3:.2f} kJ the "
-             "ultracapacitor holds above the bus's lower limit.", ""]
+    lines = [
+        "## Demand",
+        "",
+        f"Before the run: peak demand {check['peak_demand_w'] / 1e3:.2f} kW at {check['peak_time_s']:g} s against "
+        f"the sources' sustained {check['sustained_rating_w'] / 1e3:.2f} kW (stack at its rated point, pack at "
+        f"its continuous limit); above it for {check['time_above_rating_s']:g} s, the hardest stretch taking "
+        f"{check['largest_excess_energy_j'] / 1e3:.2f} kJ of the {check['uc_buffer_j'] / 1e3:.2f} kJ the "
+        "ultracapacitor holds above the bus's lower limit.",
+        "",
+    ]
     if unmet["duration_s"] > 0:
         causes = ", ".join(f"{name} {s:.1f} s" for name, s in unmet["by_cause_s"].items() if s > 0)
-        lines.append(f"**The sources did not meet the demand for {unmet['duration_s']:.1f} s** (first at "
-                     f"{unmet['first_time_s']:.1f} s; {causes}); the load drew "
-                     f"{unmet['energy_not_drawn_j'] / 1e3:.3g} kJ less than it demanded. The speed figure marks "
-                     "these times.")
+        lines.append(
+            f"**The sources did not meet the demand for {unmet['duration_s']:.1f} s** (first at "
+            f"{unmet['first_time_s']:.1f} s; {causes}); the load drew "
+            f"{unmet['energy_not_drawn_j'] / 1e3:.3g} kJ less than it demanded. The speed figure marks "
+            "these times."
+        )
     else:
-        lines.append("The sources met the demand throughout: the load drew what it demanded, the bus stayed at or "
-                     "above its lower limit under load, and no storage on the bus was at its limit while discharging.")
+        lines.append(
+            "The sources met the demand throughout: the load drew what it demanded, the bus stayed at or "
+            "above its lower limit under load, and no storage on the bus was at its limit while discharging."
+        )
     return [*lines, ""]
 
 
 def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str]) -> str:
     cfg = summary["config"]
-    lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control "
-             f"{cfg['battery_control']}", ""]
+    lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control {cfg['battery_control']}", ""]
     status = "completed" if summary["completed"] else f"**stopped**: {summary['error']}"
-    lines += [f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "
-              f"communication step ({cfg.get('master') or cfg['algorithm']}) in {summary['wall_time_s']:.1f} s "
-              f"(real-time factor {summary['real_time_factor']:.0f})"]
+    lines += [
+        f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "
+        f"communication step ({cfg.get('master') or cfg['algorithm']}) in {summary['wall_time_s']:.1f} s "
+        f"(real-time factor {summary['real_time_factor']:.0f})"
+    ]
     e = summary.get("economy")
     if e:
-        lines.append(f"- {e['distance_km']:.2f} km; H2 {e['h2_used_g']:.2f} g ({e['km_per_kg_h2']:.0f} km/kg), at the "
-                     f"starting SOC {e['h2_soc_corrected_g']:.2f} g ({e['km_per_kg_h2_soc_corrected']:.0f} km/kg, "
-                     f"{e['mpgge_soc_corrected']:.0f} mpgge); battery SOC {e['delta_soc_pp']:+.2f} points")
+        lines.append(
+            f"- {e['distance_km']:.2f} km; H2 {e['h2_used_g']:.2f} g ({e['km_per_kg_h2']:.0f} km/kg), at the "
+            f"starting SOC {e['h2_soc_corrected_g']:.2f} g ({e['km_per_kg_h2_soc_corrected']:.0f} km/kg, "
+            f"{e['mpgge_soc_corrected']:.0f} mpgge); battery SOC {e['delta_soc_pp']:+.2f} points"
+        )
     lines.append("")
     lines += claims_markdown(summary)
     a = summary["energy_audit"]
-    lines += ["", "## Energy audit", "",
-              f"Sources at their terminals: FC {a['fc_stack_j'] / 3.6e3:.2f} Wh, battery "
-              f"{a['battery_j'] / 3.6e3:.2f} Wh, UC {a['ultracapacitor_j'] / 3.6e3:.2f} Wh; load "
-              f"{a['load_j'] / 3.6e3:.2f} Wh; converter losses {a['converter_losses_j'] / 3.6e3:.2f} Wh. "
-              f"Residual {a['residual_j']:.3g} J = {100 * a['residual_fraction_of_traction']:.2g} % of the "
-              f"traction energy ({a['traction_energy_j'] / 3.6e3:.2f} Wh): "
-              f"{'closes' if a['closes'] else '**does not close**'} (tolerance 0.5 %). H2 used "
-              f"{a['h2_used_g']:.2f} g ({a['h2_lhv_energy_j'] / 3.6e3:.1f} Wh LHV).", ""]
+    lines += [
+        "",
+        "## Energy audit",
+        "",
+        f"Sources at their terminals: FC {a['fc_stack_j'] / 3.6e3:.2f} Wh, battery "
+        f"{a['battery_j'] / 3.6e3:.2f} Wh, UC {a['ultracapacitor_j'] / 3.6e3:.2f} Wh; load "
+        f"{a['load_j'] / 3.6e3:.2f} Wh; converter losses {a['converter_losses_j'] / 3.6e3:.2f} Wh. "
+        f"Residual {a['residual_j']:.3g} J = {100 * a['residual_fraction_of_traction']:.2g} % of the "
+        f"traction energy ({a['traction_energy_j'] / 3.6e3:.2f} Wh): "
+        f"{'closes' if a['closes'] else '**does not close**'} (tolerance 0.5 %). H2 used "
+        f"{a['h2_used_g']:.2f} g ({a['h2_lhv_energy_j'] / 3.6e3:.1f} Wh LHV).",
+        "",
+    ]
     lines += first_law_markdown(summary.get("first_law_audit", []))
     limits = summary.get("limits", [])
     lines += ["## Physical limits", ""]
@@ -486,23 +619,31 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
         lines += ["| limit | first active at | active in all |", "|---|---|---|"]
         lines += [f"| {h['limit']} | {h['first_time_s']:.1f} s | {h['duration_s']:.1f} s |" for h in limits]
     else:
-        lines.append("No source reached a physical limit (battery full or empty, ultracapacitor empty or at "
-                     "its surge voltage, stack above its maximum current).")
+        lines.append(
+            "No source reached a physical limit (battery full or empty, ultracapacitor empty or at "
+            "its surge voltage, stack above its maximum current)."
+        )
     lines.append("")
     lines += demand_markdown(summary)
-    heading = (f"## Results beside the thesis (Table {thesis['table']})" if thesis else
-               "## Results (the thesis has no table for this cycle, EMS and controller)")
-    lines += [heading, "",
-              table_markdown(summary["table"], thesis), ""]
+    heading = (
+        f"## Results beside the thesis (Table {thesis['table']})"
+        if thesis
+        else "## Results (the thesis has no table for this cycle, EMS and controller)"
+    )
+    lines += [heading, "", table_markdown(summary["table"], thesis), ""]
     lines += definitions_markdown(summary, thesis)
     lines += deviations_markdown(cfg.get("overrides") or {})
     if "reference_error" in summary:
         r = summary["reference_error"]
-        lines += ["## Error against the in-process reference", "",
-                  f"Bus voltage: max {r['v_bus_max_v']:.3g} V, RMS {r['v_bus_rms_v']:.3g} V; battery SOC: max "
-                  f"{r['soc_bat_max_pp']:.3g} percentage points; H2: {100 * r['h2_relative']:.3g} %; "
-                  f"reference step {r['reference_step_s'] * 1e3:g} ms. Energy differences: FC "
-                  f"{r['fc_stack_energy_error_wh']:.3g} Wh, battery {r['battery_energy_error_wh']:.3g} Wh, "
-                  f"UC {r['ultracapacitor_energy_error_wh']:.3g} Wh, load {r['load_energy_error_wh']:.3g} Wh.", ""]
+        lines += [
+            "## Error against the in-process reference",
+            "",
+            f"Bus voltage: max {r['v_bus_max_v']:.3g} V, RMS {r['v_bus_rms_v']:.3g} V; battery SOC: max "
+            f"{r['soc_bat_max_pp']:.3g} percentage points; H2: {100 * r['h2_relative']:.3g} %; "
+            f"reference step {r['reference_step_s'] * 1e3:g} ms. Energy differences: FC "
+            f"{r['fc_stack_energy_error_wh']:.3g} Wh, battery {r['battery_energy_error_wh']:.3g} Wh, "
+            f"UC {r['ultracapacitor_energy_error_wh']:.3g} Wh, load {r['load_energy_error_wh']:.3g} Wh.",
+            "",
+        ]
     lines += ["## Figures", ""] + [f"![{n}]({n})" for n in figure_names] + [""]
     return "\n".join(lines)

@@ -116,8 +116,20 @@ def topology_metrics(frame: pd.DataFrame, signals: dict, behind_converters=("fc"
 def measured_columns(signals: dict) -> tuple[str, ...]:
     """The per-step records :func:`topology_metrics` reads."""
     roles = [signals[k] for k in ("bus_voltage", "battery_power", "uc_power", "uc_current")]
-    return tuple(dict.fromkeys([*roles, *signals["converter_losses"], "drive_cycle.p_load_w", "fuel_cell.p_fc_w",
-                                "fuel_cell.h2_used_g", "battery.v_bat_v", "battery.soc", "ultracapacitor.soc"]))
+    return tuple(
+        dict.fromkeys(
+            [
+                *roles,
+                *signals["converter_losses"],
+                "drive_cycle.p_load_w",
+                "fuel_cell.p_fc_w",
+                "fuel_cell.h2_used_g",
+                "battery.v_bat_v",
+                "battery.soc",
+                "ultracapacitor.soc",
+            ]
+        )
+    )
 
 
 def topology_system(cycle: str, topology: str, overrides: dict | None, converter_efficiency: float | None = None):
@@ -135,8 +147,15 @@ def topology_system(cycle: str, topology: str, overrides: dict | None, converter
 CONVERTER_FMUS = ("Converters", "StorageConverter")
 
 
-def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, stop_time_s: float | None,
-                     overrides: dict | None = None, converter_efficiency: float | None = None) -> dict:
+def measure_topology(
+    fmu_dir: str,
+    topology: str,
+    cycle: str,
+    step_s: float,
+    stop_time_s: float | None,
+    overrides: dict | None = None,
+    converter_efficiency: float | None = None,
+) -> dict:
     """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it);
     ``overrides`` maps ``instance.parameter`` to a value."""
     from orchestrator.masters.master import MasterError, MasterOptions, run_system
@@ -147,8 +166,11 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
     started = time.perf_counter()
     error = None
     try:
-        result = run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s,
-                                                           monitor=measured_columns(system.signals)))
+        result = run_system(
+            system,
+            fmu_dir,
+            MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=measured_columns(system.signals)),
+        )
     except MasterError as exc:
         error, result = str(exc).splitlines()[0], exc.result
     row = {"topology": topology, "cycle": cycle, "error": error, "wall_s": time.perf_counter() - started}
@@ -157,8 +179,11 @@ def measure_topology(fmu_dir: str, topology: str, cycle: str, step_s: float, sto
     frame = result.steps  # every step: the energies are sums over the steps, not over a sample of them
     # a failed run keeps the measures of what it recorded (``simulated_s`` says how far it got)
     bus = frame[["time", system.signals["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
-    return {**row, **topology_metrics(frame, system.signals, system.topology.get("converters", ("fc", "bat"))),
-            "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()}}
+    return {
+        **row,
+        **topology_metrics(frame, system.signals, system.topology.get("converters", ("fc", "bat"))),
+        "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()},
+    }
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
@@ -171,8 +196,9 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     ensure_built(config.fmu_dir)
     for topology in config.topologies:  # an override a topology cannot take is named before any run
         try:
-            check_parameters(topology_system("udds", topology, config.overrides, config.converter_efficiency),
-                             config.fmu_dir)
+            check_parameters(
+                topology_system("udds", topology, config.overrides, config.converter_efficiency), config.fmu_dir
+            )
         except ValueError as exc:
             raise ValueError(f"topology {topology}: {exc}") from None
     fmu_dir = str(Path(config.fmu_dir).resolve())
@@ -181,15 +207,28 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     started = time.perf_counter()
     if config.workers == 0 and not config.scheduler:
         log(f"{len(jobs)} co-simulations serially")
-        rows = [measure_topology(fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides,
-                                 config.converter_efficiency) for t, c in jobs]
+        rows = [
+            measure_topology(
+                fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides, config.converter_efficiency
+            )
+            for t, c in jobs
+        ]
     else:
         client = connect(config.workers, config.scheduler)
         try:
             log(f"{len(jobs)} co-simulations on Dask ({len(client.scheduler_info()['workers'])} workers)")
             futures = [
-                client.submit(measure_topology, fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides,
-                              config.converter_efficiency, pure=False)
+                client.submit(
+                    measure_topology,
+                    fmu_dir,
+                    t,
+                    c,
+                    config.step_s,
+                    config.stop_time_s,
+                    config.overrides,
+                    config.converter_efficiency,
+                    pure=False,
+                )
                 for t, c in jobs
             ]
             rows = []
@@ -208,7 +247,8 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     table.insert(3, "mass_kg", table["topology"].map(lambda t: sizes[t].total_kg))
     table.to_csv(out_dir / "topologies.csv", index=False)
     figures = ([_bar_chart(table, out_dir)] if table["error"].isna().any() else []) + [
-        _bus_figure(cycle, traces, out_dir) for cycle in cycles if any(c == cycle for _, c in traces)]
+        _bus_figure(cycle, traces, out_dir) for cycle in cycles if any(c == cycle for _, c in traces)
+    ]
     verdict = ranking_verdict(table)
     (out_dir / "topologies.json").write_text(json.dumps({"verdict": verdict, "wall_time_s": wall}, indent=2))
     (out_dir / "topologies.md").write_text(

@@ -43,14 +43,26 @@ def _cycles(log) -> list[tuple[str, str]]:
 
 def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, overrides=None):
     system = vehicle_system(source, strategy, "wnn_pi", overrides)
-    return run_system(system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED,
-                                                     output_interval_s=1.0))
+    return run_system(
+        system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED, output_interval_s=1.0)
+    )
 
 
-def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAULT_STEP_S, stop_time_s=None,
-              hidden=(10, 10), seed: int = 0, compare: bool = True, log=print,
-              soc_inits: tuple[float, ...] | None = None, held_out: str | None = None,
-              max_iterations: int = 60, initial: Path | None = None, fuzzy_rules: str = "") -> dict:
+def train_ann(
+    out_dir: Path,
+    fmu_dir: Path = DEFAULT_OUT,
+    step_s: float = DEFAULT_STEP_S,
+    stop_time_s=None,
+    hidden=(10, 10),
+    seed: int = 0,
+    compare: bool = True,
+    log=print,
+    soc_inits: tuple[float, ...] | None = None,
+    held_out: str | None = None,
+    max_iterations: int = 60,
+    initial: Path | None = None,
+    fuzzy_rules: str = "",
+) -> dict:
     """``fuzzy_rules``: the flc the network learns ('' the shipped design, ``calibrated``, or a
     rules file); its runs give the data and its surface the targets."""
     from components.ems.strategies import NAMED_RULES, shipped_file
@@ -94,13 +106,29 @@ def train_ann(out_dir: Path, fmu_dir: Path = DEFAULT_OUT, step_s: float = DEFAUL
     log("  MSE (W^2): " + ", ".join(f"{k} {v:.4g}" for k, v in network.record["mse_w2"].items()))
     if compare:
         shipped = {"ann (shipped)": None} if not fuzzy_rules else {}  # the shipped network learnt the design
-        compare_strategies(cycles, {f"ann {tuple(hidden)}": weights, **shipped}, fmu_dir, step_s,
-                           stop_time_s, out_dir, network.record, flc_overrides)
+        compare_strategies(
+            cycles,
+            {f"ann {tuple(hidden)}": weights, **shipped},
+            fmu_dir,
+            step_s,
+            stop_time_s,
+            out_dir,
+            network.record,
+            flc_overrides,
+        )
     return network.record
 
 
-def compare_strategies(cycles, networks: dict[str, Path | None], fmu_dir: Path, step_s: float, stop_time_s,
-                       out_dir: Path, record: dict, flc_overrides: dict | None = None) -> pd.DataFrame:
+def compare_strategies(
+    cycles,
+    networks: dict[str, Path | None],
+    fmu_dir: Path,
+    step_s: float,
+    stop_time_s,
+    out_dir: Path,
+    record: dict,
+    flc_overrides: dict | None = None,
+) -> pd.DataFrame:
     """flc (with ``flc_overrides``: its rules) and each network (None: the shipped one) on every
     cycle, the held-out one marked."""
     from orchestrator.results.claims import soc_corrected_hydrogen
@@ -117,14 +145,20 @@ def compare_strategies(cycles, networks: dict[str, Path | None], fmu_dir: Path, 
             claims = evaluate_claims(steps)
             v_bus, soc = steps["ultracapacitor.v_bus_v"], 100 * steps["battery.soc"]
             diff = steps["ems.p_fc_ref_w"].to_numpy() - reference
-            rows.append({"cycle": name, "held_out": name == record.get("held_out"), "strategy": strategy,
-                         "v_bus_v": f"{v_bus.min():.2f} - {v_bus.max():.2f}",
-                         "soc_bat_pct": f"{soc.min():.2f} - {soc.max():.2f}",
-                         "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
-                         "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
-                         "p_fc_ref_max_w": float(steps["ems.p_fc_ref_w"].max()),
-                         "p_fc_ref_rms_difference_w": float(np.sqrt(np.mean(diff**2))),
-                         "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})
+            rows.append(
+                {
+                    "cycle": name,
+                    "held_out": name == record.get("held_out"),
+                    "strategy": strategy,
+                    "v_bus_v": f"{v_bus.min():.2f} - {v_bus.max():.2f}",
+                    "soc_bat_pct": f"{soc.min():.2f} - {soc.max():.2f}",
+                    "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+                    "h2_soc_corrected_g": soc_corrected_hydrogen(steps)["h2_soc_corrected_g"],
+                    "p_fc_ref_max_w": float(steps["ems.p_fc_ref_w"].max()),
+                    "p_fc_ref_rms_difference_w": float(np.sqrt(np.mean(diff**2))),
+                    "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
+                }
+            )
     table = pd.DataFrame(rows)
     (out_dir / "ann_report.md").write_text(
         "# ANN EMS against the fuzzy EMS it was trained from\n\n"
@@ -133,5 +167,6 @@ def compare_strategies(cycles, networks: dict[str, Path | None], fmu_dir: Path, 
         f"{' (held out: ' + record['held_out'] + ')' if record.get('held_out') else ''}, SOC "
         f"{100 * record['domain']['soc'][0]:.1f}-{100 * record['domain']['soc'][1]:.1f} %; MSE (W^2) "
         f"{record['mse_w2']}. `p_fc_ref_rms_difference_w`: the FC power reference's RMS difference from flc's "
-        "on the same cycle.\n\n" + table.to_markdown(index=False) + "\n")
+        "on the same cycle.\n\n" + table.to_markdown(index=False) + "\n"
+    )
     return table

@@ -68,8 +68,15 @@ class StudyConfig:
 
 
 # -- one judged run (a plain function: Dask workers run it) ----------------------------------
-def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: dict[str, float] | None,
-              step_s: float, stop_time_s: float | None) -> dict:
+def judge_run(
+    fmu_dir: str,
+    cycle: str,
+    ems: str,
+    controller: str,
+    parameters: dict[str, float] | None,
+    step_s: float,
+    stop_time_s: float | None,
+) -> dict:
     """Run the vehicle with ``parameters`` as the converters' (None: the untuned design) and
     measure it; a failed run is a row with its error."""
     from components.converters import ConverterDatasheet
@@ -90,16 +97,25 @@ def judge_run(fmu_dir: str, cycle: str, ems: str, controller: str, parameters: d
         return {"error": str(exc).splitlines()[0]}
     steps = result.steps
     ds = ConverterDatasheet.default()
-    limits = ((parameters or {}).get("bat_ref_min_a", ds.bat_ref_min_a),
-              (parameters or {}).get("bat_ref_max_a", ds.bat_ref_max_a))
+    limits = (
+        (parameters or {}).get("bat_ref_min_a", ds.bat_ref_min_a),
+        (parameters or {}).get("bat_ref_max_a", ds.bat_ref_max_a),
+    )
     claims = evaluate_claims(steps)
     v = steps["ultracapacitor.v_bus_v"].to_numpy()
-    return {**regulation_metrics(steps, limits), "overshoot_v": float(v.max() - 300.0),
-            "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
-            "simulated_s": float(steps["time"].iloc[-1]), "error": None,
-            "trace": _trace_near_largest_step(steps),
-            "per_step": {"dt": np.diff(steps["time"].to_numpy()), "squared_error": squared_error(steps),
-                         "saturated": saturated(steps, limits)}}
+    return {
+        **regulation_metrics(steps, limits),
+        "overshoot_v": float(v.max() - 300.0),
+        "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
+        "simulated_s": float(steps["time"].iloc[-1]),
+        "error": None,
+        "trace": _trace_near_largest_step(steps),
+        "per_step": {
+            "dt": np.diff(steps["time"].to_numpy()),
+            "squared_error": squared_error(steps),
+            "saturated": saturated(steps, limits),
+        },
+    }
 
 
 def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s: float = 25.0) -> dict:
@@ -108,8 +124,11 @@ def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s
     t = steps["time"].to_numpy()
     k = int(np.argmax(np.diff(p))) if len(p) > 1 else 0
     window = (t >= t[k] - before_s) & (t <= t[k] + after_s)
-    return {"t_step_s": float(t[k]), "time_s": (t[window] - t[k]).tolist(),
-            "v_bus_v": steps["ultracapacitor.v_bus_v"].to_numpy()[window].tolist()}
+    return {
+        "t_step_s": float(t[k]),
+        "time_s": (t[window] - t[k]).tolist(),
+        "v_bus_v": steps["ultracapacitor.v_bus_v"].to_numpy()[window].tolist(),
+    }
 
 
 # -- the study ---------------------------------------------------------------------------------
@@ -143,30 +162,50 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
             tuned[controller] = []
             for seed in config.seeds:
                 if stop_requested is not None and stop_requested():
-                    raise TuningInterrupted(f"controller study interrupted; the swarms' checkpoints in "
-                                            f"{out_dir / 'pso'} are kept: continue with --resume")
+                    raise TuningInterrupted(
+                        f"controller study interrupted; the swarms' checkpoints in "
+                        f"{out_dir / 'pso'} are kept: continue with --resume"
+                    )
                 folder = out_dir / "pso" / f"{controller}-seed{seed}"
                 folder.mkdir(parents=True, exist_ok=True)
-                log(f"tuning {controller} (dimension {space.dimension}), seed {seed}, {config.particles} x "
-                    f"{config.iterations} on {config.tune_cycle} {where}")
-                evaluate = (serial_evaluator(setup, space) if client is None
-                            else dask_evaluator(client, setup, space))
+                log(
+                    f"tuning {controller} (dimension {space.dimension}), seed {seed}, {config.particles} x "
+                    f"{config.iterations} on {config.tune_cycle} {where}"
+                )
+                evaluate = serial_evaluator(setup, space) if client is None else dask_evaluator(client, setup, space)
                 seed_options = PsoOptions(**{**options.__dict__, "seed": seed})
                 t0 = time.perf_counter()
                 try:
-                    result = minimize(evaluate, space.names, space.low, space.high, seed_options,
-                                      checkpoint=folder / "checkpoint.json", resume=config.resume,
-                                      context={"battery_control": controller, "cycle": config.tune_cycle,
-                                               "stop_time_s": config.tune_stop_time_s, "step_s": config.step_s})
+                    result = minimize(
+                        evaluate,
+                        space.names,
+                        space.low,
+                        space.high,
+                        seed_options,
+                        checkpoint=folder / "checkpoint.json",
+                        resume=config.resume,
+                        context={
+                            "battery_control": controller,
+                            "cycle": config.tune_cycle,
+                            "stop_time_s": config.tune_stop_time_s,
+                            "step_s": config.step_s,
+                        },
+                    )
                 finally:
                     if hasattr(evaluate, "close"):
                         evaluate.close()
                 pd.DataFrame(result.history).to_csv(folder / "history.csv", index=False)
                 wall = _swarm_wall_time(folder / "swarm.json", result.evaluations, time.perf_counter() - t0)
-                tuned[controller].append({
-                    "seed": seed, "fitness": result.best_fitness, "parameters": space.preset(result.best_position),
-                    "history": [h["best_fitness"] for h in result.history],
-                    "evaluations": config.particles * len(result.history), "wall_time_s": wall})
+                tuned[controller].append(
+                    {
+                        "seed": seed,
+                        "fitness": result.best_fitness,
+                        "parameters": space.preset(result.best_position),
+                        "history": [h["best_fitness"] for h in result.history],
+                        "evaluations": config.particles * len(result.history),
+                        "wall_time_s": wall,
+                    }
+                )
                 log(f"  best fitness {result.best_fitness:.6g} after {result.evaluations} co-simulations")
         walls = [r["wall_time_s"] for runs in tuned.values() for r in runs]
         tuning_wall = math.nan if any(math.isnan(w) for w in walls) else sum(walls)
@@ -186,8 +225,11 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
         args = [(fmu_dir, j[4], j[5], j[1], j[3], config.step_s, config.judge_stop_time_s) for j in jobs]
         trace = str(load_trace(out_dir / "disturbance_load.csv"))
         shocks = [(controller, "design", None) for controller in config.controllers]
-        shocks += [(controller, f"seed {run['seed']}", run["parameters"]) for controller in config.controllers
-                   for run in tuned[controller]]
+        shocks += [
+            (controller, f"seed {run['seed']}", run["parameters"])
+            for controller in config.controllers
+            for run in tuned[controller]
+        ]
         shock_args = [(fmu_dir, c, params, trace) for c, _, params in shocks]  # at the test's own step
         t0 = time.perf_counter()
         if client is None:
@@ -212,33 +254,59 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
         if table == "controllers" and arrays is not None:
             per_step[(cycle, label, controller)] = arrays
         if table == "controllers":
-            rows[table].append({"cycle": cycle, "controller": controller, "tuning": label,
-                                "held_out": cycle != config.tune_cycle, **outcome})
+            rows[table].append(
+                {
+                    "cycle": cycle,
+                    "controller": controller,
+                    "tuning": label,
+                    "held_out": cycle != config.tune_cycle,
+                    **outcome,
+                }
+            )
             if trace is not None and label == f"seed {presets[controller]['seed']}":
                 traces[(cycle, controller)] = trace
         else:
             rows[table].append({"cycle": cycle, "ems": ems, "controller": controller, **outcome})
     controllers = add_unsaturated_ise(pd.DataFrame(rows["controllers"]), per_step)
     ems_table = pd.DataFrame(rows["ems"])
-    disturbance = pd.DataFrame([{"controller": c, "tuning": label, **event}
-                                for (c, label, _), events in zip(shocks, shock_outcomes, strict=True)
-                                for event in events])
+    disturbance = pd.DataFrame(
+        [
+            {"controller": c, "tuning": label, **event}
+            for (c, label, _), events in zip(shocks, shock_outcomes, strict=True)
+            for event in events
+        ]
+    )
     controllers.to_csv(out_dir / "controllers.csv", index=False)
     ems_table.to_csv(out_dir / "ems.csv", index=False)
     disturbance.to_csv(out_dir / "disturbance.csv", index=False)
     figures = study_figures(controllers, traces, out_dir)
     verdict = ordering_verdict(controllers, config.tune_cycle)
     measures = measure_verdicts(controllers, disturbance)
-    info = {"where": where, "tuning_wall_s": tuning_wall, "judging_wall_s": judge_wall,
-            "co_simulations": sum(r["evaluations"] for runs in tuned.values() for r in runs) + len(jobs),
-            "config": {k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, Path) else v)
-                       for k, v in config.__dict__.items()}}
-    (out_dir / "study.json").write_text(json.dumps({**info, "verdict": verdict, "measures": measures,
-                                                    "tuned": tuned}, indent=2, default=str))
-    (out_dir / "study.md").write_text(study_markdown(controllers, ems_table, tuned, verdict, info, figures,
-                                                     disturbance, measures))
-    return {"verdict": verdict, "measures": measures, "controllers": controllers, "ems": ems_table,
-            "disturbance": disturbance, "tuned": tuned, **info}
+    info = {
+        "where": where,
+        "tuning_wall_s": tuning_wall,
+        "judging_wall_s": judge_wall,
+        "co_simulations": sum(r["evaluations"] for runs in tuned.values() for r in runs) + len(jobs),
+        "config": {
+            k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, Path) else v)
+            for k, v in config.__dict__.items()
+        },
+    }
+    (out_dir / "study.json").write_text(
+        json.dumps({**info, "verdict": verdict, "measures": measures, "tuned": tuned}, indent=2, default=str)
+    )
+    (out_dir / "study.md").write_text(
+        study_markdown(controllers, ems_table, tuned, verdict, info, figures, disturbance, measures)
+    )
+    return {
+        "verdict": verdict,
+        "measures": measures,
+        "controllers": controllers,
+        "ems": ems_table,
+        "disturbance": disturbance,
+        "tuned": tuned,
+        **info,
+    }
 
 
 def add_unsaturated_ise(controllers: pd.DataFrame, per_step: dict) -> pd.DataFrame:
@@ -254,20 +322,29 @@ def add_unsaturated_ise(controllers: pd.DataFrame, per_step: dict) -> pd.DataFra
     for (cycle, label), members in groups.items():
         if len({len(a["dt"]) for a in members.values()}) > 1:
             continue  # a run that stopped early has no common windows with the others
-        share, ise = unsaturated_ise({c: (a["saturated"], a["squared_error"]) for c, a in members.items()},
-                                     next(iter(members.values()))["dt"])
+        share, ise = unsaturated_ise(
+            {c: (a["saturated"], a["squared_error"]) for c, a in members.items()}, next(iter(members.values()))["dt"]
+        )
         for controller in members:
-            row = ((controllers["cycle"] == cycle) & (controllers["tuning"] == label)
-                   & (controllers["controller"] == controller))
+            row = (
+                (controllers["cycle"] == cycle)
+                & (controllers["tuning"] == label)
+                & (controllers["controller"] == controller)
+            )
             controllers.loc[row, "ise_unsaturated_v2s"] = ise[controller]
             controllers.loc[row, "unsaturated_share"] = share
     return controllers
 
 
-MEASURES = (("ise_v2s", "whole-cycle bus ISE (eq. 3.2)"), ("overshoot_v", "overshoot above 300 V (eq. 3.3)"),
-            ("ise_unsaturated_v2s", "bus ISE where no controller is saturated"))
-DISTURBANCE_MEASURES = (("ise_v2s", "load steps: bus ISE, summed over the steps"),
-                        ("settling_fine_s", "load steps: longest settling within +/- 0.1 V"))
+MEASURES = (
+    ("ise_v2s", "whole-cycle bus ISE (eq. 3.2)"),
+    ("overshoot_v", "overshoot above 300 V (eq. 3.3)"),
+    ("ise_unsaturated_v2s", "bus ISE where no controller is saturated"),
+)
+DISTURBANCE_MEASURES = (
+    ("ise_v2s", "load steps: bus ISE, summed over the steps"),
+    ("settling_fine_s", "load steps: longest settling within +/- 0.1 V"),
+)
 """The load steps' bus extremes are recorded in ``disturbance.csv`` but not judged: they are set by
 the UC's instant ESR jump and the sampling, not by the controller (:data:`disturbance.STEP_S`)."""
 
@@ -284,19 +361,34 @@ def _rank(values: dict[str, list[float]]) -> dict:
     for better, worse in zip(order, order[1:], strict=False):
         effect = (means[worse] - means[better]) / abs(means[worse]) if means[worse] else math.nan
         apart = max(values[better]) < min(values[worse])
-        pairs.append({"better": better, "worse": worse, "effect": effect,
-                      "seed_spread": max(spread[better], spread[worse]), "apart": bool(apart)})
-    return {"order": order, "means": means, "seed_spread": spread, "pairs": pairs,
-            "thesis_order": order == [c for c in ORDER if c in means],
-            "resolved": all(p["apart"] for p in pairs)}
+        pairs.append(
+            {
+                "better": better,
+                "worse": worse,
+                "effect": effect,
+                "seed_spread": max(spread[better], spread[worse]),
+                "apart": bool(apart),
+            }
+        )
+    return {
+        "order": order,
+        "means": means,
+        "seed_spread": spread,
+        "pairs": pairs,
+        "thesis_order": order == [c for c in ORDER if c in means],
+        "resolved": all(p["apart"] for p in pairs),
+    }
 
 
 def measure_verdicts(controllers: pd.DataFrame, disturbance: pd.DataFrame) -> dict:
     """A verdict per measure and cycle (and for the load steps): the order of the tuned controllers
     by the seeds' mean, and whether each step of that order stands beyond the seed spread."""
     out: dict[str, dict] = {}
-    tuned = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()] if len(controllers) \
+    tuned = (
+        controllers[(controllers["tuning"] != "design") & controllers["error"].isna()]
+        if len(controllers)
         else controllers
+    )
     for metric, label in MEASURES:
         if metric not in tuned:
             continue
@@ -306,8 +398,11 @@ def measure_verdicts(controllers: pd.DataFrame, disturbance: pd.DataFrame) -> di
                 out[f"{cycle}: {label}"] = _rank(values)
     if len(disturbance):
         shocked = disturbance[disturbance["tuning"] != "design"]
-        per_run = shocked.groupby(["controller", "tuning"]).agg(
-            ise_v2s=("ise_v2s", "sum"), settling_fine_s=("settling_fine_s", "max")).reset_index()
+        per_run = (
+            shocked.groupby(["controller", "tuning"])
+            .agg(ise_v2s=("ise_v2s", "sum"), settling_fine_s=("settling_fine_s", "max"))
+            .reset_index()
+        )
         for metric, label in DISTURBANCE_MEASURES:
             values = {c: g[metric].tolist() for c, g in per_run.groupby("controller")}
             if all(values.values()):
@@ -317,17 +412,24 @@ def measure_verdicts(controllers: pd.DataFrame, disturbance: pd.DataFrame) -> di
 
 def write_presets(path: Path, presets: dict[str, dict], tuned: dict[str, list[dict]], config: StudyConfig) -> None:
     """The best seed of each controller, with its provenance, as ``battery_control_tuned.toml``."""
-    lines = ['title = "Battery controllers tuned by the controller study"',
-             f'source = "python -m orchestrator controller-study: PSO {config.particles} particles x '
-             f'{config.iterations} iterations, seeds {", ".join(map(str, config.seeds))}, on {config.tune_cycle} '
-             f'({config.tune_stop_time_s or "whole cycle"}), step {config.step_s:g} s, objective bus ISE + overshoot '
-             '(docs/controller-study.md)"', ""]
+    lines = [
+        'title = "Battery controllers tuned by the controller study"',
+        f'source = "python -m orchestrator controller-study: PSO {config.particles} particles x '
+        f"{config.iterations} iterations, seeds {', '.join(map(str, config.seeds))}, on {config.tune_cycle} "
+        f"({config.tune_stop_time_s or 'whole cycle'}), step {config.step_s:g} s, objective bus ISE + overshoot "
+        '(docs/controller-study.md)"',
+        "",
+    ]
     for controller, best in presets.items():
-        lines += [f"[{controller}]", f'cycle = "{config.tune_cycle}"', f"seed = {best['seed']}",
-                  f"fitness = {best['fitness']!r}",
-                  f"fitness_history = [{', '.join(repr(float(v)) for v in best['history'])}]",
-                  "seed_fitness = { " + ", ".join(f"s{r['seed']} = {r['fitness']!r}" for r in tuned[controller])
-                  + " }", ""]
+        lines += [
+            f"[{controller}]",
+            f'cycle = "{config.tune_cycle}"',
+            f"seed = {best['seed']}",
+            f"fitness = {best['fitness']!r}",
+            f"fitness_history = [{', '.join(repr(float(v)) for v in best['history'])}]",
+            "seed_fitness = { " + ", ".join(f"s{r['seed']} = {r['fitness']!r}" for r in tuned[controller]) + " }",
+            "",
+        ]
         for name, value in best["parameters"].items():
             lines += [f"[{controller}.parameters.{name}]", f"value = {value!r}", ""]
     path.write_text("\n".join(lines))
@@ -363,14 +465,23 @@ def ordering_verdict(controllers: pd.DataFrame, tune_cycle: str) -> dict:
         means = {c: float(stats.loc[c, "mean"]) for c in present}
         pairs = []
         for better, worse in zip(present, present[1:], strict=False):
-            pairs.append({"better": better, "worse": worse,
-                          "mean_ratio": means[better] / means[worse] if means[worse] > 0 else math.nan,
-                          "holds_on_mean": means[better] < means[worse],
-                          "holds_for_every_seed": float(stats.loc[better, "max"]) < float(stats.loc[worse, "min"])})
-        out[cycle] = {"held_out": cycle != tune_cycle, "mean_ise_v2s": means,
-                      "spread_ise_v2s": {c: [float(stats.loc[c, "min"]), float(stats.loc[c, "max"])] for c in present},
-                      "pairs": pairs, "ordering_holds": all(p["holds_on_mean"] for p in pairs),
-                      "ordering_holds_for_every_seed": all(p["holds_for_every_seed"] for p in pairs)}
+            pairs.append(
+                {
+                    "better": better,
+                    "worse": worse,
+                    "mean_ratio": means[better] / means[worse] if means[worse] > 0 else math.nan,
+                    "holds_on_mean": means[better] < means[worse],
+                    "holds_for_every_seed": float(stats.loc[better, "max"]) < float(stats.loc[worse, "min"]),
+                }
+            )
+        out[cycle] = {
+            "held_out": cycle != tune_cycle,
+            "mean_ise_v2s": means,
+            "spread_ise_v2s": {c: [float(stats.loc[c, "min"]), float(stats.loc[c, "max"])] for c in present},
+            "pairs": pairs,
+            "ordering_holds": all(p["holds_on_mean"] for p in pairs),
+            "ordering_holds_for_every_seed": all(p["holds_for_every_seed"] for p in pairs),
+        }
     return out
 
 
@@ -386,15 +497,23 @@ def study_figures(controllers: pd.DataFrame, traces: dict, out_dir: Path) -> lis
         cycles = list(dict.fromkeys(tuned["cycle"]))
         present = [c for c in CONTROLLERS if c in set(tuned["controller"])]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for ax, metric, label in ((axes[0], "ise_v2s", "bus ISE (V² s)"), (axes[1], "max_deviation_v",
-                                                                             "largest bus deviation (V)")):
+        for ax, metric, label in (
+            (axes[0], "ise_v2s", "bus ISE (V² s)"),
+            (axes[1], "max_deviation_v", "largest bus deviation (V)"),
+        ):
             width = 0.8 / max(1, len(present))
             for i, controller in enumerate(present):
                 stats = tuned[tuned["controller"] == controller].groupby("cycle")[metric].agg(["mean", "min", "max"])
                 stats = stats.reindex(cycles)
                 x = np.arange(len(cycles)) + (i - (len(present) - 1) / 2) * width
-                ax.bar(x, stats["mean"], width, label=controller,
-                       yerr=[stats["mean"] - stats["min"], stats["max"] - stats["mean"]], capsize=3)
+                ax.bar(
+                    x,
+                    stats["mean"],
+                    width,
+                    label=controller,
+                    yerr=[stats["mean"] - stats["min"], stats["max"] - stats["mean"]],
+                    capsize=3,
+                )
             ax.set_xticks(np.arange(len(cycles)), [c.upper() for c in cycles])
             ax.set_ylabel(label)
             ax.grid(True, axis="y", alpha=0.3)
@@ -425,13 +544,23 @@ def study_figures(controllers: pd.DataFrame, traces: dict, out_dir: Path) -> lis
     return names
 
 
-METRIC_HEADERS = {"ise_v2s": "ISE (V² s)", "ise_unsaturated_v2s": "ISE unsaturated (V² s)",
-                  "unsaturated_share": "unsaturated share", "overshoot_v": "overshoot (V)", "iae_vs": "IAE (V s)",
-                  "max_deviation_v": "max dev (V)",
-                  "outside_1pct_s": "> ±1 % (s)", "outside_2pct_s": "> ±2 % (s)", "recovery_s": "recovery (s)",
-                  "ripple_v": "ripple (V rms)", "h2_used_g": "H2 (g)", "h2_soc_corrected_g": "H2 at equal SOC (g)",
-                  "final_soc_pct": "final SOC (%)",
-                  "bat_at_limit_s": "BAT at limit (s)", "claims_hold": "claims"}
+METRIC_HEADERS = {
+    "ise_v2s": "ISE (V² s)",
+    "ise_unsaturated_v2s": "ISE unsaturated (V² s)",
+    "unsaturated_share": "unsaturated share",
+    "overshoot_v": "overshoot (V)",
+    "iae_vs": "IAE (V s)",
+    "max_deviation_v": "max dev (V)",
+    "outside_1pct_s": "> ±1 % (s)",
+    "outside_2pct_s": "> ±2 % (s)",
+    "recovery_s": "recovery (s)",
+    "ripple_v": "ripple (V rms)",
+    "h2_used_g": "H2 (g)",
+    "h2_soc_corrected_g": "H2 at equal SOC (g)",
+    "final_soc_pct": "final SOC (%)",
+    "bat_at_limit_s": "BAT at limit (s)",
+    "claims_hold": "claims",
+}
 
 
 def _table(frame: pd.DataFrame, keys: list[str]) -> str:
@@ -439,78 +568,132 @@ def _table(frame: pd.DataFrame, keys: list[str]) -> str:
     return shown.to_markdown(index=False, floatfmt=".4g")
 
 
-def study_markdown(controllers: pd.DataFrame, ems: pd.DataFrame, tuned: dict, verdict: dict, info: dict,
-                   figures: list[str], disturbance: pd.DataFrame | None = None, measures: dict | None = None) -> str:
+def study_markdown(
+    controllers: pd.DataFrame,
+    ems: pd.DataFrame,
+    tuned: dict,
+    verdict: dict,
+    info: dict,
+    figures: list[str],
+    disturbance: pd.DataFrame | None = None,
+    measures: dict | None = None,
+) -> str:
     cfg = info["config"]
-    lines = ["# Controller study", "",
-             f"Made by `python -m orchestrator controller-study` ({info['where']}): {info['co_simulations']} "
-             f"co-simulations, tuning {info['tuning_wall_s']:.0f} s (the swarms' own time, resumed runs "
-             f"included), judging {info['judging_wall_s']:.0f} s.",
-             f"Each controller tuned by PSO ({cfg['particles']} particles x {cfg['iterations']} iterations, seeds "
-             f"{', '.join(map(str, cfg['seeds']))}) on {cfg['tune_cycle']} "
-             f"({cfg['tune_stop_time_s'] or 'the whole cycle'}), objective bus ISE + overshoot, "
-             f"step {cfg['step_s']} s; "
-             f"judged on {', '.join(dict.fromkeys(controllers['cycle'])) if len(controllers) else '-'} "
-             f"({cfg['judge_stop_time_s'] or 'each whole cycle'}), FLC EMS. `design`: the untuned pole-placement "
-             "gains with the thesis' network shapes.", "", "## Tuning", "",
-             "| controller | dimension | fitness per seed | best |", "|---|---|---|---|"]
+    lines = [
+        "# Controller study",
+        "",
+        f"Made by `python -m orchestrator controller-study` ({info['where']}): {info['co_simulations']} "
+        f"co-simulations, tuning {info['tuning_wall_s']:.0f} s (the swarms' own time, resumed runs "
+        f"included), judging {info['judging_wall_s']:.0f} s.",
+        f"Each controller tuned by PSO ({cfg['particles']} particles x {cfg['iterations']} iterations, seeds "
+        f"{', '.join(map(str, cfg['seeds']))}) on {cfg['tune_cycle']} "
+        f"({cfg['tune_stop_time_s'] or 'the whole cycle'}), objective bus ISE + overshoot, "
+        f"step {cfg['step_s']} s; "
+        f"judged on {', '.join(dict.fromkeys(controllers['cycle'])) if len(controllers) else '-'} "
+        f"({cfg['judge_stop_time_s'] or 'each whole cycle'}), FLC EMS. `design`: the untuned pole-placement "
+        "gains with the thesis' network shapes.",
+        "",
+        "## Tuning",
+        "",
+        "| controller | dimension | fitness per seed | best |",
+        "|---|---|---|---|",
+    ]
     for controller, runs in tuned.items():
         fits = ", ".join(f"{r['seed']}: {r['fitness']:.5g}" for r in runs)
         best = min(runs, key=lambda r: r["fitness"])
         lines.append(f"| {controller} | {SPACES[controller].dimension} | {fits} | seed {best['seed']} |")
-    lines += ["", "## Every controller on every cycle", "", _table(controllers, ["cycle", "controller", "tuning"]), "",
-              "## Does RWNN-PI > WNN-PI > PI hold?", ""]
+    lines += [
+        "",
+        "## Every controller on every cycle",
+        "",
+        _table(controllers, ["cycle", "controller", "tuning"]),
+        "",
+        "## Does RWNN-PI > WNN-PI > PI hold?",
+        "",
+    ]
     for cycle, v in verdict.items():
         means = ", ".join(f"{c} {m:.5g}" for c, m in v["mean_ise_v2s"].items())
-        pairs = "; ".join(f"{p['better']} / {p['worse']} = {p['mean_ratio']:.4f}"
-                          f" ({'better' if p['holds_on_mean'] else 'not better'} on the mean, "
-                          f"{'for every seed' if p['holds_for_every_seed'] else 'not for every seed'})"
-                          for p in v["pairs"])
-        lines.append(f"- **{cycle.upper()}**{' (held out)' if v['held_out'] else ' (tuning cycle)'}: "
-                     f"{'holds' if v['ordering_holds'] else 'does not hold'} on the seeds' mean"
-                     f"{', and for every seed' if v['ordering_holds_for_every_seed'] else ''}. Mean ISE (V² s): "
-                     f"{means}. Ratios: {pairs}.")
-    tuned_rows = controllers[(controllers["tuning"] != "design") & controllers["error"].isna()] if len(controllers) \
+        pairs = "; ".join(
+            f"{p['better']} / {p['worse']} = {p['mean_ratio']:.4f}"
+            f" ({'better' if p['holds_on_mean'] else 'not better'} on the mean, "
+            f"{'for every seed' if p['holds_for_every_seed'] else 'not for every seed'})"
+            for p in v["pairs"]
+        )
+        lines.append(
+            f"- **{cycle.upper()}**{' (held out)' if v['held_out'] else ' (tuning cycle)'}: "
+            f"{'holds' if v['ordering_holds'] else 'does not hold'} on the seeds' mean"
+            f"{', and for every seed' if v['ordering_holds_for_every_seed'] else ''}. Mean ISE (V² s): "
+            f"{means}. Ratios: {pairs}."
+        )
+    tuned_rows = (
+        controllers[(controllers["tuning"] != "design") & controllers["error"].isna()]
+        if len(controllers)
         else controllers
+    )
     if len(tuned_rows) and "ise_at_limit_share" in tuned_rows:
         share, at = tuned_rows["ise_at_limit_share"], tuned_rows["bat_at_limit_s"] / tuned_rows["simulated_s"]
-        lines += ["", f"What a battery controller can act on: in the tuned runs its output sat on a limit "
-                      f"{100 * at.min():.0f}-{100 * at.max():.0f} % of the time, and {100 * share.min():.1f}-"
-                      f"{100 * share.max():.1f} % of the bus ISE accumulated then, when no shape of controller "
-                      "can ask for more than the limit it is held at. The differences between the controllers "
-                      "come from the rest."]
+        lines += [
+            "",
+            f"What a battery controller can act on: in the tuned runs its output sat on a limit "
+            f"{100 * at.min():.0f}-{100 * at.max():.0f} % of the time, and {100 * share.min():.1f}-"
+            f"{100 * share.max():.1f} % of the bus ISE accumulated then, when no shape of controller "
+            "can ask for more than the limit it is held at. The differences between the controllers "
+            "come from the rest.",
+        ]
     if measures:
-        lines += ["", "## A verdict per measure", "",
-                  "Order of the tuned controllers by the mean over seeds (lower is better); each step of the "
-                  "order with its effect (the relative difference of the means) against the seed spread (max - "
-                  "min over seeds, relative to the mean); *apart*: the seeds' ranges do not overlap.", "",
-                  "| measure | order | steps of the order: effect / seed spread | thesis order | resolved |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "## A verdict per measure",
+            "",
+            "Order of the tuned controllers by the mean over seeds (lower is better); each step of the "
+            "order with its effect (the relative difference of the means) against the seed spread (max - "
+            "min over seeds, relative to the mean); *apart*: the seeds' ranges do not overlap.",
+            "",
+            "| measure | order | steps of the order: effect / seed spread | thesis order | resolved |",
+            "|---|---|---|---|---|",
+        ]
         for label, m in measures.items():
-            steps = "; ".join(f"{p['better']} < {p['worse']}: {100 * p['effect']:.1f} % / "
-                              f"{100 * p['seed_spread']:.1f} %{' (apart)' if p['apart'] else ''}" for p in m["pairs"])
-            lines.append(f"| {label} | {' < '.join(m['order'])} | {steps} | {'yes' if m['thesis_order'] else 'no'} | "
-                         f"{'yes' if m['resolved'] else 'no'} |")
+            steps = "; ".join(
+                f"{p['better']} < {p['worse']}: {100 * p['effect']:.1f} % / "
+                f"{100 * p['seed_spread']:.1f} %{' (apart)' if p['apart'] else ''}"
+                for p in m["pairs"]
+            )
+            lines.append(
+                f"| {label} | {' < '.join(m['order'])} | {steps} | {'yes' if m['thesis_order'] else 'no'} | "
+                f"{'yes' if m['resolved'] else 'no'} |"
+            )
     if disturbance is not None and len(disturbance):
         from orchestrator.tuning import disturbance as shock
 
-        lines += ["", "## Load steps (disturbance test)", "",
-                  f"FC held at {shock.I_FC_FIXED_A:g} A (no EMS), battery from {100 * shock.SOC_INIT:g} % SOC, "
-                  f"load {shock.BASE_LOAD_W:g} W stepped by +{shock.STEP_UP_W:g} W and back, then "
-                  f"-{shock.STEP_DOWN_W:g} W and back, {shock.SETTLE_S:g} s apart, at a {shock.STEP_S:g} s step "
-                  f"(`disturbance.csv`; the bus extremes are the UC's ESR jump, not judged). Settling: "
-                  f"time back within +/- {shock.SETTLE_BAND_V:g} V and +/- {shock.SETTLE_FINE_BAND_V:g} V.", "",
-                  disturbance.to_markdown(index=False, floatfmt=".4g")]
-    lines += ["", "## EMS strategies (the default controller's tuned preset)", "",
-              _table(ems, ["cycle", "ems", "controller"]), ""]
+        lines += [
+            "",
+            "## Load steps (disturbance test)",
+            "",
+            f"FC held at {shock.I_FC_FIXED_A:g} A (no EMS), battery from {100 * shock.SOC_INIT:g} % SOC, "
+            f"load {shock.BASE_LOAD_W:g} W stepped by +{shock.STEP_UP_W:g} W and back, then "
+            f"-{shock.STEP_DOWN_W:g} W and back, {shock.SETTLE_S:g} s apart, at a {shock.STEP_S:g} s step "
+            f"(`disturbance.csv`; the bus extremes are the UC's ESR jump, not judged). Settling: "
+            f"time back within +/- {shock.SETTLE_BAND_V:g} V and +/- {shock.SETTLE_FINE_BAND_V:g} V.",
+            "",
+            disturbance.to_markdown(index=False, floatfmt=".4g"),
+        ]
+    lines += [
+        "",
+        "## EMS strategies (the default controller's tuned preset)",
+        "",
+        _table(ems, ["cycle", "ems", "controller"]),
+        "",
+    ]
     for cycle, group in ems.groupby("cycle", sort=False) if len(ems) else []:
         by = {r["ems"]: r for _, r in group.iterrows()}
         if "flc" in by and "rule" in by and by["flc"].get("error") is None:
             claim = hydrogen_claim(by["flc"], by["rule"], cycle)
             a, b = by["flc"]["h2_soc_corrected_g"], by["rule"]["h2_soc_corrected_g"]
-            lines.append(f"- {cycle.upper()}: flc {a:.2f} g against rule {b:.2f} g at equal final SOC "
-                         f"({100 * (claim.value - 1):+.1f} %): flc uses {'less' if claim.holds else '**more**'} "
-                         "hydrogen.")
+            lines.append(
+                f"- {cycle.upper()}: flc {a:.2f} g against rule {b:.2f} g at equal final SOC "
+                f"({100 * (claim.value - 1):+.1f} %): flc uses {'less' if claim.holds else '**more**'} "
+                "hydrogen."
+            )
     lines.append("")
     lines += [f"![{name}]({name})" for name in figures]
     return "\n".join(lines) + "\n"

@@ -93,10 +93,10 @@ def connect(workers: int | None = None, scheduler: str | None = None, timeout_s:
         try:
             return Client(scheduler, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError) as exc:
-            raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} within {timeout_s:g} s "
-                               f"({type(exc).__name__}: {exc})") from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+            raise ClusterError(
+                f"cannot reach the Dask scheduler at {scheduler} within {timeout_s:g} s ({type(exc).__name__}: {exc})"
+            ) from None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster)
 
 
@@ -118,8 +118,7 @@ def release(evaluator, client) -> None:
 
 def dask_evaluator(client, setup, space: Space, function=evaluate_candidate) -> Callable[[np.ndarray], list[float]]:
     def evaluate(positions: np.ndarray) -> list[float]:
-        futures = client.map(function, [setup] * len(positions),
-                             [space.preset(p) for p in positions], pure=False)
+        futures = client.map(function, [setup] * len(positions), [space.preset(p) for p in positions], pure=False)
         values = []
         for future in futures:
             try:
@@ -128,4 +127,5 @@ def dask_evaluator(client, setup, space: Space, function=evaluate_candidate) -> 
                 value = None
             values.append(value if value is not None else math.inf)
         return values
+
     return evaluate

@@ -65,8 +65,9 @@ def disturbance_system(trace: Path, controller: str, parameters: dict | None):
     overrides = {f"converters.{k}": v for k, v in (parameters or {}).items()}
     system = vehicle_system(str(trace), "flc", controller, overrides, tuned=False)
     system.components = [c for c in system.components if c.name != "ems"]
-    system.connections = {d: s for d, s in system.connections.items()
-                          if not d.startswith("ems.") and not s.startswith("ems.")}
+    system.connections = {
+        d: s for d, s in system.connections.items() if not d.startswith("ems.") and not s.startswith("ems.")
+    }
     system.set_parameter("converters", "i_fc_max_a", I_FC_FIXED_A)
     system.set_parameter("converters", "i_bat_max_a", 80.0)
     system.set_parameter("converters", "i_bat_chg_max_a", 20.0)
@@ -92,18 +93,26 @@ def event_measures(steps: pd.DataFrame) -> list[dict]:
         window = (t > start) & (t < start + SETTLE_S - 1e-9)
         tw, vw = t[window], v[window]
         dt = np.diff(t)[window[1:]]
-        out.append({"event": name, "bus_min_v": float(vw.min()), "bus_max_v": float(vw.max()),
-                    "overshoot_v": float(max(vw.max() - V_REF, 0.0)),
-                    "undershoot_v": float(max(V_REF - vw.min(), 0.0)),
-                    "ise_v2s": float(np.sum((vw - V_REF) ** 2 * dt)),
-                    "settling_s": _settling(tw, vw, start, SETTLE_BAND_V),
-                    "settling_fine_s": _settling(tw, vw, start, SETTLE_FINE_BAND_V),
-                    "i_bat_min_a": float(i_bat[window].min()), "i_bat_max_a": float(i_bat[window].max())})
+        out.append(
+            {
+                "event": name,
+                "bus_min_v": float(vw.min()),
+                "bus_max_v": float(vw.max()),
+                "overshoot_v": float(max(vw.max() - V_REF, 0.0)),
+                "undershoot_v": float(max(V_REF - vw.min(), 0.0)),
+                "ise_v2s": float(np.sum((vw - V_REF) ** 2 * dt)),
+                "settling_s": _settling(tw, vw, start, SETTLE_BAND_V),
+                "settling_fine_s": _settling(tw, vw, start, SETTLE_FINE_BAND_V),
+                "i_bat_min_a": float(i_bat[window].min()),
+                "i_bat_max_a": float(i_bat[window].max()),
+            }
+        )
     return out
 
 
-def run_disturbance(fmu_dir: str, controller: str, parameters: dict | None, trace: str,
-                    step_s: float = STEP_S) -> list[dict]:
+def run_disturbance(
+    fmu_dir: str, controller: str, parameters: dict | None, trace: str, step_s: float = STEP_S
+) -> list[dict]:
     """One controller through the load steps (a plain function: Dask workers run it)."""
     from orchestrator.masters.master import MasterOptions, run_system
 

@@ -61,8 +61,7 @@ def evaluate_candidate(setup: FitnessSetup, parameters: dict[str, float]) -> flo
     """Fitness of one candidate: converter parameters set, one co-simulation."""
     overrides = {f"converters.{k}": v for k, v in parameters.items()}
     system = vehicle_system(setup.cycle, "flc", setup.battery_control, overrides, tuned=False)
-    options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s,
-                            monitor=MONITORED + LOOP_SIGNALS)
+    options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED + LOOP_SIGNALS)
     try:
         result = run_system(system, fmu_folder(setup), options)
     except MasterError:

@@ -694,10 +694,15 @@ def calibration_markdown(
             "",
         ]
     if info:
-        sets = "; ".join(f"{group} " + ", ".join(f"{k} {v}" for k, v in members.items())
-                         for group, members in info["sets"].items())
-        lines += ["Fitted values: " + ", ".join(f"{k} {v:.0f}" for k, v in info["values"].items()) + ".", "",
-                  f"Sets (W): {sets}.", ""]
+        sets = "; ".join(
+            f"{group} " + ", ".join(f"{k} {v}" for k, v in members.items()) for group, members in info["sets"].items()
+        )
+        lines += [
+            "Fitted values: " + ", ".join(f"{k} {v:.0f}" for k, v in info["values"].items()) + ".",
+            "",
+            f"Sets (W): {sets}.",
+            "",
+        ]
     lines += [
         "## Objective, claims and hydrogen per preset",
         "",

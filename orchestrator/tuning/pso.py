@@ -59,21 +59,31 @@ class PsoState:
     history: list[dict] = field(default_factory=list)
 
     def to_json(self) -> dict:
-        return {"iteration": self.iteration, "positions": self.positions.tolist(),
-                "velocities": self.velocities.tolist(), "personal_best": self.personal_best.tolist(),
-                "personal_best_fitness": self.personal_best_fitness.tolist(),
-                "global_best": self.global_best.tolist(), "global_best_fitness": self.global_best_fitness,
-                "rng_state": self.rng_state, "history": self.history}
+        return {
+            "iteration": self.iteration,
+            "positions": self.positions.tolist(),
+            "velocities": self.velocities.tolist(),
+            "personal_best": self.personal_best.tolist(),
+            "personal_best_fitness": self.personal_best_fitness.tolist(),
+            "global_best": self.global_best.tolist(),
+            "global_best_fitness": self.global_best_fitness,
+            "rng_state": self.rng_state,
+            "history": self.history,
+        }
 
     @classmethod
     def from_json(cls, raw: dict) -> PsoState:
-        return cls(iteration=int(raw["iteration"]), positions=np.array(raw["positions"], float),
-                   velocities=np.array(raw["velocities"], float),
-                   personal_best=np.array(raw["personal_best"], float),
-                   personal_best_fitness=np.array(raw["personal_best_fitness"], float),
-                   global_best=np.array(raw["global_best"], float),
-                   global_best_fitness=float(raw["global_best_fitness"]), rng_state=raw["rng_state"],
-                   history=list(raw["history"]))
+        return cls(
+            iteration=int(raw["iteration"]),
+            positions=np.array(raw["positions"], float),
+            velocities=np.array(raw["velocities"], float),
+            personal_best=np.array(raw["personal_best"], float),
+            personal_best_fitness=np.array(raw["personal_best_fitness"], float),
+            global_best=np.array(raw["global_best"], float),
+            global_best_fitness=float(raw["global_best_fitness"]),
+            rng_state=raw["rng_state"],
+            history=list(raw["history"]),
+        )
 
 
 @dataclass(frozen=True)
@@ -107,18 +117,28 @@ def _save(state: PsoState, path: Path, made_by: dict | None = None) -> None:
     os.replace(tmp, path)  # atomic: an interruption never leaves half a checkpoint
 
 
-def made_by(names: Sequence[str], low: np.ndarray, high: np.ndarray, options: PsoOptions,
-            context: dict | None) -> dict:
+def made_by(names: Sequence[str], low: np.ndarray, high: np.ndarray, options: PsoOptions, context: dict | None) -> dict:
     """What a checkpoint must have been made with to be resumed: the space (names and bounds), the
     swarm's options (all but the number of iterations: a swarm may be continued for more) and the
     caller's context (cycle, stop time, step, ...)."""
     swarm = {k: getattr(options, k) for k in options.__dataclass_fields__ if k != "iterations"}
-    return {"names": list(names), "low": [float(x) for x in low], "high": [float(x) for x in high],
-            "options": swarm, **(context or {})}
+    return {
+        "names": list(names),
+        "low": [float(x) for x in low],
+        "high": [float(x) for x in high],
+        "options": swarm,
+        **(context or {}),
+    }
 
 
-def load_checkpoint(path: Path, dimension: int, options: PsoOptions, expected: dict | None = None,
-                    low: np.ndarray | None = None, high: np.ndarray | None = None) -> PsoState:
+def load_checkpoint(
+    path: Path,
+    dimension: int,
+    options: PsoOptions,
+    expected: dict | None = None,
+    low: np.ndarray | None = None,
+    high: np.ndarray | None = None,
+) -> PsoState:
     """The swarm saved at ``path``, refused when it was made with other options than ``expected``
     (see :func:`made_by`) or holds values outside the bounds or not finite."""
     try:
@@ -127,35 +147,52 @@ def load_checkpoint(path: Path, dimension: int, options: PsoOptions, expected: d
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise PsoError(f"checkpoint {path} is unreadable or corrupted ({type(exc).__name__}: {exc})") from None
     if state.positions.shape != (options.particles, dimension):
-        raise PsoError(f"checkpoint {path} holds a swarm of shape {state.positions.shape}, this run needs "
-                       f"({options.particles}, {dimension})")
+        raise PsoError(
+            f"checkpoint {path} holds a swarm of shape {state.positions.shape}, this run needs "
+            f"({options.particles}, {dimension})"
+        )
     if expected is not None:
         saved = raw.get("made_by") if isinstance(raw, dict) else None
         if not isinstance(saved, dict) or not saved:
             raise PsoError(f"checkpoint {path} does not say what it was made with; start without --resume")
         for key, value in expected.items():
             if json.loads(json.dumps(saved.get(key))) != json.loads(json.dumps(value)):
-                raise PsoError(f"checkpoint {path} was made with {key} = {saved.get(key)!r}, this run has "
-                               f"{value!r}; resume with the same options or start without --resume")
+                raise PsoError(
+                    f"checkpoint {path} was made with {key} = {saved.get(key)!r}, this run has "
+                    f"{value!r}; resume with the same options or start without --resume"
+                )
     if state.iteration < 0:
         raise PsoError(f"checkpoint {path}: iteration {state.iteration} is negative")
     if low is not None and high is not None:
         slack = 1e-9 * (high - low)
-        for name, values in (("positions", state.positions), ("personal_best", state.personal_best),
-                             ("global_best", state.global_best[None, :])):
+        for name, values in (
+            ("positions", state.positions),
+            ("personal_best", state.personal_best),
+            ("global_best", state.global_best[None, :]),
+        ):
             if not np.all(np.isfinite(values)) or np.any(values < low - slack) or np.any(values > high + slack):
-                raise PsoError(f"checkpoint {path}: its {name} lie outside the bounds of the space (or are not "
-                               "finite): it was not made by this search")
+                raise PsoError(
+                    f"checkpoint {path}: its {name} lie outside the bounds of the space (or are not "
+                    "finite): it was not made by this search"
+                )
         fits = np.append(state.personal_best_fitness, state.global_best_fitness)
         if np.any(np.isnan(fits)) or not np.all(np.isfinite(state.velocities)):
             raise PsoError(f"checkpoint {path}: a fitness or velocity is not a number")
     return state
 
 
-def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[str], low, high,
-             options: PsoOptions = PsoOptions(), checkpoint: Path | None = None, resume: bool = False,
-             on_iteration: Callable[[dict], None] | None = None, initial=None,
-             context: dict | None = None) -> PsoResult:
+def minimize(
+    evaluate: Callable[[np.ndarray], Sequence[float]],
+    names: Sequence[str],
+    low,
+    high,
+    options: PsoOptions = PsoOptions(),
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    on_iteration: Callable[[dict], None] | None = None,
+    initial=None,
+    context: dict | None = None,
+) -> PsoResult:
     """Minimise ``evaluate`` over the box [low, high]. ``initial``: positions (rows) that replace
     the first particles of the random start (a known design the swarm should not do worse than).
     ``context``: what else the fitness depends on (cycle, stop time, step, ...), saved in the
@@ -177,16 +214,30 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
             seeds = np.clip(np.atleast_2d(np.asarray(initial, dtype=float)), low, high)[:n]
             if seeds.shape[1] != dim:
                 raise PsoError(f"initial positions have {seeds.shape[1]} values, the space {dim}")
-            positions[:len(seeds)] = seeds
+            positions[: len(seeds)] = seeds
         velocities = 0.1 * width * rng.standard_normal((n, dim))
         fitness = _fitness_array(evaluate(positions), n)
         evaluations += n
         best = int(np.argmin(fitness))
-        state = PsoState(0, positions, velocities, positions.copy(), fitness.copy(), positions[best].copy(),
-                         float(fitness[best]), rng.bit_generator.state,
-                         [{"iteration": 0, "best_fitness": float(fitness[best]),
-                           "mean_fitness": float(np.mean(fitness[np.isfinite(fitness)]))
-                           if np.isfinite(fitness).any() else math.inf}])
+        state = PsoState(
+            0,
+            positions,
+            velocities,
+            positions.copy(),
+            fitness.copy(),
+            positions[best].copy(),
+            float(fitness[best]),
+            rng.bit_generator.state,
+            [
+                {
+                    "iteration": 0,
+                    "best_fitness": float(fitness[best]),
+                    "mean_fitness": float(np.mean(fitness[np.isfinite(fitness)]))
+                    if np.isfinite(fitness).any()
+                    else math.inf,
+                }
+            ],
+        )
         if checkpoint is not None:
             _save(state, Path(checkpoint), provenance)
         if on_iteration:
@@ -195,8 +246,11 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
         k = state.iteration
         w = options.w_max - (options.w_max - options.w_min) * k / max(options.iterations - 1, 1)
         r1, r2 = rng.random((n, dim)), rng.random((n, dim))
-        v = (w * state.velocities + options.c1 * r1 * (state.personal_best - state.positions)
-             + options.c2 * r2 * (state.global_best - state.positions))
+        v = (
+            w * state.velocities
+            + options.c1 * r1 * (state.personal_best - state.positions)
+            + options.c2 * r2 * (state.global_best - state.positions)
+        )
         v = np.clip(v, -width, width)
         x = state.positions + v
         below, above = x < low, x > high
@@ -215,9 +269,14 @@ def minimize(evaluate: Callable[[np.ndarray], Sequence[float]], names: Sequence[
         state.iteration = k + 1
         state.rng_state = rng.bit_generator.state
         finite = fitness[np.isfinite(fitness)]
-        state.history.append({"iteration": k + 1, "best_fitness": state.global_best_fitness,
-                              "mean_fitness": float(finite.mean()) if finite.size else math.inf,
-                              "inertia": w})
+        state.history.append(
+            {
+                "iteration": k + 1,
+                "best_fitness": state.global_best_fitness,
+                "mean_fitness": float(finite.mean()) if finite.size else math.inf,
+                "inertia": w,
+            }
+        )
         if checkpoint is not None:
             _save(state, Path(checkpoint), provenance)
         if on_iteration:

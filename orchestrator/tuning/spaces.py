@@ -44,14 +44,18 @@ SATURATION = [("bat_ref_max_a", 40.0, 80.0), ("bat_ref_min_a", -20.0, -5.0)]
 def _wavelons(prefix: str, n: int) -> list[tuple[str, float, float]]:
     """Dilation (V of bus error), translation (V) and weight (A) of each wavelon: the same bounds
     for the feed-forward and the recurrent network."""
-    return [(f"{prefix}_{p}_{k}", lo, hi) for p, lo, hi in (("a", 0.2, 20.0), ("b", -10.0, 10.0), ("w", -40.0, 40.0))
-            for k in range(1, n + 1)]
+    return [
+        (f"{prefix}_{p}_{k}", lo, hi)
+        for p, lo, hi in (("a", 0.2, 20.0), ("b", -10.0, 10.0), ("w", -40.0, 40.0))
+        for k in range(1, n + 1)
+    ]
 
 
 PI = _space("pi", _gains("pi") + SATURATION)
 WNN_PI = _space("wnn_pi", _gains("wnn") + _wavelons("wnn", 8) + SATURATION)
-RWNN_PI = _space("rwnn_pi", _gains("rwnn") + _wavelons("rwnn", 4)
-                 + [("rwnn_phi", -1.0, 1.0), ("rwnn_r", -0.2, 0.2)] + SATURATION)
+RWNN_PI = _space(
+    "rwnn_pi", _gains("rwnn") + _wavelons("rwnn", 4) + [("rwnn_phi", -1.0, 1.0), ("rwnn_r", -0.2, 0.2)] + SATURATION
+)
 SPACES = {"pi": PI, "wnn_pi": WNN_PI, "rwnn_pi": RWNN_PI}
 """Every parameter of each battery controller: its PI gains, its output saturation and, for the
 networks, every wavelon's dilation, translation and weight and the RWNN's self- and output

@@ -75,8 +75,9 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
     out_dir.mkdir(parents=True, exist_ok=True)
     space = space_for(config.battery_control)
     ensure_built(config.fmu_dir)
-    setup = FitnessSetup(config.battery_control, config.cycle, config.stop_time_s, config.step_s,
-                         str(Path(config.fmu_dir).resolve()))
+    setup = FitnessSetup(
+        config.battery_control, config.cycle, config.stop_time_s, config.step_s, str(Path(config.fmu_dir).resolve())
+    )
     options = PsoOptions(particles=config.particles, iterations=config.iterations, seed=config.seed)
     client = None
     if config.workers == 0 and not config.scheduler:
@@ -91,24 +92,41 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
     def guarded(positions):
         """Stop before a swarm's evaluation, or after it (its iteration is then not kept)."""
         if stop_requested is not None and stop_requested():
-            raise TuningInterrupted(f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
-                                    "last whole iteration: continue with --resume")
+            raise TuningInterrupted(
+                f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
+                "last whole iteration: continue with --resume"
+            )
         values = inner(positions)
         if stop_requested is not None and stop_requested():
-            raise TuningInterrupted(f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
-                                    "last whole iteration: continue with --resume")
+            raise TuningInterrupted(
+                f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
+                "last whole iteration: continue with --resume"
+            )
         return values
 
     evaluate = guarded
-    log(f"tuning {space.name} (dimension {space.dimension}) with {config.particles} particles x "
-        f"{config.iterations} iterations {where}")
+    log(
+        f"tuning {space.name} (dimension {space.dimension}) with {config.particles} particles x "
+        f"{config.iterations} iterations {where}"
+    )
     started = time.perf_counter()
     try:
-        result = minimize(evaluate, space.names, space.low, space.high, options,
-                          checkpoint=out_dir / "checkpoint.json", resume=config.resume,
-                          context={"battery_control": config.battery_control, "cycle": str(config.cycle),
-                                   "stop_time_s": config.stop_time_s, "step_s": config.step_s},
-                          on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"))
+        result = minimize(
+            evaluate,
+            space.names,
+            space.low,
+            space.high,
+            options,
+            checkpoint=out_dir / "checkpoint.json",
+            resume=config.resume,
+            context={
+                "battery_control": config.battery_control,
+                "cycle": str(config.cycle),
+                "stop_time_s": config.stop_time_s,
+                "step_s": config.step_s,
+            },
+            on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"),
+        )
     finally:
         release(inner, client)
     wall = time.perf_counter() - started
@@ -116,13 +134,26 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
     history.to_csv(out_dir / "history.csv", index=False)
     _history_plot(history, out_dir / "history.png")
     tuned = space.preset(result.best_position)
-    source = (f"PSO {config.particles}x{config.iterations}, seed {config.seed}, {config.cycle} "
-              f"{config.stop_time_s or 'full'} s, fitness {result.best_fitness:.6g}")
+    source = (
+        f"PSO {config.particles}x{config.iterations}, seed {config.seed}, {config.cycle} "
+        f"{config.stop_time_s or 'full'} s, fitness {result.best_fitness:.6g}"
+    )
     write_preset(out_dir / "preset.toml", tuned, source)
-    (out_dir / "tuned.json").write_text(json.dumps(
-        {"battery_control": config.battery_control, "best_fitness": result.best_fitness,
-         "parameters": tuned, "evaluations": result.evaluations, "wall_time_s": wall,
-         "options": options.__dict__, "cycle": config.cycle, "stop_time_s": config.stop_time_s}, indent=2))
+    (out_dir / "tuned.json").write_text(
+        json.dumps(
+            {
+                "battery_control": config.battery_control,
+                "best_fitness": result.best_fitness,
+                "parameters": tuned,
+                "evaluations": result.evaluations,
+                "wall_time_s": wall,
+                "options": options.__dict__,
+                "cycle": config.cycle,
+                "stop_time_s": config.stop_time_s,
+            },
+            indent=2,
+        )
+    )
     if config.compare:
         compare(config, tuned, out_dir, log)
     return result
@@ -150,23 +181,39 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
             overrides = {f"converters.{k}": v for k, v in params.items()}
             system = vehicle_system(source, "flc", config.battery_control, overrides)
             try:
-                result = run_system(system, config.fmu_dir, MasterOptions(
-                    step_s=config.step_s, stop_time_s=config.stop_time_s, monitor=MONITORED + LOOP_SIGNALS))
+                result = run_system(
+                    system,
+                    config.fmu_dir,
+                    MasterOptions(
+                        step_s=config.step_s, stop_time_s=config.stop_time_s, monitor=MONITORED + LOOP_SIGNALS
+                    ),
+                )
                 steps = result.steps
                 claims = evaluate_claims(steps)
-                rows.append({"cycle": cycle, "controller": label, "v_bus_min_v": steps["ultracapacitor.v_bus_v"].min(),
-                             "v_bus_max_v": steps["ultracapacitor.v_bus_v"].max(),
-                             "fitness": fitness_of_run(steps),
-                             "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}"})
+                rows.append(
+                    {
+                        "cycle": cycle,
+                        "controller": label,
+                        "v_bus_min_v": steps["ultracapacitor.v_bus_v"].min(),
+                        "v_bus_max_v": steps["ultracapacitor.v_bus_v"].max(),
+                        "fitness": fitness_of_run(steps),
+                        "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
+                    }
+                )
             except Exception as exc:  # a preset that makes the run fail is itself a result
-                rows.append({"cycle": cycle, "controller": label, "fitness": float("inf"),
-                             "claims_hold": f"run failed: {str(exc).splitlines()[0]}"})
+                rows.append(
+                    {
+                        "cycle": cycle,
+                        "controller": label,
+                        "fitness": float("inf"),
+                        "claims_hold": f"run failed: {str(exc).splitlines()[0]}",
+                    }
+                )
     table = pd.DataFrame(rows)
     (out_dir / "tuning_report.md").write_text(
         f"# Tuned {config.battery_control} against the thesis preset and the default\n\n"
         f"Fitness: ISE of the bus voltage plus the bus overshoot over 300 V (lower is better); each run "
         f"{f'{config.stop_time_s:g} s of the cycle' if config.stop_time_s else 'the full cycle'} at "
-        f"{config.step_s * 1e3:g} ms.\n\n"
-        + table.to_markdown(index=False) + "\n\n![convergence](history.png)\n")
+        f"{config.step_s * 1e3:g} ms.\n\n" + table.to_markdown(index=False) + "\n\n![convergence](history.png)\n"
+    )
     return table
-

@@ -75,14 +75,23 @@ class BatteryDatasheet:
 
     def pack(self) -> BatteryDatasheet:
         """The datasheet of the string of ``modules_in_series`` modules."""
-        if not (isinstance(self.modules_in_series, int | float) and self.modules_in_series >= 1
-                and float(self.modules_in_series).is_integer()):
+        if not (
+            isinstance(self.modules_in_series, int | float)
+            and self.modules_in_series >= 1
+            and float(self.modules_in_series).is_integer()
+        ):
             raise ParameterError("modules_in_series", f"a whole number of modules >= 1, got {self.modules_in_series!r}")
         if self.modules_in_series == DATASHEET_MODULES:
             return self
         k = self.modules_in_series / DATASHEET_MODULES
-        return dataclasses.replace(self, v_nom_v=self.v_nom_v * k, v_full_v=self.v_full_v * k, v_exp_v=self.v_exp_v * k,
-                                   r_internal_ohm=self.r_internal_ohm * k, modules_in_series=DATASHEET_MODULES)
+        return dataclasses.replace(
+            self,
+            v_nom_v=self.v_nom_v * k,
+            v_full_v=self.v_full_v * k,
+            v_exp_v=self.v_exp_v * k,
+            r_internal_ohm=self.r_internal_ohm * k,
+            modules_in_series=DATASHEET_MODULES,
+        )
 
 
 @dataclass(frozen=True)
@@ -99,23 +108,36 @@ class BatteryConstants:
 
 
 def _validate(ds: BatteryDatasheet) -> None:
-    for name in ("v_nom_v", "q_rated_ah", "v_full_v", "i_nom_a", "q_nom_ah", "v_exp_v",
-                 "q_exp_ah", "response_time_s", "i_discharge_max_a", "i_discharge_peak_a",
-                 "i_discharge_peak_duration_s"):
+    for name in (
+        "v_nom_v",
+        "q_rated_ah",
+        "v_full_v",
+        "i_nom_a",
+        "q_nom_ah",
+        "v_exp_v",
+        "q_exp_ah",
+        "response_time_s",
+        "i_discharge_max_a",
+        "i_discharge_peak_a",
+        "i_discharge_peak_duration_s",
+    ):
         require_positive(name, getattr(ds, name))
     require_non_negative("r_internal_ohm", ds.r_internal_ohm)
     require_non_negative("i_charge_max_a", ds.i_charge_max_a)
     require_in_range("cutoff_fraction", ds.cutoff_fraction, 1e-3, 0.999)
     require_in_range("soc_init", ds.soc_init, 0.0, 1.0)
     if not ds.q_exp_ah < ds.q_nom_ah < ds.q_rated_ah:
-        raise ParameterError("q_nom_ah", f"must satisfy q_exp_ah {ds.q_exp_ah} < q_nom_ah "
-                                         f"{ds.q_nom_ah} < q_rated_ah {ds.q_rated_ah}")
+        raise ParameterError(
+            "q_nom_ah", f"must satisfy q_exp_ah {ds.q_exp_ah} < q_nom_ah {ds.q_nom_ah} < q_rated_ah {ds.q_rated_ah}"
+        )
     if not ds.v_full_v > ds.v_exp_v > ds.v_nom_v > ds.cutoff_fraction * ds.v_nom_v:
-        raise ParameterError("v_exp_v", f"must satisfy v_full_v {ds.v_full_v} > v_exp_v "
-                                        f"{ds.v_exp_v} > v_nom_v {ds.v_nom_v}")
+        raise ParameterError(
+            "v_exp_v", f"must satisfy v_full_v {ds.v_full_v} > v_exp_v {ds.v_exp_v} > v_nom_v {ds.v_nom_v}"
+        )
     if ds.i_discharge_peak_a < ds.i_discharge_max_a:
-        raise ParameterError("i_discharge_peak_a", f"{ds.i_discharge_peak_a} A is below the "
-                                                   f"continuous limit {ds.i_discharge_max_a} A")
+        raise ParameterError(
+            "i_discharge_peak_a", f"{ds.i_discharge_peak_a} A is below the continuous limit {ds.i_discharge_max_a} A"
+        )
 
 
 def _fit_e0_k_a(ds: BatteryDatasheet, q_max: float, b: float) -> tuple[float, float, float]:
@@ -150,17 +172,18 @@ def extract_constants(ds: BatteryDatasheet) -> BatteryConstants:
             raise ValueError
         lam_exact = bracketed_root(margin, lam_low, lam_high, xtol=1e-10)
     except (ValueError, np.linalg.LinAlgError):
-        raise ParameterError("q_rated_ah", "no maximum capacity between 1x and 3x the rated "
-                             f"capacity brings the voltage at {ds.q_rated_ah} Ah down to the "
-                             f"cut-off {v_cut:.2f} V; check the datasheet points") from None
+        raise ParameterError(
+            "q_rated_ah",
+            "no maximum capacity between 1x and 3x the rated "
+            f"capacity brings the voltage at {ds.q_rated_ah} Ah down to the "
+            f"cut-off {v_cut:.2f} V; check the datasheet points",
+        ) from None
     lam = math.ceil(lam_exact * _LAMBDA_GRID - 1e-9) / _LAMBDA_GRID
     q_max = lam * ds.q_rated_ah
     e0, k, a = _fit_e0_k_a(ds, q_max, b)
     if not (k > 0 and a > 0):
-        raise ParameterError("v_exp_v", f"the datasheet points give K = {k:.4g}, A = {a:.4g}; both "
-                                        "must be positive")
-    return BatteryConstants(e0_v=e0, k_ohm=k, a_v=a, b_per_ah=b, q_max_ah=q_max,
-                            capacity_factor=lam, v_cutoff_v=v_cut)
+        raise ParameterError("v_exp_v", f"the datasheet points give K = {k:.4g}, A = {a:.4g}; both must be positive")
+    return BatteryConstants(e0_v=e0, k_ohm=k, a_v=a, b_per_ah=b, q_max_ah=q_max, capacity_factor=lam, v_cutoff_v=v_cut)
 
 
 @dataclass(slots=True)
@@ -221,8 +244,13 @@ class Battery:
         c = self.constants
         q = c.q_max_ah
         it = min(max(it_ah, 0.0), _MAX_EXTRACTED_FRACTION * q)
-        v = (c.e0_v - self.polarisation_drop(it_ah, i_filtered_a) - c.k_ohm * q / (q - it) * it
-             + c.a_v * math.exp(-c.b_per_ah * it) - self.datasheet.r_internal_ohm * i_a)
+        v = (
+            c.e0_v
+            - self.polarisation_drop(it_ah, i_filtered_a)
+            - c.k_ohm * q / (q - it) * it
+            + c.a_v * math.exp(-c.b_per_ah * it)
+            - self.datasheet.r_internal_ohm * i_a
+        )
         return v if v > 0 else 0.0
 
     def open_circuit_voltage(self, it_ah: float) -> float:
@@ -238,8 +266,9 @@ class Battery:
         k = -math.expm1(-dt_s / self._tau_s)
         filtered_before = state.i_filtered_a
         state.i_filtered_a += (i_bat_a - filtered_before) * k
-        state.it_ah = min(max(state.it_ah + i_bat_a * dt_s / 3600.0, 0.0),
-                          _MAX_EXTRACTED_FRACTION * self.constants.q_max_ah)
+        state.it_ah = min(
+            max(state.it_ah + i_bat_a * dt_s / 3600.0, 0.0), _MAX_EXTRACTED_FRACTION * self.constants.q_max_ah
+        )
         if i_bat_a > self.datasheet.i_discharge_max_a:
             state.peak_time_s += dt_s
         else:
@@ -256,9 +285,15 @@ class Battery:
         v = self.voltage(state.it_ah, state.i_filtered_a, i_bat_a)
         empty_ah = _MAX_EXTRACTED_FRACTION * self.constants.q_max_ah
         at_limit = (state.it_ah <= 0.0 and i_bat_a < 0.0) or (state.it_ah >= empty_ah and i_bat_a > 0.0)
-        return BatteryOutputs(v_bat_v=v, p_bat_w=v * i_bat_a, v_oc_v=self.open_circuit_voltage(state.it_ah),
-                              p_ohmic_w=self.datasheet.r_internal_ohm * i_bat_a * i_bat_a,
-                              p_polarisation_w=self.polarisation_drop(state.it_ah, state.i_filtered_a) * i_bat_a,
-                              soc=1.0 - state.it_ah / self.constants.q_max_ah,
-                              it_ah=state.it_ah, i_filtered_a=state.i_filtered_a,
-                              within_limits=self.within_limits(state, i_bat_a), limit_active=at_limit)
+        return BatteryOutputs(
+            v_bat_v=v,
+            p_bat_w=v * i_bat_a,
+            v_oc_v=self.open_circuit_voltage(state.it_ah),
+            p_ohmic_w=self.datasheet.r_internal_ohm * i_bat_a * i_bat_a,
+            p_polarisation_w=self.polarisation_drop(state.it_ah, state.i_filtered_a) * i_bat_a,
+            soc=1.0 - state.it_ah / self.constants.q_max_ah,
+            it_ah=state.it_ah,
+            i_filtered_a=state.i_filtered_a,
+            within_limits=self.within_limits(state, i_bat_a),
+            limit_active=at_limit,
+        )

@@ -100,10 +100,20 @@ class ConverterDatasheet:
 
     def validate(self) -> None:
         require_in_range("efficiency", self.efficiency, 1e-3, 1.0)
-        for name in ("fc_inductance_h", "bat_inductance_h", "v_bus_ref_v", "current_loop_bandwidth_hz",
-                     "current_loop_damping", "fc_voltage_loop_bandwidth_hz",
-                     "bat_voltage_loop_bandwidth_hz", "voltage_loop_damping", "bus_capacitance_f",
-                     "v_fc_design_v", "v_bat_design_v", "rwnn_sample_time_s"):
+        for name in (
+            "fc_inductance_h",
+            "bat_inductance_h",
+            "v_bus_ref_v",
+            "current_loop_bandwidth_hz",
+            "current_loop_damping",
+            "fc_voltage_loop_bandwidth_hz",
+            "bat_voltage_loop_bandwidth_hz",
+            "voltage_loop_damping",
+            "bus_capacitance_f",
+            "v_fc_design_v",
+            "v_bat_design_v",
+            "rwnn_sample_time_s",
+        ):
             require_positive(name, getattr(self, name))
         require_non_negative("fc_capacitance_f", self.fc_capacitance_f)
         require_non_negative("bat_capacitance_f", self.bat_capacitance_f)
@@ -113,8 +123,10 @@ class ConverterDatasheet:
         require_in_range("duty_max", self.duty_max, 0.01, 0.99)
         check_limits(self.bat_ref_min_a, self.bat_ref_max_a, "bat_ref_min_a", "bat_ref_max_a")
         if self.bat_ref_max_a < 0 or self.bat_ref_min_a > 0:
-            raise ParameterError("bat_ref_max_a" if self.bat_ref_max_a < 0 else "bat_ref_min_a",
-                                 "the battery controller's saturation must include zero current")
+            raise ParameterError(
+                "bat_ref_max_a" if self.bat_ref_max_a < 0 else "bat_ref_min_a",
+                "the battery controller's saturation must include zero current",
+            )
 
 
 def design_gains(ds: ConverterDatasheet) -> dict[str, float]:
@@ -128,19 +140,27 @@ def design_gains(ds: ConverterDatasheet) -> dict[str, float]:
     g_fc = ds.efficiency * ds.v_fc_design_v / ds.v_bus_ref_v / ds.bus_capacitance_f
     g_bat = ds.efficiency * ds.v_bat_design_v / ds.v_bus_ref_v / ds.bus_capacitance_f
     fc_v = pole_placement_pi(g_fc, hz_to_rad_s(ds.fc_voltage_loop_bandwidth_hz), ds.voltage_loop_damping)
-    bat_v = pole_placement_pi(g_bat, hz_to_rad_s(ds.bat_voltage_loop_bandwidth_hz),
-                              ds.voltage_loop_damping)
-    return {"fc_kpv": fc_v.kp, "fc_kiv": fc_v.ki, "fc_kpc": fc_c.kp, "fc_kic": fc_c.ki,
-            "bat_kpc": bat_c.kp, "bat_kic": bat_c.ki,
-            "pi_kp": bat_v.kp, "pi_ki": bat_v.ki, "wnn_kp": bat_v.kp, "wnn_ki": bat_v.ki,
-            "rwnn_kp": bat_v.kp, "rwnn_ki": bat_v.ki}
+    bat_v = pole_placement_pi(g_bat, hz_to_rad_s(ds.bat_voltage_loop_bandwidth_hz), ds.voltage_loop_damping)
+    return {
+        "fc_kpv": fc_v.kp,
+        "fc_kiv": fc_v.ki,
+        "fc_kpc": fc_c.kp,
+        "fc_kic": fc_c.ki,
+        "bat_kpc": bat_c.kp,
+        "bat_kic": bat_c.ki,
+        "pi_kp": bat_v.kp,
+        "pi_ki": bat_v.ki,
+        "wnn_kp": bat_v.kp,
+        "wnn_ki": bat_v.ki,
+        "rwnn_kp": bat_v.kp,
+        "rwnn_ki": bat_v.ki,
+    }
 
 
 def thesis_network_defaults(data_dir: str | None = None) -> dict[str, float]:
     """The wavelet-network shapes of the thesis preset (a, b, w): the default networks."""
     values = load_table(THESIS_PRESET_FILE, data_dir).values()
-    return {k: v for k, v in values.items() if k.startswith(("wnn_a", "wnn_b", "wnn_w",
-                                                              "rwnn_a", "rwnn_b", "rwnn_w"))}
+    return {k: v for k, v in values.items() if k.startswith(("wnn_a", "wnn_b", "wnn_w", "rwnn_a", "rwnn_b", "rwnn_w"))}
 
 
 def load_tuned_preset(battery_control: str, data_dir: str | None = None) -> dict[str, float]:
@@ -155,8 +175,9 @@ def load_tuned_preset(battery_control: str, data_dir: str | None = None) -> dict
     raw = tomllib.loads(text)
     if battery_control not in raw:
         held = ", ".join(k for k in raw if isinstance(raw[k], dict))
-        raise ParameterError("preset", f"no tuned preset for battery control '{battery_control}' in "
-                                       f"{TUNED_PRESET_FILE}; it holds {held}")
+        raise ParameterError(
+            "preset", f"no tuned preset for battery control '{battery_control}' in {TUNED_PRESET_FILE}; it holds {held}"
+        )
     return {name: float(entry["value"]) for name, entry in raw[battery_control]["parameters"].items()}
 
 
@@ -176,8 +197,9 @@ def load_preset(preset: str, data_dir: str | None = None, battery_control: str =
     else:
         path = Path(preset)
         if not path.is_file():
-            raise ParameterError("preset", f"'{preset}' is neither 'thesis', 'thesis_fc_loop', 'tuned' nor an existing "
-                                           "preset file")
+            raise ParameterError(
+                "preset", f"'{preset}' is neither 'thesis', 'thesis_fc_loop', 'tuned' nor an existing preset file"
+            )
         try:
             values = load_table(path.name, path.parent).values()
         except Exception as exc:
@@ -190,8 +212,20 @@ def load_preset(preset: str, data_dir: str | None = None, battery_control: str =
 
 
 def gain_parameter_names() -> list[str]:
-    names = ["fc_kpv", "fc_kiv", "fc_kpc", "fc_kic", "bat_kpc", "bat_kic", "pi_kp", "pi_ki",
-             "wnn_kp", "wnn_ki", "rwnn_kp", "rwnn_ki"]
+    names = [
+        "fc_kpv",
+        "fc_kiv",
+        "fc_kpc",
+        "fc_kic",
+        "bat_kpc",
+        "bat_kic",
+        "pi_kp",
+        "pi_ki",
+        "wnn_kp",
+        "wnn_ki",
+        "rwnn_kp",
+        "rwnn_ki",
+    ]
     names += [f"wnn_{p}_{k}" for p in "abw" for k in range(1, WNN_SIZE + 1)]
     names += [f"rwnn_{p}_{k}" for p in "abw" for k in range(1, RWNN_SIZE + 1)]
     return names
@@ -226,8 +260,7 @@ class InnerCurrentLoop:
 
     def propagate(self, i: float, z: float, r0: float, slope: float, tau: float) -> tuple[float, float]:
         c = self._coefficients(tau)
-        return (c[0] * i + c[1] * z + c[2] * r0 + c[3] * slope,
-                c[4] * i + c[5] * z + c[6] * r0 + c[7] * slope)
+        return (c[0] * i + c[1] * z + c[2] * r0 + c[3] * slope, c[4] * i + c[5] * z + c[6] * r0 + c[7] * slope)
 
     def command_v(self, i: float, z: float, r: float) -> float:
         """Inductor voltage the PI commands."""
@@ -270,8 +303,7 @@ class ConverterInputs:
             require_finite_input(name, getattr(self, name))
         for name in ("i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"):
             if getattr(self, name) < 0:
-                raise ValueError(f"input '{name}' is a limit and must not be negative, got "
-                                 f"{getattr(self, name)}")
+                raise ValueError(f"input '{name}' is a limit and must not be negative, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -318,13 +350,16 @@ class BatteryController:
             state.rwnn_clock_s += dt
             if state.rwnn_clock_s + 1e-12 >= self.rwnn_sample_time_s:
                 memory = self._memory
-                memory[0], memory[1], memory[2], memory[3] = (state.rwnn_psi_1, state.rwnn_psi_2,
-                                                              state.rwnn_psi_3, state.rwnn_psi_4)
+                memory[0], memory[1], memory[2], memory[3] = (
+                    state.rwnn_psi_1,
+                    state.rwnn_psi_2,
+                    state.rwnn_psi_3,
+                    state.rwnn_psi_4,
+                )
                 while state.rwnn_clock_s + 1e-12 >= self.rwnn_sample_time_s:
                     state.rwnn_y = self.rwnn.sample(error, memory, state.rwnn_y)
                     state.rwnn_clock_s -= self.rwnn_sample_time_s
-                (state.rwnn_psi_1, state.rwnn_psi_2, state.rwnn_psi_3,
-                 state.rwnn_psi_4) = memory
+                (state.rwnn_psi_1, state.rwnn_psi_2, state.rwnn_psi_3, state.rwnn_psi_4) = memory
             return state.rwnn_y - self.rest_output
         return 0.0
 
@@ -337,27 +372,35 @@ class BatteryController:
         return state
 
 
-def build_battery_controller(kind: str, params: dict[str, float], wavelet: str,
-                             ds: ConverterDatasheet) -> BatteryController:
+def build_battery_controller(
+    kind: str, params: dict[str, float], wavelet: str, ds: ConverterDatasheet
+) -> BatteryController:
     if kind not in BATTERY_CONTROLS:
-        raise ParameterError("battery_control", f"unknown controller '{kind}'; valid: "
-                                                f"{', '.join(BATTERY_CONTROLS)}")
+        raise ParameterError("battery_control", f"unknown controller '{kind}'; valid: {', '.join(BATTERY_CONTROLS)}")
     if wavelet not in MOTHER_WAVELETS:
-        raise ParameterError("mother_wavelet", f"unknown mother wavelet '{wavelet}'; valid: "
-                                               f"{', '.join(MOTHER_WAVELETS)}")
+        raise ParameterError(
+            "mother_wavelet", f"unknown mother wavelet '{wavelet}'; valid: {', '.join(MOTHER_WAVELETS)}"
+        )
     prefix = {"pi": "pi", "wnn_pi": "wnn", "rwnn_pi": "rwnn"}[kind]
     pi = PIController(_gains(params, f"{prefix}_kp", f"{prefix}_ki"))
     if kind == "wnn_pi":
-        wnn = WaveletNetwork(*(tuple(params[f"wnn_{p}_{k}"] for k in range(1, WNN_SIZE + 1))
-                               for p in "abw"), wavelet=wavelet, morlet_frequency=ds.morlet_frequency)
+        wnn = WaveletNetwork(
+            *(tuple(params[f"wnn_{p}_{k}"] for k in range(1, WNN_SIZE + 1)) for p in "abw"),
+            wavelet=wavelet,
+            morlet_frequency=ds.morlet_frequency,
+        )
         return BatteryController(kind, pi, wnn=wnn, rest_output=wnn(0.0))
     if kind == "rwnn_pi":
         rwnn = RecurrentWaveletNetwork(
             *(tuple(params[f"rwnn_{p}_{k}"] for k in range(1, RWNN_SIZE + 1)) for p in "abw"),
-            self_feedback=(ds.rwnn_phi,) * RWNN_SIZE, output_feedback=ds.rwnn_r,
-            wavelet=wavelet, morlet_frequency=ds.morlet_frequency)
-        return BatteryController(kind, pi, rwnn=rwnn, rwnn_sample_time_s=ds.rwnn_sample_time_s,
-                                 rest_output=rwnn.rest_state()[1])
+            self_feedback=(ds.rwnn_phi,) * RWNN_SIZE,
+            output_feedback=ds.rwnn_r,
+            wavelet=wavelet,
+            morlet_frequency=ds.morlet_frequency,
+        )
+        return BatteryController(
+            kind, pi, rwnn=rwnn, rwnn_sample_time_s=ds.rwnn_sample_time_s, rest_output=rwnn.rest_state()[1]
+        )
     return BatteryController(kind, pi)
 
 
@@ -371,9 +414,14 @@ def _gains(params: dict[str, float], kp: str, ki: str) -> PIGains:
 class ConverterPair:
     """Both converters with their cascade controllers."""
 
-    def __init__(self, datasheet: ConverterDatasheet | None = None,
-                 gains: dict[str, float] | None = None, battery_control: str = "wnn_pi",
-                 mother_wavelet: str = "mexican_hat", data_dir: str | None = None):
+    def __init__(
+        self,
+        datasheet: ConverterDatasheet | None = None,
+        gains: dict[str, float] | None = None,
+        battery_control: str = "wnn_pi",
+        mother_wavelet: str = "mexican_hat",
+        data_dir: str | None = None,
+    ):
         self.datasheet = ds = datasheet or ConverterDatasheet.default()
         ds.validate()
         missing = set(gain_parameter_names()) - set(gains or {})
@@ -397,8 +445,9 @@ class ConverterPair:
         return 1.0 - (v_bat - u) / v_bus if mode == MODE_BOOST else (v_bat - u) / v_bus
 
     # -- one converter over one step --------------------------------------------------------
-    def _advance_inner(self, loop: InnerCurrentLoop, i: float, z: float, pieces, duty_of,
-                       du_dd: float, clamp_positive: bool) -> tuple[float, float]:
+    def _advance_inner(
+        self, loop: InnerCurrentLoop, i: float, z: float, pieces, duty_of, du_dd: float, clamp_positive: bool
+    ) -> tuple[float, float]:
         """Propagate the inner loop over the reference pieces; fall back to substeps where the
         duty cycle would leave its range. ``duty_of(u)`` is the duty that realises the inductor
         voltage u, ``du_dd`` the inductor voltage per unit of duty."""
@@ -430,8 +479,9 @@ class ConverterPair:
                 if k % 8 == 0 and k:
                     rest = tau - t0
                     i_end, z_end = loop.propagate(i, z, r0 + slope * t0, slope, rest)
-                    if 0.0 <= duty_of(loop.command_v(i_end, z_end, r0 + slope * tau)) <= d_max \
-                            and not (clamp_positive and i_end < 0):
+                    if 0.0 <= duty_of(loop.command_v(i_end, z_end, r0 + slope * tau)) <= d_max and not (
+                        clamp_positive and i_end < 0
+                    ):
                         return i_end, z_end
                 i, z = loop.propagate(i, z, r, 0.0, dt)
             else:
@@ -441,8 +491,9 @@ class ConverterPair:
                 i = 0.0
         return i, z
 
-    def step(self, state: ConverterState, inputs: ConverterInputs, dt_s: float,
-             v_ref_v: float | None = None) -> ConverterOutputs:
+    def step(
+        self, state: ConverterState, inputs: ConverterInputs, dt_s: float, v_ref_v: float | None = None
+    ) -> ConverterOutputs:
         """Advance both converters over ``dt_s`` with the inputs held; outputs at the end.
         ``v_ref_v``: the bus-voltage reference over this step (default the datasheet's).
 
@@ -467,21 +518,26 @@ class ConverterPair:
             state.fc_i_a, state.fc_z, d_fc = 0.0, 0.0, 0.0
         else:
             state.fc_i_a, state.fc_z = self._advance_inner(
-                self.fc_inner, state.fc_i_a, state.fc_z, fc_pieces,
-                lambda u: 1.0 - (v_fc - u) / v_bus, v_bus, clamp_positive=True)
-            d_fc = clamp(self.fc_duty(self.fc_inner.command_v(state.fc_i_a, state.fc_z, fc_ref),
-                                      v_fc, v_bus), 0.0, ds.duty_max)
+                self.fc_inner,
+                state.fc_i_a,
+                state.fc_z,
+                fc_pieces,
+                lambda u: 1.0 - (v_fc - u) / v_bus,
+                v_bus,
+                clamp_positive=True,
+            )
+            d_fc = clamp(
+                self.fc_duty(self.fc_inner.command_v(state.fc_i_a, state.fc_z, fc_ref), v_fc, v_bus), 0.0, ds.duty_max
+            )
 
         # BAT: selectable outer loop limited to the EMS limits and its own saturation
         bat_up = v_bat > 0.0
         bat_low = max(ds.bat_ref_min_a, -inputs.i_bat_chg_max_a) if bat_up else 0.0
         bat_high = min(ds.bat_ref_max_a, inputs.i_bat_max_a) if bat_up else 0.0
         offset = self.bat_outer.network_output(e, state, dt_s)
-        state.bat_zv, bat_pieces = output_segments(self.bat_outer.pi, e, state.bat_zv, dt_s,
-                                                   bat_low, bat_high, offset)
+        state.bat_zv, bat_pieces = output_segments(self.bat_outer.pi, e, state.bat_zv, dt_s, bat_low, bat_high, offset)
         bat_ref = bat_pieces[-1][1] + bat_pieces[-1][2] * bat_pieces[-1][0]
-        mode = (MODE_BOOST if bat_ref > ds.idle_current_a else
-                MODE_BUCK if bat_ref < -ds.idle_current_a else MODE_IDLE)
+        mode = MODE_BOOST if bat_ref > ds.idle_current_a else MODE_BUCK if bat_ref < -ds.idle_current_a else MODE_IDLE
         if not bat_up or (mode == MODE_IDLE and abs(state.bat_i_a) <= ds.idle_current_a):
             state.bat_i_a, state.bat_z = 0.0, 0.0
             d1 = d2 = 0.0
@@ -490,19 +546,35 @@ class ConverterPair:
                 mode = MODE_BOOST if state.bat_i_a > 0 else MODE_BUCK
             boost = mode == MODE_BOOST
             state.bat_i_a, state.bat_z = self._advance_inner(
-                self.bat_inner, state.bat_i_a, state.bat_z, bat_pieces,
+                self.bat_inner,
+                state.bat_i_a,
+                state.bat_z,
+                bat_pieces,
                 (lambda u: 1.0 - (v_bat - u) / v_bus) if boost else (lambda u: (v_bat - u) / v_bus),
-                v_bus if boost else -v_bus, clamp_positive=False)
-            d = clamp(self.bat_duty(self.bat_inner.command_v(state.bat_i_a, state.bat_z, bat_ref),
-                                    v_bat, v_bus, mode), 0.0, ds.duty_max)
+                v_bus if boost else -v_bus,
+                clamp_positive=False,
+            )
+            d = clamp(
+                self.bat_duty(self.bat_inner.command_v(state.bat_i_a, state.bat_z, bat_ref), v_bat, v_bus, mode),
+                0.0,
+                ds.duty_max,
+            )
             d1, d2 = (d, 0.0) if mode == MODE_BOOST else (0.0, d)
         i_bat = state.bat_i_a
         eta = ds.efficiency
         i_bat_bus = eta * (1.0 - d1) * i_bat if i_bat >= 0 else d2 * i_bat / eta
-        p_bat_loss = ((1.0 - eta) * (1.0 - d1) * v_bus * i_bat if i_bat >= 0
-                      else (1.0 / eta - 1.0) * d2 * v_bus * -i_bat)
+        p_bat_loss = (1.0 - eta) * (1.0 - d1) * v_bus * i_bat if i_bat >= 0 else (1.0 / eta - 1.0) * d2 * v_bus * -i_bat
         return ConverterOutputs(
-            i_fc_a=state.fc_i_a, i_bat_a=i_bat, i_fc_bus_a=eta * (1.0 - d_fc) * state.fc_i_a,
-            i_bat_bus_a=i_bat_bus, d_fc=d_fc, d_bat_boost=d1, d_bat_buck=d2,
-            bat_mode=mode if i_bat != 0.0 else MODE_IDLE, i_fc_ref_a=fc_ref, i_bat_ref_a=bat_ref,
-            p_fc_loss_w=(1.0 - eta) * (1.0 - d_fc) * v_bus * state.fc_i_a, p_bat_loss_w=p_bat_loss)
+            i_fc_a=state.fc_i_a,
+            i_bat_a=i_bat,
+            i_fc_bus_a=eta * (1.0 - d_fc) * state.fc_i_a,
+            i_bat_bus_a=i_bat_bus,
+            d_fc=d_fc,
+            d_bat_boost=d1,
+            d_bat_buck=d2,
+            bat_mode=mode if i_bat != 0.0 else MODE_IDLE,
+            i_fc_ref_a=fc_ref,
+            i_bat_ref_a=bat_ref,
+            p_fc_loss_w=(1.0 - eta) * (1.0 - d_fc) * v_bus * state.fc_i_a,
+            p_bat_loss_w=p_bat_loss,
+        )

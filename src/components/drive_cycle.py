@@ -136,34 +136,38 @@ def _validate_trace(where: str, t: np.ndarray, v: np.ndarray) -> None:
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise CycleError(f"{where}: time is not finite at sample {k}")
     if t[0] != 0.0:
-        raise CycleError(f"{where}: the trace starts at t = {t[0]:g} s; a drive cycle must start at "
-                         "t = 0 s (shift its time column)")
+        raise CycleError(
+            f"{where}: the trace starts at t = {t[0]:g} s; a drive cycle must start at t = 0 s (shift its time column)"
+        )
     dt = np.diff(t)
     if np.any(dt == 0):
         k = int(np.flatnonzero(dt == 0)[0]) + 1
         raise CycleError(f"{where}: time {t[k]:g} s is duplicated (sample {k})")
     if np.any(dt < 0):
         k = int(np.flatnonzero(dt < 0)[0]) + 1
-        raise CycleError(f"{where}: time is not increasing at sample {k} "
-                         f"({t[k - 1]:g} s then {t[k]:g} s)")
+        raise CycleError(f"{where}: time is not increasing at sample {k} ({t[k - 1]:g} s then {t[k]:g} s)")
     bad = ~np.isfinite(v) | (v < 0)
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
-        raise CycleError(f"{where}: speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is "
-                         "not a finite, non-negative number")
+        raise CycleError(f"{where}: speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is not a finite, non-negative number")
     if np.any(v > MAX_PLAUSIBLE_SPEED_MPS):
         k = int(np.argmax(v > MAX_PLAUSIBLE_SPEED_MPS))
-        raise CycleError(f"{where}: speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
-                         f"beyond a plausible {MAX_PLAUSIBLE_SPEED_MPS:g} m/s: is the speed column in the unit "
-                         "its name says?")
+        raise CycleError(
+            f"{where}: speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
+            f"beyond a plausible {MAX_PLAUSIBLE_SPEED_MPS:g} m/s: is the speed column in the unit "
+            "its name says?"
+        )
     accel = np.diff(v) / dt
     if np.any(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2):
         k = int(np.argmax(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2))
-        raise CycleError(f"{where}: acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
-                         f"(samples {k}-{k + 1}) is beyond a plausible ±{MAX_PLAUSIBLE_ACCELERATION_MPS2:g} m/s²")
+        raise CycleError(
+            f"{where}: acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
+            f"(samples {k}-{k + 1}) is beyond a plausible ±{MAX_PLAUSIBLE_ACCELERATION_MPS2:g} m/s²"
+        )
 
 
 # -- readers -------------------------------------------------------------------------------------
+
 
 def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
     """CSV with ``time_s`` and one of ``speed_mps``, ``speed_kmh``, ``speed_mph``; or, for a load
@@ -182,8 +186,10 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
         except UnicodeDecodeError as exc:
             raise CycleError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     if "time_s" not in header:
-        raise CycleError(f"{path}: no 'time_s' column (columns: {', '.join(header)}); a cycle CSV "
-                         f"needs 'time_s' and one of {', '.join(SPEED_UNITS)}")
+        raise CycleError(
+            f"{path}: no 'time_s' column (columns: {', '.join(header)}); a cycle CSV "
+            f"needs 'time_s' and one of {', '.join(SPEED_UNITS)}"
+        )
     if "p_load_w" in header and not any(h in SPEED_UNITS for h in header):
         it, ip = header.index("time_s"), header.index("p_load_w")
         try:
@@ -195,10 +201,12 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
     speed_columns = [h for h in header if h in SPEED_UNITS]
     if len(speed_columns) != 1:
         unknown = [h for h in header if h.startswith("speed")]
-        what = (f"unknown speed unit in {', '.join(unknown)}" if unknown and not speed_columns
-                else f"found {speed_columns or 'none'}")
-        raise CycleError(f"{path}: needs exactly one speed column of {', '.join(SPEED_UNITS)} "
-                         f"({what})")
+        what = (
+            f"unknown speed unit in {', '.join(unknown)}"
+            if unknown and not speed_columns
+            else f"found {speed_columns or 'none'}"
+        )
+        raise CycleError(f"{path}: needs exactly one speed column of {', '.join(SPEED_UNITS)} ({what})")
     it, iv = header.index("time_s"), header.index(speed_columns[0])
     try:
         t = np.array([float(r[it]) for r in rows])
@@ -226,12 +234,15 @@ def read_advisor_mat(path: str | Path, name: str | None = None) -> DriveCycle:
         raise CycleError(f"{path}: 'cyc_mph' is {kind}; it must be a real numeric matrix (time s, speed mph)")
     table = raw.astype(float)
     if table.ndim == 2 and table.shape[0] == 2 and table.shape[1] > 2:
-        raise CycleError(f"{path}: 'cyc_mph' is 2 x {table.shape[1]}: its rows look like time and speed; an ADVISOR "
-                         "cycle holds them as two columns (transpose it)")
+        raise CycleError(
+            f"{path}: 'cyc_mph' is 2 x {table.shape[1]}: its rows look like time and speed; an ADVISOR "
+            "cycle holds them as two columns (transpose it)"
+        )
     if table.ndim != 2 or table.shape[1] < 2:
         raise CycleError(f"{path}: 'cyc_mph' must have two columns (time s, speed mph)")
-    return DriveCycle(name or path.stem.removeprefix("CYC_").lower(), table[:, 0],
-                      table[:, 1] * MPH_MPS, source=str(path))
+    return DriveCycle(
+        name or path.stem.removeprefix("CYC_").lower(), table[:, 0], table[:, 1] * MPH_MPS, source=str(path)
+    )
 
 
 def read_epa_txt(path: str | Path, name: str | None = None) -> DriveCycle:
@@ -252,8 +263,7 @@ def read_epa_txt(path: str | Path, name: str | None = None) -> DriveCycle:
         speeds.append(v)
     if not times:
         raise CycleError(f"{path}: no 'seconds mph' lines found")
-    return DriveCycle(name or path.stem.lower(), np.array(times), np.array(speeds) * MPH_MPS,
-                      source=str(path))
+    return DriveCycle(name or path.stem.lower(), np.array(times), np.array(speeds) * MPH_MPS, source=str(path))
 
 
 READERS = {".csv": read_csv_cycle, ".mat": read_advisor_mat, ".txt": read_epa_txt}
@@ -265,20 +275,19 @@ def read_cycle_file(path: str | Path, name: str | None = None) -> DriveCycle:
         raise CycleError(f"cycle file {path} does not exist")
     reader = READERS.get(path.suffix.lower())
     if reader is None:
-        raise CycleError(f"{path}: unknown cycle file type '{path.suffix}'; known: "
-                         f"{', '.join(READERS)}")
+        raise CycleError(f"{path}: unknown cycle file type '{path.suffix}'; known: {', '.join(READERS)}")
     return reader(path, name)
 
 
 # -- named cycles --------------------------------------------------------------------------------
+
 
 def ftp_from_udds(udds: DriveCycle) -> DriveCycle:
     """ADVISOR's FTP-75 composite built from a 1 Hz UDDS (0-1369 s)."""
     if udds.time_s.size != 1370 or not np.allclose(udds.time_s, np.arange(1370.0)):
         raise CycleError("FTP is built from the 1 Hz UDDS of 1370 samples (0-1369 s)")
     time_s = np.arange(2478.0)
-    speed = np.concatenate([udds.speed_mps, np.zeros(603),
-                            udds.speed_mps[1:FTP_REPEATED_UDDS_S + 1]])
+    speed = np.concatenate([udds.speed_mps, np.zeros(603), udds.speed_mps[1 : FTP_REPEATED_UDDS_S + 1]])
     key_on = ~((time_s >= FTP_SOAK_START_S) & (time_s <= FTP_SOAK_END_S))
     return DriveCycle("ftp", time_s, speed, key_on, source=f"built from {udds.source}")
 
@@ -294,8 +303,13 @@ def cycle_search_path(extra: list[str | Path] | None = None) -> list[Path]:
     return [f for k, f in enumerate(folders) if f not in folders[:k]]
 
 
-_NAMED_FILES = {"udds": ("udds.csv",), "occ": ("occ.csv", "CYC_OCC.mat"), "wltc3b": ("wltc3b.csv",),
-                "us06": ("us06.csv",), "hwfet": ("hwfet.csv",)}
+_NAMED_FILES = {
+    "udds": ("udds.csv",),
+    "occ": ("occ.csv", "CYC_OCC.mat"),
+    "wltc3b": ("wltc3b.csv",),
+    "us06": ("us06.csv",),
+    "hwfet": ("hwfet.csv",),
+}
 """The files a named cycle is read from, in order of preference within a folder (OCC is shipped as
 ``occ.csv``, converted from ADVISOR's ``CYC_OCC.mat``, which is read where it is found first)."""
 
@@ -317,13 +331,17 @@ def load_cycle(cycle: str | Path, search: list[str | Path] | None = None) -> Dri
         filenames = _NAMED_FILES["udds" if key == "ftp" else key]
         path = _find(filenames, folders)
         if path is None:
-            raise CycleError(f"cycle '{key}': {' or '.join(filenames)} not found in "
-                             f"{', '.join(map(str, folders))} (the package ships it in its cycles folder: "
-                             "reinstall it, or pass the path of a cycle file)")
+            raise CycleError(
+                f"cycle '{key}': {' or '.join(filenames)} not found in "
+                f"{', '.join(map(str, folders))} (the package ships it in its cycles folder: "
+                "reinstall it, or pass the path of a cycle file)"
+            )
         loaded = read_cycle_file(path, "udds" if key == "ftp" else key)
         return ftp_from_udds(loaded) if key == "ftp" else loaded
     path = Path(key)
     if path.suffix.lower() in READERS or path.exists():
         return read_cycle_file(path)
-    raise CycleError(f"unknown cycle '{key}': known cycles are {', '.join(KNOWN_CYCLES)}; or pass "
-                     f"the path of a cycle file ({', '.join(READERS)})")
+    raise CycleError(
+        f"unknown cycle '{key}': known cycles are {', '.join(KNOWN_CYCLES)}; or pass "
+        f"the path of a cycle file ({', '.join(READERS)})"
+    )

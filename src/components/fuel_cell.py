@@ -127,8 +127,18 @@ CELL_OPEN_CIRCUIT_RANGE_V = (0.6, 1.23)
 
 def _validate(ds: FuelCellDatasheet) -> None:
     require_count("n_cells", ds.n_cells)
-    for name in ("v_0a_v", "v_1a_v", "i_nom_a", "v_nom_v", "i_max_a", "v_at_i_max_v",
-                 "efficiency_nom", "air_flow_nom_lpm", "p_fuel_atm", "p_air_atm"):
+    for name in (
+        "v_0a_v",
+        "v_1a_v",
+        "i_nom_a",
+        "v_nom_v",
+        "i_max_a",
+        "v_at_i_max_v",
+        "efficiency_nom",
+        "air_flow_nom_lpm",
+        "p_fuel_atm",
+        "p_air_atm",
+    ):
         require_positive(name, getattr(ds, name))
     require_in_range("x_h2", ds.x_h2, 1e-6, 1.0)
     require_in_range("y_o2", ds.y_o2, 1e-6, 1.0)
@@ -140,20 +150,27 @@ def _validate(ds: FuelCellDatasheet) -> None:
     if ds.temperature_c + ZERO_CELSIUS_K <= 0 or ds.temperature_c >= 100:
         raise ParameterError("temperature_c", f"must lie in (-273.15, 100) degC, got {ds.temperature_c}")
     if not 1.0 < ds.i_nom_a < ds.i_max_a:
-        raise ParameterError("i_nom_a", f"must satisfy 1 A < i_nom_a < i_max_a, got {ds.i_nom_a} "
-                                        f"and i_max_a = {ds.i_max_a}")
+        raise ParameterError(
+            "i_nom_a", f"must satisfy 1 A < i_nom_a < i_max_a, got {ds.i_nom_a} and i_max_a = {ds.i_max_a}"
+        )
     per_cell = ds.v_0a_v / ds.n_cells
     if not CELL_OPEN_CIRCUIT_RANGE_V[0] <= per_cell <= CELL_OPEN_CIRCUIT_RANGE_V[1]:
         # the stack voltages come from the datasheet's stack-level points, so n_cells enters only
         # the utilisations and the per-cell undershoot; a count that does not fit those points
         # would give a plausible voltage with impossible utilisations
-        raise ParameterError("n_cells", f"{ds.n_cells} cells give {per_cell:.3f} V per cell at 0 A (v_0a_v "
-                             f"{ds.v_0a_v} V); a PEM cell's open-circuit voltage lies in "
-                             f"{CELL_OPEN_CIRCUIT_RANGE_V[0]}-{CELL_OPEN_CIRCUIT_RANGE_V[1]} V")
+        raise ParameterError(
+            "n_cells",
+            f"{ds.n_cells} cells give {per_cell:.3f} V per cell at 0 A (v_0a_v "
+            f"{ds.v_0a_v} V); a PEM cell's open-circuit voltage lies in "
+            f"{CELL_OPEN_CIRCUIT_RANGE_V[0]}-{CELL_OPEN_CIRCUIT_RANGE_V[1]} V",
+        )
     if not ds.v_0a_v > ds.v_1a_v > ds.v_nom_v > ds.v_at_i_max_v:
-        raise ParameterError("v_nom_v", "the polarisation points must fall with current: "
-                             f"v_0a_v {ds.v_0a_v} > v_1a_v {ds.v_1a_v} > v_nom_v {ds.v_nom_v} "
-                             f"> v_at_i_max_v {ds.v_at_i_max_v}")
+        raise ParameterError(
+            "v_nom_v",
+            "the polarisation points must fall with current: "
+            f"v_0a_v {ds.v_0a_v} > v_1a_v {ds.v_1a_v} > v_nom_v {ds.v_nom_v} "
+            f"> v_at_i_max_v {ds.v_at_i_max_v}",
+        )
 
 
 def extract_constants(ds: FuelCellDatasheet) -> FuelCellConstants:
@@ -165,22 +182,25 @@ def extract_constants(ds: FuelCellDatasheet) -> FuelCellConstants:
     i_nom, v_nom, i_max, v_max = ds.i_nom_a, ds.v_nom_v, ds.i_max_a, ds.v_at_i_max_v
 
     na = ((e1 - v_nom) * (i_max - 1) - (e1 - v_max) * (i_nom - 1)) / (
-        math.log(i_nom) * (i_max - 1) - math.log(i_max) * (i_nom - 1))
+        math.log(i_nom) * (i_max - 1) - math.log(i_max) * (i_nom - 1)
+    )
     if not na > 0:
-        raise ParameterError("v_at_i_max_v", f"the points at 1 A, nominal and maximum current give "
-                                             f"a non-positive Tafel slope N*A = {na:.4g} V")
+        raise ParameterError(
+            "v_at_i_max_v",
+            f"the points at 1 A, nominal and maximum current give a non-positive Tafel slope N*A = {na:.4g} V",
+        )
     r_ohm = (e1 - v_nom - na * math.log(i_nom)) / (i_nom - 1)
     if not r_ohm > 0:
-        raise ParameterError("v_nom_v", f"the nominal point gives a non-positive ohmic resistance "
-                                        f"{r_ohm:.4g} Ohm")
+        raise ParameterError("v_nom_v", f"the nominal point gives a non-positive ohmic resistance {r_ohm:.4g} Ohm")
     i0 = math.exp((e1 - e0 + r_ohm) / na)
     a_cell = na / ds.n_cells
     alpha = r * t_k / (z * a_cell * f)
 
     u_h2_nom = ds.efficiency_nom * H2_LHV_J_PER_MOL * ds.n_cells / (z * f * v_nom)
     if not 0 < u_h2_nom < 1:
-        raise ParameterError("efficiency_nom", f"gives a nominal H2 utilisation of {u_h2_nom:.4f}; "
-                                               "it must lie in (0, 1)")
+        raise ParameterError(
+            "efficiency_nom", f"gives a nominal H2 utilisation of {u_h2_nom:.4f}; it must lie in (0, 1)"
+        )
     # Stoichiometric reactant flow per ampere at the supply conditions, l/min.
     molar_volume_fuel = r * t_k / (ds.p_fuel_atm * ATM_PA)
     molar_volume_air = r * t_k / (ds.p_air_atm * ATM_PA)
@@ -188,8 +208,9 @@ def extract_constants(ds: FuelCellDatasheet) -> FuelCellConstants:
     o2_lpm_per_a = LPM_PER_M3_PER_S * molar_volume_air * ds.n_cells / (2 * z * f)
     u_o2_nom = o2_lpm_per_a * i_nom / (ds.air_flow_nom_lpm * ds.y_o2)
     if not 0 < u_o2_nom < 1:
-        raise ParameterError("air_flow_nom_lpm", f"gives a nominal O2 utilisation of {u_o2_nom:.4f}; "
-                                                 "it must lie in (0, 1)")
+        raise ParameterError(
+            "air_flow_nom_lpm", f"gives a nominal O2 utilisation of {u_o2_nom:.4f}; it must lie in (0, 1)"
+        )
     if ds.u_o2_peak <= u_o2_nom:
         raise ParameterError("u_o2_peak", f"must exceed the nominal O2 utilisation {u_o2_nom:.4f}")
 
@@ -200,12 +221,21 @@ def extract_constants(ds: FuelCellDatasheet) -> FuelCellConstants:
         raise ParameterError("temperature_c", f"gives a non-positive Nernst voltage {e_n_nom:.4g} V")
     k_c = e0 / e_n_nom
     k_u = ds.v_undershoot_v / (k_c * (ds.u_o2_peak - u_o2_nom))
-    delta_g = -r * t_k * math.log(i0 * r * PLANCK_J_S / (
-        z * f * BOLTZMANN_J_PER_K * (p_h2_nom + p_o2_nom)))
+    delta_g = -r * t_k * math.log(i0 * r * PLANCK_J_S / (z * f * BOLTZMANN_J_PER_K * (p_h2_nom + p_o2_nom)))
     return FuelCellConstants(
-        temperature_k=t_k, tafel_slope_stack_v=na, tafel_slope_cell_v=a_cell, r_ohm=r_ohm,
-        i0_a=i0, alpha=alpha, u_h2_nom=u_h2_nom, u_o2_nom=u_o2_nom, p_h2_nom_atm=p_h2_nom,
-        p_o2_nom_atm=p_o2_nom, e_nernst_nom_v=e_n_nom, k_c=k_c, k_u_v=k_u,
+        temperature_k=t_k,
+        tafel_slope_stack_v=na,
+        tafel_slope_cell_v=a_cell,
+        r_ohm=r_ohm,
+        i0_a=i0,
+        alpha=alpha,
+        u_h2_nom=u_h2_nom,
+        u_o2_nom=u_o2_nom,
+        p_h2_nom_atm=p_h2_nom,
+        p_o2_nom_atm=p_o2_nom,
+        e_nernst_nom_v=e_n_nom,
+        k_c=k_c,
+        k_u_v=k_u,
         delta_g_j_per_mol=delta_g,
         fuel_flow_per_a_lpm=h2_lpm_per_a / (ds.x_h2 * u_h2_nom),
         air_flow_per_a_lpm=o2_lpm_per_a / (ds.y_o2 * u_o2_nom),
@@ -259,9 +289,13 @@ class FuelCell:
         self._tau_act_s = self.datasheet.response_time_s / 3.0
         self._tau_flow_s = self.datasheet.flow_regulator_time_constant_s
         self._h2_stoich_mol_per_a_s = self.datasheet.n_cells / (ELECTRONS_PER_H2 * FARADAY_C_PER_MOL)
-        self._h2_g_per_lpm_s = (self.datasheet.x_h2 * self.datasheet.p_fuel_atm * ATM_PA
-                                / (LPM_PER_M3_PER_S * GAS_CONSTANT_J_PER_MOL_K * c.temperature_k)
-                                * H2_MOLAR_MASS_G_PER_MOL)
+        self._h2_g_per_lpm_s = (
+            self.datasheet.x_h2
+            * self.datasheet.p_fuel_atm
+            * ATM_PA
+            / (LPM_PER_M3_PER_S * GAS_CONSTANT_J_PER_MOL_K * c.temperature_k)
+            * H2_MOLAR_MASS_G_PER_MOL
+        )
 
     def stoichiometric_lpm(self, i_fc_a: float) -> float:
         """Stoichiometric H2 consumption N*i/(2F) at ``i_fc_a``, normal l/min (0 degC, 101.325 kPa)."""
@@ -286,16 +320,24 @@ class FuelCell:
         """The state settled at a constant current."""
         i = max(i_fc_a, 0.0)
         c = self.constants
-        return FuelCellState(v_act_v=self.activation_target_v(i),
-                             fuel_flow_lpm=c.fuel_flow_per_a_lpm * i,
-                             air_flow_lpm=c.air_flow_per_a_lpm * i)
+        return FuelCellState(
+            v_act_v=self.activation_target_v(i),
+            fuel_flow_lpm=c.fuel_flow_per_a_lpm * i,
+            air_flow_lpm=c.air_flow_per_a_lpm * i,
+        )
 
     def _utilisations(self, state: FuelCellState, i: float) -> tuple[float, float]:
         c = self.constants
-        u_h2 = c.u_h2_nom if state.fuel_flow_lpm <= 0 else min(
-            c.u_h2_nom * c.fuel_flow_per_a_lpm * i / state.fuel_flow_lpm, _MAX_UTILISATION)
-        u_o2 = c.u_o2_nom if state.air_flow_lpm <= 0 else min(
-            c.u_o2_nom * c.air_flow_per_a_lpm * i / state.air_flow_lpm, _MAX_UTILISATION)
+        u_h2 = (
+            c.u_h2_nom
+            if state.fuel_flow_lpm <= 0
+            else min(c.u_h2_nom * c.fuel_flow_per_a_lpm * i / state.fuel_flow_lpm, _MAX_UTILISATION)
+        )
+        u_o2 = (
+            c.u_o2_nom
+            if state.air_flow_lpm <= 0
+            else min(c.u_o2_nom * c.air_flow_per_a_lpm * i / state.air_flow_lpm, _MAX_UTILISATION)
+        )
         return u_h2, u_o2
 
     def _pressures(self, u_h2: float, u_o2: float) -> tuple[float, float]:
@@ -342,13 +384,21 @@ class FuelCell:
         v = max(e_oc - state.v_act_v - c.r_ohm * i, 0.0)
         p = v * i
         h2_lpm = self.datasheet.x_h2 * state.fuel_flow_lpm
-        h2_power_w = self._h2_g_per_lpm_s * state.fuel_flow_lpm / H2_MOLAR_MASS_G_PER_MOL \
-            * H2_LHV_J_PER_MOL
+        h2_power_w = self._h2_g_per_lpm_s * state.fuel_flow_lpm / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
         efficiency = p / h2_power_w if h2_power_w > 0 else 0.0
-        return FuelCellOutputs(v_fc_v=v, p_fc_w=p, h2_flow_lpm=h2_lpm,
-                               fuel_flow_lpm=state.fuel_flow_lpm, air_flow_lpm=state.air_flow_lpm,
-                               u_h2=u_h2, u_o2=u_o2, efficiency=efficiency, e_oc_v=e_oc,
-                               v_act_v=state.v_act_v, v_ohm_v=c.r_ohm * i,
-                               h2_stoich_lpm=self.stoichiometric_lpm(i),
-                               h2_consumed_g=state.h2_consumed_g,
-                               limit_active=i > self.datasheet.i_max_a)
+        return FuelCellOutputs(
+            v_fc_v=v,
+            p_fc_w=p,
+            h2_flow_lpm=h2_lpm,
+            fuel_flow_lpm=state.fuel_flow_lpm,
+            air_flow_lpm=state.air_flow_lpm,
+            u_h2=u_h2,
+            u_o2=u_o2,
+            efficiency=efficiency,
+            e_oc_v=e_oc,
+            v_act_v=state.v_act_v,
+            v_ohm_v=c.r_ohm * i,
+            h2_stoich_lpm=self.stoichiometric_lpm(i),
+            h2_consumed_g=state.h2_consumed_g,
+            limit_active=i > self.datasheet.i_max_a,
+        )

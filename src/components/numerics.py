@@ -10,8 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 
-def bracketed_root(f: Callable[[float], float], low: float, high: float, xtol: float = 1e-12,
-                   max_iterations: int = 200) -> float:
+def bracketed_root(
+    f: Callable[[float], float], low: float, high: float, xtol: float = 1e-12, max_iterations: int = 200
+) -> float:
     """A root of ``f`` in [low, high], where f(low) and f(high) differ in sign.
 
     Regula falsi with the Illinois modification (superlinear on smooth functions) and a bisection

@@ -89,8 +89,7 @@ def load_table(filename: str, directory: str | Path | None = None) -> ParameterT
             description=entry.get("description", ""),
             source=entry.get("source", raw.get("source", "")),
         )
-    return ParameterTable(title=raw.get("title", filename), source=raw.get("source", ""),
-                          parameters=params)
+    return ParameterTable(title=raw.get("title", filename), source=raw.get("source", ""), parameters=params)
 
 
 def dataclass_from_table(cls: type[T], table: ParameterTable, **overrides: Any) -> T:

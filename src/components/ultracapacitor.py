@@ -79,13 +79,19 @@ class UltracapacitorConstants:
 
 
 def _validate(ds: UltracapacitorDatasheet) -> None:
-    for name in ("c_rated_f", "v_rated_v", "v_max_v", "molecular_radius_m",
-                 "permittivity_f_per_m"):
+    for name in ("c_rated_f", "v_rated_v", "v_max_v", "molecular_radius_m", "permittivity_f_per_m"):
         require_positive(name, getattr(ds, name))
     for name in ("n_series", "n_parallel", "n_layers"):
         require_count(name, getattr(ds, name))
-    for name in ("esr_ohm", "leakage_rate_1_v_per_s", "leakage_rate_2_v_per_s",
-                 "leakage_rate_3_v_per_s", "leakage_stage_1_end_s", "rest_current_a", "v_init_v"):
+    for name in (
+        "esr_ohm",
+        "leakage_rate_1_v_per_s",
+        "leakage_rate_2_v_per_s",
+        "leakage_rate_3_v_per_s",
+        "leakage_stage_1_end_s",
+        "rest_current_a",
+        "v_init_v",
+    ):
         require_non_negative(name, getattr(ds, name))
     if ds.leakage_stage_2_end_s < ds.leakage_stage_1_end_s:
         raise ParameterError("leakage_stage_2_end_s", "must not be before leakage_stage_1_end_s")
@@ -120,8 +126,9 @@ def stored_energy_j(c: UltracapacitorConstants, q_c: float) -> float:
     """Energy stored at charge ``q_c``: the integral of V(Q) dQ from 0, in closed form,
     alpha*Q^2/2 + beta*(Q*asinh(lambda*Q) - (sqrt(1 + (lambda*Q)^2) - 1)/lambda)."""
     x = c.lambda_per_c * q_c
-    return (0.5 * c.alpha_v_per_c * q_c * q_c
-            + c.beta_v * (q_c * math.asinh(x) - (math.sqrt(1.0 + x * x) - 1.0) / c.lambda_per_c))
+    return 0.5 * c.alpha_v_per_c * q_c * q_c + c.beta_v * (
+        q_c * math.asinh(x) - (math.sqrt(1.0 + x * x) - 1.0) / c.lambda_per_c
+    )
 
 
 def charge_at_voltage(c: UltracapacitorConstants, v_oc_v: float) -> float:
@@ -204,8 +211,9 @@ class Ultracapacitor:
             drain = i_uc_a
         q_before = state.q_c
         state.q_c = min(max(state.q_c - drain * dt_s, 0.0), self._q_surge_c)
-        v_mean = 0.5 * (open_circuit_voltage(self.constants, q_before)
-                        + open_circuit_voltage(self.constants, state.q_c))
+        v_mean = 0.5 * (
+            open_circuit_voltage(self.constants, q_before) + open_circuit_voltage(self.constants, state.q_c)
+        )
         esr = self.datasheet.esr_ohm
         state.e_terminal_j += (v_mean - esr * i_uc_a) * i_uc_a * dt_s
         state.e_loss_j += (esr * i_uc_a * i_uc_a + v_mean * (drain - i_uc_a)) * dt_s
@@ -214,8 +222,15 @@ class Ultracapacitor:
         v_oc = open_circuit_voltage(self.constants, state.q_c)
         v = v_oc - self.datasheet.esr_ohm * i_uc_a
         at_limit = (state.q_c <= 0.0 and i_uc_a > 0.0) or (state.q_c >= self._q_surge_c and i_uc_a < 0.0)
-        return UltracapacitorOutputs(v_bus_v=v, i_uc_a=i_uc_a, soc=state.q_c / self._q_full_c,
-                                     v_oc_v=v_oc, p_uc_w=v * i_uc_a, limit_active=at_limit,
-                                     e_stored_j=stored_energy_j(self.constants, state.q_c),
-                                     p_loss_w=self.datasheet.esr_ohm * i_uc_a * i_uc_a + v_oc * state.i_leak_a,
-                                     e_terminal_j=state.e_terminal_j, e_loss_j=state.e_loss_j)
+        return UltracapacitorOutputs(
+            v_bus_v=v,
+            i_uc_a=i_uc_a,
+            soc=state.q_c / self._q_full_c,
+            v_oc_v=v_oc,
+            p_uc_w=v * i_uc_a,
+            limit_active=at_limit,
+            e_stored_j=stored_energy_j(self.constants, state.q_c),
+            p_loss_w=self.datasheet.esr_ohm * i_uc_a * i_uc_a + v_oc * state.i_leak_a,
+            e_terminal_j=state.e_terminal_j,
+            e_loss_j=state.e_loss_j,
+        )

@@ -58,8 +58,13 @@ class Vehicle:
     def __post_init__(self):
         for name in ("mass_kg", "rotating_mass_factor", "power_scale", "gravity_mps2"):
             require_positive(name, getattr(self, name))
-        for name in ("drag_coefficient", "frontal_area_m2", "rolling_resistance", "aux_power_w",
-                     "air_density_kg_per_m3"):
+        for name in (
+            "drag_coefficient",
+            "frontal_area_m2",
+            "rolling_resistance",
+            "aux_power_w",
+            "air_density_kg_per_m3",
+        ):
             require_non_negative(name, getattr(self, name))
         require_in_range("drivetrain_efficiency", self.drivetrain_efficiency, 1e-3, 1.0)
         require_in_range("regen_fraction", self.regen_fraction, 0.0, 1.0)
@@ -72,8 +77,9 @@ def load_vehicle(vehicle: str | Path = "thesis") -> Vehicle:
         return dataclass_from_table(Vehicle, load_table(VEHICLE_PRESETS[key]))
     path = Path(key)
     if not path.is_file():
-        raise ParameterError("vehicle", f"'{key}' is neither a preset ({', '.join(VEHICLE_PRESETS)}) "
-                                        "nor an existing vehicle file")
+        raise ParameterError(
+            "vehicle", f"'{key}' is neither a preset ({', '.join(VEHICLE_PRESETS)}) nor an existing vehicle file"
+        )
     try:
         table = load_table(path.name, path.parent)
     except Exception as exc:  # malformed TOML or missing [parameters]
@@ -91,9 +97,9 @@ def interval_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
     v = 0.5 * (v0 + v1)
     a = (v1 - v0) / dt
     m = vehicle.mass_kg
-    wheel = ((vehicle.rotating_mass_factor * m * a + m * vehicle.gravity_mps2 * vehicle.rolling_resistance)
-             * v + 0.5 * vehicle.air_density_kg_per_m3 * vehicle.drag_coefficient
-             * vehicle.frontal_area_m2 * v**3)
+    wheel = (
+        vehicle.rotating_mass_factor * m * a + m * vehicle.gravity_mps2 * vehicle.rolling_resistance
+    ) * v + 0.5 * vehicle.air_density_kg_per_m3 * vehicle.drag_coefficient * vehicle.frontal_area_m2 * v**3
     eta = vehicle.drivetrain_efficiency
     bus = np.where(wheel > 0, wheel / eta, wheel * eta * vehicle.regen_fraction)
     return vehicle.power_scale * (bus + vehicle.aux_power_w)
@@ -125,8 +131,7 @@ class LoadProfile:
 
     def __init__(self, cycle: DriveCycle, vehicle: Vehicle, after_end: str = "stop"):
         if after_end not in AFTER_END_MODES:
-            raise ParameterError("after_end", f"unknown mode '{after_end}'; valid: "
-                                              f"{', '.join(AFTER_END_MODES)}")
+            raise ParameterError("after_end", f"unknown mode '{after_end}'; valid: {', '.join(AFTER_END_MODES)}")
         self.cycle = cycle
         self.vehicle = vehicle
         self.after_end = after_end
@@ -152,8 +157,10 @@ class LoadProfile:
         if rel <= self._period * (1 + 1e-12):
             return 0.0, min(t, self._t0 + self._period)
         if self.after_end == "error":
-            raise ValueError(f"the drive cycle '{self.cycle.name}' ended at "
-                             f"{self._t0 + self._period:g} s and after_end is 'error' (t = {t:g} s)")
+            raise ValueError(
+                f"the drive cycle '{self.cycle.name}' ended at "
+                f"{self._t0 + self._period:g} s and after_end is 'error' (t = {t:g} s)"
+            )
         if self.after_end == "repeat":
             n, within = divmod(rel, self._period)
             return n * self._energy[-1], self._t0 + within
@@ -192,7 +199,8 @@ class LoadProfile:
         k = int(np.argmax(p))
         duration = float(dt.sum())
         return LoadSummary(
-            peak_power_w=float(p[k]), peak_time_s=float(self._t[k + 1]),
+            peak_power_w=float(p[k]),
+            peak_time_s=float(self._t[k + 1]),
             mean_power_w=float(np.sum(p * dt) / duration),
             mean_positive_power_w=float(np.sum(np.clip(p, 0, None) * dt) / duration),
             traction_energy_j=float(np.sum(np.clip(p, 0, None) * dt)),

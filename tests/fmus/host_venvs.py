@@ -60,8 +60,18 @@ def make() -> int:
         venv = HOSTS / f"py3.{minor}"
         try:
             subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True)
-            subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet",
-                            "--disable-pip-version-check", *HOST_PACKAGES], check=True)
+            subprocess.run(
+                [
+                    str(venv / "bin" / "python"),
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    *HOST_PACKAGES,
+                ],
+                check=True,
+            )
         except subprocess.CalledProcessError as exc:
             print(f"Python 3.{minor}: could not make {venv} ({exc})", file=sys.stderr)
             failed = 1

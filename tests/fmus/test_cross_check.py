@@ -16,8 +16,13 @@ def test_every_fmu_gets_the_cross_check_layout(cross_check):
     for folder in cross_check:
         assert folder.parts[-6:-1] == ("2.0", "cs", "linux64", "fchev-cosim", "0.1.0")
         name = folder.name
-        assert {p.name for p in folder.iterdir()} == {f"{name}.fmu", f"{name}_in.csv", f"{name}_ref.csv",
-                                                      f"{name}_ref.opt", "README.md"}
+        assert {p.name for p in folder.iterdir()} == {
+            f"{name}.fmu",
+            f"{name}_in.csv",
+            f"{name}_ref.csv",
+            f"{name}_ref.opt",
+            "README.md",
+        }
         assert (folder / f"{name}_in.csv").read_text().startswith('"time",')
         assert Options.read(folder / f"{name}_ref.opt").rel_tol == REL_TOL
 

@@ -108,12 +108,17 @@ def test_drive_cycle_road_load_on_udds(references):
     checked = 0
     for k in range(59):
         mean_v, accel = 0.5 * (v[k] + v[k + 1]), (v[k + 1] - v[k]) / (t[k + 1] - t[k])
-        force = (car["rotating_mass_factor"] * car["mass_kg"] * accel
-                 + car["mass_kg"] * car["gravity_mps2"] * car["rolling_resistance"]
-                 + 0.5 * car["air_density_kg_per_m3"] * car["drag_coefficient"] * car["frontal_area_m2"] * mean_v**2)
+        force = (
+            car["rotating_mass_factor"] * car["mass_kg"] * accel
+            + car["mass_kg"] * car["gravity_mps2"] * car["rolling_resistance"]
+            + 0.5 * car["air_density_kg_per_m3"] * car["drag_coefficient"] * car["frontal_area_m2"] * mean_v**2
+        )
         wheel = force * mean_v
-        bus = wheel / car["drivetrain_efficiency"] if wheel > 0 else wheel * car["drivetrain_efficiency"] * \
-            car["regen_fraction"]
+        bus = (
+            wheel / car["drivetrain_efficiency"]
+            if wheel > 0
+            else wheel * car["drivetrain_efficiency"] * car["regen_fraction"]
+        )
         expected = car["power_scale"] * (bus + car["aux_power_w"])
         sample = t[k] + 0.5  # the record at mid-interval: its coming 0.1 s step lies inside the interval
         assert d.loc[sample, "p_load_w"] == pytest.approx(expected, rel=1e-9, abs=1e-9), sample

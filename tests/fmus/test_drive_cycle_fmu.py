@@ -30,8 +30,13 @@ def test_load_energy_does_not_depend_on_the_communication_step(fmu_dir):
 
 
 def test_drive_cycle_alone_under_fmpy(fmu_dir):
-    result = simulate_fmu(str(fmu_dir / "DriveCycle.fmu"), stop_time=300.0, step_size=0.1,
-                          output_interval=0.1, output=["p_load_w", "i_load_a", "speed_mps"])
+    result = simulate_fmu(
+        str(fmu_dir / "DriveCycle.fmu"),
+        stop_time=300.0,
+        step_size=0.1,
+        output_interval=0.1,
+        output=["p_load_w", "i_load_a", "speed_mps"],
+    )
     k = np.argmax(result["p_load_w"])
     assert result["p_load_w"][k] == pytest.approx(10943.0, rel=1e-3)
     assert 194.0 <= result["time"][k] <= 195.0
@@ -56,8 +61,7 @@ def test_ftp_and_a_cycle_file_by_parameter(fmu_dir, shared_dir):
     assert ftp == pytest.approx(expected, rel=1e-9)
     occ_path = str(shared_dir / "cycles" / "CYC_OCC.mat")
     occ = _load_energy_j(fmu_dir, 1.0, 1909.0, {"cycle": occ_path})
-    assert occ == pytest.approx(LoadProfile(load_cycle(occ_path), load_vehicle("thesis"))
-                                .energy_j(1909.0), rel=1e-9)
+    assert occ == pytest.approx(LoadProfile(load_cycle(occ_path), load_vehicle("thesis")).energy_j(1909.0), rel=1e-9)
 
 
 def test_after_the_end_the_vehicle_stands(fmu_dir):
@@ -69,12 +73,15 @@ def test_after_the_end_the_vehicle_stands(fmu_dir):
         assert fmu.get("p_load_w") == 0.0
 
 
-@pytest.mark.parametrize("params, message", [
-    ({"cycle": "nedc"}, "known cycles are udds, ftp, occ"),
-    ({"cycle": "/no/such/cycle.csv"}, "does not exist"),
-    ({"after_end": "loop"}, "parameter 'after_end'"),
-    ({"mass_kg": -5.0}, "parameter 'mass_kg'"),
-])
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        ({"cycle": "nedc"}, "known cycles are udds, ftp, occ"),
+        ({"cycle": "/no/such/cycle.csv"}, "does not exist"),
+        ({"after_end": "loop"}, "parameter 'after_end'"),
+        ({"mass_kg": -5.0}, "parameter 'mass_kg'"),
+    ],
+)
 def test_bad_parameters_fail_initialisation_clearly(fmu_dir, params, message):
     with FmuInstance(fmu_dir / "DriveCycle.fmu", "drive_cycle") as fmu:
         with pytest.raises(FmuError, match=message):

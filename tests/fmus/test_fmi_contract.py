@@ -19,8 +19,12 @@ class Raw:
         path = str(fmu_dir / f"{name}.fmu")
         self.md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(path),
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+        self.slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=extract(path),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance,
+        )
         self.log = []
         self._logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: self.log.append((status, msg.decode())))
         callbacks = fmi2CallbackFunctions()
@@ -32,8 +36,10 @@ class Raw:
         return self.dll[name](self.c, *args)
 
     def init(self) -> None:
-        assert self.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
-                         ctypes.c_double(0.0)) == OK
+        assert (
+            self.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0, ctypes.c_double(0.0))
+            == OK
+        )
         assert self.call("fmi2EnterInitializationMode") == OK
         assert self.call("fmi2ExitInitializationMode") == OK
 
@@ -44,8 +50,15 @@ class Raw:
         return next((m for s, m in reversed(self.log) if s >= ERROR), "")
 
 
-@pytest.mark.parametrize("h, text", [(math.nan, "finite and positive"), (-0.1, "finite and positive"),
-                                     (0.0, "finite and positive"), (math.inf, "finite and positive")])
+@pytest.mark.parametrize(
+    "h, text",
+    [
+        (math.nan, "finite and positive"),
+        (-0.1, "finite and positive"),
+        (0.0, "finite and positive"),
+        (math.inf, "finite and positive"),
+    ],
+)
 def test_a_step_that_is_not_finite_and_positive_is_an_error_and_harms_nothing(fmu_dir, h, text):
     fmu = Raw(fmu_dir, "Battery")
     fmu.init()
@@ -116,8 +129,7 @@ def test_errors_reach_the_logger_with_logging_off(fmu_dir):
     fmu = Raw(fmu_dir, "EMS")
     vr = (ctypes.c_uint * 1)(fmu.vr["soc_min"])
     assert fmu.call("fmi2SetReal", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(-1.0)) == OK
-    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
-                    ctypes.c_double(0.0)) == OK
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0, ctypes.c_double(0.0)) == OK
     assert fmu.call("fmi2EnterInitializationMode") == OK
     assert fmu.call("fmi2ExitInitializationMode") == ERROR
     assert "soc_min" in fmu.last_error()
@@ -134,16 +146,20 @@ def _get_real(fmu: Raw, name: str) -> float:
     return out[0]
 
 
-@pytest.mark.parametrize("name, value, text", [("soc", 0.2, "'soc' is output"),
-                                               ("state.it_ah", 30.0, "'state.it_ah' is local"),
-                                               ("soc_init", 0.3, "'soc_init' is fixed")])
+@pytest.mark.parametrize(
+    "name, value, text",
+    [
+        ("soc", 0.2, "'soc' is output"),
+        ("state.it_ah", 30.0, "'state.it_ah' is local"),
+        ("soc_init", 0.3, "'soc_init' is fixed"),
+    ],
+)
 def test_a_host_sets_inputs_and_parameters_before_initialisation_ends_and_nothing_else(fmu_dir, name, value, text):
     """By causality and variability: an output or a local state is never the host's to set (the
     SOC does not jump), a fixed parameter only until fmi2ExitInitializationMode; each refusal is
     fmi2Error with a message naming the variable, and the state it would have changed is intact."""
     fmu = Raw(fmu_dir, "Battery")
-    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
-                    ctypes.c_double(0.0)) == OK
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0, ctypes.c_double(0.0)) == OK
     assert fmu.call("fmi2EnterInitializationMode") == OK
     assert _set_real(fmu, "soc_init", 0.8) == OK  # a parameter, in initialisation mode
     assert fmu.call("fmi2ExitInitializationMode") == OK
@@ -162,8 +178,12 @@ def test_instantiation_with_another_builds_guid_is_refused(fmu_dir):
     logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: log.append(msg.decode()))
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = logger
-    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=extract(path),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="foreign")
+    slave = FMU2Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="foreign",
+    )
     with pytest.raises(Exception, match="instantiate"):
         slave.instantiate(loggingOn=False, callbacks=callbacks)
     assert any("does not match this FMU's model description" in m and md.guid in m for m in log), log
@@ -176,8 +196,7 @@ def test_a_step_past_the_stop_time_of_the_experiment_is_an_error(fmu_dir):
     """fmi2SetupExperiment's stop time is kept: a step that would end after it is refused, one that
     ends on it is taken."""
     fmu = Raw(fmu_dir, "Battery")
-    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 1,
-                    ctypes.c_double(0.3)) == OK
+    assert fmu.call("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 1, ctypes.c_double(0.3)) == OK
     assert fmu.call("fmi2EnterInitializationMode") == OK and fmu.call("fmi2ExitInitializationMode") == OK
     assert fmu.step(0.0, 0.1) == OK and fmu.step(0.1, 0.1) == OK
     assert fmu.step(0.2, 0.2) == ERROR and "ends after the stop time 0.29999999999999999 s" in fmu.last_error()

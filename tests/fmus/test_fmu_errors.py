@@ -10,15 +10,18 @@ from orchestrator.masters.fmu_instance import FmuError, FmuInstance
 FAILED = {"ERROR", "FATAL"}
 
 
-@pytest.mark.parametrize("name, params, culprit", [
-    ("FuelCell", {"n_cells": 0}, "n_cells"),
-    ("FuelCell", {"v_nom_v": 60.0}, "v_nom_v"),
-    ("FuelCell", {"v_at_i_max_v": 20.0}, "v_at_i_max_v"),
-    ("Battery", {"soc_init": 1.5}, "soc_init"),
-    ("Battery", {"q_nom_ah": 39.99, "v_nom_v": 52.29}, "q_rated_ah"),
-    ("Ultracapacitor", {"c_rated_f": -10.0}, "c_rated_f"),
-    ("Ultracapacitor", {"n_series": 0}, "n_series"),
-])
+@pytest.mark.parametrize(
+    "name, params, culprit",
+    [
+        ("FuelCell", {"n_cells": 0}, "n_cells"),
+        ("FuelCell", {"v_nom_v": 60.0}, "v_nom_v"),
+        ("FuelCell", {"v_at_i_max_v": 20.0}, "v_at_i_max_v"),
+        ("Battery", {"soc_init": 1.5}, "soc_init"),
+        ("Battery", {"q_nom_ah": 39.99, "v_nom_v": 52.29}, "q_rated_ah"),
+        ("Ultracapacitor", {"c_rated_f": -10.0}, "c_rated_f"),
+        ("Ultracapacitor", {"n_series": 0}, "n_series"),
+    ],
+)
 def test_impossible_parameter_fails_initialisation_naming_it(fmu_dir, name, params, culprit):
     with FmuInstance(fmu_dir / f"{name}.fmu", "bad") as fmu:
         with pytest.raises(FmuError) as err:
@@ -28,9 +31,10 @@ def test_impossible_parameter_fails_initialisation_naming_it(fmu_dir, name, para
     assert f"parameter '{culprit}'" in str(err.value)
 
 
-@pytest.mark.parametrize("name, input_name", [
-    ("FuelCell", "i_fc_a"), ("Battery", "i_bat_a"), ("Ultracapacitor", "i_load_a"),
-    ("Ultracapacitor", "i_bat_bus_a")])
+@pytest.mark.parametrize(
+    "name, input_name",
+    [("FuelCell", "i_fc_a"), ("Battery", "i_bat_a"), ("Ultracapacitor", "i_load_a"), ("Ultracapacitor", "i_bat_bus_a")],
+)
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
 def test_non_finite_input_fails_the_step_naming_it(fmu_dir, name, input_name, value):
     with FmuInstance(fmu_dir / f"{name}.fmu", "bad_input") as fmu:
@@ -80,12 +84,15 @@ def test_a_full_battery_fmu_signals_its_limit_with_one_warning(fmu_dir):
     assert len(warnings) == 1 and "not stored" in warnings[0].message
 
 
-@pytest.mark.parametrize("name, inputs, culprit", [
-    ("Battery", {"i_bat_a": -1e6}, "i_bat_a"),
-    ("Battery", {"i_bat_a": 2500.0}, "i_bat_a"),
-    ("Ultracapacitor", {"i_load_a": 1e6}, "i_load_a"),
-    ("Ultracapacitor", {"i_fc_bus_a": -2e4}, "i_fc_bus_a"),
-])
+@pytest.mark.parametrize(
+    "name, inputs, culprit",
+    [
+        ("Battery", {"i_bat_a": -1e6}, "i_bat_a"),
+        ("Battery", {"i_bat_a": 2500.0}, "i_bat_a"),
+        ("Ultracapacitor", {"i_load_a": 1e6}, "i_load_a"),
+        ("Ultracapacitor", {"i_fc_bus_a": -2e4}, "i_fc_bus_a"),
+    ],
+)
 def test_a_current_the_model_cannot_take_fails_the_step_instead_of_leaving_physics(fmu_dir, name, inputs, culprit):
     """Finite but absurd: a battery at -1e6 A would show 39 kV, a UC at 1e6 A -70 kV in one step;
     the step fails naming the input, and no output has left its physical range."""

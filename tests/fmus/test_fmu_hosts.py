@@ -72,8 +72,9 @@ def _host_or_skip(minor: int) -> Path:
         pytest.skip(f"Python 3.{minor} is not on this machine")
     host = host_python(minor)
     if host is None:
-        message = (f"Python 3.{minor} is here ({exe}) but its host environment is not made: "
-                   "python tests/fmus/host_venvs.py")
+        message = (
+            f"Python 3.{minor} is here ({exe}) but its host environment is not made: python tests/fmus/host_venvs.py"
+        )
         if os.environ.get("CI"):
             pytest.fail(message)
         pytest.skip(message)
@@ -81,8 +82,9 @@ def _host_or_skip(minor: int) -> Path:
 
 
 def _run_fmpy_host(interpreter: list[str], fmu_dir: Path, env: dict) -> str:
-    proc = subprocess.run([*interpreter, "-c", FMPY_SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True,
-                          timeout=300, env=env)
+    proc = subprocess.run(
+        [*interpreter, "-c", FMPY_SCRIPT, str(fmu_dir), *NAMES], capture_output=True, text=True, timeout=300, env=env
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc.stdout
 
@@ -122,10 +124,16 @@ def test_a_python_3_12_host_runs_the_fmus_where_the_building_libpython_is_hidden
     assert building.is_file(), f"the building interpreter's libpython {building} is missing"
     script = tmp_path / "hosts.py"
     script.write_text(FMPY_SCRIPT)
-    shell = (f"mount --bind /dev/null {building} && test ! -s {building} && "
-             f"exec {host} {script} {fmu_dir} {' '.join(NAMES)}")
-    proc = subprocess.run(["unshare", "-m", "sh", "-c", shell], capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "PYTHONPATH": ""})
+    shell = (
+        f"mount --bind /dev/null {building} && test ! -s {building} && exec {host} {script} {fmu_dir} {' '.join(NAMES)}"
+    )
+    proc = subprocess.run(
+        ["unshare", "-m", "sh", "-c", shell],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": ""},
+    )
     if proc.returncode != 0 and "unshare failed" in proc.stderr:
         pytest.skip(f"no mount namespace here: {proc.stderr.strip()}")
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -140,15 +148,25 @@ FARADAY_C_PER_MOL, M_H2_G_PER_MOL = 96485.33212, 2.01588
 
 
 def _udds_speed_mps(t_s: float) -> float:
-    rows = [line.split(",") for line in (REPO / "cycles" / "udds.csv").read_text().splitlines()
-            if line and not line.startswith("#")][1:]
+    rows = [
+        line.split(",")
+        for line in (REPO / "cycles" / "udds.csv").read_text().splitlines()
+        if line and not line.startswith("#")
+    ][1:]
     return next(float(v) for t, v in rows if float(t) == t_s)
 
 
 C_CASES = {
     # 250 A for 1 s: 65 cells x 250 C / 2F of hydrogen
-    "FuelCell": ("i_fc_a", 250.0, "h2_consumed_g", 65 * 250.0 / (2 * FARADAY_C_PER_MOL) * M_H2_G_PER_MOL, 1e-6,
-                 100, None),
+    "FuelCell": (
+        "i_fc_a",
+        250.0,
+        "h2_consumed_g",
+        65 * 250.0 / (2 * FARADAY_C_PER_MOL) * M_H2_G_PER_MOL,
+        1e-6,
+        100,
+        None,
+    ),
     # 40 A for 1 s: 40 As more extracted charge
     "Battery": ("i_bat_a", 40.0, "it_ah", 40.0 / 3600.0, 1e-9, 100, None),
     # 40 A for 1 s through the 69.6 mOhm ESR: R i^2 t
@@ -197,9 +215,23 @@ def run_c_host(host: Path, fmu_dir: Path, name: str, folder: Path, env: dict, st
     inp, value, out, _, _, case_steps, at_init = C_CASES[name]
     if at_init is not None:
         env = {**env, "C_HOST_INPUT_AT_INIT": str(at_init)}
-    return subprocess.run([str(host), str(folder / "binaries" / "linux64" / f"{name}.so"), md.guid,
-                           (folder / "resources").as_uri(), str(vr[inp]), str(value), str(vr[out]),
-                           str(steps or case_steps), "0.01"], capture_output=True, text=True, timeout=120, env=env)
+    return subprocess.run(
+        [
+            str(host),
+            str(folder / "binaries" / "linux64" / f"{name}.so"),
+            md.guid,
+            (folder / "resources").as_uri(),
+            str(vr[inp]),
+            str(value),
+            str(vr[out]),
+            str(steps or case_steps),
+            "0.01",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
 
 
 def _assert_ran(proc, name):
@@ -238,8 +270,7 @@ def test_fchev_fmu_python_names_a_venv_whose_packages_are_used(fmu_dir, tmp_path
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
     folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
-    proc = run_c_host(c_host, fmu_dir, "Battery", folder,
-                      plain_env(FCHEV_FMU_PYTHON=str(venv), C_HOST_LOGGING="1"))
+    proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(FCHEV_FMU_PYTHON=str(venv), C_HOST_LOGGING="1"))
     _assert_ran(proc, "Battery")
     assert f"started by this FMU's runtime from {venv}/bin/python3" in proc.stderr, proc.stderr
 
@@ -249,8 +280,9 @@ def test_python3_on_path_is_the_last_choice(fmu_dir, tmp_path, c_host):
     bin_dir.mkdir()
     (bin_dir / "python3").symlink_to(sys.executable)
     folder = _without_recorded_interpreter(extract(fmu_dir / "FuelCell.fmu", tmp_path / "fmu"))
-    proc = run_c_host(c_host, fmu_dir, "FuelCell", folder,
-                      plain_env(PATH=f"{bin_dir}:{PLAIN_PATH}", C_HOST_LOGGING="1"))
+    proc = run_c_host(
+        c_host, fmu_dir, "FuelCell", folder, plain_env(PATH=f"{bin_dir}:{PLAIN_PATH}", C_HOST_LOGGING="1")
+    )
     _assert_ran(proc, "FuelCell")
     assert "started by this FMU's runtime" in proc.stderr
 
@@ -295,8 +327,19 @@ def test_a_python_3_10_host_gets_a_clear_message_through_the_logger(fmu_dir, tmp
         pytest.skip("Python 3.10 is not on this machine")
     folder = extract(fmu_dir / "Battery.fmu", tmp_path)
     md = read_model_description(str(fmu_dir / "Battery.fmu"))
-    proc = subprocess.run([str(exe), "-c", CTYPES_HOST, str(folder / "binaries" / "linux64" / "Battery.so"),
-                           md.guid, (folder / "resources").as_uri()], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [
+            str(exe),
+            "-c",
+            CTYPES_HOST,
+            str(folder / "binaries" / "linux64" / "Battery.so"),
+            md.guid,
+            (folder / "resources").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "INSTANCE None" in proc.stdout
     assert "this process runs Python 3.10" in proc.stdout and "needs Python 3.11 or newer" in proc.stdout
@@ -314,12 +357,29 @@ def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
     md = read_model_description(str(fmu_dir / "Battery.fmu"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     log = tmp_path / "valgrind.log"
-    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--errors-for-leak-kinds=none", "--undef-value-errors=no",
-                           f"--suppressions={HERE / 'native' / 'ld-so.supp'}", f"--log-file={log}",
-                           str(c_host), str(folder / "binaries" / "linux64" / "Battery.so"), md.guid,
-                           (folder / "resources").as_uri(), str(vr["i_bat_a"]), "10.0", str(vr["soc"]), "20",
-                           "0.01"], capture_output=True, text=True, timeout=1200,
-                          env=plain_env(PYTHONMALLOC="malloc", C_HOST_FREE="0"))
+    proc = subprocess.run(
+        [
+            "valgrind",
+            "--error-exitcode=99",
+            "--errors-for-leak-kinds=none",
+            "--undef-value-errors=no",
+            f"--suppressions={HERE / 'native' / 'ld-so.supp'}",
+            f"--log-file={log}",
+            str(c_host),
+            str(folder / "binaries" / "linux64" / "Battery.so"),
+            md.guid,
+            (folder / "resources").as_uri(),
+            str(vr["i_bat_a"]),
+            "10.0",
+            str(vr["soc"]),
+            "20",
+            "0.01",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        env=plain_env(PYTHONMALLOC="malloc", C_HOST_FREE="0"),
+    )
     text = log.read_text()
     assert proc.returncode == 0, text[-5000:]
     for kind in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):

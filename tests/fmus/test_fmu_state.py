@@ -5,14 +5,19 @@ import pytest
 from orchestrator.masters.fmu_instance import FmuInstance
 
 CASES = {
-    "FuelCell": ({"flow_regulator_time_constant_s": 0.5}, {"i_fc_a": 180.0},
-                 ["v_fc_v", "h2_used_g", "h2_flow_lpm", "u_o2"]),
+    "FuelCell": (
+        {"flow_regulator_time_constant_s": 0.5},
+        {"i_fc_a": 180.0},
+        ["v_fc_v", "h2_used_g", "h2_flow_lpm", "u_o2"],
+    ),
     "Battery": ({}, {"i_bat_a": 35.0}, ["v_bat_v", "soc", "i_filtered_a"]),
-    "Ultracapacitor": ({}, {"i_load_a": 60.0, "i_fc_bus_a": 10.0, "i_bat_bus_a": 5.0},
-                       ["v_bus_v", "soc", "i_uc_a"]),
+    "Ultracapacitor": ({}, {"i_load_a": 60.0, "i_fc_bus_a": 10.0, "i_bat_bus_a": 5.0}, ["v_bus_v", "soc", "i_uc_a"]),
     "DriveCycle": ({}, {"v_bus_v": 290.0}, ["p_load_w", "i_load_a", "speed_mps"]),
-    "Converters": ({"battery_control": "rwnn_pi"}, {"v_bus_v": 298.5, "i_fc_max_a": 40.0},
-                   ["i_fc_a", "i_bat_a", "i_bat_bus_a", "d_fc", "i_bat_ref_a"]),
+    "Converters": (
+        {"battery_control": "rwnn_pi"},
+        {"v_bus_v": 298.5, "i_fc_max_a": 40.0},
+        ["i_fc_a", "i_bat_a", "i_bat_bus_a", "d_fc", "i_bat_ref_a"],
+    ),
     "EMS": ({}, {"p_load_w": 2500.0, "soc_bat": 0.62}, ["p_fc_ref_w", "p_load_filtered_w"]),
     "StorageConverter": ({}, {"v_bus_v": 305.0, "v_store_v": 46.0}, ["i_store_a", "i_bus_a", "v_ref_v", "i_ref_a"]),
 }
@@ -54,11 +59,14 @@ def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
         assert _run(copy, 1.0, 10, 0.05, outputs) == expected
 
 
-@pytest.mark.parametrize("change, text", [
-    (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": NaN'), "not a finite, non-negative time"),
-    (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": -5.0'), "not a finite, non-negative time"),
-    (lambda raw: raw.replace(b'"state.it_ah": ', b'"state.it_ah": Infinity, "was": ', 1), "is not finite"),
-])
+@pytest.mark.parametrize(
+    "change, text",
+    [
+        (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": NaN'), "not a finite, non-negative time"),
+        (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": -5.0'), "not a finite, non-negative time"),
+        (lambda raw: raw.replace(b'"state.it_ah": ', b'"state.it_ah": Infinity, "was": ', 1), "is not finite"),
+    ],
+)
 def test_a_serialised_state_is_checked_for_meaning_not_only_syntax(fmu_dir, change, text):
     """A state with a NaN or negative time, or a non-finite physical state, is refused with
     fmi2Error and a message; the instance it was to be applied to is not touched."""

@@ -27,8 +27,12 @@ def test_fmu_passes_the_fmu_manipulation_toolbox_check(fmu_dir, name):
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox", "-input", str(fmu_dir / f"{name}.fmu"),
-                           "-check"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fmu_manipulation_toolbox", "-input", str(fmu_dir / f"{name}.fmu"), "-check"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert "No semantic error against the FMI-2 standard" in proc.stdout + proc.stderr, proc.stdout + proc.stderr
 
 
@@ -43,9 +47,11 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
     feedthrough = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs if u.dependencies}
     bus_currents = ["i_bat_bus_a", "i_fc_bus_a", "i_load_a"]
     battery_node = sorted(["i_bat_a", "i_load_a", "i_fc_bus_a", "i_uc_bus_a"])
-    expected = {"DriveCycle": {"i_load_a": ["v_bus_v"]},
-                "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")},
-                "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w", "p_polarisation_w")}}
+    expected = {
+        "DriveCycle": {"i_load_a": ["v_bus_v"]},
+        "Ultracapacitor": {n: bus_currents for n in ("v_bus_v", "i_uc_a", "p_uc_w", "p_loss_w")},
+        "Battery": {n: battery_node for n in ("v_bat_v", "p_bat_w", "p_ohmic_w", "p_polarisation_w")},
+    }
     assert feedthrough == expected.get(name, {})
 
 
@@ -67,9 +73,14 @@ def _inputs(**columns):
 
 def test_fuel_cell_current_ramp_follows_the_polarisation_curve(fmu_dir):
     ramp = _inputs(time=[0.0, 20.0, 30.0], i_fc_a=[0.0, 250.0, 250.0])
-    result = simulate_fmu(str(fmu_dir / "FuelCell.fmu"), stop_time=30.0, step_size=0.01,
-                          output_interval=0.01, input=ramp,
-                          output=["v_fc_v", "h2_flow_lpm", "h2_used_g", "efficiency"])
+    result = simulate_fmu(
+        str(fmu_dir / "FuelCell.fmu"),
+        stop_time=30.0,
+        step_size=0.01,
+        output_interval=0.01,
+        input=ramp,
+        output=["v_fc_v", "h2_flow_lpm", "h2_used_g", "efficiency"],
+    )
     assert result["v_fc_v"][0] == pytest.approx(52.5)
     assert result["v_fc_v"][-1] == pytest.approx(41.15, rel=5e-3)
     assert result["h2_flow_lpm"][-1] == pytest.approx(114.9, rel=5e-3)
@@ -84,10 +95,15 @@ def test_fuel_cell_current_ramp_follows_the_polarisation_curve(fmu_dir):
 
 def test_battery_constant_current_discharge_to_cut_off(fmu_dir):
     current = 40.0
-    result = simulate_fmu(str(fmu_dir / "Battery.fmu"), stop_time=3800.0, step_size=1.0,
-                          output_interval=1.0, start_values={"soc_init": 1.0},
-                          input=_inputs(time=[0.0, 3800.0], i_bat_a=[current, current]),
-                          output=["v_bat_v", "soc", "it_ah"])
+    result = simulate_fmu(
+        str(fmu_dir / "Battery.fmu"),
+        stop_time=3800.0,
+        step_size=1.0,
+        output_interval=1.0,
+        start_values={"soc_init": 1.0},
+        input=_inputs(time=[0.0, 3800.0], i_bat_a=[current, current]),
+        output=["v_bat_v", "soc", "it_ah"],
+    )
     below = np.flatnonzero(result["v_bat_v"] < 36.0)
     assert below.size > 0, "the pack never reached its cut-off voltage"
     delivered_ah = result["it_ah"][below[0]]
@@ -99,11 +115,15 @@ def test_battery_constant_current_discharge_to_cut_off(fmu_dir):
 def test_ultracapacitor_charge_then_discharge(fmu_dir):
     # 10 s charged at 40 A by the FC converter, 10 s resting, 20 s discharged at 40 A by the load
     t = [0.0, 9.999, 10.0, 19.999, 20.0, 40.0]
-    inputs = _inputs(time=t, i_load_a=[0, 0, 0, 0, 40, 40], i_fc_bus_a=[40, 40, 0, 0, 0, 0],
-                     i_bat_bus_a=[0] * 6)
-    result = simulate_fmu(str(fmu_dir / "Ultracapacitor.fmu"), stop_time=40.0, step_size=0.01,
-                          output_interval=0.01, input=inputs,
-                          output=["v_bus_v", "i_uc_a", "soc"])
+    inputs = _inputs(time=t, i_load_a=[0, 0, 0, 0, 40, 40], i_fc_bus_a=[40, 40, 0, 0, 0, 0], i_bat_bus_a=[0] * 6)
+    result = simulate_fmu(
+        str(fmu_dir / "Ultracapacitor.fmu"),
+        stop_time=40.0,
+        step_size=0.01,
+        output_interval=0.01,
+        input=inputs,
+        output=["v_bus_v", "i_uc_a", "soc"],
+    )
     time = result["time"]
     at = {s: np.argmin(np.abs(time - s)) for s in (5.0, 15.0, 30.0, 40.0)}
     assert result["i_uc_a"][at[5.0]] == pytest.approx(-40.0)
@@ -140,7 +160,8 @@ def test_the_fmu_pages_in_docs_are_up_to_date(fmu_dir, tmp_path):
     committed = Path(__file__).resolve().parents[2] / "docs" / "fmus"
     for page in write_docs(fmu_dir, tmp_path):
         assert page.read_text() == (committed / page.name).read_text(), (
-            f"docs/fmus/{page.name} is stale: run python -m orchestrator fmu-docs --out docs/fmus")
+            f"docs/fmus/{page.name} is stale: run python -m orchestrator fmu-docs --out docs/fmus"
+        )
 
 
 @pytest.mark.parametrize("name", available_fmus())
@@ -169,10 +190,16 @@ def test_two_commands_building_the_fmus_at_once_both_get_whole_fmus(tmp_path):
     import sys
     import zipfile
 
-    script = "import sys; from pathlib import Path; from orchestrator.exchange.build import ensure_built; " \
-             "print(len(ensure_built(Path(sys.argv[1]))))"
-    procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    script = (
+        "import sys; from pathlib import Path; from orchestrator.exchange.build import ensure_built; "
+        "print(len(ensure_built(Path(sys.argv[1]))))"
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
     outputs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outputs
     for fmu in tmp_path.glob("*.fmu"):

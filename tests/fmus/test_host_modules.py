@@ -29,13 +29,16 @@ def _host(tmp_path):
 
 
 def _run(tmp_path, fmu, body: str) -> dict:
-    script = textwrap.dedent(f"""
+    script = (
+        textwrap.dedent(f"""
         import json, sys
         import numpy as np
         sys.path.insert(0, {str(_host(tmp_path))!r})
         FMU = {str(fmu)!r}
         INPUT = np.array([(0.0, 20.0), (2.0, 20.0)], dtype=[("time", float), ("i_bat_a", float)])
-    """) + textwrap.dedent(body) + textwrap.dedent("""
+    """)
+        + textwrap.dedent(body)
+        + textwrap.dedent("""
         import components, orchestrator
         print(json.dumps({
             "owners": [components.OWNER, orchestrator.OWNER],
@@ -44,6 +47,7 @@ def _run(tmp_path, fmu, body: str) -> dict:
             "host_has_physics": any(m.startswith("components.") for m in sys.modules),
         }))
     """)
+    )
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])

@@ -67,6 +67,7 @@ def files(tmp_path_factory, fmu_dir):
 
     def bound_to(source: str, content: bytes | None):
         """The first component's parameters read from ``source`` instead of its inline values."""
+
         def change(e):
             ssd = e["SystemStructure.ssd"]
             start = ssd.index(b"<ssd:ParameterBinding>")
@@ -75,12 +76,14 @@ def files(tmp_path_factory, fmu_dir):
             if content is not None:
                 e["resources/bound.ssv"] = content
             return e
+
         return change
 
     def entities(e):
         declaration = b'<!DOCTYPE x [<!ENTITY a "aaaaaaaaaa">]>\n'
         e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(
-            b"<ssd:SystemStructureDescription", declaration + b"<ssd:SystemStructureDescription", 1)
+            b"<ssd:SystemStructureDescription", declaration + b"<ssd:SystemStructureDescription", 1
+        )
         return e
 
     def truncated_ssd(e):
@@ -88,8 +91,9 @@ def files(tmp_path_factory, fmu_dir):
         return e
 
     def fmu_outside(e):
-        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(b'source="resources/EMS.fmu"',
-                                                                    b'source="../../EMS.fmu"')
+        e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(
+            b'source="resources/EMS.fmu"', b'source="../../EMS.fmu"'
+        )
         return e
 
     def fmu_without(member: str):
@@ -102,6 +106,7 @@ def files(tmp_path_factory, fmu_dir):
                     fmu.writestr(name, data)
             e["resources/Battery.fmu"] = buffer.getvalue()
             return e
+
         return change
 
     def late_start(e):
@@ -110,7 +115,8 @@ def files(tmp_path_factory, fmu_dir):
 
     def mapping(e):
         e["SystemStructure.ssd"] = e["SystemStructure.ssd"].replace(
-            b"<ssd:ParameterBinding>", b'<ssd:ParameterBinding><ssd:ParameterMapping source="resources/map.ssm" />', 1)
+            b"<ssd:ParameterBinding>", b'<ssd:ParameterBinding><ssd:ParameterMapping source="resources/map.ssm" />', 1
+        )
         return e
 
     import json
@@ -155,8 +161,9 @@ def files(tmp_path_factory, fmu_dir):
         "transposed_mat": mat("transposed.mat", np.array([[0.0, 1.0, 2.0], [0.0, 3.0, 0.0]])),
         "ann_unknown_key": ann("ann_unknown.json", unexpected=1),
         "ann_other_scaling": ann("ann_scaling.json", scaling={"soc": [0, 1], "p_load_w": [-1, 1], "p_fc_w": [0, 1]}),
-        "malformed_ssv": ssp_variant("malformed_ssv.ssp", bound_to("resources/bound.ssv",
-                                                                   b"<ssv:ParameterSet><unclosed></ssv:ParameterSet>")),
+        "malformed_ssv": ssp_variant(
+            "malformed_ssv.ssp", bound_to("resources/bound.ssv", b"<ssv:ParameterSet><unclosed></ssv:ParameterSet>")
+        ),
         "missing_ssv": ssp_variant("missing_ssv.ssp", bound_to("resources/none.ssv", None)),
         "ssv_outside": ssp_variant("ssv_outside.ssp", bound_to("../../../etc/passwd", None)),
         "not_a_parameter_set": ssp_variant("not_a_set.ssp", bound_to("resources/bound.ssv", b"<other/>")),
@@ -205,10 +212,14 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--cycle", "{decreasing}", "--out", "{out}"], "time"),
     (["run", "--cycle", "{negative}", "--out", "{out}"], "negative"),
     (["run", "--cycle", "{bad_columns}", "--out", "{out}"], "time_s"),
-    (["run", "--cycle", "{too_fast}", "--out", "{out}"], "speed 100000 m/s (360000 km/h) at t = 20 s (sample 2) is "
-                                                         "beyond a plausible 70 m/s"),
-    (["run", "--cycle", "{jump}", "--out", "{out}"], "acceleration 30 m/s² from t = 0 s to 1 s (samples 0-1) is "
-                                                     "beyond a plausible ±10 m/s²"),
+    (
+        ["run", "--cycle", "{too_fast}", "--out", "{out}"],
+        "speed 100000 m/s (360000 km/h) at t = 20 s (sample 2) is beyond a plausible 70 m/s",
+    ),
+    (
+        ["run", "--cycle", "{jump}", "--out", "{out}"],
+        "acceleration 30 m/s² from t = 0 s to 1 s (samples 0-1) is beyond a plausible ±10 m/s²",
+    ),
     (["run", "--cycle", "{empty_cycle}", "--out", "{out}"], "empty.csv"),
     (["run", "--ems", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
     (["run", "--battery-control", "bogus", "--out", "{out}"], "invalid choice: 'bogus'"),
@@ -217,8 +228,10 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--output-interval", "0.01", "--out", "{out}"], "shorter than the step"),
     (["run", "--set", "fuel_cell.n_cells=2.5", "--out", "{out}"], "needs a whole number"),
     (["run", "--set", "fuel_cell.n_cells=4294967361", "--out", "{out}"], "is a 32-bit integer"),
-    (["run", "--set", "battery.soc_init=2", "--out", "{out}"], "parameter 'battery.soc_init': must lie in [0.0, 1.0], "
-                                                               "got 2.0"),
+    (
+        ["run", "--set", "battery.soc_init=2", "--out", "{out}"],
+        "parameter 'battery.soc_init': must lie in [0.0, 1.0], got 2.0",
+    ),
     (["run", "--set", "battery.capacity=3", "--out", "{out}"], "'battery.capacity' is not a parameter of Battery.fmu"),
     (["run", "--set", "battery.soc_intt=0.5", "--out", "{out}"], "did you mean soc_init"),
     (["run", "--set", "nosuch.x=1", "--out", "{out}"], "no instance 'nosuch'"),
@@ -271,17 +284,24 @@ ROWS = [  # (command line, text the error must contain)
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step must lie in (0, 1] s"),
     (["export-ssp", "--cycle", "bogus", "--out", "{out}.ssp"], "bogus"),
     (["run", "--cycle", "{wide_field}", "--out", "{out}"], "wide.csv: line 3: field larger than field limit"),
-    (["run", "--cycle", "{complex_mat}", "--out", "{out}"], "complex.mat: 'cyc_mph' is complex; it must be a real "
-                                                            "numeric matrix"),
+    (
+        ["run", "--cycle", "{complex_mat}", "--out", "{out}"],
+        "complex.mat: 'cyc_mph' is complex; it must be a real numeric matrix",
+    ),
     (["run", "--cycle", "{text_mat}", "--out", "{out}"], "text.mat: 'cyc_mph' is text"),
-    (["run", "--cycle", "{transposed_mat}", "--out", "{out}"], "'cyc_mph' is 2 x 3: its rows look like time and "
-                                                               "speed"),
-    (["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_unknown_key}", "--out", "{out}"],
-     "is not a network file (unknown key 'unexpected'"),
-    (["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_other_scaling}", "--out", "{out}"],
-     "is not this EMS's"),
-    (["run", "--ssp", "{malformed_ssv}", "--out", "{out}"], "component 'ems': parameter file resources/bound.ssv "
-                                                           "is not well-formed XML (line 1, column"),
+    (["run", "--cycle", "{transposed_mat}", "--out", "{out}"], "'cyc_mph' is 2 x 3: its rows look like time and speed"),
+    (
+        ["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_unknown_key}", "--out", "{out}"],
+        "is not a network file (unknown key 'unexpected'",
+    ),
+    (
+        ["run", "--ems", "ann", "--set", "ems.ann_weights_file={ann_other_scaling}", "--out", "{out}"],
+        "is not this EMS's",
+    ),
+    (
+        ["run", "--ssp", "{malformed_ssv}", "--out", "{out}"],
+        "component 'ems': parameter file resources/bound.ssv is not well-formed XML (line 1, column",
+    ),
     (["run", "--ssp", "{missing_ssv}", "--out", "{out}"], "parameter file resources/none.ssv not found in the SSP"),
     (["run", "--ssp", "{ssv_outside}", "--out", "{out}"], "parameter file '../../../etc/passwd' lies outside the SSP"),
     (["run", "--ssp", "{not_a_parameter_set}", "--out", "{out}"], "is not an SSP 1.0 parameter set"),
@@ -289,8 +309,10 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--ssp", "{truncated_ssd}", "--out", "{out}"], "SystemStructure.ssd is not well-formed XML (line"),
     (["run", "--ssp", "{fmu_outside}", "--out", "{out}"], "FMU '../../EMS.fmu' lies outside the SSP"),
     (["run", "--ssp", "{no_model_description}", "--out", "{out}"], "FMU Battery.fmu holds no modelDescription.xml"),
-    (["run", "--ssp", "{no_binaries}", "--out", "{out}"], "FMU Battery.fmu has no binary for this platform "
-                                                          "(binaries/linux64/Battery.so)"),
+    (
+        ["run", "--ssp", "{no_binaries}", "--out", "{out}"],
+        "FMU Battery.fmu has no binary for this platform (binaries/linux64/Battery.so)",
+    ),
     (["run", "--ssp", "{late_start_ssp}", "--out", "{out}"], "startTime='5.0': this project's masters start at 0 s"),
     (["run", "--ssp", "{mapping}", "--out", "{out}"], "ParameterMapping (.ssm) is not supported"),
     (["libcosim", "--ssp", "{late_start_ssp}", "--out", "{out}"], "startTime='5.0'"),
@@ -350,8 +372,22 @@ def test_a_failed_run_replaces_an_old_folder_whole(tmp_path, fmu_dir):
     out.mkdir()
     (out / "report.md").write_text(OLD_REPORT)
     write_marker(out, "run")  # an earlier run's folder
-    code = cli.main(["run", "--cycle", str(cycle), "--set", "drive_cycle.after_end=error", "--stop-time", "20",
-                     "--fmu-dir", str(fmu_dir), "--out", str(out), "--replace"])
+    code = cli.main(
+        [
+            "run",
+            "--cycle",
+            str(cycle),
+            "--set",
+            "drive_cycle.after_end=error",
+            "--stop-time",
+            "20",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+            "--replace",
+        ]
+    )
     assert code == 1
     report = (out / "report.md").read_text()  # the failed run's own, saying so
     assert report != OLD_REPORT and "**stopped**" in report
@@ -368,11 +404,13 @@ def test_a_refused_parameter_leaves_an_old_folder_as_it_was(tmp_path, fmu_dir):
     write_marker(out, "run")
     stderr = io.StringIO()
     with contextlib.redirect_stderr(stderr):
-        code = cli.main(["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out),
-                         "--replace"])
+        code = cli.main(
+            ["run", "--set", "battery.soc_init=1.5", "--fmu-dir", str(fmu_dir), "--out", str(out), "--replace"]
+        )
     assert code == 1
-    assert stderr.getvalue().strip().splitlines()[-1] == ("error: parameter 'battery.soc_init': must lie in "
-                                                          "[0.0, 1.0], got 1.5")
+    assert stderr.getvalue().strip().splitlines()[-1] == (
+        "error: parameter 'battery.soc_init': must lie in [0.0, 1.0], got 1.5"
+    )
     assert (out / "report.md").read_text() == OLD_REPORT and not (out / "summary.json").exists()
 
 
@@ -390,17 +428,36 @@ def test_an_interrupt_stops_the_run_and_keeps_what_was_done(tmp_path, fmu_dir, s
     import time
 
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "--cycle", "ftp", "--step", "0.05",
-                             "--fmu-dir", str(fmu_dir), "--out", str(out)], stderr=subprocess.PIPE,
-                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "run",
+            "--cycle",
+            "ftp",
+            "--step",
+            "0.05",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONFAULTHANDLER": "1"},
+    )
     seen = bytearray()
-    reader = threading.Thread(target=lambda: [seen.extend(c) for c in iter(lambda: os.read(proc.stderr.fileno(),
-                                                                                          4096), b"")], daemon=True)
+    reader = threading.Thread(
+        target=lambda: [seen.extend(c) for c in iter(lambda: os.read(proc.stderr.fileno(), 4096), b"")], daemon=True
+    )
     reader.start()
     deadline = time.monotonic() + 120
     # wait for the stepping to report progress (no fixed sleep): the progress bar past 5 %
-    while time.monotonic() < deadline and proc.poll() is None and not any(
-            int(p) >= 5 for p in re.findall(rb"(\d+)%", bytes(seen))):
+    while (
+        time.monotonic() < deadline
+        and proc.poll() is None
+        and not any(int(p) >= 5 for p in re.findall(rb"(\d+)%", bytes(seen)))
+    ):
         time.sleep(0.02)
     proc.send_signal(getattr(signal, signal_name))
     proc.wait(timeout=120)
@@ -426,10 +483,30 @@ def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
     import time
 
     out = tmp_path / "batch"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "batch", "--cycles", "udds", "ftp", "--ems", "flc",
-                             "--battery-control", "pi", "wnn_pi", "--fmu-dir", str(fmu_dir), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "batch",
+            "--cycles",
+            "udds",
+            "ftp",
+            "--ems",
+            "flc",
+            "--battery-control",
+            "pi",
+            "wnn_pi",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONFAULTHANDLER": "1"},
+    )
     deadline = time.monotonic() + 120
     while not list(out.glob(".udds_flc_wnn_pi.partial-*")) and time.monotonic() < deadline:
         time.sleep(0.01)  # the second run is under way (the first is done: the runs are in order)
@@ -451,8 +528,19 @@ def test_a_diverged_run_is_an_error_not_a_completed_run(tmp_path, fmu_dir):
     out = tmp_path / "out"
     stderr = io.StringIO()
     with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
-        code = cli.main(["run", "--set", "drive_cycle.mass_kg=1e5", "--stop-time", "60", "--fmu-dir", str(fmu_dir),
-                         "--out", str(out)])
+        code = cli.main(
+            [
+                "run",
+                "--set",
+                "drive_cycle.mass_kg=1e5",
+                "--stop-time",
+                "60",
+                "--fmu-dir",
+                str(fmu_dir),
+                "--out",
+                str(out),
+            ]
+        )
     assert code == 1
     # the battery FMU refuses the current first (39 kA at 22.75 s), naming it
     assert "input 'i_bat_a' = 39403.6 at t = 22.75 s is beyond what the model can take" in stderr.getvalue()
@@ -469,8 +557,11 @@ def test_the_master_stops_a_run_whose_signal_leaves_its_physical_range(fmu_dir):
 
     system = vehicle_system("udds")
     system.ranges = {"ultracapacitor.v_bus_v": (295.0, 305.0)}
-    with pytest.raises(MasterError, match=r"the run diverged at t = .* ultracapacitor.v_bus_v = .* is outside its "
-                                          r"physical range \[295, 305\]") as err:
+    with pytest.raises(
+        MasterError,
+        match=r"the run diverged at t = .* ultracapacitor.v_bus_v = .* is outside its "
+        r"physical range \[295, 305\]",
+    ) as err:
         run_system(system, fmu_dir, MasterOptions(stop_time_s=300.0))
     steps = err.value.result.steps
     assert 100 < steps["time"].iloc[-1] < 300

@@ -98,8 +98,7 @@ def test_the_hydrogen_comparison_can_go_either_way(fmu_dir):
     (800 W) leaves the battery to pay, and putting that charge back costs more hydrogen than flc
     used; the default rule (1.6 kW) is measured, not assumed (docs/claims.md)."""
     flc = soc_corrected_hydrogen(_run(fmu_dir, stop_time_s=None))
-    wasteful = soc_corrected_hydrogen(_run(fmu_dir, ems="rule", overrides={"ems.rule_p_on_w": 800.0},
-                                           stop_time_s=None))
+    wasteful = soc_corrected_hydrogen(_run(fmu_dir, ems="rule", overrides={"ems.rule_p_on_w": 800.0}, stop_time_s=None))
     claim = hydrogen_claim(flc, wasteful, "udds")
     assert claim.holds and claim.value < 1.0
     for run in (flc, wasteful):

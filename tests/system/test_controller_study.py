@@ -16,8 +16,17 @@ from orchestrator.tuning.spaces import SPACES
 
 
 def test_a_small_study_tunes_judges_and_writes_its_outputs(fmu_dir, tmp_path):
-    config = StudyConfig(seeds=(0, 1), cycles=("udds",), ems=("flc", "rule"), particles=2, iterations=1,
-                         tune_stop_time_s=20.0, judge_stop_time_s=20.0, workers=0, fmu_dir=fmu_dir)
+    config = StudyConfig(
+        seeds=(0, 1),
+        cycles=("udds",),
+        ems=("flc", "rule"),
+        particles=2,
+        iterations=1,
+        tune_stop_time_s=20.0,
+        judge_stop_time_s=20.0,
+        workers=0,
+        fmu_dir=fmu_dir,
+    )
     study = run_study(config, tmp_path)
     for name in ("study.md", "controllers.csv", "ems.csv", "presets.toml", "study.json", "controllers.png"):
         assert (tmp_path / name).is_file(), name
@@ -38,8 +47,10 @@ def test_a_small_study_tunes_judges_and_writes_its_outputs(fmu_dir, tmp_path):
 def test_the_ordering_verdict_reads_the_seeds():
     rows = []
     for controller, values in (("rwnn_pi", [1.0, 1.1]), ("wnn_pi", [2.0, 2.1]), ("pi", [2.05, 3.0])):
-        rows += [{"cycle": "udds", "controller": controller, "tuning": f"seed {k}", "ise_v2s": v, "error": None}
-                 for k, v in enumerate(values)]
+        rows += [
+            {"cycle": "udds", "controller": controller, "tuning": f"seed {k}", "ise_v2s": v, "error": None}
+            for k, v in enumerate(values)
+        ]
     verdict = ordering_verdict(pd.DataFrame(rows), "udds")["udds"]
     assert verdict["ordering_holds"] and not verdict["ordering_holds_for_every_seed"]
     assert verdict["pairs"][0]["holds_for_every_seed"] and not verdict["pairs"][1]["holds_for_every_seed"]
@@ -47,9 +58,16 @@ def test_the_ordering_verdict_reads_the_seeds():
 
 def _steps(v_bus, p_load, step=0.2):
     t = np.arange(len(v_bus)) * step
-    return pd.DataFrame({"time": t, "ultracapacitor.v_bus_v": v_bus, "drive_cycle.p_load_w": p_load,
-                         "battery.soc": np.full(len(t), 0.7), "fuel_cell.h2_used_g": np.linspace(0, 1, len(t)),
-                         "battery.v_oc_v": 51.0})
+    return pd.DataFrame(
+        {
+            "time": t,
+            "ultracapacitor.v_bus_v": v_bus,
+            "drive_cycle.p_load_w": p_load,
+            "battery.soc": np.full(len(t), 0.7),
+            "fuel_cell.h2_used_g": np.linspace(0, 1, len(t)),
+            "battery.v_oc_v": 51.0,
+        }
+    )
 
 
 def test_regulation_measures_on_known_signals(monkeypatch):
@@ -78,8 +96,9 @@ def test_the_vehicle_runs_each_controller_with_its_tuned_preset(fmu_dir):
     for controller in SPACES:
         tuned = load_tuned_preset(controller)
         assert set(tuned) == set(SPACES[controller].names)
-        parameters = next(c for c in vehicle_system("udds", "flc", controller).components
-                          if c.name == "converters").parameters
+        parameters = next(
+            c for c in vehicle_system("udds", "flc", controller).components if c.name == "converters"
+        ).parameters
         assert {k: parameters[k] for k in tuned} == tuned
         # the Converters FMU alone reaches the same values through its preset parameter
         assert load_preset("tuned", battery_control=controller) == tuned

@@ -22,8 +22,9 @@ WINDOW_S = 200.0
 
 @pytest.fixture(scope="module")
 def udds_run(fmu_dir):
-    return run_system(vehicle_system("udds"), fmu_dir,
-                      MasterOptions(step_s=0.02, stop_time_s=WINDOW_S, monitor=MONITORED))
+    return run_system(
+        vehicle_system("udds"), fmu_dir, MasterOptions(step_s=0.02, stop_time_s=WINDOW_S, monitor=MONITORED)
+    )
 
 
 def test_short_run_keeps_the_thesis_claims_and_closes_the_audits(udds_run):
@@ -46,8 +47,11 @@ def test_cosimulation_agrees_with_the_exact_bus_reference(udds_run):
 
 
 def test_jacobi_and_gauss_seidel_agree_closely(fmu_dir, udds_run):
-    jacobi = run_system(vehicle_system("udds"), fmu_dir,
-                        MasterOptions(step_s=0.02, stop_time_s=60.0, algorithm="jacobi", monitor=MONITORED))
+    jacobi = run_system(
+        vehicle_system("udds"),
+        fmu_dir,
+        MasterOptions(step_s=0.02, stop_time_s=60.0, algorithm="jacobi", monitor=MONITORED),
+    )
     gs = udds_run.steps[udds_run.steps.time <= 60.0 + 1e-9]
     diff = np.interp(gs.time, jacobi.steps.time, jacobi.steps["ultracapacitor.v_bus_v"]) - gs["ultracapacitor.v_bus_v"]
     assert np.sqrt(np.mean(diff**2)) < 0.5
@@ -56,8 +60,14 @@ def test_jacobi_and_gauss_seidel_agree_closely(fmu_dir, udds_run):
 def test_output_table_has_instance_prefixed_columns(udds_run):
     frame = udds_run.frame
     assert frame.columns[0] == "time"
-    for column in ("ultracapacitor.v_bus_v", "battery.soc", "converters.bat_mode", "ems.supervisor_mode",
-                   "drive_cycle.cycle_finished", "fuel_cell.h2_flow_lpm"):
+    for column in (
+        "ultracapacitor.v_bus_v",
+        "battery.soc",
+        "converters.bat_mode",
+        "ems.supervisor_mode",
+        "drive_cycle.cycle_finished",
+        "fuel_cell.h2_flow_lpm",
+    ):
         assert column in frame.columns
     assert frame["time"].iloc[1] - frame["time"].iloc[0] == pytest.approx(0.1)
 
@@ -83,19 +93,43 @@ def test_wiring_errors_are_named(fmu_dir):
 
 
 def _cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=900, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator", *args], cwd=REPO, capture_output=True, text=True, timeout=900, env=env
+    )
 
 
 def test_run_command_end_to_end(fmu_dir, tmp_path):
     out = tmp_path / "run"
-    proc = _cli("run", "--cycle", "udds", "--battery-control", "rwnn_pi", "--stop-time", "120",
-                "--fmu-dir", str(fmu_dir), "--out", str(out))
+    proc = _cli(
+        "run",
+        "--cycle",
+        "udds",
+        "--battery-control",
+        "rwnn_pi",
+        "--stop-time",
+        "120",
+        "--fmu-dir",
+        str(fmu_dir),
+        "--out",
+        str(out),
+    )
     assert proc.returncode == 0, proc.stderr
     assert "thesis claims 13/13 hold" in proc.stdout
-    for name in ("timeseries.csv", "timeseries.parquet", "timeseries.mat", "summary.json", "report.md",
-                 "power_split.png", "bus_voltage.png", "duty_cycles.png", "soc.png", "fc_voltage_efficiency.png",
-                 "converter_currents.png", "hydrogen.png", "speed.png"):
+    for name in (
+        "timeseries.csv",
+        "timeseries.parquet",
+        "timeseries.mat",
+        "summary.json",
+        "report.md",
+        "power_split.png",
+        "bus_voltage.png",
+        "duty_cycles.png",
+        "soc.png",
+        "fc_voltage_efficiency.png",
+        "converter_currents.png",
+        "hydrogen.png",
+        "speed.png",
+    ):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert {"claims", "energy_audit", "wall_time_s"} <= set(summary)
@@ -134,8 +168,19 @@ def test_run_command_reports_failure_and_keeps_partial_results(fmu_dir, tmp_path
     cycle = tmp_path / "short.csv"
     cycle.write_text("time_s,speed_mps\n0,0\n10,5\n20,0\n")
     out = tmp_path / "failed"
-    proc = _cli("run", "--cycle", str(cycle), "--stop-time", "40", "--set", "drive_cycle.after_end=error",
-                "--fmu-dir", str(fmu_dir), "--out", str(out))
+    proc = _cli(
+        "run",
+        "--cycle",
+        str(cycle),
+        "--stop-time",
+        "40",
+        "--set",
+        "drive_cycle.after_end=error",
+        "--fmu-dir",
+        str(fmu_dir),
+        "--out",
+        str(out),
+    )
     assert proc.returncode == 1
     assert "drive_cycle" in proc.stderr and "partial results" in proc.stderr
     summary = json.loads((out / "summary.json").read_text())
@@ -150,8 +195,22 @@ def test_unknown_cycle_is_a_clear_error(fmu_dir, tmp_path):
 
 def test_batch_command_writes_one_comparison_table(fmu_dir, tmp_path):
     out = tmp_path / "batch"
-    proc = _cli("batch", "--cycles", "udds", "--ems", "flc", "rule", "--battery-control", "pi",
-                "--stop-time", "30", "--fmu-dir", str(fmu_dir), "--out", str(out))
+    proc = _cli(
+        "batch",
+        "--cycles",
+        "udds",
+        "--ems",
+        "flc",
+        "rule",
+        "--battery-control",
+        "pi",
+        "--stop-time",
+        "30",
+        "--fmu-dir",
+        str(fmu_dir),
+        "--out",
+        str(out),
+    )
     assert proc.returncode == 0, proc.stderr
     table = pd.read_csv(out / "comparison.csv")
     assert list(table["ems"]) == ["flc", "rule"] and table["completed"].all()

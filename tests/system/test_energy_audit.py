@@ -53,22 +53,25 @@ def test_a_balance_with_no_throughput_fails_when_its_residual_is_large(steps):
     assert battery["throughput_j"] == 0.0 and not battery["closes"]
 
 
-@pytest.mark.parametrize("column, factor, broken", [
-    ("fuel_cell.h2_used_g", 2.0, {"fuel cell"}),
-    ("fuel_cell.v_fc_v", 1.5, {"fuel cell", "FC converter"}),
-    ("fuel_cell.v_act_v", 0.0, {"fuel cell"}),
-    ("fuel_cell.u_h2", 0.5, {"fuel cell"}),
-    ("battery.v_bat_v", 1.5, {"battery", "BAT converter"}),
-    ("battery.p_ohmic_w", 0.0, {"battery"}),
-    ("battery.p_polarisation_w", 0.0, {"battery"}),
-    ("battery.p_polarisation_w", 1.1, {"battery"}),
-    ("ultracapacitor.e_loss_j", 0.0, {"ultracapacitor"}),
-    ("ultracapacitor.e_stored_j", 1.1, {"ultracapacitor"}),
-    ("ultracapacitor.v_bus_v", 1.5, {"FC converter", "BAT converter"}),
-    ("converters.p_fc_loss_w", 0.0, {"FC converter"}),
-    ("converters.p_bat_loss_w", 0.0, {"BAT converter"}),
-    ("drive_cycle.i_load_a", 1.02, {"bus"}),
-])
+@pytest.mark.parametrize(
+    "column, factor, broken",
+    [
+        ("fuel_cell.h2_used_g", 2.0, {"fuel cell"}),
+        ("fuel_cell.v_fc_v", 1.5, {"fuel cell", "FC converter"}),
+        ("fuel_cell.v_act_v", 0.0, {"fuel cell"}),
+        ("fuel_cell.u_h2", 0.5, {"fuel cell"}),
+        ("battery.v_bat_v", 1.5, {"battery", "BAT converter"}),
+        ("battery.p_ohmic_w", 0.0, {"battery"}),
+        ("battery.p_polarisation_w", 0.0, {"battery"}),
+        ("battery.p_polarisation_w", 1.1, {"battery"}),
+        ("ultracapacitor.e_loss_j", 0.0, {"ultracapacitor"}),
+        ("ultracapacitor.e_stored_j", 1.1, {"ultracapacitor"}),
+        ("ultracapacitor.v_bus_v", 1.5, {"FC converter", "BAT converter"}),
+        ("converters.p_fc_loss_w", 0.0, {"FC converter"}),
+        ("converters.p_bat_loss_w", 0.0, {"BAT converter"}),
+        ("drive_cycle.i_load_a", 1.02, {"bus"}),
+    ],
+)
 def test_a_wrong_term_breaks_its_balance(steps, column, factor, broken):
     tampered = steps.copy()
     tampered[column] = tampered[column] * factor

@@ -113,10 +113,13 @@ def test_the_calibrated_preset_records_its_provenance():
     assert set(calibration_values(DATA / "ems_fuzzy_calibrated.toml")) == set(FLC_SPACE.names)
 
 
-@pytest.mark.parametrize("value, message", [
-    ("/no/rules.toml", "cannot read the fuzzy system"),
-    ("calibratd", "cannot read the fuzzy system"),
-])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("/no/rules.toml", "cannot read the fuzzy system"),
+        ("calibratd", "cannot read the fuzzy system"),
+    ],
+)
 def test_a_wrong_rules_file_is_named_by_the_fmu(fmu_dir, value, message):
     with FmuInstance(fmu_dir / "EMS.fmu", "ems") as fmu:
         with pytest.raises(FmuError, match=message):
@@ -137,8 +140,25 @@ def test_calibrate_flc_command_end_to_end(fmu_dir, tmp_path):
     """A miniature calibration (2 particles, 1 iteration, 200 s of UDDS, serially): the sets file
     loads as a fuzzy system, the swarm started from the design, and --resume continues it."""
     out = tmp_path / "cal"
-    command = [sys.executable, "-m", "orchestrator", "calibrate-flc", "--particles", "2", "--iterations", "1",
-               "--stop-time", "200", "--workers", "0", "--no-compare", "--fmu-dir", str(fmu_dir), "--out", str(out)]
+    command = [
+        sys.executable,
+        "-m",
+        "orchestrator",
+        "calibrate-flc",
+        "--particles",
+        "2",
+        "--iterations",
+        "1",
+        "--stop-time",
+        "200",
+        "--workers",
+        "0",
+        "--no-compare",
+        "--fmu-dir",
+        str(fmu_dir),
+        "--out",
+        str(out),
+    ]
     proc = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     load_system(out / "ems_fuzzy_calibrated.toml")
@@ -162,14 +182,19 @@ def test_calibrate_flc_command_end_to_end(fmu_dir, tmp_path):
     assert info["objective"] == pytest.approx(checkpoint["global_best_fitness"]) and info["objective"] > 0
     assert info["values"] == pytest.approx(FLC_SPACE.preset(checkpoint["global_best"]))
     setup = CalibrationSetup(stop_time_s=200.0, fmu_dir=str(fmu_dir))
-    remeasured = objective(operating_points(run_preset(setup, "udds", str(out / "ems_fuzzy_calibrated.toml")).steps),
-                           load_targets()[0])
+    remeasured = objective(
+        operating_points(run_preset(setup, "udds", str(out / "ems_fuzzy_calibrated.toml")).steps), load_targets()[0]
+    )
     assert remeasured == pytest.approx(info["objective"], rel=1e-9)
     # the design is the first particle: the first swarm's best is no worse than the design's own objective
     history = pd.read_csv(out / "pso" / "history.csv")
     assert history["best_fitness"].iloc[0] <= evaluate_flc_candidate(setup, design_values()) * (1 + 1e-12)
-    bad = subprocess.run(command[:4] + ["--resume", "--out", str(tmp_path / "none"), "--fmu-dir", str(fmu_dir)],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        command[:4] + ["--resume", "--out", str(tmp_path / "none"), "--fmu-dir", str(fmu_dir)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 1 and "no checkpoint" in bad.stderr
 
 

@@ -14,13 +14,21 @@ def compiled():
     assert library() is not None, "a C compiler (gcc or cc) is needed for the master's C loop"
 
 
-@pytest.mark.parametrize("step, algorithm, iterations", [(0.2, "gauss_seidel", 1), (0.02, "gauss_seidel", 1),
-                                                         (0.02, "jacobi", 0), (0.1, "gauss_seidel", 2)])
+@pytest.mark.parametrize(
+    "step, algorithm, iterations",
+    [(0.2, "gauss_seidel", 1), (0.02, "gauss_seidel", 1), (0.02, "jacobi", 0), (0.1, "gauss_seidel", 2)],
+)
 def test_the_c_loop_equals_the_python_loop(fmu_dir, step, algorithm, iterations):
     results = []
     for native in (True, False):
-        options = MasterOptions(step_s=step, stop_time_s=120.0, algorithm=algorithm,
-                                algebraic_iterations=iterations, monitor=MONITORED, native_loop=native)
+        options = MasterOptions(
+            step_s=step,
+            stop_time_s=120.0,
+            algorithm=algorithm,
+            algebraic_iterations=iterations,
+            monitor=MONITORED,
+            native_loop=native,
+        )
         results.append(run_system(vehicle_system("udds"), fmu_dir, options))
     c, py = results
     assert list(c.steps.columns) == list(py.steps.columns) and len(c.steps) == len(py.steps)

@@ -31,8 +31,13 @@ def test_main_job_command_runs(tmp_path):
     assert run_part[:3] == ["python3", "-m", "orchestrator"]
     args = [a for a in run_part[3:]]
     args[args.index("--out") + 1] = str(tmp_path / "udds")
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", *args, "--fmu-dir", str(tmp_path / "fmus")],
-                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", *args, "--fmu-dir", str(tmp_path / "fmus")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "thesis claims 13/13 hold" in proc.stdout
     assert (tmp_path / "udds" / "report.md").is_file()
@@ -42,14 +47,19 @@ def test_main_job_command_runs(tmp_path):
     assert economy["distance_km"] == pytest.approx(7.45 * 1.609344, rel=2e-3)  # Table IV-1: 7.45 mi
     assert economy["km_per_kg_h2"] == pytest.approx(economy["distance_km"] / economy["h2_used_g"] * 1e3)
     assert economy["mpgge_soc_corrected"] == pytest.approx(
-        economy["distance_km"] / 1.609344 / (economy["h2_soc_corrected_g"] / 1e3))
+        economy["distance_km"] / 1.609344 / (economy["h2_soc_corrected_g"] / 1e3)
+    )
 
 
 def test_standalone_command_runs(tmp_path):
     out = tmp_path / "standalone"
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "standalone", "--out", str(out),
-                           "--fmu-dir", str(tmp_path / "fmus")], cwd=REPO, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "standalone", "--out", str(out), "--fmu-dir", str(tmp_path / "fmus")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "cut-off 36 V reached" in proc.stdout
     for name in ("FuelCell", "Battery", "Ultracapacitor", "DriveCycle", "Converters", "EMS", "StorageConverter"):
@@ -66,15 +76,21 @@ def test_python_example_runs(fmu_dir):
 
 
 def test_build_script_fails_loudly_on_an_unknown_fmu(tmp_path):
-    proc = subprocess.run([sys.executable, "build_fmus.py", "--out", str(tmp_path), "Nope"],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "build_fmus.py", "--out", str(tmp_path), "Nope"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1 and "known FMUs" in proc.stderr
 
 
 def test_cycles_command_prints_table_iv_1(shared_dir):
     env = {**__import__("os").environ, "FCHEV_CYCLE_PATH": str(shared_dir / "cycles")}
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "cycles"], cwd=REPO,
-                          capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "cycles"], cwd=REPO, capture_output=True, text=True, timeout=120, env=env
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("Table IV-1") == 24
     assert "peak 10.943 kW at 195 s" in proc.stdout
@@ -108,12 +124,22 @@ def test_the_api_returns_the_records_and_their_evaluation(fmu_dir):
 
 
 def test_parameters_command_lists_what_set_accepts(fmu_dir):
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "parameters", "--fmu-dir", str(fmu_dir)], cwd=REPO,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "parameters", "--fmu-dir", str(fmu_dir)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "--set battery.soc_init=  Real, default 0.7" in proc.stdout
     assert "--set converters.fc_ref_min_a=  Real, default 0 A" in proc.stdout
     assert "--set drive_cycle.load_voltage_v=  Real, default 0 V" in proc.stdout
-    other = subprocess.run([sys.executable, "-m", "orchestrator", "parameters", "--topology", "fully_active",
-                            "--fmu-dir", str(fmu_dir)], cwd=REPO, capture_output=True, text=True, timeout=120)
+    other = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "parameters", "--topology", "fully_active", "--fmu-dir", str(fmu_dir)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert other.returncode == 0 and "uc_converter (StorageConverter.fmu)" in other.stdout

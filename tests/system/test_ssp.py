@@ -29,8 +29,9 @@ def vehicle_ssp(fmu_dir, tmp_path_factory):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=900)
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator", *args], cwd=REPO, capture_output=True, text=True, timeout=900
+    )
 
 
 def test_the_ssd_is_valid_ssp_1_0(vehicle_ssp):
@@ -76,6 +77,7 @@ def test_reading_the_ssp_back_gives_the_same_system(vehicle_ssp):
     system, experiment = read_ssp(vehicle_ssp)
     assert experiment.step_s == 0.02 and experiment.stop_time_s == 1369.0
     assert [c.name for c in system.components] == [c.name for c in original.components]
+
     def multiples(s):
         return {c.name: c.multiple_at(experiment.step_s) for c in s.components}
 
@@ -103,8 +105,21 @@ def test_our_master_runs_the_ssp_as_it_runs_the_system(fmu_dir, vehicle_ssp):
 
 def test_export_and_run_commands(fmu_dir, tmp_path):
     ssp = tmp_path / "rule.ssp"
-    proc = _cli("export-ssp", "--ems", "rule", "--battery-control", "pi", "--stop-time", "30",
-                "--set", "battery.soc_init=0.75", "--fmu-dir", str(fmu_dir), "--out", str(ssp))
+    proc = _cli(
+        "export-ssp",
+        "--ems",
+        "rule",
+        "--battery-control",
+        "pi",
+        "--stop-time",
+        "30",
+        "--set",
+        "battery.soc_init=0.75",
+        "--fmu-dir",
+        str(fmu_dir),
+        "--out",
+        str(ssp),
+    )
     assert proc.returncode == 0, proc.stderr
     system, experiment = read_ssp(ssp)
     assert system.component("ems").parameters["strategy"] == "rule"
@@ -120,12 +135,14 @@ def test_export_and_run_commands(fmu_dir, tmp_path):
     assert steps["battery.soc"].iloc[0] == pytest.approx(0.75, abs=1e-4)
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda ssd: ssd.replace('startConnector="v_bus_v"', 'startConnector="v_bus"', 1), "v_bus"),
-    (lambda ssd: ssd.replace('source="resources/EMS.fmu"', 'source="resources/Nothing.fmu"'), "Nothing.fmu"),
-    (lambda ssd: ssd.replace('<osp:StepSizeHint value="0.1"', '<osp:StepSizeHint value="0.03"'),
-     "not a multiple"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda ssd: ssd.replace('startConnector="v_bus_v"', 'startConnector="v_bus"', 1), "v_bus"),
+        (lambda ssd: ssd.replace('source="resources/EMS.fmu"', 'source="resources/Nothing.fmu"'), "Nothing.fmu"),
+        (lambda ssd: ssd.replace('<osp:StepSizeHint value="0.1"', '<osp:StepSizeHint value="0.03"'), "not a multiple"),
+    ],
+)
 def test_a_broken_ssp_is_a_named_error(vehicle_ssp, tmp_path, change, message):
     broken = tmp_path / "broken.ssp"
     with zipfile.ZipFile(vehicle_ssp) as source, zipfile.ZipFile(broken, "w") as target:
@@ -191,8 +208,13 @@ def test_ecos_and_libcosim_agree_to_rounding_on_states_without_multi_rate(fmu_di
 
     ssp = write_ssp(vehicle_system(), fmu_dir, tmp_path / "coarse.ssp", 0.1, 60.0)
     ecos, libcosim = run_ecos(ssp, 60.0, MONITORED), run_ssp_isolated(ssp, 60.0, MONITORED)
-    for column in ("battery.soc", "ultracapacitor.soc", "fuel_cell.h2_used_g", "converters.i_bat_a",
-                   "converters.i_fc_a"):
+    for column in (
+        "battery.soc",
+        "ultracapacitor.soc",
+        "fuel_cell.h2_used_g",
+        "converters.i_bat_a",
+        "converters.i_fc_a",
+    ):
         difference = (ecos.steps[column] - libcosim.steps[column]).abs().max()
         assert difference < 1e-8, f"{column}: {difference}"
 
@@ -283,8 +305,19 @@ def test_parameters_may_come_from_an_ssv_file(vehicle_ssp, tmp_path):
 
 
 def test_compare_masters_command(vehicle_ssp, tmp_path):
-    proc = _cli("compare-masters", "--ssp", str(vehicle_ssp), "--stop-time", "4", "--algorithm", "jacobi",
-                "--algebraic-iterations", "0", "--out", str(tmp_path))
+    proc = _cli(
+        "compare-masters",
+        "--ssp",
+        str(vehicle_ssp),
+        "--stop-time",
+        "4",
+        "--algorithm",
+        "jacobi",
+        "--algebraic-iterations",
+        "0",
+        "--out",
+        str(tmp_path),
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| ultracapacitor.v_bus_v |" in proc.stdout
     result = json.loads((tmp_path / "comparison.json").read_text())
@@ -292,8 +325,9 @@ def test_compare_masters_command(vehicle_ssp, tmp_path):
     assert all(r["steps_compared"] == 200 and r["wall_time_ratio"] > 0 for r in result["against"].values())
 
 
-@pytest.mark.parametrize("command", [["run", "--out"], ["libcosim", "--out"], ["ecos", "--out"],
-                                     ["compare-masters", "--out"]])
+@pytest.mark.parametrize(
+    "command", [["run", "--out"], ["libcosim", "--out"], ["ecos", "--out"], ["compare-masters", "--out"]]
+)
 def test_a_missing_ssp_is_named_by_every_command(tmp_path, command):
     missing = tmp_path / "missing.ssp"
     proc = _cli(command[0], "--ssp", str(missing), command[1], str(tmp_path / "out"))
@@ -346,9 +380,24 @@ def test_the_ecos_command_line_applies_every_components_parameters(fmu_dir, tmp_
         os.chmod(tmp_path / name, 0o755)
     system = vehicle_system(ems="rule", overrides={"battery.soc_init": 0.55})
     ssp = write_ssp(system, fmu_dir, tmp_path / "cli.ssp", 0.1, 1.0)
-    proc = subprocess.run([str(tmp_path / "ecos"), "simulate", "--path", str(ssp), "--stopTime", "1",
-                           "--stepSize", "0.1", "--parameterSet", "fchev"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            str(tmp_path / "ecos"),
+            "simulate",
+            "--path",
+            str(ssp),
+            "--stopTime",
+            "1",
+            "--stepSize",
+            "0.1",
+            "--parameterSet",
+            "fchev",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     csv = pd.read_csv(tmp_path / "cli.csv", skipinitialspace=True)
     assert csv["battery::soc[REAL]"].iloc[0] == pytest.approx(0.55, abs=1e-3)

@@ -21,8 +21,7 @@ def small_chunks(monkeypatch):
 def test_streamed_records_equal_the_in_memory_ones(fmu_dir, tmp_path, small_chunks, native):
     runs = {}
     for name, folder in (("memory", None), ("streamed", tmp_path / "streamed")):
-        options = MasterOptions(step_s=0.2, stop_time_s=300.0, monitor=MONITORED, native_loop=native,
-                                record_dir=folder)
+        options = MasterOptions(step_s=0.2, stop_time_s=300.0, monitor=MONITORED, native_loop=native, record_dir=folder)
         runs[name] = run_system(vehicle_system("udds"), fmu_dir, options)
     memory, streamed = runs["memory"].recorder, runs["streamed"].recorder
     assert len(streamed.time) == 250 and streamed.row0 > 0  # it really streamed
@@ -51,8 +50,9 @@ def test_a_failed_streamed_run_keeps_every_step_it_made(fmu_dir, tmp_path, small
     cycle.write_text("time_s,speed_mps\n0,0\n30,3\n60,0\n")
     system = vehicle_system(str(cycle), overrides={"drive_cycle.after_end": "error"})
     with pytest.raises(MasterError) as err:
-        run_system(system, fmu_dir, MasterOptions(stop_time_s=120.0, monitor=MONITORED,
-                                                  record_dir=tmp_path / "records"))
+        run_system(
+            system, fmu_dir, MasterOptions(stop_time_s=120.0, monitor=MONITORED, record_dir=tmp_path / "records")
+        )
     steps = err.value.result.steps
     assert steps["time"].iloc[-1] == pytest.approx(60.0, abs=0.2) and np.all(np.diff(steps["time"]) > 0)
     assert (tmp_path / "records" / "steps.parquet").is_file()

@@ -29,8 +29,12 @@ print("done", cycles)
 def test_thousands_of_fmu_lives_in_one_process(fmu_dir):
     """2,000 instantiate/initialise/step/free cycles of each of the six FMUs in one process, which
     then exits normally: no crash, no heap error."""
-    proc = subprocess.run([sys.executable, "-X", "faulthandler", "-c", CYCLES_SCRIPT, str(fmu_dir), "2000"],
-                          capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run(
+        [sys.executable, "-X", "faulthandler", "-c", CYCLES_SCRIPT, str(fmu_dir), "2000"],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "done 2000" in proc.stdout
     assert "corrupted" not in proc.stderr and "Fatal Python error" not in proc.stderr
@@ -40,9 +44,24 @@ def test_thousands_of_fmu_lives_in_one_process(fmu_dir):
 def test_twenty_processes_each_run_the_vehicle_and_exit_normally(fmu_dir, tmp_path):
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
     for k in range(20):
-        proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--stop-time", "60", "--fmu-dir",
-                               str(fmu_dir), "--out", str(tmp_path / f"run{k}")], capture_output=True, text=True,
-                              timeout=300, env=env)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator",
+                "run",
+                "--stop-time",
+                "60",
+                "--fmu-dir",
+                str(fmu_dir),
+                "--out",
+                str(tmp_path / f"run{k}"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=env,
+        )
         assert proc.returncode == 0, f"run {k}: {proc.stderr[-3000:]}"
         assert "corrupted" not in proc.stderr and "Fatal Python error" not in proc.stderr
         assert (tmp_path / f"run{k}" / "report.md").is_file()

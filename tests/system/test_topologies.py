@@ -65,9 +65,27 @@ def test_tables_iv5_and_iv6_from_the_datasheets():
 
 def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
     out = tmp_path / "topologies"
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "compare-topologies", "--cycles", "udds",
-                           "--stop-time", "60", "--workers", "0", "--fmu-dir", str(fmu_dir), "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "compare-topologies",
+            "--cycles",
+            "udds",
+            "--stop-time",
+            "60",
+            "--workers",
+            "0",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in ("topologies.csv", "topologies.md", "topologies.png", "bus_udds.png", "topologies.json"):
         assert (out / name).is_file(), name
@@ -82,7 +100,8 @@ def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
     assert verdict["ranking_survives"] == (by_efficiency == verdict["rating_order"])
     row = table.set_index("topology").loc["uc_on_bus"]
     assert row["converter_loss_pct_of_throughput"] == pytest.approx(
-        100 * row["converter_loss_kwh"] / row["converter_throughput_kwh"])
+        100 * row["converter_loss_kwh"] / row["converter_throughput_kwh"]
+    )
     text = (out / "topologies.md").read_text()
     assert "Table IV-5" in text and "Does the thesis's ranking survive" in text
 
@@ -90,18 +109,46 @@ def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
 def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
     for topology in ("battery_on_bus", "fully_active"):
         path = tmp_path / f"{topology}.ssp"
-        proc = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp", "--topology", topology,
-                               "--fmu-dir", str(fmu_dir), "--out", str(path)],
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator",
+                "export-ssp",
+                "--topology",
+                topology,
+                "--fmu-dir",
+                str(fmu_dir),
+                "--out",
+                str(path),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr
         with zipfile.ZipFile(path) as z:
             names = z.namelist()
             ssd = z.read("SystemStructure.ssd").decode()
         assert "resources/StorageConverter.fmu" in names and 'name="uc_converter"' in ssd
     # run's report reads the vehicle's columns: another topology's SSP is refused, by name
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--ssp", str(tmp_path / "fully_active.ssp"),
-                           "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "run")],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "run",
+            "--ssp",
+            str(tmp_path / "fully_active.ssp"),
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode != 0 and "not the vehicle's" in proc.stderr and "compare-topologies" in proc.stderr
 
 
@@ -110,10 +157,31 @@ def test_libcosim_runs_another_topology_without_the_vehicles_claims(fmu_dir, tmp
     another master; the vehicle's claims are not applied to its columns."""
     ssp = tmp_path / "battery_on_bus.ssp"
     command = [sys.executable, "-m", "orchestrator"]
-    assert subprocess.run(command + ["export-ssp", "--topology", "battery_on_bus", "--stop-time", "30", "--fmu-dir",
-                                     str(fmu_dir), "--out", str(ssp)], capture_output=True, timeout=300).returncode == 0
-    proc = subprocess.run(command + ["libcosim", "--ssp", str(ssp), "--out", str(tmp_path / "lc")],
-                          capture_output=True, text=True, timeout=300)
+    assert (
+        subprocess.run(
+            command
+            + [
+                "export-ssp",
+                "--topology",
+                "battery_on_bus",
+                "--stop-time",
+                "30",
+                "--fmu-dir",
+                str(fmu_dir),
+                "--out",
+                str(ssp),
+            ],
+            capture_output=True,
+            timeout=300,
+        ).returncode
+        == 0
+    )
+    proc = subprocess.run(
+        command + ["libcosim", "--ssp", str(ssp), "--out", str(tmp_path / "lc")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "not the vehicle's instances" in proc.stdout
     import pandas as pd
@@ -131,8 +199,10 @@ def test_the_rewired_topologies_are_stable_at_fine_communication_steps(fmu_dir, 
     system = vehicle_system("udds", topology=topology)
     bus = system.signals["bus_voltage"]
     monitor = (bus, "fuel_cell.h2_used_g", "battery.soc")
-    runs = {step: run_system(system, fmu_dir, MasterOptions(step_s=step, stop_time_s=60.0, monitor=monitor)).steps
-            for step in (0.02, 0.1)}
+    runs = {
+        step: run_system(system, fmu_dir, MasterOptions(step_s=step, stop_time_s=60.0, monitor=monitor)).steps
+        for step in (0.02, 0.1)
+    }
     fine = runs[0.02]
     assert np.sqrt(np.mean(np.diff(fine[bus].to_numpy()) ** 2)) < 2.0
     coarse = runs[0.1]
@@ -149,13 +219,33 @@ def test_the_command_line_default_step_is_the_comparisons():
 
 
 def test_compare_topologies_sets_a_parameter_in_every_topology_or_names_the_one_that_lacks_it(fmu_dir, tmp_path):
-    command = [sys.executable, "-m", "orchestrator", "compare-topologies", "--cycles", "udds", "--stop-time", "20",
-               "--workers", "0", "--fmu-dir", str(fmu_dir)]
-    bad = subprocess.run(command + ["--set", "uc_converter.mode=bus_voltage", "--out", str(tmp_path / "bad")],
-                         capture_output=True, text=True, timeout=300)
+    command = [
+        sys.executable,
+        "-m",
+        "orchestrator",
+        "compare-topologies",
+        "--cycles",
+        "udds",
+        "--stop-time",
+        "20",
+        "--workers",
+        "0",
+        "--fmu-dir",
+        str(fmu_dir),
+    ]
+    bad = subprocess.run(
+        command + ["--set", "uc_converter.mode=bus_voltage", "--out", str(tmp_path / "bad")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 1 and "topology uc_on_bus" in bad.stderr and "no instance 'uc_converter'" in bad.stderr
-    good = subprocess.run(command + ["--set", "ems.load_filter_time_constant_s=5", "--out", str(tmp_path / "good")],
-                          capture_output=True, text=True, timeout=300)
+    good = subprocess.run(
+        command + ["--set", "ems.load_filter_time_constant_s=5", "--out", str(tmp_path / "good")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert good.returncode == 0, good.stderr
 
 
@@ -165,10 +255,31 @@ def test_a_failing_topology_run_is_named_and_keeps_what_it_recorded(fmu_dir, tmp
     import pandas as pd
 
     out = tmp_path / "fail"
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "compare-topologies", "--topologies", "fully_active",
-                           "--cycles", "udds", "--stop-time", "60", "--workers", "0", "--set",
-                           "uc_converter.i_ref_max_a=5", "--fmu-dir", str(fmu_dir), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "compare-topologies",
+            "--topologies",
+            "fully_active",
+            "--cycles",
+            "udds",
+            "--stop-time",
+            "60",
+            "--workers",
+            "0",
+            "--set",
+            "uc_converter.i_ref_max_a=5",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 1
     assert "fully_active on udds" in proc.stderr and "'uc_converter'" in proc.stderr
     assert "cannot hold it" in proc.stderr
@@ -183,9 +294,19 @@ def test_the_verdict_follows_the_measured_table():
     from orchestrator.topologies.comparison import ranking_verdict
 
     rows = [("uc_on_bus", 93.5, 77.0, 44.9), ("battery_on_bus", 90.5, 81.0, 45.4), ("fully_active", 88.0, 72.0, 42.7)]
-    table = pd.DataFrame([{"topology": t, "cycle": "udds", "rating_efficiency_pct": r,
-                           "efficiency_sources_to_load_pct": e, "efficiency_h2_to_wheel_pct": h, "error": None}
-                          for t, r, e, h in rows])
+    table = pd.DataFrame(
+        [
+            {
+                "topology": t,
+                "cycle": "udds",
+                "rating_efficiency_pct": r,
+                "efficiency_sources_to_load_pct": e,
+                "efficiency_h2_to_wheel_pct": h,
+                "error": None,
+            }
+            for t, r, e, h in rows
+        ]
+    )
     verdict = ranking_verdict(table)["udds"]
     assert verdict["measured_order"] == ["battery_on_bus", "uc_on_bus", "fully_active"]
     assert not verdict["ranking_survives"]

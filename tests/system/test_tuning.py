@@ -17,8 +17,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _config(fmu_dir, workers):
-    return TuneConfig(battery_control="rwnn_pi", particles=2, iterations=2, seed=5, stop_time_s=10.0,
-                      workers=workers, compare=False, fmu_dir=fmu_dir)
+    return TuneConfig(
+        battery_control="rwnn_pi",
+        particles=2,
+        iterations=2,
+        seed=5,
+        stop_time_s=10.0,
+        workers=workers,
+        compare=False,
+        fmu_dir=fmu_dir,
+    )
 
 
 def test_dask_with_two_workers_gives_the_serial_result(fmu_dir, tmp_path):
@@ -48,10 +56,34 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
 
 
 def _tune_cli(fmu_dir, out, iterations, *extra, stop_time="5"):
-    return subprocess.run([sys.executable, "-m", "orchestrator", "tune", "--battery-control", "pi", "--particles",
-                           "2", "--iterations", str(iterations), "--stop-time", stop_time, "--workers", "0",
-                           "--no-compare", "--fmu-dir", str(fmu_dir), "--out", str(out), *extra], cwd=REPO,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "tune",
+            "--battery-control",
+            "pi",
+            "--particles",
+            "2",
+            "--iterations",
+            str(iterations),
+            "--stop-time",
+            stop_time,
+            "--workers",
+            "0",
+            "--no-compare",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+            *extra,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_tune_command_writes_its_outputs_and_resumes(fmu_dir, tmp_path):
@@ -110,10 +142,33 @@ def test_an_interrupted_tuning_keeps_its_checkpoint_and_resumes(fmu_dir, tmp_pat
     import time
 
     out = tmp_path / "tune"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "tune", "--battery-control", "pi", "--particles",
-                             "2", "--iterations", "50", "--stop-time", "20", "--workers", "0", "--no-compare",
-                             "--fmu-dir", str(fmu_dir), "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "tune",
+            "--battery-control",
+            "pi",
+            "--particles",
+            "2",
+            "--iterations",
+            "50",
+            "--stop-time",
+            "20",
+            "--workers",
+            "0",
+            "--no-compare",
+            "--fmu-dir",
+            str(fmu_dir),
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not (out / "checkpoint.json").is_file() and time.monotonic() < deadline:
         time.sleep(0.1)

@@ -11,10 +11,18 @@ def pack() -> Battery:
     return Battery()
 
 
-@pytest.mark.parametrize("name, expected", [
-    ("e0_v", 52.546), ("k_ohm", 0.010500), ("a_v", 3.5431), ("b_per_ah", 1.5306),
-    ("capacity_factor", 1.039), ("q_max_ah", 41.56), ("v_cutoff_v", 36.0),
-])
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("e0_v", 52.546),
+        ("k_ohm", 0.010500),
+        ("a_v", 3.5431),
+        ("b_per_ah", 1.5306),
+        ("capacity_factor", 1.039),
+        ("q_max_ah", 41.56),
+        ("v_cutoff_v", 36.0),
+    ],
+)
 def test_extracted_constants_match_the_reference(pack, name, expected):
     assert getattr(pack.constants, name) == pytest.approx(expected, rel=1e-3)
 
@@ -68,16 +76,19 @@ def test_current_limits(pack):
     assert pack.within_limits(state, 50.0)
 
 
-@pytest.mark.parametrize("override, name", [
-    ({"soc_init": 1.2}, "soc_init"),
-    ({"soc_init": -0.1}, "soc_init"),
-    ({"q_rated_ah": 0.0}, "q_rated_ah"),
-    ({"q_nom_ah": 45.0}, "q_nom_ah"),
-    ({"v_exp_v": 57.0}, "v_exp_v"),
-    ({"r_internal_ohm": -0.01}, "r_internal_ohm"),
-    ({"v_nom_v": 52.29, "q_nom_ah": 39.99}, "q_rated_ah"),
-    ({"i_discharge_peak_a": 50.0}, "i_discharge_peak_a"),
-])
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"soc_init": 1.2}, "soc_init"),
+        ({"soc_init": -0.1}, "soc_init"),
+        ({"q_rated_ah": 0.0}, "q_rated_ah"),
+        ({"q_nom_ah": 45.0}, "q_nom_ah"),
+        ({"v_exp_v": 57.0}, "v_exp_v"),
+        ({"r_internal_ohm": -0.01}, "r_internal_ohm"),
+        ({"v_nom_v": 52.29, "q_nom_ah": 39.99}, "q_rated_ah"),
+        ({"i_discharge_peak_a": 50.0}, "i_discharge_peak_a"),
+    ],
+)
 def test_impossible_datasheets_are_rejected_by_name(override, name):
     with pytest.raises(ParameterError) as err:
         Battery(BatteryDatasheet.default(**override))
@@ -99,8 +110,9 @@ def test_a_string_of_24_modules_is_six_of_the_datasheet_pack_in_series():
             Battery(BatteryDatasheet.default(modules_in_series=bad))
 
 
-@pytest.mark.parametrize("it_ah, i_filtered_a, i_a", [(2.0, 30.0, 45.0), (10.0, -15.0, -20.0), (0.5, 5.0, -10.0),
-                                                       (20.0, 60.0, 80.0)])
+@pytest.mark.parametrize(
+    "it_ah, i_filtered_a, i_a", [(2.0, 30.0, 45.0), (10.0, -15.0, -20.0), (0.5, 5.0, -10.0), (20.0, 60.0, 80.0)]
+)
 def test_the_open_circuit_energy_is_terminal_plus_ohmic_plus_polarisation(it_ah, i_filtered_a, i_a):
     """The model's balance at an instant: v_oc*i = v_bat*i + R*i^2 + polarisation drop * i, on
     either branch of the polarisation term (discharging and charging filtered current)."""

@@ -63,9 +63,15 @@ def test_the_converged_step_is_the_coarsest_from_which_every_finer_halving_holds
 
 def _steps(ref_a, v_bus_v, limit_low=-20.0, limit_high=80.0):
     n = len(ref_a)
-    return pd.DataFrame({"time": np.arange(n) * 0.5, "converters.i_bat_ref_a": ref_a,
-                         "ultracapacitor.v_bus_v": v_bus_v,
-                         "ems.i_bat_max_a": np.full(n, limit_high), "ems.i_bat_chg_max_a": np.full(n, -limit_low)})
+    return pd.DataFrame(
+        {
+            "time": np.arange(n) * 0.5,
+            "converters.i_bat_ref_a": ref_a,
+            "ultracapacitor.v_bus_v": v_bus_v,
+            "ems.i_bat_max_a": np.full(n, limit_high),
+            "ems.i_bat_chg_max_a": np.full(n, -limit_low),
+        }
+    )
 
 
 def test_the_unsaturated_ise_is_summed_where_no_controller_is_saturated():

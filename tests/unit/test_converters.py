@@ -41,13 +41,38 @@ def reference_run(pair: ConverterPair, schedule, stop_s: float, sample_s: float)
         e = ds.v_bus_ref_v - inp.v_bus_v
         offset = wnn(e) - wnn(0.0) if wnn else 0.0
         for _ in range(n_per_sample):
-            d_fc = _loop(fc, e + ds.fc_v_ref_offset_v, 0.0, inp.i_fc_max_a, g["fc_kpv"], g["fc_kiv"], 0.0,
-                         g["fc_kpc"], g["fc_kic"], ds.fc_inductance_h, inp.v_fc_v, inp.v_bus_v,
-                         ds.duty_max, "fc")
-            d_bat = _loop(bat, e, max(ds.bat_ref_min_a, -inp.i_bat_chg_max_a),
-                          min(ds.bat_ref_max_a, inp.i_bat_max_a), bat_kp, bat_ki, offset,
-                          g["bat_kpc"], g["bat_kic"], ds.bat_inductance_h, inp.v_bat_v, inp.v_bus_v,
-                          ds.duty_max, "bat")
+            d_fc = _loop(
+                fc,
+                e + ds.fc_v_ref_offset_v,
+                0.0,
+                inp.i_fc_max_a,
+                g["fc_kpv"],
+                g["fc_kiv"],
+                0.0,
+                g["fc_kpc"],
+                g["fc_kic"],
+                ds.fc_inductance_h,
+                inp.v_fc_v,
+                inp.v_bus_v,
+                ds.duty_max,
+                "fc",
+            )
+            d_bat = _loop(
+                bat,
+                e,
+                max(ds.bat_ref_min_a, -inp.i_bat_chg_max_a),
+                min(ds.bat_ref_max_a, inp.i_bat_max_a),
+                bat_kp,
+                bat_ki,
+                offset,
+                g["bat_kpc"],
+                g["bat_kic"],
+                ds.bat_inductance_h,
+                inp.v_bat_v,
+                inp.v_bus_v,
+                ds.duty_max,
+                "bat",
+            )
         samples.append(((k + 1) * sample_s, fc["i"], d_fc, bat["i"], d_bat))
     return np.array(samples)
 
@@ -174,9 +199,11 @@ def test_wnn_adds_the_network_output_to_the_pi():
     state = ConverterState()
     e = 0.8
     out = pair.step(state, _inputs(v_bus=300.0 - e, i_fc_max=0.0), 0.01)
-    net = WaveletNetwork(tuple(pair.gains[f"wnn_a_{k}"] for k in range(1, 9)),
-                         tuple(pair.gains[f"wnn_b_{k}"] for k in range(1, 9)),
-                         tuple(pair.gains[f"wnn_w_{k}"] for k in range(1, 9)))
+    net = WaveletNetwork(
+        tuple(pair.gains[f"wnn_a_{k}"] for k in range(1, 9)),
+        tuple(pair.gains[f"wnn_b_{k}"] for k in range(1, 9)),
+        tuple(pair.gains[f"wnn_w_{k}"] for k in range(1, 9)),
+    )
     assert out.i_bat_ref_a == pytest.approx(1.0 * e + net(e) - net(0.0))
 
 
@@ -214,12 +241,15 @@ def test_voltage_loops_respect_the_sampled_esr_bound():
     assert esr * (k_fc * gains["fc_kpv"] + k_bat * gains["pi_kp"]) < 0.5
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    ({"battery_control": "fuzzy"}, "battery_control"),
-    ({"mother_wavelet": "haar"}, "mother_wavelet"),
-    ({"gains": {"pi_kp": -1.0}, "battery_control": "pi"}, "pi_kp"),
-    ({"gains": {"wnn_a_3": 0.0}}, "wnn_a_3"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"battery_control": "fuzzy"}, "battery_control"),
+        ({"mother_wavelet": "haar"}, "mother_wavelet"),
+        ({"gains": {"pi_kp": -1.0}, "battery_control": "pi"}, "pi_kp"),
+        ({"gains": {"wnn_a_3": 0.0}}, "wnn_a_3"),
+    ],
+)
 def test_bad_controller_configuration_is_named(kwargs, name):
     with pytest.raises(ParameterError) as err:
         ConverterPair(**kwargs)
@@ -239,11 +269,11 @@ def test_saturation_limits_that_contradict_each_other_are_rejected():
         ConverterPair(ConverterDatasheet.default(bat_ref_min_a=10.0))
 
 
-@pytest.mark.parametrize("field, value", [
-    ("i_bat_chg_max_a", -5.0), ("i_fc_max_a", -1.0), ("v_bus_v", math.inf), ("v_bat_v", math.nan)])
+@pytest.mark.parametrize(
+    "field, value", [("i_bat_chg_max_a", -5.0), ("i_fc_max_a", -1.0), ("v_bus_v", math.inf), ("v_bat_v", math.nan)]
+)
 def test_bad_inputs_are_named(field, value):
-    values = dict(v_bus_v=300.0, v_fc_v=45.0, v_bat_v=50.0, i_fc_max_a=10.0, i_bat_max_a=80.0,
-                  i_bat_chg_max_a=20.0)
+    values = dict(v_bus_v=300.0, v_fc_v=45.0, v_bat_v=50.0, i_fc_max_a=10.0, i_bat_max_a=80.0, i_bat_chg_max_a=20.0)
     values[field] = value
     with pytest.raises(ValueError, match=field):
         ConverterInputs(**values).validate()

@@ -43,7 +43,8 @@ def test_the_check_reads_the_runs_parameters():
     assert tiny.message("udds") == (
         f"cycle 'udds' demands up to 10.9 kW (at 195 s), above the sources' sustained 2.7 kW for "
         f"{tiny.time_above_rating_s:g} s; its hardest stretch takes {tiny.largest_excess_energy_j / 1e3:.1f} kJ from "
-        "the ultracapacitor, more than the 29.5 kJ it holds above 290 V: the bus will sag below its limit")
+        "the ultracapacitor, more than the 29.5 kJ it holds above 290 V: the bus will sag below its limit"
+    )
     assert tiny.largest_excess_energy_j > 2 * tiny.uc_buffer_j
 
 
@@ -60,7 +61,8 @@ def test_the_hardest_stretch_is_the_energy_of_consecutive_intervals_above():
     assert check.leans_on_uc and not check.beyond_uc
     assert check.message("steps") == (
         "cycle 'steps' demands up to 17.1 kW (at 1 s), above the sources' sustained 14.1 kW for 3 s; its hardest "
-        "stretch takes 3.0 kJ from the ultracapacitor (it holds 29.5 kJ above 290 V)")
+        "stretch takes 3.0 kJ from the ultracapacitor (it holds 29.5 kJ above 290 V)"
+    )
 
 
 def test_a_single_half_second_above_the_rating_leans_on_the_uc():
@@ -83,10 +85,15 @@ def test_the_check_is_a_frozen_record():
 
 def _frame(**columns) -> pd.DataFrame:
     n = 10
-    base = {"time": np.arange(n) * 0.1, "drive_cycle.p_load_w": np.full(n, 3000.0),
-            "ultracapacitor.v_bus_v": np.full(n, 300.0), "ultracapacitor.p_uc_w": np.full(n, 100.0),
-            "ultracapacitor.limit_active": np.zeros(n), "battery.p_bat_w": np.full(n, 500.0),
-            "battery.limit_active": np.zeros(n)}
+    base = {
+        "time": np.arange(n) * 0.1,
+        "drive_cycle.p_load_w": np.full(n, 3000.0),
+        "ultracapacitor.v_bus_v": np.full(n, 300.0),
+        "ultracapacitor.p_uc_w": np.full(n, 100.0),
+        "ultracapacitor.limit_active": np.zeros(n),
+        "battery.p_bat_w": np.full(n, 500.0),
+        "battery.limit_active": np.zeros(n),
+    }
     base["drive_cycle.i_load_a"] = base["drive_cycle.p_load_w"] / base["ultracapacitor.v_bus_v"]
     for name, values in columns.items():
         base[name.replace("__", ".")] = values
@@ -101,9 +108,15 @@ def test_a_run_whose_sources_met_the_demand_has_none_unmet():
     assert unmet["duration_s"] == 0.0 and unmet["first_time_s"] is None and unmet["energy_not_drawn_j"] == 0.0
 
 
-@pytest.mark.parametrize("cause", ["load not supplied", "bus below 290 V under load",
-                                   "ultracapacitor.limit_active while discharging",
-                                   "battery.limit_active while discharging"])
+@pytest.mark.parametrize(
+    "cause",
+    [
+        "load not supplied",
+        "bus below 290 V under load",
+        "ultracapacitor.limit_active while discharging",
+        "battery.limit_active while discharging",
+    ],
+)
 def test_each_cause_of_unmet_demand_is_measured(cause):
     hit = np.zeros(10, dtype=bool)
     hit[3:6] = True  # 0.3 s from t = 0.3 s
@@ -129,8 +142,11 @@ def test_a_storage_at_its_limit_while_charging_or_a_low_bus_without_load_is_not_
     hit[2:4] = 1.0
     charging = _frame(ultracapacitor__limit_active=hit, ultracapacitor__p_uc_w=np.full(10, -200.0))
     assert unmet_demand(charging, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
-    braking = _frame(ultracapacitor__v_bus_v=np.full(10, 280.0), drive_cycle__p_load_w=np.full(10, -500.0),
-                     drive_cycle__i_load_a=np.full(10, -500.0 / 280.0))
+    braking = _frame(
+        ultracapacitor__v_bus_v=np.full(10, 280.0),
+        drive_cycle__p_load_w=np.full(10, -500.0),
+        drive_cycle__i_load_a=np.full(10, -500.0 / 280.0),
+    )
     assert unmet_demand(braking, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
 
 
@@ -160,11 +176,17 @@ def test_the_bounds_of_each_cause():
     limit with no current is not discharging; a small demand or discharge still counts."""
     at_limit = _frame(ultracapacitor__v_bus_v=np.full(10, 290.0), drive_cycle__i_load_a=np.full(10, 3000.0 / 290.0))
     assert unmet_demand(at_limit, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
-    idle = _frame(ultracapacitor__v_bus_v=np.full(10, 280.0), drive_cycle__p_load_w=np.zeros(10),
-                  drive_cycle__i_load_a=np.zeros(10))
+    idle = _frame(
+        ultracapacitor__v_bus_v=np.full(10, 280.0),
+        drive_cycle__p_load_w=np.zeros(10),
+        drive_cycle__i_load_a=np.zeros(10),
+    )
     assert unmet_demand(idle, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
-    trickle = _frame(ultracapacitor__v_bus_v=np.full(10, 280.0), drive_cycle__p_load_w=np.full(10, 0.5),
-                     drive_cycle__i_load_a=np.full(10, 0.5 / 280.0))
+    trickle = _frame(
+        ultracapacitor__v_bus_v=np.full(10, 280.0),
+        drive_cycle__p_load_w=np.full(10, 0.5),
+        drive_cycle__i_load_a=np.full(10, 0.5 / 280.0),
+    )
     assert unmet_demand(trickle, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == pytest.approx(0.9)
     for power, expected in ((0.0, 0.0), (0.5, 0.9)):
         frame = _frame(battery__limit_active=np.ones(10), battery__p_bat_w=np.full(10, power))
@@ -180,8 +202,14 @@ def test_a_storage_without_its_columns_is_left_out():
 def test_every_stretch_is_listed_up_to_fifty():
     n = 300
     v_bus = np.where(np.arange(n) % 4 == 1, 280.0, 300.0)
-    frame = pd.DataFrame({"time": np.arange(n) * 0.1, "drive_cycle.p_load_w": np.full(n, 3000.0),
-                          "ultracapacitor.v_bus_v": v_bus, "drive_cycle.i_load_a": 3000.0 / v_bus})
+    frame = pd.DataFrame(
+        {
+            "time": np.arange(n) * 0.1,
+            "drive_cycle.p_load_w": np.full(n, 3000.0),
+            "ultracapacitor.v_bus_v": v_bus,
+            "drive_cycle.i_load_a": 3000.0 / v_bus,
+        }
+    )
     unmet = unmet_demand(frame, "ultracapacitor.v_bus_v", STORAGES)
     assert len(unmet["intervals"]) == 50
     assert unmet["intervals"][:2] == [pytest.approx([0.1, 0.2]), pytest.approx([0.5, 0.6])]

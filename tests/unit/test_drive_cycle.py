@@ -15,22 +15,46 @@ from components.drive_cycle import (
 
 # Table IV-1, as printed: (value, digits printed); None digits = exact
 TABLE_IV_1 = {
-    "udds": dict(duration_s=(1369, None), distance_mi=(7.45, 2), max_speed_mph=(56.7, 1),
-                 average_speed_mph=(19.58, 2), max_accel_ftps2=(4.84, 2), max_decel_ftps2=(-4.84, 2),
-                 idle_time_s=(259, None), stops=(17, None)),
-    "ftp": dict(duration_s=(2477, None), distance_mi=(11.04, 2), max_speed_mph=(56.7, 1),
-                average_speed_mph=(16.04, 2), max_accel_ftps2=(4.84, 2), max_decel_ftps2=(-4.84, 2),
-                idle_time_s=(360, None), stops=(22, None)),
-    "occ": dict(duration_s=(1909, None), distance_mi=(6.54, 2), max_speed_mph=(40.63, 2),
-                average_speed_mph=(12.33, 2), max_accel_ftps2=(5.95, 2), max_decel_ftps2=(-7.52, 2),
-                idle_time_s=(407, None), stops=(31, None)),
+    "udds": dict(
+        duration_s=(1369, None),
+        distance_mi=(7.45, 2),
+        max_speed_mph=(56.7, 1),
+        average_speed_mph=(19.58, 2),
+        max_accel_ftps2=(4.84, 2),
+        max_decel_ftps2=(-4.84, 2),
+        idle_time_s=(259, None),
+        stops=(17, None),
+    ),
+    "ftp": dict(
+        duration_s=(2477, None),
+        distance_mi=(11.04, 2),
+        max_speed_mph=(56.7, 1),
+        average_speed_mph=(16.04, 2),
+        max_accel_ftps2=(4.84, 2),
+        max_decel_ftps2=(-4.84, 2),
+        idle_time_s=(360, None),
+        stops=(22, None),
+    ),
+    "occ": dict(
+        duration_s=(1909, None),
+        distance_mi=(6.54, 2),
+        max_speed_mph=(40.63, 2),
+        average_speed_mph=(12.33, 2),
+        max_accel_ftps2=(5.95, 2),
+        max_decel_ftps2=(-7.52, 2),
+        idle_time_s=(407, None),
+        stops=(31, None),
+    ),
 }
 
 
 @pytest.fixture(scope="module")
 def cycles(shared_dir):
-    return {"udds": load_cycle("udds"), "ftp": load_cycle("ftp"),
-            "occ": load_cycle(shared_dir / "cycles" / "CYC_OCC.mat")}
+    return {
+        "udds": load_cycle("udds"),
+        "ftp": load_cycle("ftp"),
+        "occ": load_cycle(shared_dir / "cycles" / "CYC_OCC.mat"),
+    }
 
 
 @pytest.mark.parametrize("name", list(TABLE_IV_1))
@@ -120,18 +144,21 @@ def test_csv_units_are_read_from_the_header(tmp_path):
     assert mph.speed_mps[1] == pytest.approx(4.4704)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("t,speed_mps\n0,0\n1,1\n", "no 'time_s' column"),
-    ("time_s,speed_fps\n0,0\n1,1\n", "unknown speed unit"),
-    ("time_s\n0\n1\n", "exactly one speed column"),
-    ("time_s,speed_mps,speed_kmh\n0,0,0\n1,1,1\n", "exactly one speed column"),
-    ("time_s,speed_mps\n0,0\n0,1\n", "duplicated"),
-    ("time_s,speed_mps\n0,0\n2,1\n1,1\n", "not increasing"),
-    ("time_s,speed_mps\n0,0\n1,-1\n", "not a finite, non-negative"),
-    ("time_s,speed_mps\n0,0\n1,nan\n", "not a finite, non-negative"),
-    ("time_s,speed_mps\n0,0\n1,abc\n", "unreadable number"),
-    ("time_s,speed_mps\n0,0\n", "at least two samples"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("t,speed_mps\n0,0\n1,1\n", "no 'time_s' column"),
+        ("time_s,speed_fps\n0,0\n1,1\n", "unknown speed unit"),
+        ("time_s\n0\n1\n", "exactly one speed column"),
+        ("time_s,speed_mps,speed_kmh\n0,0,0\n1,1,1\n", "exactly one speed column"),
+        ("time_s,speed_mps\n0,0\n0,1\n", "duplicated"),
+        ("time_s,speed_mps\n0,0\n2,1\n1,1\n", "not increasing"),
+        ("time_s,speed_mps\n0,0\n1,-1\n", "not a finite, non-negative"),
+        ("time_s,speed_mps\n0,0\n1,nan\n", "not a finite, non-negative"),
+        ("time_s,speed_mps\n0,0\n1,abc\n", "unreadable number"),
+        ("time_s,speed_mps\n0,0\n", "at least two samples"),
+    ],
+)
 def test_bad_csv_cycles_are_rejected_clearly(tmp_path, text, message):
     with pytest.raises(CycleError, match=message):
         load_cycle(_csv(tmp_path, text))
@@ -152,11 +179,14 @@ def test_ftp_needs_the_1hz_udds():
         ftp_from_udds(short)
 
 
-@pytest.mark.parametrize("name, duration_s, distance_km, max_kmh", [
-    ("wltc3b", 1800.0, 23.266, 131.3),   # UN GTR No. 15, class 3b
-    ("us06", 600.0, 8.01 * 1.609344, 80.3 * 1.609344),  # EPA
-    ("hwfet", 765.0, 10.26 * 1.609344, 59.9 * 1.609344),  # EPA
-])
+@pytest.mark.parametrize(
+    "name, duration_s, distance_km, max_kmh",
+    [
+        ("wltc3b", 1800.0, 23.266, 131.3),  # UN GTR No. 15, class 3b
+        ("us06", 600.0, 8.01 * 1.609344, 80.3 * 1.609344),  # EPA
+        ("hwfet", 765.0, 10.26 * 1.609344, 59.9 * 1.609344),  # EPA
+    ],
+)
 def test_the_shipped_cycles_have_their_published_statistics(name, duration_s, distance_km, max_kmh):
     stats = load_cycle(name).statistics()
     assert stats.duration_s == duration_s

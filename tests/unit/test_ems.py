@@ -71,9 +71,23 @@ def test_surface_follows_the_direct_computation(system, surface):
     assert worst < 0.002 * OUTPUT_RANGE_W  # measured: 9.5 W of 9000 W
 
 
-TABLE_IV_13 = [("H", "H", "H"), ("H", "M", "M"), ("H", "L", "L"), ("H", "VL", "VL"), ("H", "NEG", "VL"),
-               ("M", "H", "H"), ("M", "M", "M"), ("M", "L", "L"), ("M", "VL", "VL"), ("M", "NEG", "VL"),
-               ("L", "H", "H"), ("L", "M", "H"), ("L", "L", "M"), ("L", "VL", "L"), ("L", "NEG", "L")]
+TABLE_IV_13 = [
+    ("H", "H", "H"),
+    ("H", "M", "M"),
+    ("H", "L", "L"),
+    ("H", "VL", "VL"),
+    ("H", "NEG", "VL"),
+    ("M", "H", "H"),
+    ("M", "M", "M"),
+    ("M", "L", "L"),
+    ("M", "VL", "VL"),
+    ("M", "NEG", "VL"),
+    ("L", "H", "H"),
+    ("L", "M", "H"),
+    ("L", "L", "M"),
+    ("L", "VL", "L"),
+    ("L", "NEG", "L"),
+]
 
 
 def test_the_rule_base_is_table_iv_13(system):
@@ -112,8 +126,20 @@ def test_soc_supervision_through_a_discharge_recharge_sequence():
     ems = EnergyManager(strategy="flc")
     state = ems.initial_state(0.0, 0.70)
     trace = [0.70, 0.62, 0.59, 0.70, 0.84, 0.85, 0.88, 0.90, 0.87, 0.85, 0.84, 0.80]
-    expected = [MODE_NORMAL, MODE_NORMAL, MODE_RECHARGING, MODE_RECHARGING, MODE_RECHARGING,
-                MODE_NORMAL, MODE_NORMAL, MODE_FULL, MODE_FULL, MODE_FULL, MODE_NORMAL, MODE_NORMAL]
+    expected = [
+        MODE_NORMAL,
+        MODE_NORMAL,
+        MODE_RECHARGING,
+        MODE_RECHARGING,
+        MODE_RECHARGING,
+        MODE_NORMAL,
+        MODE_NORMAL,
+        MODE_FULL,
+        MODE_FULL,
+        MODE_FULL,
+        MODE_NORMAL,
+        MODE_NORMAL,
+    ]
     for soc, mode in zip(trace, expected, strict=True):
         ems.step(state, 800.0, soc, 1.0)
         out = ems.outputs(state, soc, 45.0)
@@ -167,12 +193,15 @@ def test_unknown_strategy_and_missing_weights_fail_clearly(tmp_path):
         load_network(tmp_path / "bad.json")
 
 
-@pytest.mark.parametrize("override, name", [
-    ({"soc_min": 0.9}, "soc_nominal"),
-    ({"i_bat_charge_max_a": -20.0}, "i_bat_charge_max_a"),
-    ({"rule_soc_on": 0.9}, "rule_soc_off"),
-    ({"load_filter_time_constant_s": 0.0}, "load_filter_time_constant_s"),
-])
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"soc_min": 0.9}, "soc_nominal"),
+        ({"i_bat_charge_max_a": -20.0}, "i_bat_charge_max_a"),
+        ({"rule_soc_on": 0.9}, "rule_soc_off"),
+        ({"load_filter_time_constant_s": 0.0}, "load_filter_time_constant_s"),
+    ],
+)
 def test_contradicting_limits_are_rejected(override, name):
     with pytest.raises(ParameterError) as err:
         EnergyManager(EmsParameters.default(**override))

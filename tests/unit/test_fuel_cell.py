@@ -13,17 +13,25 @@ def stack() -> FuelCell:
     return FuelCell()
 
 
-@pytest.mark.parametrize("name, expected", [
-    ("tafel_slope_stack_v", 0.9419), ("tafel_slope_cell_v", 0.014491), ("r_ohm", 0.024536),
-    ("i0_a", 0.9837), ("alpha", 0.9455), ("u_h2_nom", 0.9898), ("u_o2_nom", 0.4289),
-    ("e_nernst_nom_v", 1.1491), ("k_c", 45.686),
-])
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("tafel_slope_stack_v", 0.9419),
+        ("tafel_slope_cell_v", 0.014491),
+        ("r_ohm", 0.024536),
+        ("i0_a", 0.9837),
+        ("alpha", 0.9455),
+        ("u_h2_nom", 0.9898),
+        ("u_o2_nom", 0.4289),
+        ("e_nernst_nom_v", 1.1491),
+        ("k_c", 45.686),
+    ],
+)
 def test_extracted_constants_match_the_reference(stack, name, expected):
     assert getattr(stack.constants, name) == pytest.approx(expected, rel=1e-3)
 
 
-@pytest.mark.parametrize("current_a, voltage_v", [
-    (0, 52.50), (1, 52.46), (100, 45.69), (250, 41.15), (320, 39.20)])
+@pytest.mark.parametrize("current_a, voltage_v", [(0, 52.50), (1, 52.46), (100, 45.69), (250, 41.15), (320, 39.20)])
 def test_steady_polarisation_passes_through_the_datasheet_points(stack, current_a, voltage_v):
     assert stack.steady_state_voltage(current_a) == pytest.approx(voltage_v, rel=5e-3)
     settled = stack.initial_state(current_a)
@@ -91,17 +99,20 @@ def test_undershoot_gain_gives_the_datasheet_undershoot_at_peak_utilisation(stac
     assert c.k_c * c.k_u_v * (stack.datasheet.u_o2_peak - c.u_o2_nom) == pytest.approx(2.0)
 
 
-@pytest.mark.parametrize("override, name", [
-    ({"n_cells": 0}, "n_cells"),
-    ({"n_cells": 64.5}, "n_cells"),
-    ({"v_nom_v": 53.0}, "v_nom_v"),
-    ({"i_nom_a": 400.0}, "i_nom_a"),
-    ({"efficiency_nom": 0.9}, "efficiency_nom"),
-    ({"air_flow_nom_lpm": 100.0}, "air_flow_nom_lpm"),
-    ({"x_h2": 1.5}, "x_h2"),
-    ({"v_at_i_max_v": 20.0}, "v_at_i_max_v"),
-    ({"response_time_s": math.nan}, "response_time_s"),
-])
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"n_cells": 0}, "n_cells"),
+        ({"n_cells": 64.5}, "n_cells"),
+        ({"v_nom_v": 53.0}, "v_nom_v"),
+        ({"i_nom_a": 400.0}, "i_nom_a"),
+        ({"efficiency_nom": 0.9}, "efficiency_nom"),
+        ({"air_flow_nom_lpm": 100.0}, "air_flow_nom_lpm"),
+        ({"x_h2": 1.5}, "x_h2"),
+        ({"v_at_i_max_v": 20.0}, "v_at_i_max_v"),
+        ({"response_time_s": math.nan}, "response_time_s"),
+    ],
+)
 def test_impossible_datasheets_are_rejected_by_name(override, name):
     with pytest.raises(ParameterError) as err:
         FuelCell(FuelCellDatasheet.default(**override))

@@ -91,24 +91,42 @@ def test_the_spaces_dimensions_and_preset_size():
 def _half_done(tmp_path, context):
     options = PsoOptions(particles=4, iterations=6, seed=2)
     checkpoint = tmp_path / "checkpoint.json"
-    minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=4, iterations=2, seed=2),
-             checkpoint=checkpoint, context=context)
+    minimize(
+        sphere,
+        ["a", "b", "c"],
+        [-5] * 3,
+        [5] * 3,
+        PsoOptions(particles=4, iterations=2, seed=2),
+        checkpoint=checkpoint,
+        context=context,
+    )
     return options, checkpoint
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"context": {"cycle": "ftp", "stop_time_s": None}}, "made with cycle = 'udds'"),
-    ({"context": {"cycle": "udds", "stop_time_s": 300.0}}, "made with stop_time_s = None"),
-    ({"high": [5, 5, 6]}, "made with high"),
-    ({"seed": 3}, "made with options"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"context": {"cycle": "ftp", "stop_time_s": None}}, "made with cycle = 'udds'"),
+        ({"context": {"cycle": "udds", "stop_time_s": 300.0}}, "made with stop_time_s = None"),
+        ({"high": [5, 5, 6]}, "made with high"),
+        ({"seed": 3}, "made with options"),
+    ],
+)
 def test_a_checkpoint_made_with_other_options_is_not_resumed(tmp_path, change, message):
     options, checkpoint = _half_done(tmp_path, {"cycle": "udds", "stop_time_s": None})
     if "seed" in change:
         options = PsoOptions(particles=4, iterations=6, seed=change["seed"])
     with pytest.raises(PsoError, match=message):
-        minimize(sphere, ["a", "b", "c"], [-5] * 3, change.get("high", [5] * 3), options, checkpoint=checkpoint,
-                 resume=True, context=change.get("context", {"cycle": "udds", "stop_time_s": None}))
+        minimize(
+            sphere,
+            ["a", "b", "c"],
+            [-5] * 3,
+            change.get("high", [5] * 3),
+            options,
+            checkpoint=checkpoint,
+            resume=True,
+            context=change.get("context", {"cycle": "udds", "stop_time_s": None}),
+        )
 
 
 def test_a_forged_checkpoint_outside_the_bounds_is_refused(tmp_path):
@@ -127,6 +145,14 @@ def test_a_forged_checkpoint_outside_the_bounds_is_refused(tmp_path):
 
 def test_a_checkpoint_made_with_the_same_options_resumes(tmp_path):
     options, checkpoint = _half_done(tmp_path, {"cycle": "udds"})
-    result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True,
-                      context={"cycle": "udds"})
+    result = minimize(
+        sphere,
+        ["a", "b", "c"],
+        [-5] * 3,
+        [5] * 3,
+        options,
+        checkpoint=checkpoint,
+        resume=True,
+        context={"cycle": "udds"},
+    )
     assert len(result.history) == 7 and result.evaluations == 4 * 4

@@ -35,9 +35,19 @@ def test_advisor_car_is_the_thesis_car_unscaled():
 
 
 def test_road_load_by_hand():
-    vehicle = Vehicle(mass_kg=1000, drag_coefficient=0.3, frontal_area_m2=2.0, rolling_resistance=0.01,
-                      rotating_mass_factor=1.0, drivetrain_efficiency=0.9, regen_fraction=0.5,
-                      aux_power_w=100.0, power_scale=1.0, air_density_kg_per_m3=1.2, gravity_mps2=9.81)
+    vehicle = Vehicle(
+        mass_kg=1000,
+        drag_coefficient=0.3,
+        frontal_area_m2=2.0,
+        rolling_resistance=0.01,
+        rotating_mass_factor=1.0,
+        drivetrain_efficiency=0.9,
+        regen_fraction=0.5,
+        aux_power_w=100.0,
+        power_scale=1.0,
+        air_density_kg_per_m3=1.2,
+        gravity_mps2=9.81,
+    )
     cycle = DriveCycle("hand", np.array([0.0, 1.0, 2.0]), np.array([10.0, 12.0, 10.0]))
     p = interval_power_w(cycle, vehicle)
     wheel_up = (1000 * 2.0 + 1000 * 9.81 * 0.01) * 11.0 + 0.5 * 1.2 * 0.3 * 2.0 * 11.0**3
@@ -80,8 +90,18 @@ def test_unknown_vehicle_is_rejected():
 
 def test_impossible_vehicle_is_rejected():
     with pytest.raises(ParameterError, match="drivetrain_efficiency"):
-        Vehicle(mass_kg=1000, drag_coefficient=0.3, frontal_area_m2=2.0, rolling_resistance=0.01,
-                rotating_mass_factor=1.0, drivetrain_efficiency=1.5, regen_fraction=0.5,
-                aux_power_w=0.0, power_scale=1.0, air_density_kg_per_m3=1.2, gravity_mps2=9.81)
+        Vehicle(
+            mass_kg=1000,
+            drag_coefficient=0.3,
+            frontal_area_m2=2.0,
+            rolling_resistance=0.01,
+            rotating_mass_factor=1.0,
+            drivetrain_efficiency=1.5,
+            regen_fraction=0.5,
+            aux_power_w=0.0,
+            power_scale=1.0,
+            air_density_kg_per_m3=1.2,
+            gravity_mps2=9.81,
+        )
     with pytest.raises(ParameterError, match="after_end"):
         LoadProfile(load_cycle("udds"), load_vehicle("thesis"), "loop")

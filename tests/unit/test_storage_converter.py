@@ -31,7 +31,12 @@ def test_bus_voltage_mode_is_the_converter_pairs_bat_half():
         out = converter.step(state, StorageConverterInputs(v_bus, 46.0, 1000.0, 1000.0), 0.01)
         ref = pair.step(pair_state, ConverterInputs(v_bus, 0.0, 46.0, 0.0, 1000.0, 1000.0), 0.01)
         assert (out.i_store_a, out.i_bus_a, out.d_boost, out.d_buck, out.p_loss_w) == (
-            ref.i_bat_a, ref.i_bat_bus_a, ref.d_bat_boost, ref.d_bat_buck, ref.p_bat_loss_w)
+            ref.i_bat_a,
+            ref.i_bat_bus_a,
+            ref.d_bat_boost,
+            ref.d_bat_buck,
+            ref.p_bat_loss_w,
+        )
 
 
 @pytest.mark.parametrize("step_s", [0.001, 0.01, 0.05])
@@ -66,8 +71,10 @@ def _forming(step_s: float, seconds: float, **node) -> tuple:
     converter = StorageConverter(mode="bus_forming")
     state = converter.initial_state()
     converter.outputs_at_rest(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0))
-    outs = [converter.step(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0, **node), step_s)
-            for _ in range(round(seconds / step_s))]
+    outs = [
+        converter.step(state, StorageConverterInputs(0.0, 47.0, 1000.0, 1000.0, **node), step_s)
+        for _ in range(round(seconds / step_s))
+    ]
     return converter, state, outs
 
 
@@ -118,12 +125,18 @@ def test_bus_forming_at_its_current_limit_lets_the_link_go_and_says_when_it_cann
         converter.step(state, StorageConverterInputs(0.0, 0.0, 1000.0, 1000.0), 0.2)
 
 
-@pytest.mark.parametrize("overrides, name", [
-    ({"i_ref_min_a": 5.0}, "i_ref_min_a"), ({"efficiency": 0.0}, "efficiency"),
-    ({"kp_v_a_per_v": -1.0}, "kp_v_a_per_v"), ({"v_store_ref_v": 0.0}, "v_store_ref_v"),
-    ({"droop_v_per_v": -0.5}, "droop_v_per_v"), ({"dc_link_capacitance_f": 0.0}, "dc_link_capacitance_f"),
-    ({"forming_bandwidth_hz": -1.0}, "forming_bandwidth_hz"),
-])
+@pytest.mark.parametrize(
+    "overrides, name",
+    [
+        ({"i_ref_min_a": 5.0}, "i_ref_min_a"),
+        ({"efficiency": 0.0}, "efficiency"),
+        ({"kp_v_a_per_v": -1.0}, "kp_v_a_per_v"),
+        ({"v_store_ref_v": 0.0}, "v_store_ref_v"),
+        ({"droop_v_per_v": -0.5}, "droop_v_per_v"),
+        ({"dc_link_capacitance_f": 0.0}, "dc_link_capacitance_f"),
+        ({"forming_bandwidth_hz": -1.0}, "forming_bandwidth_hz"),
+    ],
+)
 def test_bad_parameters_are_named(overrides, name):
     with pytest.raises(ParameterError, match=f"parameter '{name}'"):
         StorageConverter(StorageConverterDatasheet.default(**overrides))

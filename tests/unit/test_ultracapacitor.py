@@ -16,9 +16,16 @@ def uc() -> Ultracapacitor:
     return Ultracapacitor()
 
 
-@pytest.mark.parametrize("name, expected", [
-    ("area_m2", 1993.3), ("alpha_v_per_c", 0.099989), ("beta_v", 6.1662),
-    ("lambda_per_c", 0.010077), ("q_init_c", 2752.7)])
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("area_m2", 1993.3),
+        ("alpha_v_per_c", 0.099989),
+        ("beta_v", 6.1662),
+        ("lambda_per_c", 0.010077),
+        ("q_init_c", 2752.7),
+    ],
+)
 def test_stern_constants_match_the_reference(uc, name, expected):
     assert getattr(uc.constants, name) == pytest.approx(expected, rel=5e-4)
 
@@ -68,13 +75,16 @@ def test_self_discharge_only_at_rest(uc):
     assert moving.q_c == pytest.approx(uc.constants.q_init_c)
 
 
-@pytest.mark.parametrize("override, name", [
-    ({"c_rated_f": -10.0}, "c_rated_f"),
-    ({"n_series": 0}, "n_series"),
-    ({"esr_ohm": -1.0}, "esr_ohm"),
-    ({"v_init_v": 400.0}, "v_init_v"),
-    ({"leakage_stage_2_end_s": 1.0}, "leakage_stage_2_end_s"),
-])
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"c_rated_f": -10.0}, "c_rated_f"),
+        ({"n_series": 0}, "n_series"),
+        ({"esr_ohm": -1.0}, "esr_ohm"),
+        ({"v_init_v": 400.0}, "v_init_v"),
+        ({"leakage_stage_2_end_s": 1.0}, "leakage_stage_2_end_s"),
+    ],
+)
 def test_impossible_datasheets_are_rejected_by_name(override, name):
     with pytest.raises(ParameterError) as err:
         Ultracapacitor(UltracapacitorDatasheet.default(**override))

@@ -46,12 +46,12 @@ class PIController:
     def __init__(self, gains: PIGains):
         self.kp, self.ki = gains.kp, gains.ki
 
-    def output(self, error: float, integral: float, low: float, high: float,
-               offset: float = 0.0) -> float:
+    def output(self, error: float, integral: float, low: float, high: float, offset: float = 0.0) -> float:
         return clamp(self.kp * error + self.ki * integral + offset, low, high)
 
-    def advance(self, error: float, integral: float, dt: float, low: float, high: float,
-                offset: float = 0.0) -> tuple[float, float]:
+    def advance(
+        self, error: float, integral: float, dt: float, low: float, high: float, offset: float = 0.0
+    ) -> tuple[float, float]:
         """Integrate over ``dt`` with ``error`` held. Returns (new integral, time into the interval
         at which the output reached a limit and the integrator stopped; ``dt`` if it did not)."""
         raw = self.kp * error + self.ki * integral + offset
@@ -68,9 +68,9 @@ class PIController:
         return integral + error * dt, dt
 
 
-def output_segments(controller: PIController, error: float, integral: float, dt: float,
-                    low: float, high: float, offset: float = 0.0
-                    ) -> tuple[float, list[tuple[float, float, float]]]:
+def output_segments(
+    controller: PIController, error: float, integral: float, dt: float, low: float, high: float, offset: float = 0.0
+) -> tuple[float, list[tuple[float, float, float]]]:
     """Advance the integrator over ``dt`` with ``error`` held, and describe the clamped output
     over the interval as linear pieces ``(duration, start value, slope)`` (at most three: held at
     a limit while sweeping back in, ramping, held at the limit it reaches)."""
@@ -101,13 +101,11 @@ def pole_placement_pi(plant_gain: float, bandwidth_rad_s: float, damping: float)
     it is the bus capacitance seen through the converter, g = eta*V_in/(V_bus*C_bus) (u in source
     amperes).
     """
-    for name, value in (("plant_gain", plant_gain), ("bandwidth_rad_s", bandwidth_rad_s),
-                        ("damping", damping)):
+    for name, value in (("plant_gain", plant_gain), ("bandwidth_rad_s", bandwidth_rad_s), ("damping", damping)):
         require_finite(name, value)
         if value <= 0:
             raise ParameterError(name, f"must be positive, got {value}")
-    return PIGains(kp=2 * damping * bandwidth_rad_s / plant_gain,
-                   ki=bandwidth_rad_s**2 / plant_gain)
+    return PIGains(kp=2 * damping * bandwidth_rad_s / plant_gain, ki=bandwidth_rad_s**2 / plant_gain)
 
 
 def hz_to_rad_s(f_hz: float) -> float:

@@ -101,8 +101,7 @@ def _series(a11: float, w: float, b0: float, b1: float, tau: float) -> tuple[flo
     t00, t01, t10, t11 = tau * tau / 2.0, 0.0, 0.0, tau * tau / 2.0  # sum A^k tau^(k+2)/(k+2)!
     for k in range(1, _SERIES_TERMS):
         c = tau / k
-        m00, m01, m10, m11 = ((a11 * m00 + w * m10) * c, (a11 * m01 + w * m11) * c,
-                              -w * m00 * c, -w * m01 * c)
+        m00, m01, m10, m11 = ((a11 * m00 + w * m10) * c, (a11 * m01 + w * m11) * c, -w * m00 * c, -w * m01 * c)
         p00 += m00
         p01 += m01
         p10 += m10
@@ -117,8 +116,7 @@ def _series(a11: float, w: float, b0: float, b1: float, tau: float) -> tuple[flo
         t01 += m01 * f2
         t10 += m10 * f2
         t11 += m11 * f2
-    return (p00, p01, p10, p11, s00 * b0 + s01 * b1, s10 * b0 + s11 * b1,
-            t00 * b0 + t01 * b1, t10 * b0 + t11 * b1)
+    return (p00, p01, p10, p11, s00 * b0 + s01 * b1, s10 * b0 + s11 * b1, t00 * b0 + t01 * b1, t10 * b0 + t11 * b1)
 
 
 def _proportional_only(a11: float, b0: float, tau: float) -> tuple[float, ...]:
@@ -129,11 +127,11 @@ def _proportional_only(a11: float, b0: float, tau: float) -> tuple[float, ...]:
     e = math.exp(lam * tau)
     em1 = math.expm1(lam * tau)  # e - 1
     # i' = e i + (b0/lam) em1 r0 + b0 (em1/lam - tau)/lam s
-    phi1 = em1 / lam                      # int_0^tau e^{lam u} du
-    phi2 = (phi1 - tau) / lam             # int_0^tau e^{lam u} (tau - u) du
+    phi1 = em1 / lam  # int_0^tau e^{lam u} du
+    phi2 = (phi1 - tau) / lam  # int_0^tau e^{lam u} (tau - u) du
     g10, g20 = b0 * phi1, b0 * phi2
     # z' = z + int (r - i): i(u) = e^{lam u} i + b0 (phi1(u) r0 + phi2(u) s)
     int_e = phi1
-    int_phi1 = phi2                         # int_0^tau phi1(u) du = (int e - tau)/lam = phi2
+    int_phi1 = phi2  # int_0^tau phi1(u) du = (int e - tau)/lam = phi2
     int_phi2 = (int_phi1 - tau * tau / 2.0) / lam
     return (e, 0.0, g10, g20, -int_e, 1.0, tau - b0 * int_phi1, tau * tau / 2.0 - b0 * int_phi2)

@@ -40,8 +40,10 @@ def mexican_hat_derivative(x: float) -> float:
 
 def make_morlet(frequency: float = DEFAULT_MORLET_FREQUENCY) -> Callable[[float], float]:
     """Eq. 3.27: cos(w*x) * exp(-x^2/2)."""
+
     def morlet(x: float) -> float:
         return math.cos(frequency * x) * math.exp(-0.5 * x * x)
+
     return morlet
 
 
@@ -55,14 +57,15 @@ def mother_wavelet(name: str, morlet_frequency: float = DEFAULT_MORLET_FREQUENCY
         return mexican_hat_derivative
     if name == "morlet":
         return make_morlet(morlet_frequency)
-    raise ParameterError("mother_wavelet", f"unknown mother wavelet '{name}'; valid: "
-                                           f"{', '.join(MOTHER_WAVELETS)}")
+    raise ParameterError("mother_wavelet", f"unknown mother wavelet '{name}'; valid: {', '.join(MOTHER_WAVELETS)}")
 
 
 def _check(prefix: str, a: Sequence[float], b: Sequence[float], w: Sequence[float]) -> None:
     if not (len(a) == len(b) == len(w)) or len(a) == 0:
-        raise ParameterError(f"{prefix}_a", f"dilations, translations and weights must have the "
-                                            f"same non-zero length, got {len(a)}, {len(b)}, {len(w)}")
+        raise ParameterError(
+            f"{prefix}_a",
+            f"dilations, translations and weights must have the same non-zero length, got {len(a)}, {len(b)}, {len(w)}",
+        )
     for name, values in (("a", a), ("b", b), ("w", w)):
         for k, value in enumerate(values, 1):
             require_finite(f"{prefix}_{name}_{k}", value)
@@ -84,9 +87,9 @@ class WaveletNetwork:
     def __post_init__(self):
         _check("wnn", self.dilations, self.translations, self.weights)
         object.__setattr__(self, "_psi", mother_wavelet(self.wavelet, self.morlet_frequency))
-        object.__setattr__(self, "_terms", tuple(zip(self.weights, self.translations,
-                                                     [1.0 / a for a in self.dilations],
-                                                     strict=True)))
+        object.__setattr__(
+            self, "_terms", tuple(zip(self.weights, self.translations, [1.0 / a for a in self.dilations], strict=True))
+        )
 
     def __call__(self, x: float) -> float:
         psi = self._psi
@@ -126,8 +129,9 @@ class RecurrentWaveletNetwork:
         psi = self._psi
         u = x + self.output_feedback * previous_output
         y = 0.0
-        for n, (a, b, w, phi) in enumerate(zip(self.dilations, self.translations, self.weights,
-                                               self.self_feedback, strict=True)):
+        for n, (a, b, w, phi) in enumerate(
+            zip(self.dilations, self.translations, self.weights, self.self_feedback, strict=True)
+        ):
             value = psi((u + phi * wavelon_memory[n] - b) / a)
             wavelon_memory[n] = value
             y += w * value

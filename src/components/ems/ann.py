@@ -40,16 +40,21 @@ class FeedForwardNetwork:
         if self.sizes[0] != 2 or self.sizes[-1] != 1:
             raise ParameterError("ann_weights_file", f"the EMS network maps 2 inputs to 1 output, got {self.sizes}")
         if not len(self.weights) == len(self.biases) == len(self.sizes) - 1:
-            raise ParameterError("ann_weights_file", f"{len(self.weights)} weight and {len(self.biases)} bias "
-                                                     f"layers for sizes {self.sizes}")
+            raise ParameterError(
+                "ann_weights_file",
+                f"{len(self.weights)} weight and {len(self.biases)} bias layers for sizes {self.sizes}",
+            )
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             if w.shape != (self.sizes[k + 1], self.sizes[k]) or b.shape != (self.sizes[k + 1],):
-                raise ParameterError("ann_weights_file", f"layer {k + 1} has weights {w.shape} and biases "
-                                                         f"{b.shape} for sizes {self.sizes}")
+                raise ParameterError(
+                    "ann_weights_file",
+                    f"layer {k + 1} has weights {w.shape} and biases {b.shape} for sizes {self.sizes}",
+                )
             if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
                 raise ParameterError("ann_weights_file", f"layer {k + 1} has non-finite weights")
-        object.__setattr__(self, "_layers", [(w.tolist(), b.tolist()) for w, b in zip(self.weights, self.biases,
-                                                                                       strict=True)])
+        object.__setattr__(
+            self, "_layers", [(w.tolist(), b.tolist()) for w, b in zip(self.weights, self.biases, strict=True)]
+        )
 
     @staticmethod
     def scale_inputs(soc: np.ndarray, load_w: np.ndarray) -> np.ndarray:
@@ -71,8 +76,10 @@ class FeedForwardNetwork:
 
     def __call__(self, soc: float, load_w: float) -> float:
         """One evaluation in plain Python (the EMS calls this every step)."""
-        x = [2 * (soc - SOC_RANGE[0]) / (SOC_RANGE[1] - SOC_RANGE[0]) - 1,
-             2 * (load_w - LOAD_RANGE_W[0]) / (LOAD_RANGE_W[1] - LOAD_RANGE_W[0]) - 1]
+        x = [
+            2 * (soc - SOC_RANGE[0]) / (SOC_RANGE[1] - SOC_RANGE[0]) - 1,
+            2 * (load_w - LOAD_RANGE_W[0]) / (LOAD_RANGE_W[1] - LOAD_RANGE_W[0]) - 1,
+        ]
         last = len(self._layers) - 1
         for k, (w, b) in enumerate(self._layers):
             x = [sum(wi * xi for wi, xi in zip(row, x, strict=True)) + bi for row, bi in zip(w, b, strict=True)]
@@ -82,9 +89,13 @@ class FeedForwardNetwork:
 
     # -- data ---------------------------------------------------------------------------------
     def to_json(self) -> dict:
-        return {"sizes": list(self.sizes), "weights": [w.tolist() for w in self.weights],
-                "biases": [b.tolist() for b in self.biases], "record": self.record,
-                "scaling": {"soc": SOC_RANGE, "p_load_w": LOAD_RANGE_W, "p_fc_w": OUTPUT_RANGE_W}}
+        return {
+            "sizes": list(self.sizes),
+            "weights": [w.tolist() for w in self.weights],
+            "biases": [b.tolist() for b in self.biases],
+            "record": self.record,
+            "scaling": {"soc": SOC_RANGE, "p_load_w": LOAD_RANGE_W, "p_fc_w": OUTPUT_RANGE_W},
+        }
 
     @classmethod
     def from_json(cls, raw: dict) -> FeedForwardNetwork:
@@ -100,8 +111,12 @@ class FeedForwardNetwork:
         expected = {"soc": list(SOC_RANGE), "p_load_w": list(LOAD_RANGE_W), "p_fc_w": list(OUTPUT_RANGE_W)}
         if scaling is not None and {k: list(v) for k, v in dict(scaling).items()} != expected:
             raise ValueError(f"its scaling {scaling} is not this EMS's {expected}")
-        return cls(tuple(raw["sizes"]), tuple(np.array(w, float) for w in raw["weights"]),
-                   tuple(np.array(b, float) for b in raw["biases"]), raw.get("record", {}))
+        return cls(
+            tuple(raw["sizes"]),
+            tuple(np.array(w, float) for w in raw["weights"]),
+            tuple(np.array(b, float) for b in raw["biases"]),
+            raw.get("record", {}),
+        )
 
     def save(self, path: Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=1))
@@ -114,8 +129,9 @@ NETWORK_KEYS = {"sizes", "weights", "biases", "record", "scaling"}
 def load_network(path: str | Path) -> FeedForwardNetwork:
     path = Path(path)
     if not path.is_file():
-        raise ParameterError("ann_weights_file", f"no network weights at {path}; train them with "
-                                                 "python -m orchestrator train-ann")
+        raise ParameterError(
+            "ann_weights_file", f"no network weights at {path}; train them with python -m orchestrator train-ann"
+        )
     try:
         return FeedForwardNetwork.from_json(json.loads(path.read_text()))
     except (ValueError, KeyError, TypeError) as exc:
@@ -126,9 +142,9 @@ def load_network(path: str | Path) -> FeedForwardNetwork:
 def _unpack(theta: np.ndarray, sizes: tuple[int, ...]):
     weights, biases, k = [], [], 0
     for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
-        weights.append(theta[k:k + n_in * n_out].reshape(n_out, n_in))
+        weights.append(theta[k : k + n_in * n_out].reshape(n_out, n_in))
         k += n_in * n_out
-        biases.append(theta[k:k + n_out])
+        biases.append(theta[k : k + n_out])
         k += n_out
     return weights, biases
 
@@ -156,8 +172,7 @@ def _jacobian(theta, sizes, a0):
     blocks = []
     for k in range(len(weights) - 1, -1, -1):
         previous = activations[k]
-        blocks.append(np.concatenate([np.einsum("ni,nj->nij", delta, previous).reshape(len(delta), -1), delta],
-                                     axis=1))
+        blocks.append(np.concatenate([np.einsum("ni,nj->nij", delta, previous).reshape(len(delta), -1), delta], axis=1))
         if k:
             delta = (delta @ weights[k]) * (1.0 - activations[k] ** 2)
     return np.concatenate(blocks[::-1], axis=1)
@@ -168,8 +183,9 @@ NORMAL_EQUATIONS_ABOVE = 1000
 equations rather than by MINPACK's QR (scipy's ``method='lm'``)."""
 
 
-def levenberg_marquardt(residual, jacobian, theta0: np.ndarray, max_iterations: int = 100,
-                        damping: float = 1e-3, tolerance: float = 1e-9) -> dict:
+def levenberg_marquardt(
+    residual, jacobian, theta0: np.ndarray, max_iterations: int = 100, damping: float = 1e-3, tolerance: float = 1e-9
+) -> dict:
     """Minimise ``sum(residual(theta)**2)`` by Levenberg-Marquardt on the normal equations,
     ``(J^T J + mu * diag(J^T J)) step = -J^T r``, with the damping ``mu`` lowered tenfold after an
     accepted step and raised tenfold after a rejected one (Marquardt 1963; MATLAB's ``trainlm``
@@ -221,12 +237,19 @@ def split_indices(n: int, seed: int, fractions=(0.7, 0.15, 0.15)) -> tuple[np.nd
     order = np.random.default_rng(seed).permutation(n)
     n_train = int(round(fractions[0] * n))
     n_val = int(round(fractions[1] * n))
-    return order[:n_train], order[n_train:n_train + n_val], order[n_train + n_val:]
+    return order[:n_train], order[n_train : n_train + n_val], order[n_train + n_val :]
 
 
-def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tuple[int, ...] = (10, 10),
-          seed: int = 0, max_evaluations: int = 2000, max_iterations: int = 60,
-          initial: FeedForwardNetwork | None = None) -> FeedForwardNetwork:
+def train(
+    soc: np.ndarray,
+    load_w: np.ndarray,
+    target_w: np.ndarray,
+    hidden: tuple[int, ...] = (10, 10),
+    seed: int = 0,
+    max_evaluations: int = 2000,
+    max_iterations: int = 60,
+    initial: FeedForwardNetwork | None = None,
+) -> FeedForwardNetwork:
     """Fit a network to (soc, load) -> FC power by Levenberg-Marquardt; MSE (W^2) per split in
     ``record``. Up to :data:`NORMAL_EQUATIONS_ABOVE` weights by MINPACK (at most
     ``max_evaluations`` evaluations), above by :func:`levenberg_marquardt` (at most
@@ -239,18 +262,29 @@ def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tup
     n_weights = sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
     train_idx, val_idx, test_idx = split_indices(soc.size, seed)
     if train_idx.size < n_weights:
-        raise ParameterError("samples", f"{train_idx.size} training samples for {n_weights} weights; "
-                                        "Levenberg-Marquardt needs at least as many samples as weights")
+        raise ParameterError(
+            "samples",
+            f"{train_idx.size} training samples for {n_weights} weights; "
+            "Levenberg-Marquardt needs at least as many samples as weights",
+        )
     x = FeedForwardNetwork.scale_inputs(soc, load_w)
     y = 2 * (target_w - OUTPUT_RANGE_W[0]) / (OUTPUT_RANGE_W[1] - OUTPUT_RANGE_W[0]) - 1
     rng = np.random.default_rng(seed)
-    theta0 = np.concatenate([np.concatenate([rng.normal(0, 1 / math.sqrt(a), a * b), np.zeros(b)])
-                             for a, b in zip(sizes[:-1], sizes[1:], strict=True)])
+    theta0 = np.concatenate(
+        [
+            np.concatenate([rng.normal(0, 1 / math.sqrt(a), a * b), np.zeros(b)])
+            for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+        ]
+    )
     if initial is not None:
         if tuple(initial.sizes) != sizes:
             raise ParameterError("initial", f"a network of sizes {tuple(initial.sizes)} cannot start a fit of {sizes}")
-        theta0 = np.concatenate([np.concatenate([np.asarray(w).ravel(), np.asarray(b)])
-                                 for w, b in zip(initial.weights, initial.biases, strict=True)])
+        theta0 = np.concatenate(
+            [
+                np.concatenate([np.asarray(w).ravel(), np.asarray(b)])
+                for w, b in zip(initial.weights, initial.biases, strict=True)
+            ]
+        )
     x_train, y_train = x[train_idx], y[train_idx]
     residual = lambda th: _forward(th, sizes, x_train) - y_train  # noqa: E731
     jacobian = lambda th: _jacobian(th, sizes, x_train)  # noqa: E731
@@ -265,12 +299,19 @@ def train(soc: np.ndarray, load_w: np.ndarray, target_w: np.ndarray, hidden: tup
     weights, biases = _unpack(theta, sizes)
     net = FeedForwardNetwork(sizes, tuple(w.copy() for w in weights), tuple(b.copy() for b in biases))
     predicted = net.predict(soc, load_w)
-    mse = {name: float(np.mean((predicted[idx] - target_w[idx]) ** 2)) for name, idx in
-           (("train", train_idx), ("validation", val_idx), ("test", test_idx))}
-    record = {"method": method, "seed": seed, "weights": n_weights,
-              "hidden": list(hidden), "samples": {"train": int(train_idx.size), "validation": int(val_idx.size),
-                                                   "test": int(test_idx.size)},
-              "mse_w2": mse, "function_evaluations": int(nfev), "status": message,
-              "domain": {"soc": [float(soc.min()), float(soc.max())],
-                         "p_load_w": [float(load_w.min()), float(load_w.max())]}}
+    mse = {
+        name: float(np.mean((predicted[idx] - target_w[idx]) ** 2))
+        for name, idx in (("train", train_idx), ("validation", val_idx), ("test", test_idx))
+    }
+    record = {
+        "method": method,
+        "seed": seed,
+        "weights": n_weights,
+        "hidden": list(hidden),
+        "samples": {"train": int(train_idx.size), "validation": int(val_idx.size), "test": int(test_idx.size)},
+        "mse_w2": mse,
+        "function_evaluations": int(nfev),
+        "status": message,
+        "domain": {"soc": [float(soc.min()), float(soc.max())], "p_load_w": [float(load_w.min()), float(load_w.max())]},
+    }
     return FeedForwardNetwork(sizes, net.weights, net.biases, record)

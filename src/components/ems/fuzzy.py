@@ -42,8 +42,9 @@ class Trapezoid:
 
     def __post_init__(self):
         if not self.a <= self.b <= self.c <= self.d:
-            raise ParameterError("membership", f"trapezoid breakpoints must not decrease: "
-                                               f"{(self.a, self.b, self.c, self.d)}")
+            raise ParameterError(
+                "membership", f"trapezoid breakpoints must not decrease: {(self.a, self.b, self.c, self.d)}"
+            )
 
     def __call__(self, x: float) -> float:
         if x < self.a or x > self.d:
@@ -90,14 +91,13 @@ class MamdaniSystem:
         for k, (t1, t2, out) in enumerate(self.rules, 1):
             for term, var in ((t1, self.input1), (t2, self.input2), (out, self.output)):
                 if term not in var.terms:
-                    raise ParameterError("rules", f"rule {k}: '{term}' is not a term of "
-                                                  f"'{var.name}' ({', '.join(var.terms)})")
-        grid = np.arange(self.output.low, self.output.high + OUTPUT_RESOLUTION_W / 2,
-                         OUTPUT_RESOLUTION_W)
+                    raise ParameterError(
+                        "rules", f"rule {k}: '{term}' is not a term of '{var.name}' ({', '.join(var.terms)})"
+                    )
+        grid = np.arange(self.output.low, self.output.high + OUTPUT_RESOLUTION_W / 2, OUTPUT_RESOLUTION_W)
         object.__setattr__(self, "_y", grid)
         object.__setattr__(self, "_out_terms", tuple(self.output.terms))
-        object.__setattr__(self, "_out_mu", np.array([t.array(grid) for t in
-                                                      self.output.terms.values()]))
+        object.__setattr__(self, "_out_mu", np.array([t.array(grid) for t in self.output.terms.values()]))
 
     def output_strengths(self, x1: float, x2: float) -> dict[str, float]:
         """Firing strength of each output term: max over its rules of min(mu1, mu2)."""
@@ -133,8 +133,7 @@ SURFACE_FORMAT = 1
 
 
 def _trapezoids(section: dict) -> dict[str, Trapezoid]:
-    return {name: Trapezoid(*map(float, points)) for name, points in section.items()
-            if name != "range"}
+    return {name: Trapezoid(*map(float, points)) for name, points in section.items() if name != "range"}
 
 
 def _system_text(path: str | Path | None) -> str:
@@ -143,9 +142,12 @@ def _system_text(path: str | Path | None) -> str:
     try:
         return Path(path).read_text(encoding="utf-8")
     except OSError as exc:
-        raise ParameterError("fuzzy_rules_file", f"cannot read the fuzzy system {path} "
-                                                 f"({exc.strerror or exc}); give '' (the shipped design), "
-                                                 "'calibrated' or an existing rules file") from None
+        raise ParameterError(
+            "fuzzy_rules_file",
+            f"cannot read the fuzzy system {path} "
+            f"({exc.strerror or exc}); give '' (the shipped design), "
+            "'calibrated' or an existing rules file",
+        ) from None
 
 
 def load_system(path: str | Path | None = None, text: str | None = None) -> MamdaniSystem:
@@ -164,8 +166,10 @@ def load_system(path: str | Path | None = None, text: str | None = None) -> Mamd
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError("fuzzy_rules_file", f"{where} is not TOML ({exc})") from None
     except KeyError as exc:
-        raise ParameterError("fuzzy_rules_file", f"{where} lacks {exc}: it needs [inputs.soc], "
-                                                 "[inputs.p_load_w], [output.p_fc_w] and [rules]") from None
+        raise ParameterError(
+            "fuzzy_rules_file",
+            f"{where} lacks {exc}: it needs [inputs.soc], [inputs.p_load_w], [output.p_fc_w] and [rules]",
+        ) from None
     except (TypeError, ValueError) as exc:
         if isinstance(exc, ParameterError):
             raise
@@ -191,8 +195,14 @@ class FuzzySurface:
     grid points with the same degrees (the plateaus of the sets) share one centroid, so only the
     distinct pairs (membership row of input 1, membership row of input 2) are evaluated."""
 
-    def __init__(self, system: MamdaniSystem, step1: float = GRID_SOC, step2: float = GRID_LOAD_W,
-                 output_step: int = GRID_OUTPUT_W, table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+    def __init__(
+        self,
+        system: MamdaniSystem,
+        step1: float = GRID_SOC,
+        step2: float = GRID_LOAD_W,
+        output_step: int = GRID_OUTPUT_W,
+        table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ):
         self.system = system
         if table is not None:  # a surface tabulated before (see surface_cache_file)
             self.x1, self.x2, self.table = table
@@ -213,8 +223,7 @@ class FuzzySurface:
             fired = np.minimum(rows1[:, names1.index(t1)][:, None], rows2[:, names2.index(t2)][None, :])
             np.maximum(strengths[:, :, k], fired, out=strengths[:, :, k])
         flat = strengths.reshape(-1, len(out_terms))
-        values = np.concatenate([system.centroid(flat[k:k + 512], output_step)
-                                 for k in range(0, len(flat), 512)])
+        values = np.concatenate([system.centroid(flat[k : k + 512], output_step) for k in range(0, len(flat), 512)])
         self.unique_evaluations = values.size
         self.table = values.reshape(len(rows1), len(rows2))[inv1.ravel()[:, None], inv2.ravel()[None, :]]
         self._lists()
@@ -233,8 +242,7 @@ class FuzzySurface:
         tx = (x1 - xs[i]) / (xs[i + 1] - xs[i])
         ty = (x2 - ys[j]) / (ys[j + 1] - ys[j])
         r0, r1 = self._rows[i], self._rows[i + 1]
-        return ((1 - tx) * ((1 - ty) * r0[j] + ty * r0[j + 1])
-                + tx * ((1 - ty) * r1[j] + ty * r1[j + 1]))
+        return (1 - tx) * ((1 - ty) * r0[j] + ty * r0[j + 1]) + tx * ((1 - ty) * r1[j] + ty * r1[j + 1])
 
 
 def surface_key(text: str) -> str:
@@ -257,12 +265,19 @@ def write_surface_cache(rules_path: str | Path) -> Path:
     target = surface_cache_file(rules_path)
     # an .npz written with fixed member dates, so that the same rules give the same bytes
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, array in (("key", np.array(surface_key(text))), ("x1", surface.x1), ("x2", surface.x2),
-                            ("table", surface.table)):
+        for name, array in (
+            ("key", np.array(surface_key(text))),
+            ("x1", surface.x1),
+            ("x2", surface.x2),
+            ("table", surface.table),
+        ):
             buffer = io.BytesIO()
             np.lib.format.write_array(buffer, np.asarray(array), allow_pickle=False)
-            z.writestr(zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)), buffer.getvalue(),
-                       compress_type=zipfile.ZIP_DEFLATED)
+            z.writestr(
+                zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)),
+                buffer.getvalue(),
+                compress_type=zipfile.ZIP_DEFLATED,
+            )
     return target
 
 

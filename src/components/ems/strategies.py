@@ -79,14 +79,15 @@ class EmsParameters:
         for name in ("soc_min", "soc_nominal", "soc_max", "rule_soc_on", "rule_soc_off"):
             require_in_range(name, getattr(self, name), 0.0, 1.0)
         if not self.soc_min < self.soc_nominal < self.soc_max:
-            raise ParameterError("soc_nominal", f"must satisfy soc_min {self.soc_min} < soc_nominal "
-                                                f"{self.soc_nominal} < soc_max {self.soc_max}")
+            raise ParameterError(
+                "soc_nominal",
+                f"must satisfy soc_min {self.soc_min} < soc_nominal {self.soc_nominal} < soc_max {self.soc_max}",
+            )
         if not self.rule_soc_on < self.rule_soc_off:
             raise ParameterError("rule_soc_off", f"must exceed rule_soc_on {self.rule_soc_on}")
         require_in_range("converter_efficiency", self.converter_efficiency, 1e-3, 1.0)
         require_positive("p_fc_max_w", self.p_fc_max_w)
-        for name in ("charging_power_w", "i_fc_limit_a", "i_bat_discharge_max_a",
-                     "i_bat_charge_max_a", "rule_p_on_w"):
+        for name in ("charging_power_w", "i_fc_limit_a", "i_bat_discharge_max_a", "i_bat_charge_max_a", "rule_p_on_w"):
             require_non_negative(name, getattr(self, name))
         if self.rule_p_on_w > self.p_fc_max_w:
             raise ParameterError("rule_p_on_w", f"exceeds p_fc_max_w {self.p_fc_max_w}")
@@ -110,21 +111,24 @@ class EmsOutputs:
 
 
 class EnergyManager:
-    def __init__(self, params: EmsParameters | None = None, strategy: str = "flc",
-                 surface: FuzzySurface | None = None, network=None):
+    def __init__(
+        self,
+        params: EmsParameters | None = None,
+        strategy: str = "flc",
+        surface: FuzzySurface | None = None,
+        network=None,
+    ):
         self.params = params or EmsParameters.default()
         self.params.validate()
         if strategy not in STRATEGIES:
-            raise ParameterError("strategy", f"unknown strategy '{strategy}'; valid: "
-                                             f"{', '.join(STRATEGIES)}")
+            raise ParameterError("strategy", f"unknown strategy '{strategy}'; valid: {', '.join(STRATEGIES)}")
         if strategy == "ann" and network is None:
             from .ann import load_network
 
             network = load_network(data_files().joinpath(ANN_WEIGHTS_FILE))
         self.network = network
         self.strategy = strategy
-        self.surface = surface if surface is not None else (
-            default_surface() if strategy == "flc" else None)
+        self.surface = surface if surface is not None else (default_surface() if strategy == "flc" else None)
 
     def initial_state(self, p_load_w: float, soc_bat: float) -> EmsState:
         p = self.params
@@ -160,7 +164,11 @@ class EnergyManager:
         # a stack voltage that is not up yet (a master starting its inputs at 0) allows no FC current
         i_fc_max = min(p_fc / (v_fc_v * p.converter_efficiency), p.i_fc_limit_a) if v_fc_v > 0 else 0.0
         charge_limit = 0.0 if state.mode == MODE_FULL else p.i_bat_charge_max_a
-        return EmsOutputs(p_fc_ref_w=p_fc, i_fc_max_a=i_fc_max, i_bat_max_a=p.i_bat_discharge_max_a,
-                          i_bat_chg_max_a=charge_limit, p_load_filtered_w=state.p_load_filtered_w,
-                          supervisor_mode=state.mode)
-
+        return EmsOutputs(
+            p_fc_ref_w=p_fc,
+            i_fc_max_a=i_fc_max,
+            i_bat_max_a=p.i_bat_discharge_max_a,
+            i_bat_chg_max_a=charge_limit,
+            p_load_filtered_w=state.p_load_filtered_w,
+            supervisor_mode=state.mode,
+        )
