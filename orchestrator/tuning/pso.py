@@ -211,9 +211,10 @@ def minimize(
         rng = np.random.default_rng(options.seed)
         positions = low + rng.random((n, dim)) * width
         if initial is not None:
-            seeds = np.clip(np.atleast_2d(np.asarray(initial, dtype=float)), low, high)[:n]
+            seeds = np.atleast_2d(np.asarray(initial, dtype=float))
             if seeds.shape[1] != dim:
                 raise PsoError(f"initial positions have {seeds.shape[1]} values, the space {dim}")
+            seeds = np.clip(seeds, low, high)[:n]
             positions[: len(seeds)] = seeds
         velocities = 0.1 * width * rng.standard_normal((n, dim))
         fitness = _fitness_array(evaluate(positions), n)

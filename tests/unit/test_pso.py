@@ -156,3 +156,186 @@ def test_a_checkpoint_made_with_the_same_options_resumes(tmp_path):
         context={"cycle": "udds"},
     )
     assert len(result.history) == 7 and result.evaluations == 4 * 4
+
+
+# -- what the mutation run (tools/mutation.py) found untested -------------------------------------
+def test_the_defaults_are_the_thesis_swarm():
+    """Sec. 3.2 and Appendix C-1: 10 particles, 10 iterations, w from 0.8 to 0.2, c1 = c2 = 1.4."""
+    assert PsoOptions() == PsoOptions(particles=10, iterations=10, w_max=0.8, w_min=0.2, c1=1.4, c2=1.4, seed=0)
+
+
+@pytest.mark.parametrize(
+    "options, valid",
+    [
+        (PsoOptions(particles=1, iterations=1), True),
+        (PsoOptions(particles=0, iterations=5), False),
+        (PsoOptions(particles=5, iterations=0), False),
+        (PsoOptions(w_min=0.0, w_max=0.8), True),
+        (PsoOptions(w_min=-0.1), False),
+        (PsoOptions(w_min=0.9, w_max=0.8), False),
+        (PsoOptions(w_min=0.5, w_max=0.5), True),
+    ],
+)
+def test_the_options_bounds(options, valid):
+    if valid:
+        options.validate()
+    else:
+        with pytest.raises(PsoError):
+            options.validate()
+
+
+def _recording(log, function=sphere):
+    def evaluate(x):
+        log.append(x.copy())
+        return function(x)
+
+    return evaluate
+
+
+def test_every_evaluated_position_lies_in_the_box_and_starts_uniformly_inside_it():
+    log = []
+    low, high = np.array([-5.0, 0.0, 10.0]), np.array([5.0, 1.0, 11.0])
+    minimize(_recording(log), ["a", "b", "c"], low, high, PsoOptions(particles=400, iterations=5, seed=4))
+    for x in log:
+        assert np.all(x >= low) and np.all(x <= high)
+    first = log[0]
+    assert np.allclose(first.mean(axis=0), (low + high) / 2, atol=0.1 * (high - low))
+    assert np.allclose(first.min(axis=0), low, atol=0.02 * (high - low))
+
+
+def test_the_initial_velocities_are_a_tenth_of_the_box_width(tmp_path):
+    """The swarm saved after its first evaluation: velocities of mean 0 and spread 0.1 x width."""
+    checkpoint = tmp_path / "start.json"
+    calls = []
+
+    def stop_after_the_start(x):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return sphere(x)
+
+    with pytest.raises(KeyboardInterrupt):
+        minimize(
+            stop_after_the_start,
+            ["a", "b", "c"],
+            [-5] * 3,
+            [5] * 3,
+            PsoOptions(particles=3000, seed=1),
+            checkpoint=checkpoint,
+        )
+    velocities = np.array(json.loads(checkpoint.read_text())["velocities"])
+    assert np.allclose(velocities.mean(axis=0), 0.0, atol=0.05)
+    assert np.allclose(velocities.std(axis=0), 0.1 * 10.0, rtol=0.05)
+
+
+def test_initial_positions_replace_the_first_particles_and_must_fit_the_space():
+    log = []
+
+    def bowl(x):
+        return np.sum(x**2, axis=1)
+
+    minimize(
+        _recording(log, bowl),
+        ["a", "b"],
+        [-5] * 2,
+        [5] * 2,
+        PsoOptions(particles=4, iterations=1, seed=0),
+        initial=[[1.0, 2.0]],
+    )
+    assert log[0][0].tolist() == [1.0, 2.0]
+    for wrong in ([[1.0, 2.0, 3.0]], [[1.0]]):
+        with pytest.raises(PsoError, match=f"initial positions have {len(wrong[0])} values, the space 2"):
+            minimize(bowl, ["a", "b"], [-5] * 2, [5] * 2, PsoOptions(particles=4, iterations=1), initial=wrong)
+
+
+def test_each_personal_best_is_the_best_that_particle_found(tmp_path):
+    log = []
+    checkpoint = tmp_path / "end.json"
+    minimize(
+        _recording(log),
+        ["a", "b", "c"],
+        [-5] * 3,
+        [5] * 3,
+        PsoOptions(particles=6, iterations=6, seed=5),
+        checkpoint=checkpoint,
+    )
+    fitness = np.array([sphere(x) for x in log])  # evaluation x particle
+    saved = json.loads(checkpoint.read_text())
+    assert np.array_equal(saved["personal_best_fitness"], fitness.min(axis=0))
+    assert saved["global_best_fitness"] == fitness.min()
+
+
+def test_the_history_and_the_progress_reports_count_every_iteration_in_order():
+    reports = []
+    result = minimize(
+        sphere,
+        ["a", "b", "c"],
+        [-5] * 3,
+        [5] * 3,
+        PsoOptions(particles=5, iterations=4, seed=0),
+        on_iteration=reports.append,
+    )
+    assert [h["iteration"] for h in result.history] == [0, 1, 2, 3, 4]
+    assert reports == result.history
+    log = []
+    minimize(_recording(log), ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=5, iterations=4, seed=0))
+    for entry, x in zip(result.history, log, strict=True):
+        assert entry["mean_fitness"] == pytest.approx(sphere(x).mean())
+
+
+def test_resume_without_a_checkpoint_starts_afresh_and_a_finished_swarm_is_not_stepped_further(tmp_path):
+    fresh = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=4, iterations=2), resume=True)
+    assert fresh.evaluations == 12
+    checkpoint = tmp_path / "done.json"
+    minimize(
+        sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=4, iterations=5, seed=2), checkpoint=checkpoint
+    )
+    again = minimize(
+        sphere,
+        ["a", "b", "c"],
+        [-5] * 3,
+        [5] * 3,
+        PsoOptions(particles=4, iterations=3, seed=2),
+        checkpoint=checkpoint,
+        resume=True,
+    )
+    assert again.evaluations == 0 and len(again.history) == 6
+
+
+def _saved(tmp_path, **changes):
+    options, checkpoint = _half_done(tmp_path, None)
+    raw = json.loads(checkpoint.read_text())
+    raw.update(changes)
+    checkpoint.write_text(json.dumps(raw))
+    return options, checkpoint
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"made_by": ["not", "a", "record"]}, "does not say what it was made with"),
+        ({"iteration": -1}, "iteration -1 is negative"),
+        ({"positions": [[0.0, 0.0, float("nan")]] * 4}, "positions lie outside the bounds"),
+        ({"positions": [[0.0, 0.0, 5.0 + 1e-3]] * 4}, "positions lie outside the bounds"),
+        ({"positions": [[0.0, -5.0 - 1e-3, 0.0]] * 4}, "positions lie outside the bounds"),
+        ({"personal_best_fitness": [float("nan"), 1.0, 1.0, 1.0]}, "a fitness or velocity is not a number"),
+        ({"positions": [[0.0, 0.0, 0.0]] * 3}, r"holds a swarm of shape \(3, 3\), this run needs \(4, 3\)"),
+        ({"positions": [[0.0, 0.0, 0.0]] * 5}, r"holds a swarm of shape \(5, 3\), this run needs \(4, 3\)"),
+    ],
+)
+def test_a_checkpoint_that_this_search_cannot_have_made_is_refused(tmp_path, changes, message):
+    options, checkpoint = _saved(tmp_path, **changes)
+    with pytest.raises(PsoError, match=message):
+        minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+
+
+def test_a_checkpoint_on_its_bounds_within_rounding_is_resumed(tmp_path):
+    options, checkpoint = _saved(tmp_path, positions=[[5.0 + 1e-9, -5.0 - 1e-9, 0.0]] * 4)
+    result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+    assert result.evaluations == 4 * 4
+
+
+def test_a_checkpoint_is_read_without_bounds_when_none_are_given(tmp_path):
+    options, checkpoint = _half_done(tmp_path, None)
+    state = load_checkpoint(checkpoint, 3, options, low=np.array([-5.0] * 3), high=None)
+    assert state.iteration == 2
