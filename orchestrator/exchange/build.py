@@ -300,8 +300,17 @@ def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
     def fresh() -> bool:
         return all(p.is_file() for p in paths) and min(p.stat().st_mtime for p in paths) >= _newest_source_mtime()
 
-    if fresh():
+    def checked() -> list[Path]:  # a file in the folder that is not an FMU is the user's to remove
+        for path in paths:
+            if not zipfile.is_zipfile(path):
+                raise FmuBuildError(f"{path} is not an FMU (not a zip archive); remove it, and the FMUs are rebuilt")
         return paths
+
+    for path in paths:
+        if path.exists() and not path.is_file():
+            raise FmuBuildError(f"{path} is not a file; remove it, and the FMUs are rebuilt")
+    if fresh():
+        return checked()
     if on_build is not None:
         on_build()
     try:
@@ -312,7 +321,7 @@ def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
     with lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if fresh():  # another command built them while this one waited
-            return paths
+            return checked()
         return build_all(out_dir)
 
 

@@ -134,6 +134,16 @@ def files(tmp_path_factory, fmu_dir):
         (root / name).write_text(json.dumps({**network, **changes}))
         return str(root / name)
 
+    import shutil
+
+    corrupt_dir = root / "corrupt_fmus"
+    shutil.copytree(fmu_dir, corrupt_dir)  # the times kept: newer than the sources, so not rebuilt
+    (corrupt_dir / "Battery.fmu").write_bytes(b"not an FMU")
+    folder_dir = root / "folder_fmus"
+    shutil.copytree(fmu_dir, folder_dir)
+    (folder_dir / "EMS.fmu").unlink()
+    (folder_dir / "EMS.fmu").mkdir()
+
     repository = root / "a_repository"
     (repository / ".git").mkdir(parents=True)
     (repository / "notes.txt").write_text("mine")
@@ -155,6 +165,8 @@ def files(tmp_path_factory, fmu_dir):
         "unknown_connector": ssp_variant("connector.ssp", unknown_connector),
         "no_stop": ssp_variant("no_stop.ssp", no_stop),
         "good_ssp": str(ssp),
+        "corrupt_fmu_dir": str(corrupt_dir),
+        "folder_fmu_dir": str(folder_dir),
         "wide_field": text("wide.csv", "time_s,speed_mps\n0,0\n1," + "1" * 200_000 + "\n2,0\n"),
         "complex_mat": mat("complex.mat", np.array([[0, 0], [1, 3 + 2j], [2, 0]])),
         "text_mat": mat("text.mat", np.array(["ab", "cd"])),
@@ -283,6 +295,11 @@ ROWS = [  # (command line, text the error must contain)
     (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "no parameter capacity"),
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step must lie in (0, 1] s"),
     (["export-ssp", "--cycle", "bogus", "--out", "{out}.ssp"], "bogus"),
+    (
+        ["run", "--fmu-dir", "{corrupt_fmu_dir}", "--out", "{out}"],
+        "Battery.fmu is not an FMU (not a zip archive); remove it, and the FMUs are rebuilt",
+    ),
+    (["run", "--fmu-dir", "{folder_fmu_dir}", "--out", "{out}"], "EMS.fmu is not a file; remove it"),
     (["run", "--cycle", "{wide_field}", "--out", "{out}"], "wide.csv: line 3: field larger than field limit"),
     (
         ["run", "--cycle", "{complex_mat}", "--out", "{out}"],
