@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -104,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # the worktree is removed however the run ends
     worktree = Path(tempfile.mkdtemp(prefix="fchev-mutation-")) / "repo"
     subprocess.run(
         ["git", "-C", str(REPO), "worktree", "add", "--detach", str(worktree), "HEAD"], check=True, capture_output=True
