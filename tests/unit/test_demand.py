@@ -222,3 +222,12 @@ def test_a_stretch_that_lasts_to_the_end_of_the_run():
     frame = _frame(battery__limit_active=hit.astype(float))
     unmet = unmet_demand(frame, "ultracapacitor.v_bus_v", STORAGES)
     assert unmet["intervals"] == [pytest.approx([0.7, 0.9])] and unmet["duration_s"] == pytest.approx(0.2)
+
+
+def test_a_tiny_demand_on_a_bus_that_is_down_is_unmet_and_a_tiny_braking_never_is():
+    down = _frame(drive_cycle__p_load_w=np.full(10, 0.5), drive_cycle__i_load_a=np.zeros(10))
+    assert unmet_demand(down, "ultracapacitor.v_bus_v", STORAGES)["by_cause_s"]["load not supplied"] == pytest.approx(
+        0.9
+    )
+    braking = _frame(drive_cycle__p_load_w=np.full(10, -0.5), drive_cycle__i_load_a=np.full(10, -1.0 / 300.0))
+    assert unmet_demand(braking, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
