@@ -39,6 +39,25 @@ def test_a_small_study_tunes_judges_and_writes_its_outputs(fmu_dir, tmp_path):
         best = min(runs, key=lambda r: r["fitness"])
         assert load_tuned_preset(controller, str(tmp_path / "data")) == pytest.approx(best["parameters"])
         assert len(best["history"]) == 2 and best["evaluations"] == 4
+    # the judge ran each controller with its tuned parameters: its ISE is that of a co-simulation
+    # with them, recomputed here by a plain sum; the design rows ran the untuned design
+    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.system import vehicle_system
+
+    for controller, runs in study["tuned"].items():
+        for run in runs:
+            overrides = {f"converters.{k}": v for k, v in run["parameters"].items()}
+            system = vehicle_system("udds", "flc", controller, overrides, tuned=False)
+            steps = run_system(system, fmu_dir, MasterOptions(stop_time_s=20.0)).steps
+            t, v = steps["time"].tolist(), steps["ultracapacitor.v_bus_v"].tolist()
+            ise = sum((v[k] - 300.0) ** 2 * (t[k] - t[k - 1]) for k in range(1, len(t)))
+            row = controllers[
+                (controllers["controller"] == controller) & (controllers["tuning"] == f"seed {run['seed']}")
+            ]
+            assert row["ise_v2s"].item() == pytest.approx(ise, rel=1e-9)
+        design = controllers[(controllers["controller"] == controller) & (controllers["tuning"] == "design")]
+        tuned = controllers[(controllers["controller"] == controller) & (controllers["tuning"] != "design")]
+        assert not np.isclose(tuned["ise_v2s"], design["ise_v2s"].item(), rtol=1e-9).all()
     verdict = json.loads((tmp_path / "study.json").read_text())["verdict"]["udds"]
     assert set(verdict["mean_ise_v2s"]) == set(SPACES) and len(verdict["pairs"]) == 2
     assert "RWNN-PI > WNN-PI > PI hold?" in (tmp_path / "study.md").read_text()
