@@ -273,8 +273,10 @@ def run_vehicle(
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
     _, cycle = cycle_parameter(config.cycle)
+    stop_from = "--stop-time" if config.stop_time_s is not None else "the SSP's stopTime"
     if stop_time_s is None:  # the cycle's length: the run-size checks apply to it as to --stop-time
         stop_time_s = cycle.duration_s
+        stop_from = f"the length of cycle '{config.cycle}'; --stop-time gives another"
     options = MasterOptions(
         step_s=step_s,
         stop_time_s=stop_time_s,
@@ -285,6 +287,10 @@ def run_vehicle(
     )
     try:
         options.validate()
+    except ValueError as exc:
+        size = "steps; the limit" in str(exc) or "shorter than one step" in str(exc)
+        raise ConfigurationError(f"{exc} (the stop time is {stop_from})" if size else str(exc)) from None
+    try:
         for component in system.components:  # every instance's period fits the step
             component.multiple_at(options.step_s)
     except ValueError as exc:

@@ -213,7 +213,12 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--stop-time", "inf", "--out", "{out}"], "must be finite and positive"),
     (["run", "--stop-time", "nan", "--out", "{out}"], "must be finite and positive"),
     (["run", "--stop-time", "1e8", "--out", "{out}"], "steps; the limit is"),
-    (["run", "--step", "1e-9", "--out", "{out}"], "steps; the limit is"),
+    (
+        ["run", "--step", "1e-9", "--out", "{out}"],
+        "steps; the limit is 2e+07 (hours of stepping): use a longer "
+        "step or a shorter run (the stop time is the length of cycle 'udds'",
+    ),
+    (["run", "--step", "1e-9", "--stop-time", "100", "--out", "{out}"], "(the stop time is --stop-time)"),
     (["run", "--stop-time", "1e-9", "--out", "{out}"], "shorter than one step"),
     (["run", "--output-interval", "inf", "--out", "{out}"], "must be finite"),
     (["run", "--out", "{existing}", "--replace"], "holds files this tool did not write"),
