@@ -71,15 +71,31 @@ def _cycles(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+class OverrideNumber(float):
+    """A ``--set`` value that reads as a number, keeping the text it was given: a String
+    parameter receives that text (``123``, not ``123.0``); the FMU's declared type decides."""
+
+    text: str
+
+    def __new__(cls, text: str):
+        number = super().__new__(cls, text)
+        number.text = text
+        return number
+
+    def __reduce__(self):  # pickled for the Dask workers with its text
+        return (OverrideNumber, (self.text,))
+
+
 def _parse_overrides(items: list[str]) -> dict:
-    """``instance.parameter=value`` pairs; a value that reads as a number is a number."""
+    """``instance.parameter=value`` pairs; a value that reads as a number is a number (that keeps
+    its text, see :class:`OverrideNumber`)."""
     overrides = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         if not sep or "." not in key:
             raise SystemExit(f"error: --set {item!r}: expected instance.parameter=value")
         try:
-            overrides[key] = float(value)
+            overrides[key] = OverrideNumber(value.strip())
         except ValueError:
             overrides[key] = value
     return overrides

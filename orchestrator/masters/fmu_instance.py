@@ -171,8 +171,8 @@ class FmuInstance:
                 "Boolean": self.slave.setBoolean,
                 "String": self.slave.setString,
             }[var.type]
-            if var.type == "String":
-                value = str(value)
+            if var.type == "String":  # a number given on the command line keeps the text it was given
+                value = getattr(value, "text", None) or str(value)
             elif var.type == "Integer":
                 value = int(value)
             self._call(f"set {name}", setter, [var.valueReference], [value])

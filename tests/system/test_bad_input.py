@@ -249,6 +249,7 @@ ROWS = [  # (command line, text the error must contain)
         ["run", "--set", "battery.soc_init=2", "--out", "{out}"],
         "parameter 'battery.soc_init': must lie in [0.0, 1.0], got 2.0",
     ),
+    (["run", "--set", "ems.fuzzy_rules_file=123", "--out", "{out}"], "cannot read the fuzzy system 123 (No such"),
     (["run", "--set", "battery.capacity=3", "--out", "{out}"], "'battery.capacity' is not a parameter of Battery.fmu"),
     (["run", "--set", "battery.soc_intt=0.5", "--out", "{out}"], "did you mean soc_init"),
     (["run", "--set", "nosuch.x=1", "--out", "{out}"], "no instance 'nosuch'"),
