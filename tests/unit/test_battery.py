@@ -1,5 +1,7 @@
 """The Li-ion pack model against the reference values of the design (SYSTEM.md 3.2)."""
 
+import math
+
 import pytest
 
 from components.battery import Battery, BatteryDatasheet
@@ -126,3 +128,37 @@ def test_the_open_circuit_energy_is_terminal_plus_ohmic_plus_polarisation(it_ah,
     drop = k * q / (q - it_ah) * i_filtered_a if i_filtered_a >= 0 else k * q / (it_ah + 0.1 * q) * i_filtered_a
     assert out.p_polarisation_w == pytest.approx(drop * i_a, rel=1e-12)
     assert out.v_oc_v * i_a == pytest.approx(out.v_bat_v * i_a + out.p_ohmic_w + out.p_polarisation_w, rel=1e-12)
+
+
+# -- what the mutation run (tools/mutation.py) found untested -------------------------------------
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"cutoff_fraction": 0.0}, "cutoff_fraction"),
+        ({"cutoff_fraction": 1.0}, "cutoff_fraction"),
+        ({"v_full_v": 52.3}, "v_exp_v"),  # the full-charge voltage not above the exponential zone's
+    ],
+)
+def test_more_impossible_datasheets_are_rejected_by_name(override, name):
+    with pytest.raises(ParameterError) as err:
+        Battery(BatteryDatasheet.default(**override))
+    assert err.value.name == name
+
+
+def test_the_voltage_stays_finite_and_clamped_beyond_an_empty_pack():
+    """The extracted charge is clamped short of Q_max: twice Q_max gives the clamped voltage."""
+    battery = Battery(BatteryDatasheet.default())
+    q_max = battery.constants.q_max_ah
+    clamped = battery.voltage(0.9999 * q_max, 10.0, 10.0)
+    assert math.isfinite(clamped)
+    assert battery.voltage(2 * q_max, 10.0, 10.0) == clamped
+
+
+def test_a_full_pack_is_at_its_limit_only_while_charged():
+    """Full (no charge extracted): a small discharge is taken, a small charge is not stored."""
+    from components.battery import BatteryState
+
+    battery = Battery(BatteryDatasheet.default())
+    full = BatteryState(it_ah=0.0, i_filtered_a=0.0)
+    assert not battery.outputs(full, 0.5).limit_active
+    assert battery.outputs(full, -0.5).limit_active

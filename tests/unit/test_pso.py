@@ -339,3 +339,57 @@ def test_a_checkpoint_is_read_without_bounds_when_none_are_given(tmp_path):
     options, checkpoint = _half_done(tmp_path, None)
     state = load_checkpoint(checkpoint, 3, options, low=np.array([-5.0] * 3), high=None)
     assert state.iteration == 2
+
+
+def test_options_and_results_are_frozen_records():
+    result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=2, iterations=1))
+    for record, field_name in ((PsoOptions(), "seed"), (result, "best_fitness")):
+        with pytest.raises(AttributeError):
+            setattr(record, field_name, 1)
+
+
+def test_bounds_with_low_above_high_are_rejected():
+    with pytest.raises(PsoError, match="the lower bound 3.0 must be below the upper bound 1.0"):
+        minimize(sphere, ["a", "b", "c"], [-5, 3, -5], [5, 1, 5], PsoOptions(particles=2, iterations=1))
+
+
+def test_a_swarm_saved_before_its_first_iteration_resumes(tmp_path):
+    checkpoint = tmp_path / "start.json"
+    calls = []
+
+    def stop_after_the_start(x):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return sphere(x)
+
+    options = PsoOptions(particles=4, iterations=3, seed=6)
+    with pytest.raises(KeyboardInterrupt):
+        minimize(stop_after_the_start, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint)
+    assert json.loads(checkpoint.read_text())["iteration"] == 0
+    resumed = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+    reference = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options)
+    assert resumed.best_fitness == reference.best_fitness and resumed.evaluations == 4 * 3
+
+
+def test_a_particle_put_back_on_a_bound_turns_inward(tmp_path):
+    """The minimum lies beyond the upper bound: particles that reach it sit on it with their
+    velocity reversed, pointing back into the box."""
+    checkpoint = tmp_path / "end.json"
+
+    def beyond(x):
+        return -np.sum(x, axis=1)
+
+    minimize(
+        beyond,
+        ["a", "b"],
+        [0.0, 0.0],
+        [1.0, 1.0],
+        PsoOptions(particles=20, iterations=3, seed=0),
+        checkpoint=checkpoint,
+    )
+    saved = json.loads(checkpoint.read_text())
+    positions, velocities = np.array(saved["positions"]), np.array(saved["velocities"])
+    on_bound = positions == 1.0
+    assert on_bound.sum() >= 5
+    assert np.all(velocities[on_bound] < 0.0)
