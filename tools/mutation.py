@@ -85,6 +85,7 @@ def _survivors(session: Path, worktree: Path, env: dict) -> tuple[dict, list[dic
             ]
             survivors.append(
                 {
+                    "occurrence": mutation["occurrence"],
                     "line": mutation["start_pos"][0],
                     "operator": mutation["operator_name"],
                     "function": mutation.get("definition_name"),
@@ -94,11 +95,51 @@ def _survivors(session: Path, worktree: Path, env: dict) -> tuple[dict, list[dic
     return counts, sorted(survivors, key=lambda s: s["line"])
 
 
+def _recheck(name: str, out: Path, worktree: Path, env: dict) -> None:
+    """The survivors of the session ``<name>.sqlite`` mutated one at a time (cosmic-ray's mutate-and-test) and
+    tested by the tests of HEAD; ``<name>.recheck.json`` lists those that still survive."""
+    module, tests = TARGETS[name]
+    counts, survivors = _survivors(out / f"{name}.sqlite", worktree, env)
+    earlier = {**json.loads((out / f"{name}.json").read_text()), **counts, "survivors": survivors}
+    command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+    remaining = []
+    for survivor in earlier["survivors"]:
+        done = subprocess.run(
+            ["cosmic-ray", "mutate-and-test", module, survivor["operator"], str(survivor["occurrence"]), command],
+            cwd=worktree,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        outcome = json.loads(done.stdout.strip().splitlines()[-1]).get("test_outcome")
+        if outcome != "killed":
+            remaining.append(survivor)
+    killed = len(earlier["survivors"]) - len(remaining)
+    tried = earlier["killed"] + earlier["survived"] + earlier["timeout"]
+    summary = {
+        **{k: v for k, v in earlier.items() if k != "survivors"},
+        "killed": earlier["killed"] + killed,
+        "survived": len(remaining),
+        "score": (earlier["killed"] + killed) / tried,
+        "survivors": remaining,
+    }
+    (out / f"{name}.recheck.json").write_text(json.dumps(summary, indent=2))
+    print(
+        f"{name}: of {len(earlier['survivors'])} survivors {killed} now killed; score {summary['score']:.1%}",
+        flush=True,
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=REPO / "build" / "mutation", help="results folder")
     parser.add_argument("--only", nargs="*", choices=sorted(TARGETS), help="targets to run (default: all)")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds per test run (default 120)")
+    parser.add_argument(
+        "--recheck",
+        action="store_true",
+        help="run only the survivors of the last run (in --out) against the tests as they are now",
+    )
     args = parser.parse_args(argv)
     if shutil.which("cosmic-ray") is None:
         print("error: cosmic-ray is not installed: pip install cosmic-ray", file=sys.stderr)
@@ -116,6 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         shared = REPO.parent / "shared"  # the tests' reference data, beside the clone
         if shared.is_dir() and not (worktree.parent / "shared").exists():
             (worktree.parent / "shared").symlink_to(shared)
+        if args.recheck:
+            for name in args.only or list(TARGETS):
+                _recheck(name, out, worktree, env)
+            return 0
         for name in args.only or list(TARGETS):
             module, tests = TARGETS[name]
             config = out / f"{name}.toml"
