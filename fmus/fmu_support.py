@@ -178,7 +178,9 @@ class ComponentSlave(Fmi2Slave):
             self.log(f"{self.instance_name} at t = {time_s:.6g} s: {message()}", Fmi2Status.warning)
 
     def publish(self, outputs) -> None:
-        """Copy the fields of an output record that are FMU outputs onto the FMU's attributes."""
+        """Copy the fields of an output record that are FMU outputs onto the FMU's attributes; a
+        value that is not finite (a step or a parameter beyond what the model can take) is an
+        error naming the output, never passed on to the host."""
         known = self._published.get(type(outputs))
         if known is None:
             names = tuple(n for n in self._output_names if hasattr(outputs, n))
@@ -187,7 +189,14 @@ class ComponentSlave(Fmi2Slave):
             )
             known = self._published[type(outputs)] = (names, getter)
         names, getter = known
-        self.__dict__.update(zip(names, getter(outputs), strict=True))
+        values = getter(outputs)
+        if not all(map(math.isfinite, values)):
+            name = next(n for n, v in zip(names, values, strict=True) if not math.isfinite(v))
+            raise ValueError(
+                f"{self.instance_name}: output '{name}' is {getattr(outputs, name)!r}: the model left the range "
+                "of finite numbers (a step or a parameter beyond what it can take)"
+            )
+        self.__dict__.update(zip(names, values, strict=True))
 
     # -- faster Real access (the importer calls these every step) ----------------------------
     # A master asks for the same value references step after step: for each list of them the

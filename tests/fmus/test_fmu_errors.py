@@ -104,3 +104,12 @@ def test_a_current_the_model_cannot_take_fails_the_step_instead_of_leaving_physi
             fmu.do_step(0.1, 0.1)
     assert err.value.status in FAILED and f"input '{culprit}'" in str(err.value)
     assert "beyond what the model can take" in str(err.value)
+
+
+def test_an_output_that_is_not_finite_is_an_error_naming_it(fmu_dir):
+    """An ESR of 1e308 Ohm at 1 kA puts the terminal voltage at -inf: the FMU refuses to hand it
+    on, naming the output, where a master would otherwise read -inf."""
+    with FmuInstance(fmu_dir / "Ultracapacitor.fmu", "overflow") as fmu:
+        with pytest.raises(FmuError) as err:
+            fmu.initialize({"esr_ohm": 1e308}, {"i_load_a": 1000.0})
+    assert "output 'v_bus_v' is -inf: the model left the range of finite numbers" in str(err.value)
