@@ -144,6 +144,13 @@ def files(tmp_path_factory, fmu_dir):
     (folder_dir / "EMS.fmu").unlink()
     (folder_dir / "EMS.fmu").mkdir()
 
+    rules = (Path(__file__).parents[2] / "src" / "components" / "data" / "ems_fuzzy.toml").read_text()
+    load_sets = "L = [400.0, 500.0, 1600.0, 1700.0]\nM = [1500.0, 1600.0, 4250.0, 5000.0]\nH = [3500.0, 4250.0, 12000.0"
+
+    def rules_file(name: str, old: str, new: str) -> str:
+        assert old in rules
+        return text(name, rules.replace(old, new, 1))
+
     repository = root / "a_repository"
     (repository / ".git").mkdir(parents=True)
     (repository / "notes.txt").write_text("mine")
@@ -165,6 +172,12 @@ def files(tmp_path_factory, fmu_dir):
         "unknown_connector": ssp_variant("connector.ssp", unknown_connector),
         "no_stop": ssp_variant("no_stop.ssp", no_stop),
         "good_ssp": str(ssp),
+        "rules_unordered": rules_file(
+            "unordered.toml", load_sets, load_sets.replace("500.0, 1600.0", "1600.0, 500.0", 1)
+        ),
+        "rules_empty": rules_file("no_rules.toml", rules[rules.index("table = [") :], "table = []\n"),
+        "rules_gap": rules_file("gap.toml", load_sets, load_sets.replace("L = [400.0, 500.0", "L = [800.0, 900.0")),
+        "rules_beyond": rules_file("beyond.toml", "H = [0.85, 0.85, 1.0, 1.0]", "H = [0.85, 0.85, 1.5, 1.5]"),
         "corrupt_fmu_dir": str(corrupt_dir),
         "folder_fmu_dir": str(folder_dir),
         "wide_field": text("wide.csv", "time_s,speed_mps\n0,0\n1," + "1" * 200_000 + "\n2,0\n"),
@@ -248,6 +261,22 @@ ROWS = [  # (command line, text the error must contain)
     (
         ["run", "--set", "battery.soc_init=2", "--out", "{out}"],
         "parameter 'battery.soc_init': must lie in [0.0, 1.0], got 2.0",
+    ),
+    (
+        ["run", "--set", "ems.fuzzy_rules_file={rules_unordered}", "--out", "{out}"],
+        "unordered.toml: trapezoid breakpoints must not decrease: (400.0, 1600.0, 500.0, 1700.0)",
+    ),
+    (
+        ["run", "--set", "ems.fuzzy_rules_file={rules_empty}", "--out", "{out}"],
+        "no_rules.toml: the rule table is empty",
+    ),
+    (
+        ["run", "--set", "ems.fuzzy_rules_file={rules_gap}", "--out", "{out}"],
+        "gap.toml: 'p_load_w': no set covers 600 to 800 of its range",
+    ),
+    (
+        ["run", "--set", "ems.fuzzy_rules_file={rules_beyond}", "--out", "{out}"],
+        "beyond.toml: 'soc': set H (0.85, 0.85, 1.5, 1.5) reaches beyond the range [0.0, 1.0]",
     ),
     (["run", "--set", "ems.fuzzy_rules_file=123", "--out", "{out}"], "cannot read the fuzzy system 123 (No such"),
     (["run", "--set", "battery.capacity=3", "--out", "{out}"], "'battery.capacity' is not a parameter of Battery.fmu"),

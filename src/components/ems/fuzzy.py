@@ -74,6 +74,33 @@ class FuzzyVariable:
     high: float
     terms: dict[str, Trapezoid]
 
+    def __post_init__(self):
+        if not (np.isfinite(self.low) and np.isfinite(self.high) and self.low < self.high):
+            raise ParameterError(
+                "membership", f"'{self.name}': range [{self.low}, {self.high}] is not a finite interval"
+            )
+        if not self.terms:
+            raise ParameterError("membership", f"'{self.name}' has no sets")
+        for term, set_ in self.terms.items():
+            if set_.a < self.low or set_.d > self.high:
+                raise ParameterError(
+                    "membership",
+                    f"'{self.name}': set {term} {set_.breakpoints} reaches beyond the range [{self.low}, {self.high}]",
+                )
+
+    def check_covered(self) -> None:
+        """Every value of an input's range in some set (else no rule fires there and the controller
+        has no output)."""
+        x = np.unique(
+            np.concatenate(
+                [np.linspace(self.low, self.high, 2001)] + [np.array(s.breakpoints) for s in self.terms.values()]
+            )
+        )
+        covered = np.max([s.array(x) for s in self.terms.values()], axis=0) > 0
+        if not covered.all():
+            gap = x[~covered]
+            raise ParameterError("membership", f"'{self.name}': no set covers {gap[0]:g} to {gap[-1]:g} of its range")
+
     def clip(self, x: float) -> float:
         return self.low if x < self.low else self.high if x > self.high else x
 
@@ -88,6 +115,10 @@ class MamdaniSystem:
     rules: tuple[tuple[str, str, str], ...]
 
     def __post_init__(self):
+        if not self.rules:
+            raise ParameterError("rules", "the rule table is empty: the controller would give no output")
+        self.input1.check_covered()
+        self.input2.check_covered()
         for k, (t1, t2, out) in enumerate(self.rules, 1):
             for term, var in ((t1, self.input1), (t2, self.input2), (out, self.output)):
                 if term not in var.terms:
@@ -170,9 +201,11 @@ def load_system(path: str | Path | None = None, text: str | None = None) -> Mamd
             "fuzzy_rules_file",
             f"{where} lacks {exc}: it needs [inputs.soc], [inputs.p_load_w], [output.p_fc_w] and [rules]",
         ) from None
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ParameterError):
+    except ParameterError as exc:  # a set or the rule table the controller cannot be built from
+        if exc.name == "fuzzy_rules_file":
             raise
+        raise ParameterError("fuzzy_rules_file", f"{where}: {exc.reason}") from None
+    except (TypeError, ValueError) as exc:
         raise ParameterError("fuzzy_rules_file", f"{where}: a set or range is malformed ({exc})") from None
 
 
@@ -261,7 +294,7 @@ def surface_cache_file(rules_path: str | Path) -> Path:
 
 def write_surface_cache(rules_path: str | Path) -> Path:
     text = Path(rules_path).read_text(encoding="utf-8")
-    surface = FuzzySurface(load_system(text=text))
+    surface = FuzzySurface(load_system(rules_path, text=text))
     target = surface_cache_file(rules_path)
     # an .npz written with fixed member dates, so that the same rules give the same bytes
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
@@ -284,7 +317,7 @@ def write_surface_cache(rules_path: str | Path) -> Path:
 @functools.lru_cache(maxsize=8)
 def _cached_surface(path: str | None) -> FuzzySurface:
     text = _system_text(path)
-    system = load_system(text=text)
+    system = load_system(path, text=text)
     if path is not None:
         cache = surface_cache_file(path)
         if cache.is_file():
