@@ -1,6 +1,8 @@
 """The particle-swarm optimiser: known minima, reproducibility, resume, bad input."""
 
 import json
+import math
+import re
 
 import numpy as np
 import pytest
@@ -393,3 +395,42 @@ def test_a_particle_put_back_on_a_bound_turns_inward(tmp_path):
     on_bound = positions == 1.0
     assert on_bound.sum() >= 5
     assert np.all(velocities[on_bound] < 0.0)
+
+
+@pytest.mark.parametrize(
+    "names, low, high",
+    [(["a", "b"], [0, 0, 0], [1, 1, 1]), (["a", "b", "c"], [0, 0, 0], [1, 1]), (["a", "b", "c"], [0, 0], [1, 1])],
+)
+def test_names_and_bounds_of_different_lengths_are_rejected(names, low, high):
+    with pytest.raises(PsoError, match="names but"):
+        minimize(sphere, names, low, high, PsoOptions(particles=2, iterations=1))
+
+
+@pytest.mark.parametrize("low, high", [([-math.inf, 0, 0], [1, 1, 1]), ([0, 0, 0], [1, math.inf, 1])])
+def test_infinite_bounds_are_rejected(low, high):
+    with pytest.raises(PsoError, match="must be below the upper bound"):
+        minimize(sphere, ["a", "b", "c"], low, high, PsoOptions(particles=2, iterations=1))
+
+
+@pytest.mark.parametrize("extra", [-1, 1])
+def test_an_evaluation_returning_the_wrong_number_of_values_is_named(extra):
+    with pytest.raises(PsoError, match=re.escape(f"evaluate returned ({4 + extra},) values for 4 particles")):
+        minimize(lambda x: np.zeros(len(x) + extra), ["a"], [0], [1], PsoOptions(particles=4, iterations=1))
+
+
+def test_a_checkpoint_made_with_other_acceleration_coefficients_is_not_resumed(tmp_path):
+    options, checkpoint = _half_done(tmp_path, None)
+    other = PsoOptions(particles=4, iterations=6, seed=2, c1=2.0)
+    with pytest.raises(PsoError, match="made with options"):
+        minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, other, checkpoint=checkpoint, resume=True)
+
+
+def test_without_resume_an_existing_checkpoint_is_not_read_but_replaced(tmp_path):
+    options, checkpoint = _half_done(tmp_path, None)
+    fresh = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint)
+    assert fresh.evaluations == 4 * 7 and json.loads(checkpoint.read_text())["iteration"] == 6
+
+
+def test_two_iterations_take_the_inertia_from_w_max_to_w_min():
+    result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=3, iterations=2))
+    assert [h["inertia"] for h in result.history[1:]] == [pytest.approx(0.8), pytest.approx(0.2)]
