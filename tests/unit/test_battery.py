@@ -162,3 +162,92 @@ def test_a_full_pack_is_at_its_limit_only_while_charged():
     full = BatteryState(it_ah=0.0, i_filtered_a=0.0)
     assert not battery.outputs(full, 0.5).limit_active
     assert battery.outputs(full, -0.5).limit_active
+
+
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"q_nom_ah": 40.0}, "q_nom_ah"),  # q_nom equal to q_rated
+        ({"q_exp_ah": 36.17}, "q_nom_ah"),  # q_exp equal to q_nom
+        ({"v_exp_v": 48.0}, "v_exp_v"),  # v_exp equal to v_nom
+        ({"v_full_v": 52.3}, "v_exp_v"),  # v_full equal to v_exp
+    ],
+)
+def test_datasheet_points_that_coincide_are_rejected(override, name):
+    with pytest.raises(ParameterError) as err:
+        Battery(BatteryDatasheet.default(**override))
+    assert err.value.name == name
+
+
+@pytest.mark.parametrize("modules", [1, 2, 3, 5])
+def test_a_string_of_any_count_scales_the_datasheet_pack(modules):
+    pack = BatteryDatasheet.default(modules_in_series=modules).pack()
+    assert pack.v_nom_v == pytest.approx(48.0 * modules / 4)
+    assert pack.r_internal_ohm == pytest.approx(0.012 * modules / 4)
+    assert pack.q_rated_ah == 40.0
+
+
+def test_the_polarisation_branches_and_the_clamp_of_the_extracted_charge():
+    """Discharging (i* >= 0) K*Q/(Q-it)*i*, charging K*Q/(it+0.1Q)*i*; it clamped to [0, 0.9999 Q]."""
+    battery = Battery(BatteryDatasheet.default())
+    c = battery.constants
+    q, k = c.q_max_ah, c.k_ohm
+    assert battery.polarisation_drop(10.0, 0.5) == pytest.approx(k * q / (q - 10.0) * 0.5, rel=1e-12)
+    assert battery.polarisation_drop(10.0, -0.5) == pytest.approx(k * q / (10.0 + 0.1 * q) * -0.5, rel=1e-12)
+    assert battery.polarisation_drop(-5.0, -0.5) == battery.polarisation_drop(0.0, -0.5)
+    assert battery.polarisation_drop(2 * q, 0.5) == battery.polarisation_drop(0.9999 * q, 0.5)
+    assert battery.voltage(-5.0, 0.0, 0.0) == battery.voltage(0.0, 0.0, 0.0)
+
+
+def test_the_terminal_voltage_never_falls_below_zero():
+    battery = Battery(BatteryDatasheet.default())
+    assert battery.voltage(10.0, 0.0, 1e5) == 0.0
+
+
+@pytest.mark.parametrize(
+    "current_a, within", [(-20.0, True), (-20.5, False), (10.0, True), (80.0, True), (120.0, True), (120.5, False)]
+)
+def test_the_datasheet_current_limits_at_their_edges(current_a, within):
+    from components.battery import BatteryState
+
+    battery = Battery(BatteryDatasheet.default())
+    assert battery.outputs(BatteryState(it_ah=10.0), current_a).within_limits is within
+
+
+def test_the_peak_episode_accrues_only_above_the_continuous_limit_and_ends_after_its_duration():
+    battery = Battery(BatteryDatasheet.default())
+    state = battery.initial_state()
+    battery.step(state, 80.0, 1.0)  # at the continuous limit: no peak time
+    assert state.peak_time_s == 0.0
+    for _ in range(30):
+        battery.step(state, 100.0, 1.0)
+    assert state.peak_time_s == 30.0 and battery.outputs(state, 100.0).within_limits  # 30 s of peak allowed
+    battery.step(state, 100.0, 1.0)
+    assert not battery.outputs(state, 100.0).within_limits
+    battery.step(state, 50.0, 1.0)
+    assert state.peak_time_s == 0.0
+
+
+def test_the_limit_is_active_only_at_a_bound_and_towards_it():
+    from components.battery import BatteryState
+
+    battery = Battery(BatteryDatasheet.default())
+    empty = 0.9999 * battery.constants.q_max_ah
+    cases = [
+        (BatteryState(it_ah=0.0), 0.0, False),
+        (BatteryState(it_ah=0.0), -0.5, True),
+        (BatteryState(it_ah=0.5), -0.5, False),
+        (BatteryState(it_ah=20.0), -0.5, False),
+        (BatteryState(it_ah=empty), 0.5, True),
+        (BatteryState(it_ah=empty), -0.5, False),
+        (BatteryState(it_ah=empty), 0.0, False),
+    ]
+    for state, current_a, active in cases:
+        assert battery.outputs(state, current_a).limit_active is active, (state, current_a)
+
+
+def test_the_terminal_power_is_voltage_times_current():
+    from components.battery import BatteryState
+
+    out = Battery(BatteryDatasheet.default()).outputs(BatteryState(it_ah=10.0, i_filtered_a=30.0), 40.0)
+    assert out.p_bat_w == pytest.approx(out.v_bat_v * 40.0, rel=1e-12)
