@@ -75,8 +75,6 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
     balances = first_law_audit(steps)
     reg = regulation_metrics(steps, limits_a, balances)
     v = steps["ultracapacitor.v_bus_v"].to_numpy()
-    dt = np.diff(steps["time"].to_numpy())
-    duration = float(np.sum(dt))
     q.update(
         {
             "h2_used_g": reg["h2_used_g"],
@@ -86,15 +84,28 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
             "bus_max_v": float(v.max()),
             "outside_1pct_s": reg["outside_1pct_s"],
             "outside_2pct_s": reg["outside_2pct_s"],
-            "outside_290_325_s": float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)])),
+            "outside_290_325_s": time_outside_claims_band(steps),
             "ise_v2s": reg["ise_v2s"],
-            "saturated_share": float(np.sum(dt[saturated(steps, limits_a)]) / duration),
+            "saturated_share": saturated_share(steps, limits_a),
             "ripple_v": reg["ripple_v"],
         }
     )
     for balance in balances:
         q[f"residual: {balance['component']}"] = balance["residual_fraction"]
     return q
+
+
+def time_outside_claims_band(steps: pd.DataFrame) -> float:
+    """Time (s) the bus spent below 290 V or above 325 V (each step counted by its end)."""
+    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    dt = np.diff(steps["time"].to_numpy())
+    return float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)]))
+
+
+def saturated_share(steps: pd.DataFrame, limits_a: tuple[float, float]) -> float:
+    """The share of the run the battery controller spent at a limit."""
+    dt = np.diff(steps["time"].to_numpy())
+    return float(np.sum(dt[saturated(steps, limits_a)]) / np.sum(dt))
 
 
 def unsaturated_ise(members: dict[str, tuple[np.ndarray, np.ndarray]], dt: np.ndarray) -> tuple[float, dict]:

@@ -99,3 +99,56 @@ def test_the_unsaturated_ise_is_summed_where_no_controller_is_saturated():
 def test_the_ems_limits_count_as_saturation():
     steps = _steps(np.array([0.0, 10.0, 39.98, 10.0]), np.full(4, 300.0), limit_high=40.0)
     assert saturated(steps, (-20.0, 80.0)).tolist() == [False, True, False]
+
+
+# -- what the mutation run (tools/mutation.py) found untested -------------------------------------
+def test_the_verdicts_numbers_for_an_order_and_a_magnitude():
+    same = judge_change("order_unsaturated", "a < b", "a < b", 0.2, 100.0)
+    moved = judge_change("order_unsaturated", "a < b", "b < a", 0.2, 100.0)
+    assert (same.change, same.tolerance, same.passes) == (0.0, 0.0, True)
+    assert (moved.change, moved.tolerance, moved.passes) == (1.0, 0.0, False)
+    assert not judge_change("order_unsaturated", "b < a", "a < b", 0.2, 100.0).passes  # not by sorting
+    m = judge_change("pi: h2_used_g", 26.0, 26.52, 0.1, 1369.0)
+    assert m.change == pytest.approx(0.02) and m.tolerance == 0.02 and m.passes  # exactly at 2 %: passes
+    t = judge_change("pi: outside_2pct_s", 10.0, 10.3, 0.05, 1369.0)
+    assert t.change == pytest.approx(0.03) and t.tolerance == 0.02 and not t.passes  # 0.3 s > 2 % and 2 steps
+    assert judge_change("pi: outside_2pct_s", 10.0, 10.2, 0.05, 1369.0).passes  # 2 % exactly
+    assert judge_change("pi: outside_2pct_s", 0.0, 0.1, 0.05, 1369.0).passes  # two steps exactly
+    residual = judge_change("pi: residual: battery", 0.0, 1e-7, 0.05, 1369.0)
+    assert residual.tolerance == pytest.approx(1e-7) and residual.passes  # a tenth of 1e-6, exactly
+
+
+def test_a_quantity_near_zero_without_a_reference_is_judged_by_its_absolute_change():
+    assert judge_change("pi: ripple_v", 0.0, 1e-14, 0.05, 1369.0).passes  # 2 % of 1e-12
+    assert not judge_change("pi: ripple_v", 0.0, 1e-13, 0.05, 1369.0).passes
+
+
+def test_a_claim_without_a_bound_in_its_name_is_judged_as_a_magnitude():
+    assert not judge_change("pi: claim: something", 1.0, 1.03, 0.05, 1369.0).passes
+    assert judge_change("pi: claim: something", 1.0, 1.01, 0.05, 1369.0).passes
+
+
+def test_a_claim_near_zero_is_judged_against_the_claims_slack():
+    name = "pi: claim: FC current >= 0 A [>= 0 A]"
+    assert judge_change(name, 0.0, 1.9e-5, 0.05, 1369.0).passes  # 2 % of the 0.1 % slack on a 0 bound
+    assert not judge_change(name, 0.0, 2.1e-5, 0.05, 1369.0).passes
+
+
+def test_only_neighbouring_halvings_are_tabulated_and_a_quantity_missing_at_one_step_is_left_out():
+    values = {0.2: {"x_g": 10.0, "y_g": 1.0}, 0.1: {"x_g": 10.1}, 0.03: {"x_g": 10.1}, 0.015: {"x_g": 10.1}}
+    rows = halving_table(values, dict.fromkeys(values, 100.0))
+    assert [(r["quantity"], r["step_s"]) for r in rows] == [("x_g", 0.2), ("x_g", 0.03)]
+    assert rows[0]["value"] == 10.0 and rows[0]["half_step_value"] == 10.1 and rows[0]["passes"]
+    assert converged_step([]) is None
+
+
+def test_the_time_outside_the_claims_band_and_the_saturated_share():
+    from orchestrator.results.convergence import saturated_share, time_outside_claims_band
+
+    v = np.array([300.0, 289.0, 300.0, 326.0, 290.0, 325.0, 300.0, 300.0, 300.0])
+    ref = np.array([0.0, 80.0, 80.0, 0.0, 0.0, 0.0, 0.0, -20.0, 0.0])
+    steps = _steps(ref, v)
+    assert time_outside_claims_band(steps) == 1.0  # 289 V and 326 V, half a second each; 290 and 325 inside
+    assert time_outside_claims_band(_steps(ref, np.full(9, 300.0))) == 0.0
+    expected = 0.5 * saturated(steps, (-20.0, 80.0)).sum() / 4.0
+    assert saturated_share(steps, (-20.0, 80.0)) == pytest.approx(expected) and expected > 0
