@@ -399,7 +399,12 @@ def test_a_particle_put_back_on_a_bound_turns_inward(tmp_path):
 
 @pytest.mark.parametrize(
     "names, low, high",
-    [(["a", "b"], [0, 0, 0], [1, 1, 1]), (["a", "b", "c"], [0, 0, 0], [1, 1]), (["a", "b", "c"], [0, 0], [1, 1])],
+    [
+        (["a", "b"], [0, 0, 0], [1, 1, 1]),
+        (["a", "b", "c"], [0, 0, 0], [1, 1]),
+        (["a", "b", "c"], [0, 0], [1, 1]),
+        (["a", "b", "c"], [0, 0, 0], [1, 1, 1, 1]),
+    ],
 )
 def test_names_and_bounds_of_different_lengths_are_rejected(names, low, high):
     with pytest.raises(PsoError, match="names but"):
