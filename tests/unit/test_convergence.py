@@ -107,7 +107,8 @@ def test_the_verdicts_numbers_for_an_order_and_a_magnitude():
     moved = judge_change("order_unsaturated", "a < b", "b < a", 0.2, 100.0)
     assert (same.change, same.tolerance, same.passes) == (0.0, 0.0, True)
     assert (moved.change, moved.tolerance, moved.passes) == (1.0, 0.0, False)
-    assert not judge_change("order_unsaturated", "b < a", "a < b", 0.2, 100.0).passes  # not by sorting
+    reverse = judge_change("order_unsaturated", "b < a", "a < b", 0.2, 100.0)  # not by sorting
+    assert (reverse.change, reverse.passes) == (1.0, False)
     m = judge_change("pi: h2_used_g", 26.0, 26.52, 0.1, 1369.0)
     assert m.change == pytest.approx(0.02) and m.tolerance == 0.02 and m.passes  # exactly at 2 %: passes
     t = judge_change("pi: outside_2pct_s", 10.0, 10.3, 0.05, 1369.0)
@@ -135,7 +136,7 @@ def test_a_claim_near_zero_is_judged_against_the_claims_slack():
 
 
 def test_only_neighbouring_halvings_are_tabulated_and_a_quantity_missing_at_one_step_is_left_out():
-    values = {0.2: {"x_g": 10.0, "y_g": 1.0}, 0.1: {"x_g": 10.1}, 0.03: {"x_g": 10.1}, 0.015: {"x_g": 10.1}}
+    values = {0.2: {"y_g": 1.0, "x_g": 10.0}, 0.1: {"x_g": 10.1}, 0.03: {"x_g": 10.1}, 0.015: {"x_g": 10.1}}
     rows = halving_table(values, dict.fromkeys(values, 100.0))
     assert [(r["quantity"], r["step_s"]) for r in rows] == [("x_g", 0.2), ("x_g", 0.03)]
     assert rows[0]["value"] == 10.0 and rows[0]["half_step_value"] == 10.1 and rows[0]["passes"]
@@ -145,10 +146,31 @@ def test_only_neighbouring_halvings_are_tabulated_and_a_quantity_missing_at_one_
 def test_the_time_outside_the_claims_band_and_the_saturated_share():
     from orchestrator.results.convergence import saturated_share, time_outside_claims_band
 
-    v = np.array([300.0, 289.0, 300.0, 326.0, 290.0, 325.0, 300.0, 300.0, 300.0])
+    v = np.array([300.0, 289.0, 288.0, 326.0, 327.0, 290.0, 325.0, 300.0, 300.0])
     ref = np.array([0.0, 80.0, 80.0, 0.0, 0.0, 0.0, 0.0, -20.0, 0.0])
     steps = _steps(ref, v)
-    assert time_outside_claims_band(steps) == 1.0  # 289 V and 326 V, half a second each; 290 and 325 inside
+    assert time_outside_claims_band(steps) == 2.0  # four samples outside, half a second each; 290 and 325 inside
     assert time_outside_claims_band(_steps(ref, np.full(9, 300.0))) == 0.0
     expected = 0.5 * saturated(steps, (-20.0, 80.0)).sum() / 4.0
     assert saturated_share(steps, (-20.0, 80.0)) == pytest.approx(expected) and expected > 0
+
+
+def test_a_finer_halving_that_moves_voids_every_coarser_one():
+    values = {0.2: {"x_g": 10.0}, 0.1: {"x_g": 10.1}, 0.05: {"x_g": 11.0}}
+    rows = halving_table(values, dict.fromkeys(values, 100.0))
+    assert [r["passes"] for r in rows] == [True, False]
+    assert converged_step(rows) is None
+
+
+def test_the_unsaturated_share_of_a_short_run_and_of_runs_of_unequal_length():
+    from orchestrator.results.convergence import unsaturated_ise
+
+    dt = np.array([0.25, 0.25])
+    share, ise = unsaturated_ise({"a": (np.array([False, True]), np.array([1.0, 2.0]))}, dt)
+    assert share == 0.5 and ise == {"a": 1.0}
+    n = 10
+    long_run = _steps(np.zeros(n + 2), np.full(n + 2, 301.0))
+    short_run = _steps(np.zeros(n), np.full(n, 302.0))
+    q = cycle_quantities({"pi": long_run, "wnn_pi": short_run}, {"pi": (-20.0, 80.0), "wnn_pi": (-20.0, 80.0)})
+    assert q["ise_unsaturated_v2s: pi"] == pytest.approx(1.0 * 0.5 * (n - 1))  # over the common steps only
+    assert q["ise_unsaturated_v2s: wnn_pi"] == pytest.approx(4.0 * 0.5 * (n - 1))
