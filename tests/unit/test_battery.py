@@ -238,6 +238,7 @@ def test_the_limit_is_active_only_at_a_bound_and_towards_it():
         (BatteryState(it_ah=0.0), -0.5, True),
         (BatteryState(it_ah=0.5), -0.5, False),
         (BatteryState(it_ah=20.0), -0.5, False),
+        (BatteryState(it_ah=20.0), 0.5, False),
         (BatteryState(it_ah=empty), 0.5, True),
         (BatteryState(it_ah=empty), -0.5, False),
         (BatteryState(it_ah=empty), 0.0, False),
@@ -251,3 +252,27 @@ def test_the_terminal_power_is_voltage_times_current():
 
     out = Battery(BatteryDatasheet.default()).outputs(BatteryState(it_ah=10.0, i_filtered_a=30.0), 40.0)
     assert out.p_bat_w == pytest.approx(out.v_bat_v * 40.0, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"q_exp_ah": 37.0}, "q_nom_ah"),  # the exponential zone beyond the nominal point
+        ({"v_full_v": 52.0}, "v_exp_v"),  # full charge below the exponential zone
+        ({"v_exp_v": 47.0}, "v_exp_v"),  # the exponential zone below the nominal voltage
+    ],
+)
+def test_datasheet_points_out_of_order_are_rejected(override, name):
+    with pytest.raises(ParameterError) as err:
+        Battery(BatteryDatasheet.default(**override))
+    assert err.value.name == name
+
+
+def test_a_peak_current_equal_to_the_continuous_limit_is_a_valid_datasheet():
+    Battery(BatteryDatasheet.default(i_discharge_peak_a=80.0))
+
+
+@pytest.mark.parametrize("soc", [-0.1, 1.5])
+def test_an_initial_state_outside_zero_to_one_is_refused(soc):
+    with pytest.raises(ParameterError):
+        Battery(BatteryDatasheet.default()).initial_state(soc)
