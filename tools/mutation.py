@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -37,6 +38,10 @@ TARGETS = {
         ["tests/unit/test_ultracapacitor.py", "tests/unit/test_physical_limits.py"],
     ),
     "fuel_cell": ("src/components/fuel_cell.py", ["tests/unit/test_fuel_cell.py"]),
+    "sizing": (
+        "orchestrator/topologies/sizing.py",
+        ["tests/system/test_topologies.py", "-k", "tables_iv5_and_iv6 or the_selected_topology"],
+    ),
 }
 """Module and its own tests; the tests must not need the FMUs (a mutant of the physics would
 otherwise be rebuilt into them for every run)."""
@@ -48,7 +53,7 @@ EXCLUDED_OPERATORS = [
 
 
 def _config(module: str, tests: list[str], timeout_s: float) -> str:
-    command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -p no:randomly {' '.join(tests)}"
+    command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -p no:randomly {shlex.join(tests)}"
     excluded = ", ".join(json.dumps(r) for r in EXCLUDED_OPERATORS)
     return (
         f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout_s}\nexcluded-modules = []\n'
@@ -101,7 +106,7 @@ def _recheck(name: str, out: Path, worktree: Path, env: dict) -> None:
     module, tests = TARGETS[name]
     counts, survivors = _survivors(out / f"{name}.sqlite", worktree, env)
     earlier = {**json.loads((out / f"{name}.json").read_text()), **counts, "survivors": survivors}
-    command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+    command = f"{sys.executable} -m pytest -x -q -p no:cacheprovider {shlex.join(tests)}"
     remaining = []
     for survivor in earlier["survivors"]:
         done = subprocess.run(
