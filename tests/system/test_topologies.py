@@ -63,6 +63,20 @@ def test_tables_iv5_and_iv6_from_the_datasheets():
     assert [round(s.efficiency_pct, 2) for s in (selected, on_bus, active)] == [93.51, 90.47, 88.0]
 
 
+def test_tables_iv5_and_iv6_in_the_docs_are_the_ones_the_code_writes():
+    """docs/topologies/topologies.md holds the sizing tables as sizing_markdown writes them, line
+    for line (the docs are regenerated when the sizing changes)."""
+    from pathlib import Path
+
+    from orchestrator.topologies.sizing import sizing_markdown
+
+    lines = sizing_markdown(size_topologies(), converter_specific_mass_kg_per_kw())
+    doc = (Path(__file__).parents[2] / "docs" / "topologies" / "topologies.md").read_text().splitlines()
+    assert len(lines) > 20
+    start = doc.index(lines[0])
+    assert doc[start : start + len(lines)] == lines
+
+
 def test_compare_topologies_command_end_to_end(fmu_dir, tmp_path):
     out = tmp_path / "topologies"
     proc = subprocess.run(
