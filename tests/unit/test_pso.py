@@ -205,8 +205,8 @@ def test_every_evaluated_position_lies_in_the_box_and_starts_uniformly_inside_it
     assert np.allclose(first.min(axis=0), low, atol=0.02 * (high - low))
 
 
-def test_the_initial_velocities_are_a_tenth_of_the_box_width(tmp_path):
-    """The swarm saved after its first evaluation: velocities of mean 0 and spread 0.1 x width."""
+def _saved_at_the_start(tmp_path, options):
+    """The checkpoint of a swarm interrupted during its first iteration: its start, evaluated."""
     checkpoint = tmp_path / "start.json"
     calls = []
 
@@ -217,14 +217,13 @@ def test_the_initial_velocities_are_a_tenth_of_the_box_width(tmp_path):
         return sphere(x)
 
     with pytest.raises(KeyboardInterrupt):
-        minimize(
-            stop_after_the_start,
-            ["a", "b", "c"],
-            [-5] * 3,
-            [5] * 3,
-            PsoOptions(particles=3000, seed=1),
-            checkpoint=checkpoint,
-        )
+        minimize(stop_after_the_start, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint)
+    return checkpoint
+
+
+def test_the_initial_velocities_are_a_tenth_of_the_box_width(tmp_path):
+    """The swarm saved after its first evaluation: velocities of mean 0 and spread 0.1 x width."""
+    checkpoint = _saved_at_the_start(tmp_path, PsoOptions(particles=3000, seed=1))
     velocities = np.array(json.loads(checkpoint.read_text())["velocities"])
     assert np.allclose(velocities.mean(axis=0), 0.0, atol=0.05)
     assert np.allclose(velocities.std(axis=0), 0.1 * 10.0, rtol=0.05)
@@ -356,18 +355,8 @@ def test_bounds_with_low_above_high_are_rejected():
 
 
 def test_a_swarm_saved_before_its_first_iteration_resumes(tmp_path):
-    checkpoint = tmp_path / "start.json"
-    calls = []
-
-    def stop_after_the_start(x):
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return sphere(x)
-
     options = PsoOptions(particles=4, iterations=3, seed=6)
-    with pytest.raises(KeyboardInterrupt):
-        minimize(stop_after_the_start, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint)
+    checkpoint = _saved_at_the_start(tmp_path, options)
     assert json.loads(checkpoint.read_text())["iteration"] == 0
     resumed = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
     reference = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options)
