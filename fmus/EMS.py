@@ -1,6 +1,7 @@
 """EMS.fmu: the energy management system (thesis Sec. 4.7).
 
-``strategy`` (``flc``; ``ann``, the network trained from ``flc``; ``rule``, a thermostat) sets
+``strategy`` (``flc``; ``ann``, the network trained from ``flc``; ``rule``, a thermostat; ``ecms``,
+the equivalent consumption minimisation with SOC feedback) sets
 the FC power from the 25 s low-pass filtered load power and the battery SOC; the SOC supervision
 adds the recharging power below 60 % and stops charging at 90 %. ``fuzzy_rules_file`` ("" for
 the shipped design ``ems_fuzzy.toml``, ``calibrated`` for the sets calibrated to the thesis's
@@ -26,13 +27,13 @@ from pythonfmu import DefaultExperiment, Integer, String
 
 
 class EMS(ComponentSlave):
-    description = "Energy management: fuzzy (Table IV-13) or rule-based FC power, SOC supervision"
+    description = "Energy management: fuzzy (Table IV-13), neural, rule-based or ECMS FC power, SOC supervision"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.1)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.register_datasheet(EmsParameters, DATA_FILE)
-        self.register_parameter("strategy", "flc", "FC power strategy: flc, ann or rule", kind=String)
+        self.register_parameter("strategy", "flc", "FC power strategy: flc, ann, rule or ecms", kind=String)
         self.register_parameter(
             "fuzzy_rules_file",
             "",

@@ -156,7 +156,7 @@ def _config(
     )
 
 
-EMS_STRATEGIES = ("flc", "ann", "rule")
+EMS_STRATEGIES = ("flc", "ann", "rule", "ecms")
 BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
 """The values of the EMS and Converters FMUs' selectors (components.ems.strategies.STRATEGIES and
 components.converters.BATTERY_CONTROLS; a test keeps them equal), here so that building the parser
@@ -642,6 +642,53 @@ def _step_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _optimal_ems(args: argparse.Namespace) -> int:
+    from orchestrator.optimal.study import optimal_ems
+
+    workers = 2 if args.workers is None else args.workers
+    if workers < 0:
+        raise ValueError(f"--workers {workers}: 0 (serially) or more")
+    for cycle in args.cycles:
+        from components.drive_cycle import load_cycle
+
+        load_cycle(cycle)
+    with WorkFolder(args.out, "optimal-ems", resume=True):
+        result = optimal_ems(
+            args.out,
+            args.fmu_dir,
+            tuple(args.cycles),
+            tuple(args.strategies),
+            tuple(args.refine),
+            workers=workers,
+            scheduler=args.scheduler,
+        )
+    table = result["strategies"]
+    for row in table.itertuples():
+        print(
+            f"{row.cycle} {row.strategy}: {row.h2_soc_corrected_g:.3f} g at equal SOC, "
+            f"{row.above_optimum_pct:+.1f} % above the optimum"
+        )
+    print(f"report: {args.out / 'optimal_ems.md'}")
+    return 0
+
+
+def _tune_ecms(args: argparse.Namespace) -> int:
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.tuning.ecms import tune_equivalence_factor
+
+    a, b = args.bracket
+    if not 0 < a < b:
+        raise ValueError(f"--bracket {a:g} {b:g}: two positive factors, the smaller first")
+    ensure_built(args.fmu_dir)
+    result = tune_equivalence_factor(args.fmu_dir, args.cycle, (a, b))
+    verdict = "" if result["converged"] else " (not within the tolerance after the runs allowed)"
+    print(
+        f"ecms_equivalence_factor = {result['equivalence_factor']:.5f}: {args.cycle} ends "
+        f"{100 * result['soc_deviation']:+.4f} SOC points from its start{verdict}"
+    )
+    return 0 if result["converged"] else 1
+
+
 def _deviations(args: argparse.Namespace) -> int:
     from orchestrator.deviation_study import deviation_study
     from orchestrator.exchange.build import ensure_built
@@ -1016,6 +1063,37 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_process_options(study_steps)
     study_steps.set_defaults(func=_step_study)
+
+    optimal = commands.add_parser(
+        "optimal-ems",
+        help="every EMS strategy against the dynamic-programming optimum at equal SOC (tables, traces, grid study)",
+    )
+    optimal.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"))
+    optimal.add_argument(
+        "--strategies",
+        nargs="+",
+        default=["rule", "flc", "flc calibrated", "ann", "ecms"],
+        choices=("rule", "flc", "flc calibrated", "ann", "ecms"),
+    )
+    optimal.add_argument(
+        "--refine",
+        nargs="*",
+        default=["soc", "uc", "fc", "time"],
+        choices=("soc", "uc", "fc", "time"),
+        help="grid dimensions refined once each to show the optimum converged (default all; none: --refine)",
+    )
+    optimal.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    optimal.add_argument("--out", type=Path, required=True)
+    _add_dask_options(optimal)
+    optimal.set_defaults(func=_optimal_ems)
+
+    ecms = commands.add_parser(
+        "tune-ecms", help="the ECMS equivalence factor at which a cycle ends at its starting SOC"
+    )
+    ecms.add_argument("--cycle", default="udds")
+    ecms.add_argument("--bracket", nargs=2, type=float, default=[1.5, 3.5], metavar=("LOW", "HIGH"))
+    ecms.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    ecms.set_defaults(func=_tune_ecms)
 
     deviations = commands.add_parser(
         "deviations", help="each departure from the thesis measured: the FC loop, the load current, an auxiliary load"

@@ -7,7 +7,9 @@ Strategies (``EMS.strategy``):
 * ``rule``: a thermostat baseline: the FC runs at a fixed power from ``rule_soc_on`` up to
   ``rule_soc_off`` and is off otherwise (it starts on if the SOC is below the middle of the band);
 * ``ann``: the feed-forward network trained from ``flc`` (:mod:`components.ems.ann`), on the same
-  inputs.
+  inputs;
+* ``ecms``: the equivalent consumption minimisation with SOC feedback (:mod:`components.ems.ecms`)
+  on the same inputs.
 
 Outputs: ``p_fc_ref_w`` (bus-side FC power), ``i_fc_max_a = p_fc_ref_w / (v_fc_v * 0.88)`` capped
 at the FC rating, and the battery's discharge and charge limits.
@@ -23,10 +25,12 @@ from ..parameters import (
     data_files,
     dataclass_from_table,
     load_table,
+    require_count,
     require_in_range,
     require_non_negative,
     require_positive,
 )
+from .ecms import EquivalentConsumption
 from .fuzzy import FuzzySurface, default_surface
 from .supervisor import MODE_FULL, MODE_NORMAL, MODE_RECHARGING, next_mode
 
@@ -41,7 +45,7 @@ NAMED_RULES = {"": "ems_fuzzy.toml", "calibrated": "ems_fuzzy_calibrated.toml"}
 """``fuzzy_rules_file`` values that name a shipped fuzzy system: the default design (the sets
 derived from Sec. 4.7.2, which keeps the claims with the least hydrogen) and the sets calibrated to
 the thesis's published operating points (``python -m orchestrator calibrate-flc``, docs/flc-calibration.md)."""
-STRATEGIES = ("flc", "ann", "rule")
+STRATEGIES = ("flc", "ann", "rule", "ecms")
 
 
 def shipped_file(value: str, named: dict[str, str], data_dir=None):
@@ -69,6 +73,11 @@ class EmsParameters:
     rule_soc_on: float
     rule_soc_off: float
     rule_p_on_w: float
+    ecms_equivalence_factor: float
+    ecms_soc_gain: float
+    ecms_soc_target: float
+    ecms_points: int
+    ecms_v_bat_nominal_v: float
 
     @classmethod
     def default(cls, **overrides) -> EmsParameters:
@@ -91,6 +100,13 @@ class EmsParameters:
             require_non_negative(name, getattr(self, name))
         if self.rule_p_on_w > self.p_fc_max_w:
             raise ParameterError("rule_p_on_w", f"exceeds p_fc_max_w {self.p_fc_max_w}")
+        require_positive("ecms_equivalence_factor", self.ecms_equivalence_factor)
+        require_non_negative("ecms_soc_gain", self.ecms_soc_gain)
+        require_in_range("ecms_soc_target", self.ecms_soc_target, 0.0, 1.0)
+        require_count("ecms_points", self.ecms_points)
+        if self.ecms_points < 2:
+            raise ParameterError("ecms_points", f"must be at least 2, got {self.ecms_points}")
+        require_positive("ecms_v_bat_nominal_v", self.ecms_v_bat_nominal_v)
 
 
 @dataclass(slots=True)
@@ -129,6 +145,22 @@ class EnergyManager:
         self.network = network
         self.strategy = strategy
         self.surface = surface if surface is not None else (default_surface() if strategy == "flc" else None)
+        p = self.params
+        self.ecms = (
+            EquivalentConsumption(
+                p.p_fc_max_w,
+                p.converter_efficiency,
+                p.ecms_equivalence_factor,
+                p.ecms_soc_gain,
+                p.ecms_soc_target,
+                p.ecms_points,
+                p.ecms_v_bat_nominal_v,
+                p.i_bat_discharge_max_a,
+                p.i_bat_charge_max_a,
+            )
+            if strategy == "ecms"
+            else None
+        )
 
     def initial_state(self, p_load_w: float, soc_bat: float) -> EmsState:
         p = self.params
@@ -142,6 +174,8 @@ class EnergyManager:
             return self.surface(soc_bat, state.p_load_filtered_w)
         if self.strategy == "ann":
             return self.network(soc_bat, state.p_load_filtered_w)
+        if self.strategy == "ecms":
+            return self.ecms(soc_bat, state.p_load_filtered_w)
         return self.params.rule_p_on_w if state.rule_on else 0.0
 
     def step(self, state: EmsState, p_load_w: float, soc_bat: float, dt_s: float) -> None:
