@@ -672,6 +672,23 @@ def _optimal_ems(args: argparse.Namespace) -> int:
     return 0
 
 
+def _charge_sustaining(args: argparse.Namespace) -> int:
+    from orchestrator.optimal.day import SOC_BAND, charge_sustaining
+
+    workers = 2 if args.workers is None else args.workers
+    if workers < 0:
+        raise ValueError(f"--workers {workers}: 0 (serially) or more")
+    if not 0 < args.hours <= 48:
+        raise ValueError(f"--hours {args.hours:g}: more than 0 and at most 48")
+    with WorkFolder(args.out, "charge-sustaining", resume=True):
+        table = charge_sustaining(
+            args.out, args.fmu_dir, tuple(args.strategies), args.hours, workers=workers, scheduler=args.scheduler
+        )
+    held = (table["soc_min"] >= SOC_BAND[0]) & (table["soc_max"] <= SOC_BAND[1])
+    print(f"report: {args.out / 'charge_sustaining.md'}")
+    return 0 if held.all() else 1
+
+
 def _tune_ecms(args: argparse.Namespace) -> int:
     from orchestrator.exchange.build import ensure_built
     from orchestrator.tuning.ecms import tune_equivalence_factor
@@ -1086,6 +1103,21 @@ def build_parser() -> argparse.ArgumentParser:
     optimal.add_argument("--out", type=Path, required=True)
     _add_dask_options(optimal)
     optimal.set_defaults(func=_optimal_ems)
+
+    day = commands.add_parser(
+        "charge-sustaining", help="every EMS strategy over hours of repeated UDDS: does the SOC stay within 60-90 %?"
+    )
+    day.add_argument("--hours", type=float, default=24.0)
+    day.add_argument(
+        "--strategies",
+        nargs="+",
+        default=["rule", "flc", "flc calibrated", "ann", "ecms"],
+        choices=("rule", "flc", "flc calibrated", "ann", "ecms"),
+    )
+    day.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    day.add_argument("--out", type=Path, required=True)
+    _add_dask_options(day)
+    day.set_defaults(func=_charge_sustaining)
 
     ecms = commands.add_parser(
         "tune-ecms", help="the ECMS equivalence factor at which a cycle ends at its starting SOC"

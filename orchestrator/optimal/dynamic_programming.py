@@ -130,11 +130,24 @@ def solve(
     cost_to_go = np.empty((n + 1, len(s_axis), len(q_axis)), dtype=np.float32)
     cost_to_go[n] = terminal
     following = cost_to_go[n]
+    _keep_freed_memory()
     for k in range(n - 1, -1, -1):
         total = _step_costs(model, s, q, c, float(demand_w[k]), dt_s, following, s_axis, q_axis)
         following = total.min(axis=2)
         cost_to_go[k] = following
     return _forward(model, demand_w, dt_s, soc_start, i_fc, cost_to_go, s_axis, q_axis, grid, target)
+
+
+def _keep_freed_memory() -> None:
+    """Free a large block once, so that the C allocator keeps the step's temporaries' memory.
+
+    Every backward step allocates and frees some forty arrays of a few hundred kB. glibc's malloc
+    returns freed memory at the top of its heap to the system once more than a threshold lies there,
+    and that threshold starts at 128 kB; it rises to twice the size of a block it had mapped on its
+    own when that block is freed. Without this, each step's arrays are faulted in afresh: the UDDS
+    optimum takes 13 s instead of 5 s (measured; the same as with MALLOC_TRIM_THRESHOLD_ set)."""
+    block = np.empty(1 << 22, dtype=np.float32)  # 16 MiB: mapped, not touched
+    del block
 
 
 def _step_costs(model, s, q, c, demand_w, dt_s, following, s_axis, q_axis):

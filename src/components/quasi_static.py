@@ -158,7 +158,7 @@ class QuasiStaticVehicle:
 
     def _battery_current(self, v_oc, r_dis, r_chg, p_bus):
         discharging = p_bus >= 0
-        p_term = p_bus * np.where(discharging, 1.0 / self.eta, self.eta)
+        p_term = np.where(discharging, p_bus * (1.0 / self.eta), p_bus * self.eta)
         disc = v_oc * v_oc - 4.0 * np.where(discharging, r_dis, r_chg) * p_term
         return 2.0 * p_term / (v_oc + np.sqrt(np.maximum(disc, 0.0))), disc >= 0
 

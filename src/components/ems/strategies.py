@@ -62,6 +62,7 @@ def shipped_file(value: str, named: dict[str, str], data_dir=None):
 class EmsParameters:
     load_filter_time_constant_s: float
     soc_min: float
+    soc_recharge_on: float
     soc_nominal: float
     soc_max: float
     charging_power_w: float
@@ -85,12 +86,18 @@ class EmsParameters:
 
     def validate(self) -> None:
         require_positive("load_filter_time_constant_s", self.load_filter_time_constant_s)
-        for name in ("soc_min", "soc_nominal", "soc_max", "rule_soc_on", "rule_soc_off"):
+        for name in ("soc_min", "soc_recharge_on", "soc_nominal", "soc_max", "rule_soc_on", "rule_soc_off"):
             require_in_range(name, getattr(self, name), 0.0, 1.0)
         if not self.soc_min < self.soc_nominal < self.soc_max:
             raise ParameterError(
                 "soc_nominal",
                 f"must satisfy soc_min {self.soc_min} < soc_nominal {self.soc_nominal} < soc_max {self.soc_max}",
+            )
+        if not self.soc_min <= self.soc_recharge_on < self.soc_nominal:
+            raise ParameterError(
+                "soc_recharge_on",
+                f"must satisfy soc_min {self.soc_min} <= soc_recharge_on {self.soc_recharge_on} "
+                f"< soc_nominal {self.soc_nominal}",
             )
         if not self.rule_soc_on < self.rule_soc_off:
             raise ParameterError("rule_soc_off", f"must exceed rule_soc_on {self.rule_soc_on}")
@@ -164,7 +171,7 @@ class EnergyManager:
 
     def initial_state(self, p_load_w: float, soc_bat: float) -> EmsState:
         p = self.params
-        mode = next_mode(MODE_NORMAL, soc_bat, p.soc_min, p.soc_nominal, p.soc_max)
+        mode = next_mode(MODE_NORMAL, soc_bat, p.soc_recharge_on, p.soc_nominal, p.soc_max)
         rule_on = int(soc_bat < 0.5 * (p.rule_soc_on + p.rule_soc_off))
         return EmsState(p_load_filtered_w=p_load_w, mode=mode, rule_on=rule_on)
 
@@ -183,7 +190,7 @@ class EnergyManager:
         p = self.params
         k = -math.expm1(-dt_s / p.load_filter_time_constant_s)
         state.p_load_filtered_w += (p_load_w - state.p_load_filtered_w) * k
-        state.mode = next_mode(state.mode, soc_bat, p.soc_min, p.soc_nominal, p.soc_max)
+        state.mode = next_mode(state.mode, soc_bat, p.soc_recharge_on, p.soc_nominal, p.soc_max)
         if soc_bat < p.rule_soc_on:
             state.rule_on = 1
         elif soc_bat > p.rule_soc_off:

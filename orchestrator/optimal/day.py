@@ -1,0 +1,128 @@
+"""``python -m orchestrator charge-sustaining``: every EMS strategy over a day of repeated UDDS.
+
+Each strategy drives the UDDS over and over (``drive_cycle.after_end = repeat``) for ``--hours``
+(24 by default) at the default step, from the battery's default 70 %. What is kept: the SOC every
+10 s, its extremes, the time spent outside the supervision's 60-90 % band, the hydrogen, and the
+SOC at the end of each repetition (its drift per cycle). Written into the output folder:
+``charge_sustaining.md``, ``days.csv``, ``soc.csv`` and ``soc.png``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from orchestrator.optimal.study import STRATEGIES, _run_tasks
+
+SOC_BAND = (0.60, 0.90)
+TRACE_INTERVAL_S = 10.0
+
+
+def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = None) -> dict:
+    """One strategy over ``hours`` of repeated UDDS (a plain function: a Dask task runs it)."""
+    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
+    from orchestrator.run import cycle_parameter
+    from orchestrator.system import vehicle_system
+
+    spec = STRATEGIES[name]
+    source, cycle = cycle_parameter("udds")
+    settings = {**spec.get("overrides", {}), "drive_cycle.after_end": "repeat", **(overrides or {})}
+    system = vehicle_system(source, spec["ems"], "wnn_pi", settings)
+    started = time.perf_counter()
+    result = run_system(
+        system,
+        Path(fmu_dir),
+        MasterOptions(
+            step_s=DEFAULT_STEP_S, stop_time_s=3600.0 * hours, monitor=("battery.soc", "fuel_cell.h2_used_g")
+        ),
+    )
+    if not result.completed:
+        raise RuntimeError(f"{name} over {hours:g} h did not complete: {result.error}")
+    steps = result.steps
+    t = steps["time"].to_numpy()
+    soc = steps["battery.soc"].to_numpy()
+    dt = np.diff(t)
+    period = float(cycle.time_s[-1] - cycle.time_s[0])
+    ends = np.arange(period, t[-1] + 1e-9, period)
+    soc_at_ends = np.interp(ends, t, soc)
+    below = soc[:-1] < SOC_BAND[0]
+    above = soc[:-1] > SOC_BAND[1]
+    trace_t = np.arange(0.0, t[-1] + 1e-9, TRACE_INTERVAL_S)
+    return {
+        "strategy": name,
+        "hours": hours,
+        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "soc_final": float(soc[-1]),
+        "soc_min": float(soc.min()),
+        "soc_min_time_s": float(t[int(np.argmin(soc))]),
+        "soc_max": float(soc.max()),
+        "time_below_band_s": float(dt[below].sum()),
+        "time_above_band_s": float(dt[above].sum()),
+        "first_cycle_drift_points": float(100 * (soc_at_ends[0] - soc[0])) if len(ends) else float("nan"),
+        "cycles": len(ends),
+        "trace": pd.DataFrame({"time_s": trace_t, "soc": np.interp(trace_t, t, soc)}),
+        "loop_s": time.perf_counter() - started,
+    }
+
+
+def charge_sustaining(
+    out_dir: Path,
+    fmu_dir: Path,
+    strategies=tuple(STRATEGIES),
+    hours: float = 24.0,
+    workers: int = 2,
+    scheduler: str | None = None,
+    overrides: dict | None = None,
+    log=print,
+) -> pd.DataFrame:
+    from orchestrator.exchange.build import ensure_built
+
+    ensure_built(fmu_dir)
+    runs = []
+    for run in _run_tasks([(day_case, (str(fmu_dir), s, hours, overrides)) for s in strategies], workers, scheduler):
+        runs.append(run)
+        log(f"  {run['strategy']}: SOC {100 * run['soc_min']:.2f}-{100 * run['soc_max']:.2f} %, {run['loop_s']:.0f} s")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = pd.DataFrame([{k: v for k, v in r.items() if k != "trace"} for r in runs])
+    soc = pd.concat([r["trace"].assign(strategy=r["strategy"]) for r in runs], ignore_index=True)
+    table.to_csv(out_dir / "days.csv", index=False)
+    soc.to_csv(out_dir / "soc.csv", index=False)
+    _figure(soc, out_dir / "soc.png", hours)
+    holds = (table["time_below_band_s"] == 0) & (table["time_above_band_s"] == 0)
+    lines = [
+        f"# Charge-sustaining: {hours:g} h of repeated UDDS",
+        "",
+        f"Every strategy {'holds' if holds.all() else 'does not hold'} the SOC within "
+        f"{100 * SOC_BAND[0]:.0f}-{100 * SOC_BAND[1]:.0f} %"
+        + ("" if holds.all() else f" (outside: {', '.join(table.loc[~holds, 'strategy'])})")
+        + ".",
+        "",
+        table.to_markdown(index=False, floatfmt=".4g"),
+        "",
+    ]
+    (out_dir / "charge_sustaining.md").write_text("\n".join(lines))
+    return table
+
+
+def _figure(soc: pd.DataFrame, path: Path, hours: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(12, 4))
+    for name, group in soc.groupby("strategy", sort=False):
+        ax.plot(group["time_s"] / 3600.0, 100 * group["soc"], linewidth=0.9, label=name)
+    for bound in SOC_BAND:
+        ax.axhline(100 * bound, color="red", linestyle="--", linewidth=0.8)
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("battery SOC (%)")
+    ax.set_xlim(0, hours)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,78 @@
+"""The ECMS strategy: its hydrogen table against the stack model, its choices against the battery's
+limits and the SOC, its parameters refused when contradictory."""
+
+import pytest
+
+from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+from components.ems.ecms import EquivalentConsumption, hydrogen_power_table
+from components.ems.strategies import EmsParameters, EnergyManager
+from components.fuel_cell import FuelCell
+from components.parameters import ParameterError
+
+
+def ecms(**overrides) -> EquivalentConsumption:
+    return EnergyManager(EmsParameters.default(**overrides), strategy="ecms").ecms
+
+
+def test_hydrogen_table_is_the_stacks_supplied_hydrogen_at_that_bus_power():
+    fc = FuelCell()
+    for p_bus in (500.0, 3000.0, 8000.0):
+        (h2_w,) = hydrogen_power_table([p_bus], 0.88)
+        i = h2_w / (fc._h2_g_per_lpm_s * fc.constants.fuel_flow_per_a_lpm) * H2_MOLAR_MASS_G_PER_MOL / H2_LHV_J_PER_MOL
+        assert 0.88 * fc.steady_state_voltage(i) * i == pytest.approx(p_bus, rel=1e-9)
+        # the stack's efficiency against the LHV lies where a PEM stack's does
+        assert 0.3 < p_bus / 0.88 / h2_w < 0.75
+    assert hydrogen_power_table([0.0], 0.88) == [0.0]
+
+
+def test_a_dearer_battery_puts_more_on_the_fuel_cell():
+    for demand in (500.0, 2500.0, 5000.0):
+        cheap, dear = ecms(ecms_equivalence_factor=1.0)(0.7, demand), ecms(ecms_equivalence_factor=5.0)(0.7, demand)
+        assert dear > cheap
+    # a very dear battery: the FC takes the whole demand and charges the battery as far as allowed
+    e = ecms(ecms_equivalence_factor=50.0)
+    assert e(0.7, 3000.0) == pytest.approx(3000.0 - e.p_bat_bus_min_w, abs=200.0)
+
+
+def test_lower_soc_never_lowers_the_fc_power():
+    e = ecms()
+    for demand in (0.0, 1000.0, 3000.0, 6000.0):
+        powers = [e(soc, demand) for soc in (0.85, 0.8, 0.75, 0.7, 0.65, 0.6)]
+        assert powers == sorted(powers)
+        assert powers[0] < powers[-1] or demand >= 6000.0
+
+
+def test_the_battery_share_stays_within_its_limits():
+    e = ecms()
+    for soc in (0.6, 0.7, 0.85):
+        for demand in (-1000.0, 0.0, 2000.0, 5000.0, 9000.0, 12000.0):
+            p_fc = e(soc, demand)
+            assert 0.0 <= p_fc <= 9000.0
+            if e.p_bat_bus_min_w <= demand - 9000.0 or demand <= e.p_bat_bus_max_w:
+                assert e.p_bat_bus_min_w <= demand - p_fc <= e.p_bat_bus_max_w
+    # beyond the FC's cap plus the battery's limit: the FC at its cap
+    assert e(0.7, 20000.0) == 9000.0
+
+
+def test_the_ems_runs_ecms_under_the_soc_supervision():
+    ems = EnergyManager(strategy="ecms")
+    state = ems.initial_state(2000.0, 0.55)
+    out = ems.outputs(state, 0.55, 45.0)
+    assert out.p_fc_ref_w == pytest.approx(min(ems.ecms(0.55, 2000.0) + 1100.0, 9000.0))
+    assert out.supervisor_mode == 1
+
+
+@pytest.mark.parametrize(
+    "override, name",
+    [
+        ({"ecms_points": 1}, "ecms_points"),
+        ({"ecms_points": 2.5}, "ecms_points"),
+        ({"ecms_equivalence_factor": 0.0}, "ecms_equivalence_factor"),
+        ({"ecms_soc_target": 1.5}, "ecms_soc_target"),
+        ({"ecms_soc_gain": -1.0}, "ecms_soc_gain"),
+    ],
+)
+def test_contradictory_ecms_parameters_are_refused(override, name):
+    with pytest.raises(ParameterError) as err:
+        EnergyManager(EmsParameters.default(**override), strategy="ecms")
+    assert err.value.name == name
