@@ -139,15 +139,28 @@ def solve(
 
 
 def _keep_freed_memory() -> None:
-    """Free a large block once, so that the C allocator keeps the step's temporaries' memory.
+    """Let the C allocator keep the memory of the step's temporaries between steps.
 
     Every backward step allocates and frees some forty arrays of a few hundred kB. glibc's malloc
-    returns freed memory at the top of its heap to the system once more than a threshold lies there,
-    and that threshold starts at 128 kB; it rises to twice the size of a block it had mapped on its
-    own when that block is freed. Without this, each step's arrays are faulted in afresh: the UDDS
-    optimum takes 13 s instead of 5 s (measured; the same as with MALLOC_TRIM_THRESHOLD_ set)."""
-    block = np.empty(1 << 22, dtype=np.float32)  # 16 MiB: mapped, not touched
-    del block
+    returns freed memory at the top of its heap to the system once more than its trim threshold lies
+    there (128 kB at first, raised by the first large block freed, unless MALLOC_TRIM_THRESHOLD_ fixes
+    it, as Dask's workers do); each step's arrays are then faulted in afresh and the UDDS optimum
+    takes 13 s instead of 4 s (measured). Under glibc the thresholds are set for the process (up to
+    256 MiB of freed memory kept, blocks up to 32 MiB from the heap); elsewhere nothing is done."""
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    mallopt(m_trim_threshold, 1 << 28)
+    mallopt(m_mmap_threshold, 1 << 25)
 
 
 def _step_costs(model, s, q, c, demand_w, dt_s, following, s_axis, q_axis):

@@ -1,0 +1,102 @@
+"""The EMS strategies against the DP optimum, the ECMS's charge-sustaining factor, the backward
+model against the co-simulation, the SOC supervision over long runs, and the commands' bad input."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from orchestrator.api import simulate
+
+
+@pytest.fixture(scope="module")
+def study(fmu_dir, tmp_path_factory):
+    from orchestrator.optimal.study import optimal_ems
+
+    out = tmp_path_factory.mktemp("optimal")
+    result = optimal_ems(out, fmu_dir, cycles=("udds",), strategies=("rule", "ecms"), refinements=(), workers=0)
+    return out, result
+
+
+def test_the_optimum_is_below_every_strategy_at_equal_soc(study):
+    _, result = study
+    table = result["strategies"]
+    assert set(table["strategy"]) == {"rule", "ecms"}
+    for row in table.itertuples():
+        assert row.dp_h2_g < row.h2_soc_corrected_g, row.strategy
+        assert 0 < row.above_optimum_pct < 30, row.strategy
+        assert row.claims == 17 and row.claims_held >= 13
+
+
+def test_the_backward_model_reproduces_each_runs_hydrogen_and_final_soc(study):
+    _, result = study
+    for row in result["strategies"].itertuples():
+        assert abs(row.model_h2_error_pct) < 2.0, row.strategy
+        assert abs(row.model_soc_error_pct) < 2.0, row.strategy
+
+
+def test_the_shipped_ecms_factor_sustains_the_charge_on_udds(study):
+    _, result = study
+    ecms = result["strategies"].set_index("strategy").loc["ecms"]
+    assert abs(ecms["soc_final"] - 0.70) < 5e-4
+    assert abs(ecms["correction_g"]) < 0.05
+
+
+def test_the_dp_prices_charge_below_the_correction_and_writes_its_files(study):
+    out, result = study
+    prices = result["prices"].set_index("cycle").loc["udds"]
+    # the optimum adds charge at the FC's best operating points; the correction at the run's mean
+    assert 0.5 < prices["dp_price_g_per_soc_point"] < prices["correction_price_g_per_soc_point"] < 3.0
+    for name in ("optimal_ems.md", "strategies.csv", "refinement.csv", "traces.csv", "traces.png"):
+        assert (out / name).stat().st_size > 0, name
+    traces = pd.read_csv(out / "traces.csv")
+    assert set(traces["run"]) == {"DP optimum", "rule", "ecms"}
+    assert (traces.groupby("run").size() == 1370).all()
+
+
+def test_recharging_from_62_percent_keeps_the_soc_in_the_band_where_60_percent_does_not(fmu_dir):
+    """Close to the band's floor on UDDS with flc: the thesis's rule (recharge below 60 %) lets the
+    SOC fall under 60 % before the FC's extra power takes hold; the shipped 62 % does not."""
+    lows = {}
+    for start, on in ((0.6005, 0.60), (0.6205, 0.62)):
+        run = simulate(
+            "udds",
+            ems="flc",
+            overrides={"battery.soc_init": start, "ems.soc_recharge_on": on},
+            stop_time_s=200,
+            fmu_dir=fmu_dir,
+        )
+        soc = run.steps["battery.soc"]
+        assert soc.min() < on and soc.iloc[-1] > soc.min() + 0.005  # recharging entered and lifted it
+        lows[on] = soc.min()
+    assert lows[0.60] < 0.60 <= lows[0.62]
+
+
+def test_charge_sustaining_reports_each_strategys_day(fmu_dir, tmp_path):
+    from orchestrator.optimal.day import charge_sustaining
+
+    table = charge_sustaining(tmp_path, fmu_dir, ("ecms",), hours=0.5, workers=0, log=lambda _: None)
+    row = table.iloc[0]
+    assert row["cycles"] == 1 and row["hours"] == 0.5
+    assert 0.6 < row["soc_min"] <= 0.70 <= row["soc_max"] < 0.9
+    assert row["time_below_band_s"] == 0 and row["time_above_band_s"] == 0
+    soc = pd.read_csv(tmp_path / "soc.csv")
+    assert len(soc) == 181 and soc["time_s"].iloc[-1] == 1800.0
+    assert "Every strategy holds the SOC within 60-90 %" in (tmp_path / "charge_sustaining.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["tune-ecms", "--bracket", "3", "2"], "--bracket 3 2: two positive factors, the smaller first"),
+        (["charge-sustaining", "--hours", "0", "--out", "{tmp}"], "--hours 0: more than 0 and at most 48"),
+        (["optimal-ems", "--workers", "-1", "--out", "{tmp}"], "--workers -1: 0 (serially) or more"),
+    ],
+)
+def test_the_commands_refuse_bad_options_in_one_line(tmp_path, arguments, message):
+    arguments = [a.replace("{tmp}", str(tmp_path / "out")) for a in arguments]
+    done = subprocess.run([sys.executable, "-m", "orchestrator", *arguments], capture_output=True, text=True)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
