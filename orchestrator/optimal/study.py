@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from components.ems.strategies import EmsParameters
+
 CYCLES = ("udds", "ftp", "occ")
 STRATEGIES = {
     "rule": {"ems": "rule"},
@@ -166,17 +168,29 @@ def optimal_ems(
     tasks += [(dp_case, (c, r, SOC_START, grid)) for c in cycles for r in refinements]
     tasks += [(dp_case, (c, None, SOC_START + PRICE_STEP_SOC, grid)) for c in cycles]
     tasks += [(strategy_case, (str(fmu_dir), c, s)) for c in cycles for s in strategies]
-    results = []
-    for result in _run_tasks(tasks, workers, scheduler):
-        results.append(result)
+    results = _logged(_run_tasks(tasks, workers, scheduler), log)
+    runs = [r for r in results if "optimum" not in r]
+    # then the optimum at each run's own final SOC: equal SOC without a correction
+    # (within the band the optimum keeps; a run that ends outside it has no such optimum)
+    band = (EmsParameters.default().soc_min, EmsParameters.default().soc_max)
+    inside = [r for r in runs if band[0] <= r["soc_final"] <= band[1]]
+    own = [(dp_case, (r["cycle"], None, r["soc_final"], grid)) for r in inside]
+    for run, dp in zip(inside, _logged(_run_tasks(own, workers, scheduler), log), strict=True):
+        run["dp_at_own_soc_g"] = dp["optimum"].h2_g
+        run["dp_at_own_soc_final"] = dp["optimum"].soc_final
+    return write_study(out_dir, [r for r in results if "optimum" in r], runs)
+
+
+def _logged(results, log) -> list[dict]:
+    done = []
+    for result in results:
+        done.append(result)
         if "optimum" in result:
             name = f"{result['cycle']} {result['refine'] or 'base'}"
-            log(f"  DP {name} to SOC {result['soc_target']:.2f}: {result['solve_s']:.0f} s")
+            log(f"  DP {name} to SOC {result['soc_target']:.4f}: {result['solve_s']:.0f} s")
         else:
             log(f"  {result['cycle']} {result['strategy']}: {result['loop_s']:.0f} s")
-    dps = [r for r in results if "optimum" in r]
-    runs = [r for r in results if "optimum" not in r]
-    return write_study(out_dir, dps, runs)
+    return done
 
 
 def _run_tasks(tasks, workers: int, scheduler: str | None):
@@ -226,6 +240,7 @@ def write_study(out_dir: Path, dps: list[dict], runs: list[dict]) -> dict:
                     **r,
                     "dp_h2_g": optimum,
                     "above_optimum_pct": 100 * (r["h2_soc_corrected_g"] / optimum - 1),
+                    "above_optimum_at_own_soc_pct": 100 * (r["h2_used_g"] / r.get("dp_at_own_soc_g", np.nan) - 1),
                     "model_h2_error_pct": 100 * (r["model_h2_g"] / r["h2_used_g"] - 1),
                     "model_soc_error_pct": 100 * (r["model_soc_final"] / r["soc_final"] - 1),
                 }.items()
@@ -329,7 +344,9 @@ def report(table: pd.DataFrame, refinement: pd.DataFrame, prices: pd.DataFrame, 
         "",
         "Hydrogen at equal final SOC: each co-simulated run's hydrogen corrected to its starting SOC "
         f"({100 * SOC_START:.0f} %) through its own chain efficiency (stack x FC converter x BAT converter "
-        "charging); the optimum ends at the starting SOC (its small remainder corrected the same way).",
+        "charging); the optimum ends at the starting SOC (its small remainder corrected the same way). "
+        "Without a correction: each run's own hydrogen against the optimum that ends at that run's final "
+        "SOC (`dp_at_own_soc_g`, `above_optimum_at_own_soc_pct`).",
         "",
     ]
     shown = table[
@@ -342,6 +359,8 @@ def report(table: pd.DataFrame, refinement: pd.DataFrame, prices: pd.DataFrame, 
             "h2_soc_corrected_g",
             "dp_h2_g",
             "above_optimum_pct",
+            "dp_at_own_soc_g",
+            "above_optimum_at_own_soc_pct",
             "claims_held",
             "claims",
             "fc_on_share",

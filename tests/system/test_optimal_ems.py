@@ -26,6 +26,9 @@ def test_the_optimum_is_below_every_strategy_at_equal_soc(study):
     for row in table.itertuples():
         assert row.dp_h2_g < row.h2_soc_corrected_g, row.strategy
         assert 0 < row.above_optimum_pct < 30, row.strategy
+        # without a correction: the optimum to the run's own final SOC uses less than the run
+        assert row.dp_at_own_soc_g < row.h2_used_g and row.above_optimum_at_own_soc_pct > 0, row.strategy
+        assert row.dp_at_own_soc_final >= row.soc_final - 1e-6
         assert row.claims == 17 and row.claims_held >= 13
 
 
@@ -97,6 +100,6 @@ def test_charge_sustaining_reports_each_strategys_day(fmu_dir, tmp_path):
 def test_the_commands_refuse_bad_options_in_one_line(tmp_path, arguments, message):
     arguments = [a.replace("{tmp}", str(tmp_path / "out")) for a in arguments]
     done = subprocess.run([sys.executable, "-m", "orchestrator", *arguments], capture_output=True, text=True)
-    assert done.returncode == 2, done.stderr
-    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert done.returncode == 1, done.stderr
+    assert f"error: {message}" in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
