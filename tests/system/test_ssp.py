@@ -423,3 +423,18 @@ def test_libcosim_and_ecos_runs_write_the_report_and_figures_of_run(vehicle_ssp,
     assert f"({master})" in report and "## Demand" in report and "## First-law audit" in report
     for name in ("power_split.png", "bus_voltage.png", "soc.png", "speed.png"):
         assert (out / name).stat().st_size > 10_000, name
+
+
+def test_the_ecms_strategy_runs_from_the_ssp_in_every_master(fmu_dir, tmp_path):
+    """The fourth EMS strategy is an FMU parameter like the others: exported in the SSP, it runs
+    in libcosim and ecos, and with libcosim's scheme our master gives libcosim's numbers."""
+    ssp = write_ssp(vehicle_system("udds", "ecms", "wnn_pi"), fmu_dir, tmp_path / "ecms.ssp", 0.1, 100.0)
+    system, _ = read_ssp(ssp)
+    ems = next(c for c in system.components if c.name == "ems")
+    assert ems.parameters["strategy"] == "ecms"
+    result = compare_masters(ssp, tmp_path / "compare", 100.0, "jacobi", 0)
+    libcosim, ecos = result["against"]["libcosim"], result["against"]["ecos"]
+    assert libcosim["signals"]["battery.soc"]["max_abs"] < 1e-9
+    assert abs(libcosim["h2_used_g"]["relative"]) < 1e-9
+    assert ecos["signals"]["battery.soc"]["max_abs"] < 1e-8
+    assert result["ours"]["claims_hold"] and libcosim["claims_hold"] and ecos["claims_hold"]
