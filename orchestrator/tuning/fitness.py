@@ -16,7 +16,6 @@ each worker process builds its own FMUs once if the given folder is not there.
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,13 +39,24 @@ class FitnessSetup:
     fmu_dir: str | None = None
 
 
+_OWN_BUILD: Path | None = None
+
+
 def fmu_folder(setup) -> Path:
-    """The setup's FMU folder, or this worker process's own build when it is not there."""
+    """The setup's FMU folder, or, when it is not there (a remote worker), this process's own
+    build: in a fresh private temporary folder (``mkdtemp``: not a name another user can plant),
+    built once and removed when the process exits."""
+    global _OWN_BUILD
     if setup.fmu_dir and Path(setup.fmu_dir).is_dir():
         return Path(setup.fmu_dir)
-    own = Path(tempfile.gettempdir()) / f"fchev-fmus-{os.getpid()}"
-    ensure_built(own)
-    return own
+    if _OWN_BUILD is None:
+        import atexit
+        import shutil
+
+        _OWN_BUILD = Path(tempfile.mkdtemp(prefix="fchev-fmus-"))
+        atexit.register(shutil.rmtree, _OWN_BUILD, True)
+    ensure_built(_OWN_BUILD)
+    return _OWN_BUILD
 
 
 def fitness_of_run(steps, v_ref: float = 300.0) -> float:

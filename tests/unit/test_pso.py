@@ -428,3 +428,20 @@ def test_without_resume_an_existing_checkpoint_is_not_read_but_replaced(tmp_path
 def test_two_iterations_take_the_inertia_from_w_max_to_w_min():
     result = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, PsoOptions(particles=3, iterations=2))
     assert [h["inertia"] for h in result.history[1:]] == [pytest.approx(0.8), pytest.approx(0.2)]
+
+
+def test_a_worker_without_the_fmu_folder_builds_its_own_in_a_private_temporary_folder(monkeypatch):
+    from pathlib import Path
+
+    from orchestrator.tuning import fitness
+
+    built = []
+    monkeypatch.setattr(fitness, "ensure_built", built.append)
+    monkeypatch.setattr(fitness, "_OWN_BUILD", None)
+    setup = fitness.FitnessSetup("pi", fmu_dir="/no/such/folder")
+    first, second = fitness.fmu_folder(setup), fitness.fmu_folder(setup)
+    assert first == second and built == [first, first]
+    assert first.name.startswith("fchev-fmus-") and first.name != f"fchev-fmus-{__import__('os').getpid()}"
+    assert (first.stat().st_mode & 0o777) == 0o700
+    assert fitness.fmu_folder(fitness.FitnessSetup("pi", fmu_dir=str(first))) == Path(first)
+    first.rmdir()
