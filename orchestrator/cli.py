@@ -673,7 +673,7 @@ def _optimal_ems(args: argparse.Namespace) -> int:
 
 
 def _charge_sustaining(args: argparse.Namespace) -> int:
-    from orchestrator.optimal.day import SOC_BAND, charge_sustaining
+    from orchestrator.optimal.day import charge_sustaining
 
     workers = 2 if args.workers is None else args.workers
     if workers < 0:
@@ -684,7 +684,7 @@ def _charge_sustaining(args: argparse.Namespace) -> int:
         table = charge_sustaining(
             args.out, args.fmu_dir, tuple(args.strategies), args.hours, workers=workers, scheduler=args.scheduler
         )
-    held = (table["soc_min"] >= SOC_BAND[0]) & (table["soc_max"] <= SOC_BAND[1])
+    held = (table["time_below_band_s"] == 0) & (table["time_above_band_s"] == 0)
     print(f"report: {args.out / 'charge_sustaining.md'}")
     return 0 if held.all() else 1
 

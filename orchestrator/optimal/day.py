@@ -2,8 +2,8 @@
 
 Each strategy drives the UDDS over and over (``drive_cycle.after_end = repeat``) for ``--hours``
 (24 by default) at the default step, from the battery's default 70 %. What is kept: the SOC every
-10 s, its extremes, the time spent outside the supervision's 60-90 % band, the hydrogen, and the
-SOC at the end of each repetition (its drift per cycle). Written into the output folder:
+10 s, its extremes, the time spent outside the supervision's 60-90 % band (judged as the SOC claims
+are, with their slack), the hydrogen, and the SOC's drift over the first repetition. Written into the output folder:
 ``charge_sustaining.md``, ``days.csv``, ``soc.csv`` and ``soc.png``.
 """
 
@@ -19,6 +19,15 @@ from orchestrator.optimal.study import STRATEGIES, _run_tasks
 
 SOC_BAND = (0.60, 0.90)
 TRACE_INTERVAL_S = 10.0
+
+
+def band_with_slack() -> tuple[float, float]:
+    """The band as the claims judge it: each bound with the claims' slack (``CLAIM_TOLERANCE`` of
+    the bound, 0.06 and 0.09 SOC points), which a saturation checked at the step boundaries
+    overshoots by a fraction of one step's charge."""
+    from orchestrator.results.claims import CLAIM_TOLERANCE
+
+    return SOC_BAND[0] * (1 - CLAIM_TOLERANCE), SOC_BAND[1] * (1 + CLAIM_TOLERANCE)
 
 
 def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = None) -> dict:
@@ -48,8 +57,9 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
     period = float(cycle.time_s[-1] - cycle.time_s[0])
     ends = np.arange(period, t[-1] + 1e-9, period)
     soc_at_ends = np.interp(ends, t, soc)
-    below = soc[:-1] < SOC_BAND[0]
-    above = soc[:-1] > SOC_BAND[1]
+    low, high = band_with_slack()
+    below = soc[:-1] < low
+    above = soc[:-1] > high
     trace_t = np.arange(0.0, t[-1] + 1e-9, TRACE_INTERVAL_S)
     return {
         "strategy": name,
@@ -92,13 +102,16 @@ def charge_sustaining(
     soc.to_csv(out_dir / "soc.csv", index=False)
     _figure(soc, out_dir / "soc.png", hours)
     holds = (table["time_below_band_s"] == 0) & (table["time_above_band_s"] == 0)
+    band = f"{100 * SOC_BAND[0]:.0f}-{100 * SOC_BAND[1]:.0f} %"
+    verdict = (
+        f"Every strategy holds the SOC within {band}."
+        if holds.all()
+        else f"Not every strategy holds the SOC within {band}: outside it, {', '.join(table.loc[~holds, 'strategy'])}."
+    )
     lines = [
         f"# Charge-sustaining: {hours:g} h of repeated UDDS",
         "",
-        f"Every strategy {'holds' if holds.all() else 'does not hold'} the SOC within "
-        f"{100 * SOC_BAND[0]:.0f}-{100 * SOC_BAND[1]:.0f} %"
-        + ("" if holds.all() else f" (outside: {', '.join(table.loc[~holds, 'strategy'])})")
-        + ".",
+        verdict + " The band is judged as the SOC claims are (each bound with a slack of 0.1 % of it).",
         "",
         table.to_markdown(index=False, floatfmt=".4g"),
         "",

@@ -76,3 +76,22 @@ def test_contradictory_ecms_parameters_are_refused(override, name):
     with pytest.raises(ParameterError) as err:
         EnergyManager(EmsParameters.default(**override), strategy="ecms")
     assert err.value.name == name
+
+
+def test_the_factor_search_finds_where_the_final_soc_deviation_crosses_zero(monkeypatch):
+    import math
+
+    from orchestrator.tuning import ecms as tuning
+
+    calls = []
+
+    def deviation(cycle, factor, fmu_dir, overrides=None):
+        calls.append(factor)
+        return 0.05 * math.tanh(3.0 * (factor - 2.1865)), {"h2_used_g": 10.0 * factor}
+
+    monkeypatch.setattr(tuning, "soc_deviation", deviation)
+    result = tuning.tune_equivalence_factor(None, bracket=(1.5, 3.5), soc_tolerance=1e-6, log=lambda _: None)
+    assert result["converged"] and result["equivalence_factor"] == pytest.approx(2.1865, abs=1e-4)
+    assert len(calls) == len(result["history"]) <= 12
+    with pytest.raises(ValueError, match="--bracket 2.5 3.5: the final SOC deviates the same way at both ends"):
+        tuning.tune_equivalence_factor(None, bracket=(2.5, 3.5), log=lambda _: None)
