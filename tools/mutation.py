@@ -42,6 +42,12 @@ TARGETS = {
         "orchestrator/topologies/sizing.py",
         ["tests/system/test_topologies.py", "-k", "tables_iv5_and_iv6 or the_selected_topology"],
     ),
+    "quasi_static": (
+        "src/components/quasi_static.py",
+        ["tests/unit/test_quasi_static.py", "tests/unit/test_dynamic_programming.py"],
+    ),
+    "dynamic_programming": ("orchestrator/optimal/dynamic_programming.py", ["tests/unit/test_dynamic_programming.py"]),
+    "ecms": ("src/components/ems/ecms.py", ["tests/unit/test_ecms.py"]),
 }
 """Module and its own tests; the tests must not need the FMUs (a mutant of the physics would
 otherwise be rebuilt into them for every run)."""
