@@ -127,8 +127,9 @@ def _figure(soc: pd.DataFrame, path: Path, hours: float) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(12, 4))
-    for name, group in soc.groupby("strategy", sort=False):
-        ax.plot(group["time_s"] / 3600.0, 100 * group["soc"], linewidth=0.9, label=name)
+    styles = ("-", "--", "-", ":", "-")  # ann follows flc closely: dotted over it
+    for k, (name, group) in enumerate(soc.groupby("strategy", sort=False)):
+        ax.plot(group["time_s"] / 3600.0, 100 * group["soc"], styles[k % len(styles)], linewidth=0.9, label=name)
     for bound in SOC_BAND:
         ax.axhline(100 * bound, color="red", linestyle="--", linewidth=0.8)
     ax.set_xlabel("time (h)")
