@@ -95,3 +95,30 @@ def test_the_factor_search_finds_where_the_final_soc_deviation_crosses_zero(monk
     assert len(calls) == len(result["history"]) <= 12
     with pytest.raises(ValueError, match="--bracket 2.5 3.5: the final SOC deviates the same way at both ends"):
         tuning.tune_equivalence_factor(None, bracket=(2.5, 3.5), log=lambda _: None)
+
+
+def test_the_decision_minimises_the_documented_equivalent_power():
+    """P_eq = P_H2(P_fc) + s(SOC) * P_bat,term, P_bat,term = P_bat/eta discharging, P_bat*eta
+    charging, over the decisions whose battery share is within the limits (written here with numpy,
+    apart from the strategy's loop)."""
+    import numpy as np
+
+    e = ecms()
+    p_fc, h2 = np.array(e.candidates_w), np.array(e.h2_power_w)
+    for soc in (0.62, 0.7, 0.78):
+        s = 2.18592 + 10.0 * (0.70 - soc)
+        assert e.equivalence_factor(soc) == pytest.approx(s)
+        for demand in (-800.0, 300.0, 1700.0, 4200.0, 7600.0):
+            p_bat = demand - p_fc
+            term = np.where(p_bat >= 0, p_bat / 0.88, p_bat * 0.88)
+            cost = np.where((p_bat >= e.p_bat_bus_min_w) & (p_bat <= e.p_bat_bus_max_w), h2 + s * term, np.inf)
+            assert e(soc, demand) == p_fc[int(np.argmin(cost))], (soc, demand)
+
+
+def test_the_battery_limits_are_its_current_limits_at_the_nominal_pack_voltage():
+    e = ecms()
+    assert e.p_bat_bus_max_w == pytest.approx(0.88 * 51.2 * 80.0)
+    assert e.p_bat_bus_min_w == pytest.approx(-51.2 * 20.0 / 0.88)
+    assert e.candidates_w[1] == pytest.approx(200.0) and len(e.candidates_w) == 46
+    # braking beyond the charge limit: no decision keeps the battery within it, the FC stays off
+    assert e(0.7, -5000.0) == 0.0
