@@ -78,3 +78,35 @@ def test_the_step_broadcasts_and_keeps_float32(model):
     assert r.soc_next.shape == (4, 3, 5) and r.soc_next.dtype == np.float32
     one = model.step(float(s[2, 0, 0]), float(q[0, 1, 0]), float(c[0, 0, 3]), 2000.0, 1.0)
     assert float(r.soc_next[2, 1, 3]) == pytest.approx(float(one.soc_next), abs=1e-6)
+
+
+def test_the_battery_bus_limits_are_its_current_limits_through_the_converter(model):
+    for soc in (0.6, 0.75, 0.9):
+        lo, hi = model.battery_bus_limits_w(soc)
+        v_charge, v_discharge = model.battery_voltage_v(soc, -20.0), model.battery_voltage_v(soc, 80.0)
+        assert float(lo) == pytest.approx(float(v_charge) * -20.0 / 0.88, rel=1e-12)
+        assert float(hi) == pytest.approx(0.88 * float(v_discharge) * 80.0, rel=1e-12)
+
+
+def test_the_uc_charge_follows_its_terminal_power_through_the_esr(model):
+    """Off its reference, with the battery free, the step brings the UC back exactly; the UC's
+    power is its terminal power at the current that does it, ESR included; the SOC moves by the
+    battery's charge over the pack's capacity."""
+    from components.ultracapacitor import open_circuit_voltage
+
+    q0, dt = model.q_uc_ref_c + 0.5, 0.5
+    r = model.step(0.7, q0, 0.0, 1500.0, dt)
+    assert float(r.q_uc_next_c) == pytest.approx(model.q_uc_ref_c, abs=1e-9)
+    i_uc = 0.5 / dt
+    v_oc = open_circuit_voltage(model.ultracapacitor.constants, q0)
+    esr = model.ultracapacitor.datasheet.esr_ohm
+    assert float(r.p_uc_w) == pytest.approx((v_oc - esr * i_uc) * i_uc, rel=1e-12)
+    assert float(r.p_bat_bus_w) == pytest.approx(1500.0 - float(r.p_uc_w), rel=1e-12)
+    charge_ah = float(r.i_bat_a) * dt / 3600.0
+    assert 0.7 - float(r.soc_next) == pytest.approx(charge_ah / model.battery.constants.q_max_ah, rel=1e-9)
+    # at a battery limit the UC's current is the root of V_oc*i - R*i^2 = P_uc
+    lo, _ = model.battery_bus_limits_w(0.7)
+    braking = model.step(0.7, model.q_uc_ref_c, 0.0, float(lo) - 3000.0, dt)
+    i = (model.q_uc_ref_c - float(braking.q_uc_next_c)) / dt
+    v_ref = open_circuit_voltage(model.ultracapacitor.constants, model.q_uc_ref_c)
+    assert v_ref * i - esr * i * i == pytest.approx(-3000.0, rel=1e-9)
