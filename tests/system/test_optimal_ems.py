@@ -103,3 +103,43 @@ def test_the_commands_refuse_bad_options_in_one_line(tmp_path, arguments, messag
     assert done.returncode == 1, done.stderr
     assert f"error: {message}" in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "strategy, overrides, side",
+    [
+        ("flc", {"battery.soc_init": 0.601, "ems.charging_power_w": 0.0}, "below"),
+        ("flc calibrated", {"battery.soc_init": 0.895, "ems.soc_max": 0.95}, "above"),
+    ],
+)
+def test_charge_sustaining_names_a_strategy_that_leaves_the_band(fmu_dir, tmp_path, strategy, overrides, side):
+    from orchestrator.optimal.day import charge_sustaining
+
+    table = charge_sustaining(tmp_path, fmu_dir, (strategy,), hours=0.1, workers=0, overrides=overrides, log=print)
+    row = table.iloc[0]
+    assert row[f"time_{side}_band_s"] > 0
+    assert row["time_below_band_s" if side == "above" else "time_above_band_s"] == 0
+    assert (
+        f"Not every strategy holds the SOC within 60-90 %: outside it, {strategy}."
+        in (tmp_path / "charge_sustaining.md").read_text()
+    )
+
+
+def test_the_day_judges_the_band_as_the_soc_claims_do():
+    import numpy as np
+
+    from orchestrator.optimal.day import band_with_slack
+    from orchestrator.results.claims import _bound
+
+    low, high = band_with_slack()
+    assert (low, high) == pytest.approx((0.5994, 0.9009))
+    # the report's SOC claims on a record that touches each edge of the slack
+    for soc, bound, side, holds in (
+        (0.900024, 90.0, "<=", True),
+        (0.9010, 90.0, "<=", False),
+        (0.5995, 60.0, ">=", True),
+    ):
+        steps = pd.DataFrame({"time": [0.0, 1.0], "battery.soc": [0.7, soc]})
+        claim = _bound(steps, "battery SOC", "battery.soc", bound, side, "%", 100.0)
+        assert claim.holds == holds and (low <= soc <= high) == holds
+    assert np.isclose(high, 0.9 * 1.001) and np.isclose(low, 0.6 * 0.999)
