@@ -30,6 +30,13 @@ def band_with_slack() -> tuple[float, float]:
     return SOC_BAND[0] * (1 - CLAIM_TOLERANCE), SOC_BAND[1] * (1 + CLAIM_TOLERANCE)
 
 
+def time_outside_band(t: np.ndarray, soc: np.ndarray) -> tuple[float, float]:
+    """Seconds below and above the band (with the claims' slack), each step's SOC held over it."""
+    low, high = band_with_slack()
+    dt = np.diff(t)
+    return float(dt[soc[:-1] < low].sum()), float(dt[soc[:-1] > high].sum())
+
+
 def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = None) -> dict:
     """One strategy over ``hours`` of repeated UDDS (a plain function: a Dask task runs it)."""
     from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
@@ -53,13 +60,10 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
     steps = result.steps
     t = steps["time"].to_numpy()
     soc = steps["battery.soc"].to_numpy()
-    dt = np.diff(t)
     period = float(cycle.time_s[-1] - cycle.time_s[0])
     ends = np.arange(period, t[-1] + 1e-9, period)
     soc_at_ends = np.interp(ends, t, soc)
-    low, high = band_with_slack()
-    below = soc[:-1] < low
-    above = soc[:-1] > high
+    below_s, above_s = time_outside_band(t, soc)
     trace_t = np.arange(0.0, t[-1] + 1e-9, TRACE_INTERVAL_S)
     return {
         "strategy": name,
@@ -69,8 +73,8 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
         "soc_min": float(soc.min()),
         "soc_min_time_s": float(t[int(np.argmin(soc))]),
         "soc_max": float(soc.max()),
-        "time_below_band_s": float(dt[below].sum()),
-        "time_above_band_s": float(dt[above].sum()),
+        "time_below_band_s": below_s,
+        "time_above_band_s": above_s,
         "first_cycle_drift_points": float(100 * (soc_at_ends[0] - soc[0])) if len(ends) else float("nan"),
         "cycles": len(ends),
         "trace": pd.DataFrame({"time_s": trace_t, "soc": np.interp(trace_t, t, soc)}),

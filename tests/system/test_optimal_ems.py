@@ -143,3 +143,9 @@ def test_the_day_judges_the_band_as_the_soc_claims_do():
         claim = _bound(steps, "battery SOC", "battery.soc", bound, side, "%", 100.0)
         assert claim.holds == holds and (low <= soc <= high) == holds
     assert np.isclose(high, 0.9 * 1.001) and np.isclose(low, 0.6 * 0.999)
+    # the day's count: 0.0024 points past the stop is inside, 0.1 point past is outside
+    from orchestrator.optimal.day import time_outside_band
+
+    t = np.arange(6) * 0.5
+    assert time_outside_band(t, np.array([0.7, 0.900024, 0.900024, 0.5995, 0.7, 0.7])) == (0.0, 0.0)
+    assert time_outside_band(t, np.array([0.7, 0.901, 0.901, 0.599, 0.7, 0.7])) == (0.5, 1.0)
