@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .battery import Battery
-from .constants import H2_MOLAR_MASS_G_PER_MOL
 from .converters import ConverterDatasheet
 from .ems.strategies import EmsParameters
 from .fuel_cell import FuelCell
@@ -85,7 +84,6 @@ class QuasiStaticVehicle:
         self._fc_r = fc.constants.r_ohm
         self.h2_g_per_a_s = fc._h2_g_per_lpm_s * fc.constants.fuel_flow_per_a_lpm
         """Hydrogen the regulator supplies per ampere-second, settled (g/(A s))."""
-        self.h2_consumed_g_per_a_s = fc._h2_stoich_mol_per_a_s * H2_MOLAR_MASS_G_PER_MOL
         bc = self.battery.constants
         self._q_ah = bc.q_max_ah
         self._e0, self._k, self._a, self._b = bc.e0_v, bc.k_ohm, bc.a_v, bc.b_per_ah

@@ -110,3 +110,17 @@ def test_the_uc_charge_follows_its_terminal_power_through_the_esr(model):
     i = (model.q_uc_ref_c - float(braking.q_uc_next_c)) / dt
     v_ref = open_circuit_voltage(model.ultracapacitor.constants, model.q_uc_ref_c)
     assert v_ref * i - esr * i * i == pytest.approx(-3000.0, rel=1e-9)
+
+
+def test_the_hydrogen_is_what_the_stack_is_supplied_and_the_bus_band_is_290_to_325_v(model):
+    from components.fuel_cell import FuelCell
+
+    fc = FuelCell()
+    state = fc.initial_state(120.0)
+    fc.step(state, 120.0, 2.0)
+    r = model.step(0.7, model.q_uc_ref_c, 120.0, 3000.0, 2.0)
+    assert float(r.h2_g) == pytest.approx(state.h2_used_g, rel=1e-12)
+    assert float(model.step(0.7, model.q_uc_ref_c, 0.0, 3000.0, 2.0).h2_g) == 0.0
+    assert float(model.uc_voltage_v(model.q_uc_min_c)) == pytest.approx(290.0, abs=1e-6)
+    assert float(model.uc_voltage_v(model.q_uc_max_c)) == pytest.approx(325.0, abs=1e-6)
+    assert float(model.uc_voltage_v(model.q_uc_ref_c)) == pytest.approx(300.0, abs=1e-6)
