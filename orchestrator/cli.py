@@ -1089,8 +1089,8 @@ def build_parser() -> argparse.ArgumentParser:
     optimal.add_argument(
         "--strategies",
         nargs="+",
-        default=["rule", "flc", "flc calibrated", "ann", "ecms"],
-        choices=("rule", "flc", "flc calibrated", "ann", "ecms"),
+        default=["rule", "flc", "flc_calibrated", "ann", "ecms"],
+        choices=("rule", "flc", "flc_calibrated", "ann", "ecms"),
     )
     optimal.add_argument(
         "--refine",
@@ -1111,8 +1111,8 @@ def build_parser() -> argparse.ArgumentParser:
     day.add_argument(
         "--strategies",
         nargs="+",
-        default=["rule", "flc", "flc calibrated", "ann", "ecms"],
-        choices=("rule", "flc", "flc calibrated", "ann", "ecms"),
+        default=["rule", "flc", "flc_calibrated", "ann", "ecms"],
+        choices=("rule", "flc", "flc_calibrated", "ann", "ecms"),
     )
     day.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     day.add_argument("--out", type=Path, required=True)

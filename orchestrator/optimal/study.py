@@ -31,7 +31,7 @@ CYCLES = ("udds", "ftp", "occ")
 STRATEGIES = {
     "rule": {"ems": "rule"},
     "flc": {"ems": "flc"},
-    "flc calibrated": {"ems": "flc", "overrides": {"ems.fuzzy_rules_file": "calibrated"}},
+    "flc_calibrated": {"ems": "flc", "overrides": {"ems.fuzzy_rules_file": "calibrated"}},
     "ann": {"ems": "ann"},
     "ecms": {"ems": "ecms"},
 }

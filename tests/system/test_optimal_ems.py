@@ -109,7 +109,7 @@ def test_the_commands_refuse_bad_options_in_one_line(tmp_path, arguments, messag
     "strategy, overrides, side",
     [
         ("flc", {"battery.soc_init": 0.601, "ems.charging_power_w": 0.0}, "below"),
-        ("flc calibrated", {"battery.soc_init": 0.895, "ems.soc_max": 0.95}, "above"),
+        ("flc_calibrated", {"battery.soc_init": 0.895, "ems.soc_max": 0.95}, "above"),
     ],
 )
 def test_charge_sustaining_names_a_strategy_that_leaves_the_band(fmu_dir, tmp_path, strategy, overrides, side):
