@@ -25,18 +25,15 @@ def _standalone(args: argparse.Namespace) -> int:
     return 0
 
 
-TABLE_IV_1 = {  # thesis Table IV-1
-    "udds": (1369, 7.45, 56.7, 19.58, 4.84, -4.84, 259, 17),
-    "ftp": (2477, 11.04, 56.7, 16.04, 4.84, -4.84, 360, 22),
-    "occ": (1909, 6.54, 40.63, 12.33, 5.95, -7.52, 407, 31),
-}
-
-
 def _cycles(args: argparse.Namespace) -> int:
+    import tomllib
+    from importlib import resources
+
     from components.drive_cycle import CycleError, load_cycle
     from components.vehicle import LoadProfile, load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
+    table_iv_1 = tomllib.loads(resources.files("orchestrator.data").joinpath("table_iv_1.toml").read_text())
     header = (
         "duration s",
         "distance mi",
@@ -57,9 +54,9 @@ def _cycles(args: argparse.Namespace) -> int:
             continue
         stats = list(cycle.statistics().as_dict().values())
         print(f"\n{cycle.name} ({cycle.source})")
-        thesis = TABLE_IV_1.get(cycle.name)
+        thesis = table_iv_1.get(cycle.name)
         for k, label in enumerate(header):
-            ref = f"   Table IV-1: {thesis[k]}" if thesis else ""
+            ref = f"   Table IV-1: {list(thesis.values())[k]:g}" if thesis else ""
             print(f"  {label:16s} {stats[k]:10.4g}{ref}")
         load = LoadProfile(cycle, vehicle).summary()
         print(
