@@ -439,7 +439,7 @@ def _controller_study(args: argparse.Namespace) -> int:
     problems = _swarm_problems(
         args, {"--tune-stop-time": args.tune_stop_time, "--judge-stop-time": args.judge_stop_time}
     )
-    if _first_problem(problems + [(not args.seeds, "--seeds: at least one seed")]):
+    if _first_problem(problems + [(not args.seeds, "--seeds: at least one seed"), _install_problem(args)]):
         return 1
     with WorkFolder(args.out, "controller-study", resume=args.resume):
         config = StudyConfig(
@@ -467,15 +467,30 @@ def _controller_study(args: argparse.Namespace) -> int:
                 f"(mean bus ISE {', '.join(f'{c} {m:.5g}' for c, m in v['mean_ise_v2s'].items())} V² s)"
             )
         if args.install:
-            import shutil
-
             from components.converters import TUNED_PRESET_FILE
 
-            target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / TUNED_PRESET_FILE
-            shutil.copyfile(args.out / "presets.toml", target)
+            target = install_file(args.out / "presets.toml", args.install, TUNED_PRESET_FILE)
             print(f"installed the tuned presets as {target}")
         print(f"report: {args.out / 'study.md'}")
         return 0
+
+
+def _install_problem(args: argparse.Namespace) -> tuple[bool, str]:
+    """Checked before a study starts: ``--install`` names an existing folder."""
+    folder = args.install
+    return (folder is not None and not folder.is_dir(), f"--install {folder}: not an existing folder")
+
+
+def install_file(source: Path, folder: Path, name: str) -> Path:
+    """Copy a study's result into the data folder the user names (``--install DIR``, e.g. a
+    checkout's ``src/components/data``); the installed package's own data is never written."""
+    import shutil
+
+    if not folder.is_dir():
+        raise ValueError(f"--install {folder}: not an existing folder (name the data folder to install {name} into)")
+    target = folder / name
+    shutil.copyfile(source, target)
+    return target
 
 
 def _calibrate_flc(args: argparse.Namespace) -> int:
@@ -495,7 +510,8 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
         (
             args.resume and not (args.out / "pso" / "checkpoint.json").is_file(),
             f"--resume: no checkpoint {args.out / 'pso' / 'checkpoint.json'} to resume from",
-        )
+        ),
+        _install_problem(args),
     ]
     if _first_problem(problems):
         return 1
@@ -516,10 +532,7 @@ def _calibrate_flc(args: argparse.Namespace) -> int:
     if info is None:
         return code
     if args.install:
-        import shutil
-
-        target = Path(__file__).resolve().parents[1] / "src" / "components" / "data" / CALIBRATED_FILE
-        shutil.copyfile(args.out / CALIBRATED_FILE, target)
+        target = install_file(args.out / CALIBRATED_FILE, args.install, CALIBRATED_FILE)
         print(f"installed the calibrated sets as {target} (rebuild the FMUs to ship them)")
     print(
         f"objective {info['objective']:.4g}; sets: {args.out / CALIBRATED_FILE}"
@@ -952,8 +965,9 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--resume", action="store_true", help="continue the swarms from their checkpoints in OUT/pso")
     study.add_argument(
         "--install",
-        action="store_true",
-        help="make the presets the package's tuned presets (src/components/data/battery_control_tuned.toml)",
+        type=Path,
+        metavar="DIR",
+        help="copy the presets into DIR as battery_control_tuned.toml (a checkout's src/components/data to ship them)",
     )
     study.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     study.add_argument("--out", type=Path, required=True)
@@ -1020,8 +1034,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     calibrate.add_argument(
         "--install",
-        action="store_true",
-        help="make the sets the package's calibrated preset (src/components/data/ems_fuzzy_calibrated.toml)",
+        type=Path,
+        metavar="DIR",
+        help="copy the sets into DIR as ems_fuzzy_calibrated.toml (a checkout's src/components/data to ship them)",
     )
     calibrate.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     calibrate.add_argument("--out", type=Path, required=True)

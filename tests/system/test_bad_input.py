@@ -264,6 +264,11 @@ ROWS = [  # (command line, text the error must contain)
     (["controller-study", "--particles", "0", "--out", "{out}"], "--particles 0: at least 1"),
     (["controller-study", "--seeds", "--out", "{out}"], "--seeds: expected at least one argument"),
     (["controller-study", "--tune-stop-time", "-5", "--out", "{out}"], "-5.0: a positive number of seconds"),
+    (["controller-study", "--install", "/no/such/data", "--out", "{out}"], "--install /no/such/data: not an existing"),
+    (["calibrate-flc", "--install", "/no/such/data", "--out", "{out}"], "--install /no/such/data: not an existing"),
+    (["optimal-ems", "--workers", "-1", "--out", "{out}"], "--workers -1: 0 (serially) or more"),
+    (["charge-sustaining", "--hours", "100", "--out", "{out}"], "--hours 100: more than 0 and at most 48"),
+    (["tune-ecms", "--bracket", "0", "1"], "--bracket 0 1: two positive factors, the smaller first"),
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "step must lie in (0, 1] s"),
     (["step-study", "--steps", "0.2", "0.3", "--out", "{out}"], "each step must be half the one before"),
     (["deviations", "--step", "0", "--out", "{out}"], "step must lie in (0, 1] s"),
@@ -683,3 +688,14 @@ def test_a_second_tune_into_a_tunes_folder_is_refused(tmp_path):
     with pytest.raises(OutputFolderError, match="holds the output of 'tune'"):
         WorkFolder(out, "controller-study", resume=True)
     WorkFolder(out, "tune", resume=True).close()
+
+
+def test_install_copies_into_the_folder_the_user_names_and_nowhere_else(tmp_path):
+    source = tmp_path / "presets.toml"
+    source.write_text("[parameters]\n")
+    (tmp_path / "data").mkdir()
+    target = cli.install_file(source, tmp_path / "data", "battery_control_tuned.toml")
+    assert target == tmp_path / "data" / "battery_control_tuned.toml" and target.read_text() == "[parameters]\n"
+    with pytest.raises(ValueError, match="--install .*missing: not an existing folder"):
+        cli.install_file(source, tmp_path / "missing", "battery_control_tuned.toml")
+    assert not (tmp_path / "missing").exists()
