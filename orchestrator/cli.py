@@ -159,6 +159,10 @@ BATTERY_CONTROLS = ("pi", "wnn_pi", "rwnn_pi")
 components.converters.BATTERY_CONTROLS; a test keeps them equal), here so that building the parser
 does not import the physics."""
 
+STUDY_STRATEGIES = ("rule", "flc", "flc_calibrated", "ann", "ecms")
+"""The strategies optimal-ems and charge-sustaining compare (orchestrator.optimal.study.STRATEGIES;
+a test keeps them equal)."""
+
 SELECTORS = {"cycle": "drive_cycle.cycle", "ems": "ems.strategy", "battery_control": "converters.battery_control"}
 """Run options that set an FMU parameter, and that parameter."""
 
@@ -652,15 +656,20 @@ def _step_study(args: argparse.Namespace) -> int:
     return 0
 
 
-def _optimal_ems(args: argparse.Namespace) -> int:
-    from orchestrator.optimal.study import optimal_ems
-
+def _dask_workers(args: argparse.Namespace) -> int:
+    """``--workers`` of a command on Dask: two local workers unless given, 0 for serial."""
     workers = 2 if args.workers is None else args.workers
     if workers < 0:
         raise ValueError(f"--workers {workers}: 0 (serially) or more")
-    for cycle in args.cycles:
-        from components.drive_cycle import load_cycle
+    return workers
 
+
+def _optimal_ems(args: argparse.Namespace) -> int:
+    from components.drive_cycle import load_cycle
+    from orchestrator.optimal.study import optimal_ems
+
+    workers = _dask_workers(args)
+    for cycle in args.cycles:  # a cycle that cannot be found is named before any case runs
         load_cycle(cycle)
     with WorkFolder(args.out, "optimal-ems", resume=True):
         result = optimal_ems(
@@ -685,9 +694,7 @@ def _optimal_ems(args: argparse.Namespace) -> int:
 def _charge_sustaining(args: argparse.Namespace) -> int:
     from orchestrator.optimal.day import charge_sustaining
 
-    workers = 2 if args.workers is None else args.workers
-    if workers < 0:
-        raise ValueError(f"--workers {workers}: 0 (serially) or more")
+    workers = _dask_workers(args)
     if not 0 < args.hours <= 48:
         raise ValueError(f"--hours {args.hours:g}: more than 0 and at most 48")
     with WorkFolder(args.out, "charge-sustaining", resume=True):
@@ -1098,12 +1105,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="every EMS strategy against the dynamic-programming optimum at equal SOC (tables, traces, grid study)",
     )
     optimal.add_argument("--cycles", nargs="+", default=["udds", "ftp", "occ"], choices=("udds", "ftp", "occ"))
-    optimal.add_argument(
-        "--strategies",
-        nargs="+",
-        default=["rule", "flc", "flc_calibrated", "ann", "ecms"],
-        choices=("rule", "flc", "flc_calibrated", "ann", "ecms"),
-    )
+    optimal.add_argument("--strategies", nargs="+", default=list(STUDY_STRATEGIES), choices=STUDY_STRATEGIES)
     optimal.add_argument(
         "--refine",
         nargs="*",
@@ -1120,12 +1122,7 @@ def build_parser() -> argparse.ArgumentParser:
         "charge-sustaining", help="every EMS strategy over hours of repeated UDDS: does the SOC stay within 60-90 %?"
     )
     day.add_argument("--hours", type=float, default=24.0)
-    day.add_argument(
-        "--strategies",
-        nargs="+",
-        default=["rule", "flc", "flc_calibrated", "ann", "ecms"],
-        choices=("rule", "flc", "flc_calibrated", "ann", "ecms"),
-    )
+    day.add_argument("--strategies", nargs="+", default=list(STUDY_STRATEGIES), choices=STUDY_STRATEGIES)
     day.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
     day.add_argument("--out", type=Path, required=True)
     _add_dask_options(day)

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from orchestrator.optimal.study import STRATEGIES, _run_tasks
+from orchestrator.optimal.study import STRATEGIES
+from orchestrator.tuning.distributed import run_tasks
 
 SOC_BAND = (0.60, 0.90)
 TRACE_INTERVAL_S = 10.0
@@ -96,7 +97,7 @@ def charge_sustaining(
 
     ensure_built(fmu_dir)
     runs = []
-    for run in _run_tasks([(day_case, (str(fmu_dir), s, hours, overrides)) for s in strategies], workers, scheduler):
+    for run in run_tasks([(day_case, (str(fmu_dir), s, hours, overrides)) for s in strategies], workers, scheduler):
         runs.append(run)
         log(f"  {run['strategy']}: SOC {100 * run['soc_min']:.2f}-{100 * run['soc_max']:.2f} %, {run['loop_s']:.0f} s")
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -77,10 +77,12 @@ def dp_case(cycle: str, refine: str | None, soc_target: float, grid=None) -> dic
 
 
 def dp_soc_corrected_g(optimum, model=None) -> float:
-    """The optimum's hydrogen corrected to its SOC target the way the strategies' runs are: the
-    energy of the SOC left over, through the optimum's own mean stack efficiency and the converters'."""
+    """The optimum's hydrogen corrected to its SOC target the way the strategies' runs are
+    (:func:`orchestrator.results.claims.soc_corrected_hydrogen`): the energy of the SOC left over,
+    through the optimum's own mean stack efficiency and the converters'."""
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
     from components.quasi_static import QuasiStaticVehicle
+    from orchestrator.results.claims import charge_deficit_j, hydrogen_for_energy_g
 
     model = model or QuasiStaticVehicle()
     dt = np.diff(optimum.time_s)
@@ -88,8 +90,7 @@ def dp_soc_corrected_g(optimum, model=None) -> float:
     h2_j = optimum.h2_g / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
     chain = stack_j / h2_j * model.eta * model.eta if h2_j > 0 else float("nan")
     v_oc = float(np.mean(model.battery_voltage_v(optimum.soc, 0.0)))
-    deficit_j = (optimum.soc_target - optimum.soc_final) * model.battery.constants.q_max_ah * 3600.0 * v_oc
-    return optimum.h2_g + deficit_j / chain / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
+    return optimum.h2_g + hydrogen_for_energy_g(charge_deficit_j(optimum.soc_target, optimum.soc_final, v_oc), chain)
 
 
 def per_second(steps: pd.DataFrame, duration_s: int) -> pd.DataFrame:
@@ -162,20 +163,21 @@ def optimal_ems(
     """Run every case (as Dask tasks unless ``workers`` is 0 with no scheduler: then here, one
     after another) and write the tables and the figure; returns the tables."""
     from orchestrator.exchange.build import ensure_built
+    from orchestrator.tuning.distributed import run_tasks
 
     ensure_built(fmu_dir)
     tasks = [(dp_case, (c, None, SOC_START, grid)) for c in cycles]
     tasks += [(dp_case, (c, r, SOC_START, grid)) for c in cycles for r in refinements]
     tasks += [(dp_case, (c, None, SOC_START + PRICE_STEP_SOC, grid)) for c in cycles]
     tasks += [(strategy_case, (str(fmu_dir), c, s)) for c in cycles for s in strategies]
-    results = _logged(_run_tasks(tasks, workers, scheduler), log)
+    results = _logged(run_tasks(tasks, workers, scheduler), log)
     runs = [r for r in results if "optimum" not in r]
     # then the optimum at each run's own final SOC: equal SOC without a correction
     # (within the band the optimum keeps; a run that ends outside it has no such optimum)
     band = (EmsParameters.default().soc_min, EmsParameters.default().soc_max)
     inside = [r for r in runs if band[0] <= r["soc_final"] <= band[1]]
     own = [(dp_case, (r["cycle"], None, r["soc_final"], grid)) for r in inside]
-    for run, dp in zip(inside, _logged(_run_tasks(own, workers, scheduler), log), strict=True):
+    for run, dp in zip(inside, _logged(run_tasks(own, workers, scheduler), log), strict=True):
         run["dp_at_own_soc_g"] = dp["optimum"].h2_g
         run["dp_at_own_soc_final"] = dp["optimum"].soc_final
     return write_study(out_dir, [r for r in results if "optimum" in r], runs)
@@ -191,23 +193,6 @@ def _logged(results, log) -> list[dict]:
         else:
             log(f"  {result['cycle']} {result['strategy']}: {result['loop_s']:.0f} s")
     return done
-
-
-def _run_tasks(tasks, workers: int, scheduler: str | None):
-    """Each ``function(*arguments)``, yielded in the order given."""
-    if scheduler is None and workers == 0:
-        for function, arguments in tasks:
-            yield function(*arguments)
-        return
-    from orchestrator.tuning.distributed import close_client, connect
-
-    client = connect(workers, scheduler)
-    try:
-        futures = [client.submit(function, *arguments, pure=False) for function, arguments in tasks]
-        for future in futures:
-            yield future.result()
-    finally:
-        close_client(client)
 
 
 def write_study(out_dir: Path, dps: list[dict], runs: list[dict]) -> dict:

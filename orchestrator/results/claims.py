@@ -360,6 +360,24 @@ def energy_audit(steps: pd.DataFrame) -> dict:
     }
 
 
+def charge_deficit_j(soc_start: float, soc_end: float, v_oc_mean_v: float) -> float:
+    """The energy the battery gave net between two SOCs, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``
+    (the shipped pack's capacity)."""
+    from components.battery import BatteryDatasheet, extract_constants
+
+    q_max_ah = extract_constants(BatteryDatasheet.default()).q_max_ah
+    return (soc_start - soc_end) * q_max_ah * 3600.0 * v_oc_mean_v
+
+
+def hydrogen_for_energy_g(energy_j: float, chain_efficiency: float) -> float:
+    """The hydrogen (g) whose LHV, through ``chain_efficiency``, is ``energy_j``."""
+    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+
+    if not chain_efficiency > 0:
+        return float("nan")
+    return energy_j / chain_efficiency / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
+
+
 def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = None) -> dict:
     """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
     (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
@@ -367,13 +385,10 @@ def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = No
     converter efficiency and BAT converter charging efficiency (from the first-law audit). A run
     that ends with more charge is credited with the hydrogen that charge cost. ``balances``: the
     run's first-law audit when it is already computed."""
-    from components.battery import BatteryDatasheet, extract_constants
-    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
     from orchestrator.results.energy_audit import first_law_audit
 
-    q_max_ah = extract_constants(BatteryDatasheet.default()).q_max_ah
     soc = steps["battery.soc"].to_numpy()
-    deficit_j = (soc[0] - soc[-1]) * q_max_ah * 3600.0 * float(steps["battery.v_oc_v"].mean())
+    deficit_j = charge_deficit_j(soc[0], soc[-1], float(steps["battery.v_oc_v"].mean()))
     audit = {b["component"]: b for b in (balances if balances is not None else first_law_audit(steps))}
     fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit["BAT converter"]
     stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
@@ -382,7 +397,7 @@ def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = No
     charge = charging["source_j"] / charging["output_j"] if charging.get("output_j") else 1.0
     chain = stack * conv * charge
     h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1] - steps["fuel_cell.h2_used_g"].iloc[0])
-    correction_g = deficit_j / chain / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL if chain > 0 else float("nan")
+    correction_g = hydrogen_for_energy_g(deficit_j, chain)
     return {
         "h2_used_g": h2_g,
         "battery_deficit_j": float(deficit_j),

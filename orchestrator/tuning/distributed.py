@@ -80,6 +80,23 @@ def map_in_processes(function, argument_tuples: list[tuple], workers: int, done=
         return results
 
 
+def run_tasks(tasks: list[tuple], workers: int, scheduler: str | None = None):
+    """Each ``function(*arguments)`` of ``tasks`` (pairs), yielded in the order given: as Dask
+    tasks on a local cluster of ``workers`` processes or on ``scheduler``, or here, one after
+    another, when ``workers`` is 0 and no scheduler is given."""
+    if scheduler is None and workers == 0:
+        for function, arguments in tasks:
+            yield function(*arguments)
+        return
+    client = connect(workers, scheduler)
+    try:
+        futures = [client.submit(function, *arguments, pure=False) for function, arguments in tasks]
+        for future in futures:
+            yield future.result()
+    finally:
+        close_client(client)
+
+
 def serial_evaluator(setup, space: Space, evaluate=evaluate_candidate) -> SerialEvaluator:
     """``evaluate(setup, parameters) -> fitness``: a picklable function (default: the tuner's)."""
     return SerialEvaluator(setup, space, evaluate)

@@ -316,6 +316,35 @@ class FuelCell:
         i = max(i_fc_a, 0.0)
         return self.datasheet.v_0a_v - self.activation_target_v(i) - self.constants.r_ohm * i
 
+    @property
+    def h2_supplied_g_per_a_s(self) -> float:
+        """Hydrogen the regulator supplies per ampere-second at nominal utilisation, settled (g/(A s)):
+        what ``h2_used_g`` integrates."""
+        return self._h2_g_per_lpm_s * self.constants.fuel_flow_per_a_lpm
+
+    def steady_state_voltage_array(self, i_fc_a):
+        """:meth:`steady_state_voltage` for an array of currents (numpy; the array's precision kept)."""
+        import numpy as np
+
+        i = np.maximum(np.asarray(i_fc_a), 0.0)
+        i0, slope = self.constants.i0_a, self.constants.tafel_slope_stack_v
+        activation = np.where(i > i0, slope * np.log(np.maximum(i, i0) / i0), 0.0)
+        return np.maximum(self.datasheet.v_0a_v - activation - self.constants.r_ohm * i, 0.0)
+
+    def current_for_bus_power_a(self, p_bus_w, converter_efficiency: float):
+        """The settled stack current whose power through a converter of ``converter_efficiency`` is
+        ``p_bus_w`` (the power rises with the current up to the rating): bisection, vectorised; 0 for
+        no power."""
+        import numpy as np
+
+        p = np.asarray(p_bus_w, dtype=float)
+        lo, hi = np.zeros_like(p), np.full_like(p, self.datasheet.i_max_a)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            below = converter_efficiency * self.steady_state_voltage_array(mid) * mid < p
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        return np.where(p > 0, 0.5 * (lo + hi), 0.0)
+
     def initial_state(self, i_fc_a: float = 0.0) -> FuelCellState:
         """The state settled at a constant current."""
         i = max(i_fc_a, 0.0)

@@ -76,13 +76,8 @@ class QuasiStaticVehicle:
         self.ultracapacitor = ultracapacitor or Ultracapacitor()
         self.converters = converters or ConverterDatasheet.default()
         self.ems = ems or EmsParameters.default()
-        fc, ds = self.fuel_cell, self.fuel_cell.datasheet
         self.eta = self.converters.efficiency
-        self._fc_v0 = ds.v_0a_v
-        self._fc_tafel = fc.constants.tafel_slope_stack_v
-        self._fc_i0 = fc.constants.i0_a
-        self._fc_r = fc.constants.r_ohm
-        self.h2_g_per_a_s = fc._h2_g_per_lpm_s * fc.constants.fuel_flow_per_a_lpm
+        self.h2_g_per_a_s = self.fuel_cell.h2_supplied_g_per_a_s
         """Hydrogen the regulator supplies per ampere-second, settled (g/(A s))."""
         bc = self.battery.constants
         self._q_ah = bc.q_max_ah
@@ -101,24 +96,15 @@ class QuasiStaticVehicle:
 
     # fuel cell
     def fc_voltage_v(self, i_fc_a):
-        i = np.maximum(np.asarray(i_fc_a), 0.0)
-        act = np.where(i > self._fc_i0, self._fc_tafel * np.log(np.maximum(i, self._fc_i0) / self._fc_i0), 0.0)
-        return np.maximum(self._fc_v0 - act - self._fc_r * i, 0.0)
+        return self.fuel_cell.steady_state_voltage_array(i_fc_a)
 
     def fc_bus_power_w(self, i_fc_a):
         i = np.maximum(np.asarray(i_fc_a), 0.0)
         return self.eta * self.fc_voltage_v(i) * i
 
     def fc_current_for_bus_power_a(self, p_bus_w):
-        """The stack current whose bus power is ``p_bus_w`` (the curve is increasing up to the
-        rating): bisection, vectorised."""
-        p = np.asarray(p_bus_w, dtype=float)
-        lo, hi = np.zeros_like(p), np.full_like(p, self.fuel_cell.datasheet.i_max_a)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            below = self.fc_bus_power_w(mid) < p
-            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-        return np.where(p > 0, 0.5 * (lo + hi), 0.0)
+        """The stack current whose bus power is ``p_bus_w``."""
+        return self.fuel_cell.current_for_bus_power_a(p_bus_w, self.eta)
 
     def fc_current_grid_a(self, n: int) -> np.ndarray:
         """``n`` stack currents from 0 to the largest the EMS allows (its bus-power cap and the

@@ -30,18 +30,8 @@ from ..fuel_cell import FuelCell
 def hydrogen_power_table(p_fc_bus_w: list[float], converter_efficiency: float, fuel_cell: FuelCell | None = None):
     """Hydrogen power (W, LHV) the stack draws at each bus-side FC power, settled."""
     fc = fuel_cell or FuelCell()
-    per_a_w = fc._h2_g_per_lpm_s * fc.constants.fuel_flow_per_a_lpm / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    table = []
-    for p in p_fc_bus_w:
-        lo, hi = 0.0, fc.datasheet.i_max_a
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if converter_efficiency * fc.steady_state_voltage(mid) * mid < p:
-                lo = mid
-            else:
-                hi = mid
-        table.append(per_a_w * 0.5 * (lo + hi) if p > 0 else 0.0)
-    return table
+    per_a_w = fc.h2_supplied_g_per_a_s / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    return (per_a_w * fc.current_for_bus_power_a(p_fc_bus_w, converter_efficiency)).tolist()
 
 
 class EquivalentConsumption:
