@@ -3,7 +3,8 @@
 The C library calls these functions with the GIL held. They load the pythonfmu slave named by
 ``resources/slavemodule.txt``, keep ``sys.path`` bounded (one entry per FMU folder, entries of
 vanished folders dropped), turn an exception into a message that says what to do and an FMI status,
-and save and restore the slave's state together with the FMU's time.
+and save and restore the slave's state together with the FMU's time, and read from the model description
+which Real variables the runtime may hold in C between calls (:func:`real_io`).
 """
 
 import importlib.util
@@ -140,3 +141,44 @@ def state_from_bytes(slave, data: bytes):
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"the serialised FMU state's '{name}' = {value!r} is not finite")
     return time_s, variables
+
+
+def real_io(slave, resources: str) -> tuple:
+    """(input value references, output value references, whether each output follows the inputs
+    within a step) of the FMU's Real inputs and outputs. The runtime keeps inputs set in step mode
+    until the slave next needs them and serves outputs from the values the slave last returned, so
+    it relies on exactly what the FMU declares: an output's ``dependencies`` in the ModelStructure
+    of ``modelDescription.xml`` (beside ``resources``); one that lists an input, or declares no
+    list (which means it depends on every known), follows the inputs. A host that extracted only
+    ``resources`` and ``binaries`` (fmpy's ``simulate_fmu``) leaves no model description: then the
+    slave's variables and its module's ``DIRECT_FEEDTHROUGH``, read as the build reads it to write
+    the model description (a module without it has no output that follows an input)."""
+    path = os.path.join(os.path.dirname(os.path.normpath(resources)), "modelDescription.xml")
+    if os.path.isfile(path):
+        import xml.etree.ElementTree as ET
+
+        root = ET.parse(path).getroot()
+        variables = root.find("ModelVariables").findall("ScalarVariable")
+        inputs = {k for k, v in enumerate(variables, 1) if v.get("causality") == "input"}
+        real_inputs = [
+            int(v.get("valueReference"))
+            for v in variables
+            if v.get("causality") == "input" and v.find("Real") is not None
+        ]
+        outputs, follows = [], []
+        for unknown in root.findall("ModelStructure/Outputs/Unknown"):
+            v = variables[int(unknown.get("index")) - 1]
+            if v.find("Real") is None:
+                continue
+            listed = unknown.get("dependencies")
+            outputs.append(int(v.get("valueReference")))
+            follows.append(listed is None or any(int(k) in inputs for k in listed.split()))
+        return tuple(real_inputs), tuple(outputs), tuple(follows)
+    from pythonfmu import Fmi2Causality, Real
+
+    declared = getattr(sys.modules.get(type(slave).__module__), "DIRECT_FEEDTHROUGH", {})
+    reals = [(vr, v) for vr, v in sorted(slave.vars.items()) if isinstance(v, Real)]
+    real_inputs = tuple(vr for vr, v in reals if v.causality == Fmi2Causality.input)
+    outputs = [(vr, v.name) for vr, v in reals if v.causality == Fmi2Causality.output]
+    follows = tuple(bool(declared.get(name)) for _, name in outputs)
+    return real_inputs, tuple(vr for vr, _ in outputs), follows

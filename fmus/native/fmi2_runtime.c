@@ -44,7 +44,10 @@
 #include <wchar.h>
 
 #include "fmi2Functions.h"
-#include "fmi2_helper.h" /* FCHEV_HELPER_SOURCE: fmi2_helper.py as a C string, written by the build */
+/* FCHEV_HELPER_SOURCE: fmi2_helper.py as a C string, and FCHEV_HELPER_MODULE, the module's name with
+ * a hash of that source, written by the build: runtimes of different builds loaded into one process
+ * (FMUs of two releases side by side) each run their own helper */
+#include "fmi2_helper.h"
 
 #define EXPORT __attribute__((visibility("default")))
 #define MIN_PY_MINOR 11
@@ -119,6 +122,28 @@ typedef struct {
     PyObject *tuple;
 } VrCache;
 
+/* The Real inputs and outputs this runtime holds in C while the instance is in step mode, so that a
+ * host's fmi2SetReal and fmi2GetReal do not each enter Python. Inputs set are kept until the slave
+ * next runs (fmi2DoStep, a read of an output that follows them, any other call into the slave) and
+ * are then handed over in one call; outputs are read from the slave in one call and served until a
+ * step or a set input makes them stale. Which output follows the inputs within a step is what the
+ * model description's ModelStructure declares (fmi2_helper.real_io), so a read after a set sees the
+ * new input exactly where the FMU says it does. */
+typedef struct {
+    int ready; /* the layout was read (at fmi2ExitInitializationMode) */
+    size_t n_in, n_out;
+    fmi2ValueReference *in_vr, *out_vr, *flush_vr;
+    double *in_val, *out_val;
+    unsigned char *in_set;  /* input k was set since the slave last saw it */
+    unsigned char *follows; /* output k follows the inputs within a step */
+    int32_t *role;          /* by value reference: k + 1 for input k, -(k + 1) for output k, 0 neither */
+    size_t n_role;
+    int pending;       /* some input was set since the slave last saw it */
+    int outputs_valid; /* out_val holds the slave's outputs that do not follow the inputs */
+    int follows_valid; /* ... and the ones that do */
+    PyObject *out_refs;
+} Held;
+
 typedef struct {
     uint32_t magic;
     int state;
@@ -133,6 +158,7 @@ typedef struct {
     PyObject *log_queue;
     VrCache cache[2][VR_CACHE_SLOTS]; /* [get, set] */
     int cache_next[2];
+    Held held;
     double time;
     double stop_time;
     int stop_defined;
@@ -561,7 +587,7 @@ static fmi2Status exception_message(char *out, size_t n)
 static int load_helper(char *why, size_t n)
 {
     PyGILState_STATE g = py.PyGILState_Ensure();
-    PyObject *module = py.PyImport_AddModule("_fchev_fmi2_helper"); /* borrowed */
+    PyObject *module = py.PyImport_AddModule(FCHEV_HELPER_MODULE); /* borrowed */
     int ok = 0;
     if (module && py.PyObject_HasAttrString(module, "create_slave")) {
         py.helper = module;
@@ -569,7 +595,7 @@ static int load_helper(char *why, size_t n)
         ok = 1;
     } else {
         PyObject *code = py.Py_CompileString(FCHEV_HELPER_SOURCE, "fmi2_helper.py", 257 /* Py_file_input */);
-        PyObject *m = code ? py.PyImport_ExecCodeModule("_fchev_fmi2_helper", code) : NULL;
+        PyObject *m = code ? py.PyImport_ExecCodeModule(FCHEV_HELPER_MODULE, code) : NULL;
         if (code)
             py.Py_DecRef(code);
         if (m) {
@@ -658,8 +684,24 @@ static void drop(PyObject **p)
     }
 }
 
+/* Forget the held values and their layout; GIL held. */
+static void held_clear(Held *h)
+{
+    drop(&h->out_refs);
+    free(h->in_vr);
+    free(h->out_vr);
+    free(h->flush_vr);
+    free(h->in_val);
+    free(h->out_val);
+    free(h->in_set);
+    free(h->follows);
+    free(h->role);
+    memset(h, 0, sizeof *h);
+}
+
 static void release_slave(Instance *c)
 {
+    held_clear(&c->held);
     drop(&c->slave);
     drop(&c->m_do_step);
     drop(&c->log_queue);
@@ -761,6 +803,223 @@ static PyObject *vr_tuple(Instance *c, int direction, const fmi2ValueReference v
         py.Py_IncRef(t);
     }
     return t;
+}
+
+/* ---- Real values held in C in step mode (see Held) ------------------------------------------ */
+#define HELD_MAX_VR (1u << 20) /* value references beyond this leave every value to Python */
+
+static int held_role(const Held *h, fmi2ValueReference vr) { return vr < h->n_role ? h->role[vr] : 0; }
+
+/* Copy the items of a Python sequence of n value references into vr; 0 on a bad item. */
+static int read_refs(PyObject *seq, size_t n, fmi2ValueReference *vr)
+{
+    for (size_t k = 0; k < n; k++) {
+        PyObject *item = py.PySequence_GetItem(seq, (ssize_t)k);
+        long v = item ? py.PyLong_AsLong(item) : -1;
+        if (item)
+            py.Py_DecRef(item);
+        if (v < 0 || (unsigned long)v >= HELD_MAX_VR)
+            return 0;
+        vr[k] = (fmi2ValueReference)v;
+    }
+    return 1;
+}
+
+/* Read the layout (helper.real_io); GIL held. On failure nothing is held, every value goes through
+ * Python as before, and the host hears why. */
+static void held_read(Instance *c)
+{
+    Held *h = &c->held;
+    held_clear(h);
+    PyObject *f = py.PyObject_GetAttrString(py.helper, "real_io");
+    PyObject *res = py.PyUnicode_FromString(c->resources);
+    PyObject *args[2] = {c->slave, res};
+    PyObject *r = f && res ? call(f, args, 2) : NULL;
+    if (f)
+        py.Py_DecRef(f);
+    if (res)
+        py.Py_DecRef(res);
+    PyObject *ins = r ? py.PySequence_GetItem(r, 0) : NULL, *outs = r ? py.PySequence_GetItem(r, 1) : NULL,
+             *fol = r ? py.PySequence_GetItem(r, 2) : NULL;
+    int ok = ins && outs && fol;
+    if (ok) {
+        h->n_in = (size_t)py.PySequence_Size(ins);
+        h->n_out = (size_t)py.PySequence_Size(outs);
+        size_t ni = h->n_in ? h->n_in : 1, no = h->n_out ? h->n_out : 1;
+        h->in_vr = calloc(ni, sizeof *h->in_vr);
+        h->flush_vr = calloc(ni, sizeof *h->flush_vr);
+        h->in_val = calloc(ni, sizeof *h->in_val);
+        h->in_set = calloc(ni, 1);
+        h->out_vr = calloc(no, sizeof *h->out_vr);
+        h->out_val = calloc(no, sizeof *h->out_val);
+        h->follows = calloc(no, 1);
+        ok = h->in_vr && h->flush_vr && h->in_val && h->in_set && h->out_vr && h->out_val && h->follows &&
+             (size_t)py.PySequence_Size(fol) == h->n_out && read_refs(ins, h->n_in, h->in_vr) &&
+             read_refs(outs, h->n_out, h->out_vr);
+    }
+    for (size_t k = 0; ok && k < h->n_out; k++) {
+        PyObject *item = py.PySequence_GetItem(fol, (ssize_t)k);
+        h->follows[k] = item && py.PyObject_IsTrue(item) > 0;
+        if (item)
+            py.Py_DecRef(item);
+    }
+    if (ok) {
+        fmi2ValueReference top = 0;
+        for (size_t k = 0; k < h->n_in; k++)
+            top = h->in_vr[k] > top ? h->in_vr[k] : top;
+        for (size_t k = 0; k < h->n_out; k++)
+            top = h->out_vr[k] > top ? h->out_vr[k] : top;
+        h->n_role = (size_t)top + 1;
+        h->role = calloc(h->n_role, sizeof *h->role);
+        ok = h->role != NULL;
+        for (size_t k = 0; ok && k < h->n_in; k++)
+            h->role[h->in_vr[k]] = (int32_t)k + 1;
+        for (size_t k = 0; ok && k < h->n_out; k++)
+            h->role[h->out_vr[k]] = -((int32_t)k + 1);
+    }
+    if (ok) {
+        h->out_refs = vr_tuple(c, 0, h->out_vr, h->n_out);
+        ok = h->out_refs != NULL;
+    }
+    for (PyObject **o = (PyObject *[]){ins, outs, fol, r}, **end = o + 4; o < end; o++)
+        if (*o)
+            py.Py_DecRef(*o);
+    if (ok) {
+        h->ready = 1;
+        return;
+    }
+    char text[4096] = "the model description's Real inputs and outputs are not as expected";
+    if (py.PyErr_Occurred())
+        exception_message(text, sizeof text);
+    held_clear(h);
+    char line[4400];
+    snprintf(line, sizeof line, "fmi2ExitInitializationMode: %s; every value goes through Python", text);
+    send_log(&c->cb, c->name, fmi2Warning, "logStatusWarning", line);
+}
+
+/* Hand the inputs set since the slave last ran to it, in one call; GIL held. `function` names the
+ * call that needed them, for the message if the slave refuses them. */
+static fmi2Status held_flush(Instance *c, const char *function)
+{
+    Held *h = &c->held;
+    if (!h->pending)
+        return fmi2OK;
+    h->pending = 0;
+    char label[96];
+    snprintf(label, sizeof label, "fmi2SetReal (its inputs, handed to the model at %s)", function);
+    function = label;
+    size_t m = 0;
+    for (size_t k = 0; k < h->n_in; k++)
+        if (h->in_set[k])
+            h->flush_vr[m++] = h->in_vr[k];
+    PyObject *list = py.PyList_New((ssize_t)m);
+    for (size_t k = 0, j = 0; list && k < h->n_in; k++) {
+        if (!h->in_set[k])
+            continue;
+        h->in_set[k] = 0;
+        PyObject *item = py.PyFloat_FromDouble(h->in_val[k]);
+        if (!item) {
+            py.Py_DecRef(list);
+            list = NULL;
+            break;
+        }
+        py.PyList_SetItem(list, (ssize_t)j++, item); /* steals item */
+    }
+    memset(h->in_set, 0, h->n_in);
+    PyObject *refs = list ? vr_tuple(c, 1, h->flush_vr, m) : NULL;
+    if (!refs) {
+        if (list)
+            py.Py_DecRef(list);
+        return python_failed(c, function);
+    }
+    PyObject *args[2] = {refs, list};
+    PyObject *r = call_slave(c, c->m_set[0], args, 2, function);
+    fmi2Status status = r ? fmi2OK : (c->state == ST_FATAL ? fmi2Fatal : fmi2Error);
+    if (r)
+        py.Py_DecRef(r);
+    py.Py_DecRef(refs);
+    py.Py_DecRef(list);
+    return status;
+}
+
+/* The slave's Real outputs, read in one call after the pending inputs; GIL held. */
+static fmi2Status held_refresh(Instance *c)
+{
+    Held *h = &c->held;
+    fmi2Status status = held_flush(c, "fmi2GetReal");
+    if (status != fmi2OK)
+        return status;
+    PyObject *args[1] = {h->out_refs};
+    PyObject *r = call_slave(c, c->m_get[0], args, 1, "fmi2GetReal");
+    if (!r)
+        return c->state == ST_FATAL ? fmi2Fatal : fmi2Error;
+    if (py.PySequence_Size(r) != (ssize_t)h->n_out) {
+        py.PyErr_Clear();
+        py.Py_DecRef(r);
+        logf_cb(&c->cb, c->name, "fmi2GetReal: the model returned the wrong number of values");
+        return fmi2Error;
+    }
+    for (size_t k = 0; k < h->n_out; k++) {
+        PyObject *item = py.PySequence_GetItem(r, (ssize_t)k);
+        h->out_val[k] = item ? py.PyFloat_AsDouble(item) : 0.0;
+        if (item)
+            py.Py_DecRef(item);
+    }
+    py.Py_DecRef(r);
+    if (py.PyErr_Occurred())
+        return python_failed(c, "fmi2GetReal");
+    h->outputs_valid = h->follows_valid = 1;
+    return fmi2OK;
+}
+
+/* The held outputs are no longer the slave's (a step, a restored state, a value set through Python). */
+static void held_stale(Instance *c) { c->held.outputs_valid = c->held.follows_valid = 0; }
+
+/* fmi2GetReal of outputs only, in step mode: served from the held values. Returns 0 when the call is
+ * not of that kind (then it goes through Python). */
+static int held_get(Instance *c, const fmi2ValueReference vr[], size_t n, fmi2Real value[], fmi2Status *status)
+{
+    Held *h = &c->held;
+    if (!h->ready || c->state != ST_STEP)
+        return 0;
+    int follows = 0;
+    for (size_t k = 0; k < n; k++) {
+        int role = held_role(h, vr[k]);
+        if (role >= 0)
+            return 0;
+        follows |= h->follows[-role - 1];
+    }
+    *status = fmi2OK;
+    if (!h->outputs_valid || (follows && !h->follows_valid)) {
+        PyGILState_STATE g = py.PyGILState_Ensure();
+        *status = held_refresh(c);
+        py.PyGILState_Release(g);
+        if (*status != fmi2OK)
+            return 1;
+    }
+    for (size_t k = 0; k < n; k++)
+        value[k] = h->out_val[-held_role(h, vr[k]) - 1];
+    return 1;
+}
+
+/* fmi2SetReal of inputs only, in step mode: held until the slave next runs. Returns 0 when the call
+ * is not of that kind. */
+static int held_set(Instance *c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[])
+{
+    Held *h = &c->held;
+    if (!h->ready || c->state != ST_STEP)
+        return 0;
+    for (size_t k = 0; k < n; k++)
+        if (held_role(h, vr[k]) <= 0)
+            return 0;
+    for (size_t k = 0; k < n; k++) {
+        size_t i = (size_t)held_role(h, vr[k]) - 1;
+        h->in_val[i] = value[k];
+        h->in_set[i] = 1;
+    }
+    h->pending = 1;
+    h->follows_valid = 0;
+    return 1;
 }
 
 /* ---- FMI functions -------------------------------------------------------------------------- */
@@ -990,8 +1249,12 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toler
 static fmi2Status simple_call(Instance *c, const char *method, const char *function, int next)
 {
     PyGILState_STATE g = py.PyGILState_Ensure();
+    fmi2Status status = held_flush(c, function);
+    if (status != fmi2OK) {
+        py.PyGILState_Release(g);
+        return status;
+    }
     PyObject *m = py.PyObject_GetAttrString(c->slave, method);
-    fmi2Status status;
     if (!m) {
         status = python_failed(c, function);
     } else {
@@ -1016,7 +1279,13 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component)
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component)
 {
     ENTER("fmi2ExitInitializationMode", S(ST_INIT));
-    return simple_call(c, "exit_initialization_mode", "fmi2ExitInitializationMode", ST_STEP);
+    fmi2Status status = simple_call(c, "exit_initialization_mode", "fmi2ExitInitializationMode", ST_STEP);
+    if (status == fmi2OK) {
+        PyGILState_STATE g = py.PyGILState_Ensure();
+        held_read(c);
+        py.PyGILState_Release(g);
+    }
+    return status;
 }
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component component)
@@ -1060,11 +1329,16 @@ static fmi2Status get_values(fmi2Component component, int type, const fmi2ValueR
         return fmi2OK;
     if (!vr || !out)
         FAIL(c, fmi2Error, "%s: NULL value-reference or value array", GET_NAMES[type]);
-    PyGILState_STATE g = py.PyGILState_Ensure();
     fmi2Status status = fmi2OK;
+    if (type == T_REAL && held_get(c, vr, n, out, &status))
+        return status;
+    PyGILState_STATE g = py.PyGILState_Ensure();
+    PyObject *r = NULL;
+    if ((status = held_flush(c, GET_NAMES[type])) != fmi2OK)
+        goto done;
     PyObject *refs = vr_tuple(c, 0, vr, n);
     PyObject *args[1] = {refs};
-    PyObject *r = refs ? call_slave(c, c->m_get[type], args, 1, GET_NAMES[type]) : NULL;
+    r = refs ? call_slave(c, c->m_get[type], args, 1, GET_NAMES[type]) : NULL;
     if (refs)
         py.Py_DecRef(refs);
     if (!r) {
@@ -1119,8 +1393,15 @@ static fmi2Status set_values(fmi2Component component, int type, const fmi2ValueR
         return fmi2OK;
     if (!vr || !values)
         FAIL(c, fmi2Error, "%s: NULL value-reference or value array", SET_NAMES[type]);
+    if (type == T_REAL && held_set(c, vr, n, values))
+        return fmi2OK;
     PyGILState_STATE g = py.PyGILState_Ensure();
-    fmi2Status status = fmi2OK;
+    fmi2Status status = held_flush(c, SET_NAMES[type]);
+    held_stale(c);
+    if (status != fmi2OK) {
+        py.PyGILState_Release(g);
+        return status;
+    }
     PyObject *list = py.PyList_New((ssize_t)n);
     for (size_t k = 0; list && k < n; k++) {
         PyObject *item;
@@ -1206,8 +1487,13 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicat
         FAIL(c, fmi2Error, "fmi2DoStep: the step from %.17g s by %g s ends after the stop time %.17g s set in "
              "fmi2SetupExperiment", t, h, c->stop_time);
     PyGILState_STATE g = py.PyGILState_Ensure();
+    fmi2Status status = held_flush(c, "fmi2DoStep");
+    held_stale(c);
+    if (status != fmi2OK) {
+        py.PyGILState_Release(g);
+        return status;
+    }
     PyObject *args[2] = {py.PyFloat_FromDouble(t), py.PyFloat_FromDouble(h)};
-    fmi2Status status;
     if (!args[0] || !args[1]) {
         status = python_failed(c, "fmi2DoStep");
     } else {
@@ -1332,6 +1618,11 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstat
     if (!FMUstate)
         FAIL(c, fmi2Error, "fmi2GetFMUstate: NULL state pointer");
     PyGILState_STATE g = py.PyGILState_Ensure();
+    fmi2Status flushed = held_flush(c, "fmi2GetFMUstate");
+    if (flushed != fmi2OK) {
+        py.PyGILState_Release(g);
+        return flushed;
+    }
     PyObject *f = py.PyObject_GetAttrString(py.helper, "get_state");
     PyObject *args[2] = {c->slave, py.PyFloat_FromDouble(c->time)};
     PyObject *r = f && args[1] ? call(f, args, 2) : NULL;
@@ -1367,6 +1658,11 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstat
 /* Apply a Python state object (helper.set_state, which restores and checks the time). */
 static fmi2Status apply_state(Instance *c, PyObject *state, const char *function)
 {
+    Held *h = &c->held; /* the state's inputs replace any set since */
+    if (h->in_set)
+        memset(h->in_set, 0, h->n_in);
+    h->pending = 0;
+    held_stale(c);
     PyObject *f = py.PyObject_GetAttrString(py.helper, "set_state");
     PyObject *args[2] = {c->slave, state};
     PyObject *r = f ? call(f, args, 2) : NULL;

@@ -12,6 +12,7 @@ interpreter and bring no interpreter of their own).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shutil
 import sys
 import tempfile
@@ -129,7 +130,9 @@ class RuntimeLibrary:
         if not compiler:
             raise FmuBuildError("a C compiler (gcc or cc) is needed to build the FMUs' runtime library")
         header = work_dir / "fmi2_helper.h"
-        header.write_text(f"#define FCHEV_HELPER_SOURCE {_c_string(HELPER_SOURCE.read_text())}\n")
+        helper = HELPER_SOURCE.read_text()
+        module = f"_fchev_fmi2_helper_{hashlib.sha256(helper.encode()).hexdigest()[:12]}"
+        header.write_text(f'#define FCHEV_HELPER_SOURCE {_c_string(helper)}\n#define FCHEV_HELPER_MODULE "{module}"\n')
         self.path = work_dir / "fmi2_runtime.so"
         # messages are cut to their buffers on purpose: -Wno-format-truncation
         command = [

@@ -201,3 +201,80 @@ def test_a_step_past_the_stop_time_of_the_experiment_is_an_error(fmu_dir):
     assert fmu.step(0.0, 0.1) == OK and fmu.step(0.1, 0.1) == OK
     assert fmu.step(0.2, 0.2) == ERROR and "ends after the stop time 0.29999999999999999 s" in fmu.last_error()
     assert fmu.step(0.2, 0.1) == OK  # to the stop time exactly (within rounding), the instance intact
+
+
+def _get_reals(fmu: Raw, names: list[str]) -> list[float]:
+    vr, out = (ctypes.c_uint * len(names))(*[fmu.vr[n] for n in names]), (ctypes.c_double * len(names))()
+    assert fmu.call("fmi2GetReal", vr, ctypes.c_size_t(len(names)), out) == OK
+    return list(out)
+
+
+@pytest.fixture
+def uc(fmu_dir):
+    fmu = Raw(fmu_dir, "Ultracapacitor")
+    fmu.init()
+    return fmu
+
+
+def _both_ways(fmu: Raw, output: str) -> float:
+    """``output`` read alone (served from what the runtime holds in step mode: fmi2_runtime.c, Held)
+    and read with an input (which goes to the model itself): the two must be the same number."""
+    held = _get_real(fmu, output)
+    through_model = _get_reals(fmu, [output, "i_load_a"])[0]
+    assert held == through_model
+    return held
+
+
+def test_a_held_output_that_follows_the_inputs_sees_a_new_input_at_once(uc):
+    assert uc.step(0.0, 0.1) == OK
+    v0, soc0 = _both_ways(uc, "v_bus_v"), _both_ways(uc, "soc")
+    assert _set_real(uc, "i_load_a", 100.0) == OK
+    v1 = _both_ways(uc, "v_bus_v")
+    assert v1 < v0 - 1.0  # the load's 100 A through the ESR (about 0.1 V per 10 A per module string)
+    assert _both_ways(uc, "soc") == soc0  # the charge moves only with a step
+    assert uc.step(0.1, 0.1) == OK
+    assert _both_ways(uc, "soc") < soc0
+    assert _both_ways(uc, "v_bus_v") < v1  # discharged by 10 A s
+
+
+def test_a_saved_state_holds_the_inputs_set_before_it_and_a_restored_one_replaces_later_ones(uc):
+    assert uc.step(0.0, 0.1) == OK
+    assert _set_real(uc, "i_load_a", 50.0) == OK
+    state = ctypes.c_void_p()
+    assert uc.call("fmi2GetFMUstate", ctypes.byref(state)) == OK
+    v_saved = _both_ways(uc, "v_bus_v")
+    assert _set_real(uc, "i_load_a", 77.0) == OK
+    assert uc.call("fmi2SetFMUstate", state) == OK
+    assert _get_reals(uc, ["i_load_a"]) == [50.0]
+    assert _both_ways(uc, "v_bus_v") == v_saved
+
+
+def test_an_input_refused_when_the_model_gets_it_names_the_call_that_handed_it_over(uc):
+    assert _set_real(uc, "i_load_a", math.nan) == OK  # held: the model sees it at its next call
+    assert uc.step(0.0, 0.1) == ERROR
+    assert "input 'i_load_a'" in uc.last_error()
+
+
+@pytest.mark.parametrize(
+    "name", ["Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "StorageConverter", "Ultracapacitor"]
+)
+def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_dir, name, tmp_path):
+    """A host that extracts only ``resources`` and ``binaries`` (fmpy's simulate_fmu) leaves the
+    runtime no model description: the layout it then reads from the slave and the wrapper's
+    DIRECT_FEEDTHROUGH is the one the model description declares."""
+    import importlib.util
+    import shutil
+    import zipfile
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "_helper_under_test", Path(__file__).parents[2] / "fmus" / "native" / "fmi2_helper.py"
+    )
+    helper = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helper)
+    zipfile.ZipFile(fmu_dir / f"{name}.fmu").extractall(tmp_path / "whole")
+    shutil.copytree(tmp_path / "whole" / "resources", tmp_path / "bare" / "resources")
+    declared = helper.real_io(None, str(tmp_path / "whole" / "resources"))
+    slave = helper.create_slave(str(tmp_path / "bare" / "resources"), "layout", False)
+    assert helper.real_io(slave, str(tmp_path / "bare" / "resources")) == declared
+    assert any(declared[2]) == (name in ("Battery", "DriveCycle", "Ultracapacitor"))
