@@ -23,6 +23,7 @@ from orchestrator.masters.master import (
 )
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
+from orchestrator.results.records import as_records, first_and_last, forward_steps
 from orchestrator.results.report import (
     FIGURE_COLUMNS,
     FigureDrawer,
@@ -107,19 +108,23 @@ class ConfigurationError(ValueError):
     """The run's configuration is wrong; found before any FMU starts, the message names what."""
 
 
-def limits_hit(frame) -> list[dict]:
+def limits_hit(records) -> list[dict]:
     """Each source's physical limit (its ``limit_active`` output) that was active during the run:
-    when it first was, and for how long in all (from the output-interval records)."""
-    time_s = frame["time"].to_numpy()
-    dt = np.diff(time_s, append=time_s[-1]) if len(time_s) else time_s
-    hits = []
-    for column in [c for c in frame.columns if c.endswith(".limit_active")]:
-        active = frame[column].to_numpy() > 0.5
-        if active.any():
-            hits.append(
-                {"limit": column, "first_time_s": float(time_s[active.argmax()]), "duration_s": float(dt[active].sum())}
-            )
-    return hits
+    when it first was, and for how long in all (from the output-interval records, a DataFrame or
+    :class:`~orchestrator.results.records.Records`, each record counted over the step after it)."""
+    records = as_records(records)
+    columns = [c for c in records.columns if c.endswith(".limit_active")]
+    first: dict[str, float] = {}
+    duration = dict.fromkeys(columns, 0.0)
+    for chunk in records.chunks(columns):
+        frame, dt = forward_steps(chunk)
+        time_s = frame["time"].to_numpy()
+        for column in columns:
+            active = frame[column].to_numpy() > 0.5
+            if active.any():
+                first.setdefault(column, float(time_s[active.argmax()]))
+                duration[column] += float(dt[active].sum())
+    return [{"limit": c, "first_time_s": first[c], "duration_s": duration[c]} for c in columns if c in first]
 
 
 def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
@@ -197,12 +202,15 @@ def fuel_economy(steps, interval, balances: list[dict] | None = None) -> dict:
     starting SOC), the SOC's change, km per kg of H2 and miles per gallon of gasoline equivalent."""
     from orchestrator.results.claims import soc_corrected_hydrogen
 
-    distance_km = 0.0
-    if "drive_cycle.speed_mps" in interval and len(interval) > 1:
-        t, v = interval["time"].to_numpy(), interval["drive_cycle.speed_mps"].to_numpy()
-        distance_km = float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum()) / 1e3
+    distance_m = 0.0
+    interval = as_records(interval)
+    if "drive_cycle.speed_mps" in interval:
+        for chunk in interval.chunks(["drive_cycle.speed_mps"]):
+            t, v = chunk["time"], chunk["drive_cycle.speed_mps"]
+            distance_m += float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum())
+    distance_km = distance_m / 1e3
     h2 = soc_corrected_hydrogen(steps, balances)
-    soc = steps["battery.soc"].to_numpy()
+    (soc_start,), (soc_end,) = first_and_last(steps, ["battery.soc"])
 
     def per_kg(grams):
         return distance_km / (grams / 1e3) if grams > 0 else float("nan")
@@ -211,7 +219,7 @@ def fuel_economy(steps, interval, balances: list[dict] | None = None) -> dict:
         "distance_km": distance_km,
         "h2_used_g": h2["h2_used_g"],
         "h2_soc_corrected_g": h2["h2_soc_corrected_g"],
-        "delta_soc_pp": float(100 * (soc[-1] - soc[0])),
+        "delta_soc_pp": float(100 * (soc_end - soc_start)),
         "km_per_kg_h2": per_kg(h2["h2_used_g"]),
         "km_per_kg_h2_soc_corrected": per_kg(h2["h2_soc_corrected_g"]),
         "mpgge_soc_corrected": per_kg(h2["h2_soc_corrected_g"]) / KM_PER_MILE * KG_H2_PER_GGE,
@@ -338,14 +346,17 @@ def evaluate_vehicle_run(summary: dict, steps, interval, roles: dict, demand: De
     """Add to ``summary`` what a vehicle run is judged by: the cycle's length, the limits hit, the
     demand before and the demand not met, and (for a run of more than one step) the claims, the
     audits, the table values and the economy. ``steps`` holds the monitored signals at every step,
-    ``interval`` the :func:`interval_columns` at the output interval (or every step)."""
+    ``interval`` the :func:`interval_columns` at the output interval (or every step): DataFrames, or
+    :class:`~orchestrator.results.records.Records` of the files a long run streamed, read a chunk
+    at a time so that memory does not grow with the run."""
     storages = [roles["battery_power"], roles["uc_power"]]
+    steps, interval = as_records(steps), as_records(interval)
     summary["cycle_duration_s"] = (
-        float(interval["drive_cycle.cycle_duration_s"].iloc[-1])
+        first_and_last(interval, ["drive_cycle.cycle_duration_s"])[1][0]
         if "drive_cycle.cycle_duration_s" in interval and len(interval)
         else None
     )
-    summary["limits"] = limits_hit(interval[["time", *[c for c in interval if c.endswith(".limit_active")]]])
+    summary["limits"] = limits_hit(interval)
     summary["demand_check"] = demand.as_dict()
     summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
     if len(steps) > 1:
@@ -402,8 +413,8 @@ def _run_into(
     if result is None:
         write_summary(out_dir, summary)
         raise RunFailed(error, interrupted)
-    steps = result.steps
     rec = result.recorder
+    steps = rec.step_records()
     title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control}"
     if progress is not None:
         progress(1.0, "writing the results")
@@ -414,14 +425,14 @@ def _run_into(
         if draw is not None:
             draw()
         raise
-    simulated = float(steps["time"].iloc[-1])
+    simulated = steps.time_span()[1]
     summary.update(
         simulated_time_s=simulated,
         run_wall_time_s=result.wall_time_s,
         real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0,
     )
     roles = system.signals or load_system().signals  # an SSP carries no roles; run takes the vehicle's only
-    interval = rec.frame(sorted(interval_columns(rec.interval_columns, roles)))
+    interval = rec.interval_records(sorted(interval_columns(rec.interval_columns, roles)))
     reference = None
     if config.reference and len(steps) > 1:
         from orchestrator.masters.reference import run_reference
@@ -433,7 +444,7 @@ def _run_into(
         )
     evaluate_vehicle_run(summary, steps, interval, roles, demand)
     if reference is not None:
-        summary["reference_error"] = reference_errors(steps, reference.steps, config.reference_step_s)
+        summary["reference_error"] = reference_errors(steps.frame(), reference.steps, config.reference_step_s)
         summary["reference_wall_time_s"] = reference.wall_time_s
     if draw is not None:
         write_report(out_dir, summary, config, [p.name for p in draw()])

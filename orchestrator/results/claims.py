@@ -29,9 +29,9 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pandas as pd
 
 from orchestrator.results.energy_audit import AUDIT_SIGNALS, per_step_energy
+from orchestrator.results.records import Chunk, as_records, column_mean, first_and_last
 
 MONITORED = AUDIT_SIGNALS + (
     "converters.i_fc_ref_a",
@@ -118,113 +118,155 @@ class Claim:
         return asdict(self)
 
 
-def _extreme(steps: pd.DataFrame, column: str, kind: str) -> tuple[float, float]:
-    values = steps[column].to_numpy()
-    k = int(np.nanargmin(values) if kind == "min" else np.nanargmax(values))
-    return float(values[k]), float(steps["time"].iloc[k])
+class _Bound:
+    """A claim that a column stays on one side of a bound, read a chunk at a time: its extreme and
+    when (the first time on ties), and for an enforced claim the time its saturation was active
+    (``active(chunk)`` per row, at the row's time; default: the column at the bound)."""
+
+    def __init__(
+        self,
+        name: str,
+        column: str,
+        bound: float,
+        side: str,
+        unit: str,
+        scale: float = 1.0,
+        enforced_by: str = "",
+        active=None,
+        source: str = THESIS,
+    ):
+        self.name, self.column, self.bound, self.side, self.unit = name, column, bound, side, unit
+        self.scale, self.enforced_by, self.active, self.source = scale, enforced_by, active, source
+        self.slack = CLAIM_TOLERANCE * max(abs(bound), 1.0)
+        self.value, self.time, self.held_s = math.nan, math.nan, 0.0
+
+    def add(self, chunk: Chunk, dt: np.ndarray) -> None:
+        values = chunk[self.column]
+        if not np.all(np.isnan(values)):
+            k = int(np.nanargmin(values) if self.side == ">=" else np.nanargmax(values))
+            v = float(values[k]) * self.scale
+            if math.isnan(self.value) or (v < self.value if self.side == ">=" else v > self.value):
+                self.value, self.time = v, float(chunk["time"][k])
+        if self.enforced_by:
+            if self.active is not None:
+                active = self.active(chunk)
+            else:
+                scaled = values * self.scale
+                active = scaled <= self.bound + self.slack if self.side == ">=" else scaled >= self.bound - self.slack
+            self.held_s += float(np.sum(dt[np.asarray(active)[1:]]))
+
+    def claim(self) -> Claim:
+        v = self.value
+        holds = v >= self.bound - self.slack if self.side == ">=" else v <= self.bound + self.slack
+        unit = f" {self.unit}" if self.unit else ""
+        return Claim(
+            f"{self.name} {self.side} {self.bound:g}{unit}",
+            bool(holds),
+            v,
+            self.time,
+            f"{self.side} {self.bound:g}{unit}",
+            ENFORCED if self.enforced_by else EMERGENT,
+            self.enforced_by,
+            self.held_s if self.enforced_by else float("nan"),
+            self.source,
+        )
 
 
-def _held_time(steps: pd.DataFrame, active: np.ndarray) -> float:
-    """Time during which ``active`` (per step, at the step's end) held."""
-    t = steps["time"].to_numpy()
-    return float(np.sum(np.diff(t)[np.asarray(active)[1:]]))
-
-
-def _bound(
-    steps: pd.DataFrame,
-    name: str,
-    column: str,
-    bound: float,
-    side: str,
-    unit: str,
-    scale: float = 1.0,
-    enforced_by: str = "",
-    active: np.ndarray | None = None,
-    source: str = THESIS,
-) -> Claim:
-    v, t = _extreme(steps, column, "min" if side == ">=" else "max")
-    v *= scale
-    slack = CLAIM_TOLERANCE * max(abs(bound), 1.0)
-    holds = v >= bound - slack if side == ">=" else v <= bound + slack
-    unit = f" {unit}" if unit else ""
-    if active is None and enforced_by:
-        values = steps[column].to_numpy() * scale
-        active = values <= bound + slack if side == ">=" else values >= bound - slack
-    return Claim(
-        f"{name} {side} {bound:g}{unit}",
-        bool(holds),
-        v,
-        t,
-        f"{side} {bound:g}{unit}",
-        ENFORCED if enforced_by else EMERGENT,
-        enforced_by,
-        _held_time(steps, active) if enforced_by else float("nan"),
-        source,
-    )
+def low_pass(t: np.ndarray, x: np.ndarray, tau_s: float, start: float | None = None) -> np.ndarray:
+    """First-order low-pass of ``x`` (time constant ``tau_s``), started at ``x[0]`` (or at ``start``
+    where a chunk goes on from the one before), each step's coefficient from its own length. A
+    plain loop: importing scipy.signal for it would cost a second of every run."""
+    k = (-np.expm1(-np.diff(t) / tau_s)).tolist()
+    values = np.asarray(x, dtype=float).tolist()
+    low = ([values[0]] if start is None else [start]) if values else []
+    for value, gain in zip(values[1:], k, strict=True):
+        low.append(low[-1] + (value - low[-1]) * gain)
+    return np.asarray(low)
 
 
 def high_pass(t: np.ndarray, x: np.ndarray, tau_s: float) -> np.ndarray:
-    """``x`` less its first-order low-pass (time constant ``tau_s``, started at ``x[0]``): the part
-    faster than 1/tau, each step's coefficient from its own length. A plain loop: importing
-    scipy.signal for it would cost a second of every run."""
-    k = (-np.expm1(-np.diff(t) / tau_s)).tolist()
-    values = np.asarray(x, dtype=float).tolist()
-    low = [values[0]] if values else []
-    for value, gain in zip(values[1:], k, strict=True):
-        low.append(low[-1] + (value - low[-1]) * gain)
-    return np.asarray(values) - np.asarray(low)
+    """``x`` less its first-order low-pass (:func:`low_pass`): the part faster than 1/tau."""
+    return np.asarray(x, dtype=float) - low_pass(t, x, tau_s)
 
 
-def fast_load_share(steps: pd.DataFrame, tau_s: float = FAST_LOAD_TAU_S) -> float:
+class _FastLoadShare:
+    """The least-squares coefficient of the ultracapacitor's high-passed power on the load's, the
+    filters carried from chunk to chunk."""
+
+    def __init__(self, tau_s: float):
+        self.tau_s, self.low, self.cross, self.energy = tau_s, None, 0.0, 0.0
+
+    def add(self, chunk: Chunk) -> None:
+        if not len(chunk.frame):
+            return
+        t = chunk["time"]
+        p_load = chunk["drive_cycle.p_load_w"]
+        p_uc = (chunk.frame["ultracapacitor.v_bus_v"] * chunk.frame["ultracapacitor.i_uc_a"]).to_numpy()
+        start = self.low or (None, None)
+        low_load, low_uc = low_pass(t, p_load, self.tau_s, start[0]), low_pass(t, p_uc, self.tau_s, start[1])
+        self.low = (low_load[-1], low_uc[-1])
+        fast_load, fast_uc = p_load - low_load, p_uc - low_uc
+        new = chunk.new
+        self.cross += float(np.dot(fast_uc[new], fast_load[new]))
+        self.energy += float(np.dot(fast_load[new], fast_load[new]))
+
+    def share(self) -> float:
+        return self.cross / self.energy if self.energy > 0 else 1.0
+
+
+def fast_load_share(steps, tau_s: float = FAST_LOAD_TAU_S) -> float:
     """The share of the load's fast part (faster than ``tau_s``) the ultracapacitor carries: the
     least-squares coefficient of its power on the load's, both high-passed (1: all of it)."""
-    t = steps["time"].to_numpy()
-    p_load = high_pass(t, steps["drive_cycle.p_load_w"].to_numpy(), tau_s)
-    p_uc = high_pass(t, (steps["ultracapacitor.v_bus_v"] * steps["ultracapacitor.i_uc_a"]).to_numpy(), tau_s)
-    energy = float(np.dot(p_load, p_load))
-    return float(np.dot(p_uc, p_load) / energy) if energy > 0 else 1.0
+    share = _FastLoadShare(tau_s)
+    for chunk in as_records(steps).chunks(["drive_cycle.p_load_w", "ultracapacitor.v_bus_v", "ultracapacitor.i_uc_a"]):
+        share.add(chunk)
+    return share.share()
 
 
-def fc_power_slew(steps: pd.DataFrame, window_s: float = SLEW_WINDOW_S) -> tuple[float, float]:
+class _Slew:
+    """The largest change of the stack's power over a window, per second, and when it ended; the
+    rows whose window reaches past a chunk are carried into the next."""
+
+    def __init__(self, window_s: float):
+        self.window_s = window_s
+        self.t, self.p = np.empty(0), np.empty(0)
+        self.rate, self.when = None, float("nan")
+
+    def add(self, chunk: Chunk) -> None:
+        t = np.concatenate([self.t, chunk["time"][chunk.new]])
+        p = np.concatenate([self.p, chunk["fuel_cell.p_fc_w"][chunk.new]])
+        later = np.searchsorted(t, t + self.window_s - 1e-9)
+        valid = later < len(t)
+        if valid.any():
+            start = np.nonzero(valid)[0]
+            rate = np.abs(p[later[valid]] - p[valid]) / (t[later[valid]] - t[valid])
+            k = int(np.argmax(rate))
+            if self.rate is None or rate[k] > self.rate:
+                self.rate, self.when = float(rate[k]), float(t[later[start[k]]])
+        open_from = int(np.argmin(valid)) if not valid.all() else len(t)
+        self.t, self.p = t[open_from:], p[open_from:]
+
+    def result(self) -> tuple[float, float]:
+        return (0.0, float("nan")) if self.rate is None else (self.rate, self.when)
+
+
+def fc_power_slew(steps, window_s: float = SLEW_WINDOW_S) -> tuple[float, float]:
     """The largest change of the stack's power over ``window_s``, per second, and when it ended."""
-    t = steps["time"].to_numpy()
-    p = steps["fuel_cell.p_fc_w"].to_numpy()
-    later = np.searchsorted(t, t + window_s - 1e-9)
-    valid = later < len(t)
-    if not valid.any():
-        return 0.0, float("nan")
-    start = np.nonzero(valid)[0]
-    rate = np.abs(p[later[valid]] - p[valid]) / (t[later[valid]] - t[valid])
-    k = int(np.argmax(rate))
-    return float(rate[k]), float(t[later[start[k]]])
+    slew = _Slew(window_s)
+    for chunk in as_records(steps).chunks(["fuel_cell.p_fc_w"]):
+        slew.add(chunk)
+    return slew.result()
 
 
-def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
-    """The thesis' claims, labelled enforced or emergent, and the emergent ones it implies."""
-    at_fc_cap = steps["converters.i_fc_a"].to_numpy() >= FC_CURRENT_CAP_A * (1 - CLAIM_TOLERANCE)
-    claims = [
-        _bound(steps, "bus voltage", "ultracapacitor.v_bus_v", 290.0, ">=", "V"),
-        _bound(steps, "bus voltage", "ultracapacitor.v_bus_v", 325.0, "<=", "V"),
-    ]
-    v = steps["ultracapacitor.v_bus_v"].to_numpy()
-    t = steps["time"].to_numpy()
-    total = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    inside = _held_time(steps, np.abs(v - V_BUS_REF_V) <= REGULATION_BAND * V_BUS_REF_V)
-    fraction = inside / total if total > 0 else 1.0
-    claims.append(
-        Claim(
-            f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least {100 * REGULATION_TIME_SHARE:g} % of the time",
-            fraction >= REGULATION_TIME_SHARE,
-            fraction,
-            float("nan"),
-            f">= {REGULATION_TIME_SHARE:g}",
-            source=REGULATION_SOURCE,
-        )
-    )
-    claims += [
-        _bound(steps, "battery SOC", "battery.soc", 60.0, ">=", "%", 100.0),
-        _bound(
-            steps,
+def _bounds() -> list[_Bound]:
+    def at_fc_cap(chunk):
+        return chunk["converters.i_fc_a"] >= FC_CURRENT_CAP_A * (1 - CLAIM_TOLERANCE)
+
+    bounds = [
+        _Bound("bus voltage", "ultracapacitor.v_bus_v", 290.0, ">=", "V"),
+        _Bound("bus voltage", "ultracapacitor.v_bus_v", 325.0, "<=", "V"),
+        _Bound("battery SOC", "battery.soc", 60.0, ">=", "%", 100.0),
+        _Bound(
             "battery SOC",
             "battery.soc",
             90.0,
@@ -232,20 +274,18 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
             "%",
             100.0,
             enforced_by="the SOC supervisor's charging stop: no charge current at 90 %",
-            active=steps["ems.i_bat_chg_max_a"].to_numpy() <= 0.0,
+            active=lambda chunk: chunk["ems.i_bat_chg_max_a"] <= 0.0,
         ),
-        _bound(
-            steps,
+        _Bound(
             "FC current",
             "converters.i_fc_a",
             0.0,
             ">=",
             "A",
             enforced_by="the FC voltage loop's lower saturation (0 A) and the boost's diode",
-            active=steps["converters.i_fc_a"].to_numpy() <= 0.0,
+            active=lambda chunk: chunk["converters.i_fc_a"] <= 0.0,
         ),
-        _bound(
-            steps,
+        _Bound(
             "FC current",
             "converters.i_fc_a",
             FC_CURRENT_CAP_A,
@@ -254,8 +294,7 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
             enforced_by="the EMS's current cap i_fc_limit_a (250 A) on the FC voltage loop",
             active=at_fc_cap,
         ),
-        _bound(
-            steps,
+        _Bound(
             "battery current",
             "converters.i_bat_a",
             -20.0,
@@ -263,8 +302,7 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
             "A",
             enforced_by="the battery controller's saturation bat_ref_min_a and the EMS's charge limit",
         ),
-        _bound(
-            steps,
+        _Bound(
             "battery current",
             "converters.i_bat_a",
             80.0,
@@ -274,20 +312,11 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
         ),
     ]
     for column in ("converters.d_fc", "converters.d_bat_boost", "converters.d_bat_buck"):
-        claims.append(
-            _bound(
-                steps,
-                column.split(".")[1],
-                column,
-                0.9,
-                "<=",
-                "",
-                enforced_by="the converters' duty clamp duty_max (0.9)",
-            )
+        bounds.append(
+            _Bound(column.split(".")[1], column, 0.9, "<=", "", enforced_by="the converters' duty clamp duty_max (0.9)")
         )
-    claims.append(
-        _bound(
-            steps,
+    bounds.append(
+        _Bound(
             "FC voltage (ohmic region)",
             "fuel_cell.v_fc_v",
             39.2,
@@ -298,29 +327,80 @@ def evaluate_claims(steps: pd.DataFrame) -> list[Claim]:
             active=at_fc_cap,
         )
     )
-    slew, when = fc_power_slew(steps)
-    claims.append(
+    return bounds
+
+
+def evaluate_claims(steps) -> list[Claim]:
+    """The thesis' claims, labelled enforced or emergent, and the emergent ones it implies, from
+    every step (a DataFrame or :class:`~orchestrator.results.records.Records`, read a chunk at a
+    time)."""
+    bounds = _bounds()
+    slew, share = _Slew(SLEW_WINDOW_S), _FastLoadShare(FAST_LOAD_TAU_S)
+    inside_s, t_first, t_last = 0.0, None, None
+    for chunk in as_records(steps).chunks(MONITORED_FOR_CLAIMS):
+        t = chunk["time"]
+        if not len(t):
+            continue
+        dt = np.diff(t)
+        t_first = t[0] if t_first is None else t_first
+        t_last = t[-1]
+        for bound in bounds:
+            bound.add(chunk, dt)
+        inside = np.abs(chunk["ultracapacitor.v_bus_v"] - V_BUS_REF_V) <= REGULATION_BAND * V_BUS_REF_V
+        inside_s += float(np.sum(dt[inside[1:]]))
+        slew.add(chunk)
+        share.add(chunk)
+    claims = [b.claim() for b in bounds]
+    total = float(t_last - t_first) if t_first is not None else 0.0
+    fraction = inside_s / total if total > 0 else 1.0
+    regulation = Claim(
+        f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least {100 * REGULATION_TIME_SHARE:g} % of the time",
+        fraction >= REGULATION_TIME_SHARE,
+        fraction,
+        float("nan"),
+        f">= {REGULATION_TIME_SHARE:g}",
+        source=REGULATION_SOURCE,
+    )
+    rate, when = slew.result()
+    fast = share.share()
+    return [
+        *claims[:2],
+        regulation,
+        *claims[2:],
         Claim(
             f"FC power slew <= {FC_SLEW_LIMIT_W_PER_S:g} W/s over {SLEW_WINDOW_S:g} s",
-            slew <= FC_SLEW_LIMIT_W_PER_S,
-            slew,
+            rate <= FC_SLEW_LIMIT_W_PER_S,
+            rate,
             when,
             f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
             source=FC_SLEW_SOURCE,
-        )
-    )
-    share = fast_load_share(steps)
-    claims.append(
+        ),
         Claim(
             f"ultracapacitor carries >= {100 * FAST_LOAD_SHARE:g} % of the load faster than {FAST_LOAD_TAU_S:g} s",
-            share >= FAST_LOAD_SHARE,
-            share,
+            fast >= FAST_LOAD_SHARE,
+            fast,
             float("nan"),
             f">= {FAST_LOAD_SHARE:g}",
             source=FAST_LOAD_SOURCE,
-        )
-    )
-    return claims
+        ),
+    ]
+
+
+MONITORED_FOR_CLAIMS = [
+    "ultracapacitor.v_bus_v",
+    "ultracapacitor.i_uc_a",
+    "battery.soc",
+    "ems.i_bat_chg_max_a",
+    "converters.i_fc_a",
+    "converters.i_bat_a",
+    "converters.d_fc",
+    "converters.d_bat_boost",
+    "converters.d_bat_buck",
+    "fuel_cell.v_fc_v",
+    "fuel_cell.p_fc_w",
+    "drive_cycle.p_load_w",
+]
+"""The columns :func:`evaluate_claims` reads."""
 
 
 def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
@@ -328,24 +408,42 @@ def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
     return float(np.sum(per_step_energy(time_s, power_w)))
 
 
-def energy_audit(steps: pd.DataFrame) -> dict:
-    t = steps["time"].to_numpy()
-    v_bus = steps["ultracapacitor.v_bus_v"].to_numpy()
-    e = {
-        "fc_stack_j": _integral(t, steps["fuel_cell.v_fc_v"].to_numpy() * steps["converters.i_fc_a"].to_numpy()),
-        "battery_j": _integral(t, steps["battery.v_bat_v"].to_numpy() * steps["converters.i_bat_a"].to_numpy()),
-        "ultracapacitor_j": _integral(t, v_bus * steps["ultracapacitor.i_uc_a"].to_numpy()),
-        "fc_bus_j": _integral(t, v_bus * steps["converters.i_fc_bus_a"].to_numpy()),
-        "battery_bus_j": _integral(t, v_bus * steps["converters.i_bat_bus_a"].to_numpy()),
-        "load_j": _integral(t, v_bus * steps["drive_cycle.i_load_a"].to_numpy()),
-    }
-    p_load = steps["drive_cycle.p_load_w"].to_numpy()
-    traction = _integral(t, np.clip(p_load, 0.0, None))
+AUDIT_COLUMNS = [
+    "ultracapacitor.v_bus_v",
+    "ultracapacitor.i_uc_a",
+    "fuel_cell.v_fc_v",
+    "converters.i_fc_a",
+    "battery.v_bat_v",
+    "converters.i_bat_a",
+    "converters.i_fc_bus_a",
+    "converters.i_bat_bus_a",
+    "drive_cycle.i_load_a",
+    "drive_cycle.p_load_w",
+    "fuel_cell.h2_used_g",
+]
+
+
+def energy_audit(steps) -> dict:
+    """The bus's energy balance (the module text) from every step, a chunk at a time."""
+    keys = ("fc_stack_j", "battery_j", "ultracapacitor_j", "fc_bus_j", "battery_bus_j", "load_j")
+    e = dict.fromkeys(keys, 0.0)
+    traction, h2_g = 0.0, math.nan
+    for chunk in as_records(steps).chunks(AUDIT_COLUMNS):
+        t = chunk["time"]
+        v_bus = chunk["ultracapacitor.v_bus_v"]
+        e["fc_stack_j"] += _integral(t, chunk["fuel_cell.v_fc_v"] * chunk["converters.i_fc_a"])
+        e["battery_j"] += _integral(t, chunk["battery.v_bat_v"] * chunk["converters.i_bat_a"])
+        e["ultracapacitor_j"] += _integral(t, v_bus * chunk["ultracapacitor.i_uc_a"])
+        e["fc_bus_j"] += _integral(t, v_bus * chunk["converters.i_fc_bus_a"])
+        e["battery_bus_j"] += _integral(t, v_bus * chunk["converters.i_bat_bus_a"])
+        e["load_j"] += _integral(t, v_bus * chunk["drive_cycle.i_load_a"])
+        traction += _integral(t, np.clip(chunk["drive_cycle.p_load_w"], 0.0, None))
+        if len(t):
+            h2_g = float(chunk["fuel_cell.h2_used_g"][-1])
     sources = e["fc_stack_j"] + e["battery_j"] + e["ultracapacitor_j"]
     converter_losses = (e["fc_stack_j"] - e["fc_bus_j"]) + (e["battery_j"] - e["battery_bus_j"])
     residual = sources - e["load_j"] - converter_losses
     relative = residual / max(traction, MIN_AUDIT_BASIS_J)
-    h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1])
     return {
         **e,
         "converter_losses_j": converter_losses,
@@ -378,7 +476,7 @@ def hydrogen_for_energy_g(energy_j: float, chain_efficiency: float) -> float:
     return energy_j / chain_efficiency / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
 
 
-def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = None) -> dict:
+def soc_corrected_hydrogen(steps, balances: list[dict] | None = None) -> dict:
     """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
     (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
     cell would have spent to put it back, through the run's own mean stack efficiency (LHV), FC
@@ -387,8 +485,9 @@ def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = No
     run's first-law audit when it is already computed."""
     from orchestrator.results.energy_audit import first_law_audit
 
-    soc = steps["battery.soc"].to_numpy()
-    deficit_j = charge_deficit_j(soc[0], soc[-1], float(steps["battery.v_oc_v"].mean()))
+    ends = first_and_last(steps, ["battery.soc", "fuel_cell.h2_used_g"])
+    (soc_start, h2_start), (soc_end, h2_end) = ends
+    deficit_j = charge_deficit_j(soc_start, soc_end, column_mean(steps, "battery.v_oc_v"))
     audit = {b["component"]: b for b in (balances if balances is not None else first_law_audit(steps))}
     fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit["BAT converter"]
     stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
@@ -396,7 +495,7 @@ def soc_corrected_hydrogen(steps: pd.DataFrame, balances: list[dict] | None = No
     charging = bat_conv.get("phases", {}).get("charging", {})
     charge = charging["source_j"] / charging["output_j"] if charging.get("output_j") else 1.0
     chain = stack * conv * charge
-    h2_g = float(steps["fuel_cell.h2_used_g"].iloc[-1] - steps["fuel_cell.h2_used_g"].iloc[0])
+    h2_g = float(h2_end - h2_start)
     correction_g = hydrogen_for_energy_g(deficit_j, chain)
     return {
         "h2_used_g": h2_g,
@@ -455,7 +554,7 @@ def first_law_claim(balances: list[dict]) -> Claim:
     )
 
 
-def claims_summary(steps: pd.DataFrame) -> dict:
+def claims_summary(steps) -> dict:
     """``claims`` (as dicts: the thesis' first, then the added emergent ones, then the first-law
     audit), ``energy_audit`` (the bus's), ``first_law_audit`` (per component), the counts by kind,
     and ``all_claims_hold``, as summary.json holds them."""

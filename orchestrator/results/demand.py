@@ -133,21 +133,42 @@ def unmet_demand_mask(frame, bus_voltage: str, storage_powers: list[str]) -> np.
     return np.logical_or.reduce(list(causes.values()))
 
 
-def unmet_demand(frame, bus_voltage: str, storage_powers: list[str]) -> dict:
+def unmet_demand(records, bus_voltage: str, storage_powers: list[str]) -> dict:
     """Time (s) and first time at which the load's demand was not supplied at the bus's rating, in
-    the output-interval records ``frame``; the energy the load demanded but did not draw (J); and
-    each cause's time. ``storage_powers`` are the powers of the storages (positive discharging)
-    whose ``limit_active`` output sits beside them."""
-    time_s = frame["time"].to_numpy()
-    dt = np.diff(time_s, append=time_s[-1]) if len(time_s) else time_s
-    causes, short_w = _causes(frame, bus_voltage, storage_powers)
-    unmet = np.logical_or.reduce(list(causes.values()))
+    the output-interval ``records`` (a DataFrame or
+    :class:`~orchestrator.results.records.Records`, read a chunk at a time); the energy the load
+    demanded but did not draw (J); and each cause's time. ``storage_powers`` are the powers of the
+    storages (positive discharging) whose ``limit_active`` output sits beside them. Each record
+    counts over the step after it."""
+    from orchestrator.results.records import as_records, forward_steps
+
+    duration_s, energy_j, first_time_s = 0.0, 0.0, None
+    by_cause: dict[str, float] = {}
+    spans: list[list[float]] = []
+    for chunk in as_records(records).chunks():
+        frame, dt = forward_steps(chunk)
+        if not len(frame):
+            continue
+        time_s = frame["time"].to_numpy()
+        causes, short_w = _causes(frame, bus_voltage, storage_powers)
+        unmet = np.logical_or.reduce(list(causes.values()))
+        duration_s += float(dt[unmet].sum())
+        energy_j += float((short_w * dt).sum())
+        for name, mask in causes.items():
+            by_cause[name] = by_cause.get(name, 0.0) + float(dt[mask].sum())
+        if first_time_s is None and unmet.any():
+            first_time_s = float(time_s[unmet.argmax()])
+        for span in _intervals(time_s, dt, unmet, INTERVALS_LISTED + 1 - len(spans)):
+            if spans and spans[-1][1] == span[0]:  # a stretch across the joint of two chunks
+                spans[-1][1] = span[1]
+            else:
+                spans.append(span)
     return {
-        "duration_s": float(dt[unmet].sum()),
-        "first_time_s": float(time_s[unmet.argmax()]) if unmet.any() else None,
-        "energy_not_drawn_j": float((short_w * dt).sum()),
-        "by_cause_s": {name: float(dt[mask].sum()) for name, mask in causes.items()},
-        "intervals": _intervals(time_s, dt, unmet),
+        "duration_s": duration_s,
+        "first_time_s": first_time_s,
+        "energy_not_drawn_j": energy_j,
+        "by_cause_s": by_cause,
+        "intervals": spans[:INTERVALS_LISTED],
     }
 
 
@@ -161,7 +182,7 @@ INTERVALS_LISTED = 50
 """The summary lists the first 50 stretches of unmet demand (the figure marks every one)."""
 
 
-def _intervals(time_s, dt, mask) -> list[list[float]]:
-    """The first :data:`INTERVALS_LISTED` stretches [start, end] of ``mask``."""
-    starts, ends = (e[:INTERVALS_LISTED] for e in _stretches(mask))
+def _intervals(time_s, dt, mask, most: int = INTERVALS_LISTED) -> list[list[float]]:
+    """The first ``most`` stretches [start, end] of ``mask``."""
+    starts, ends = (e[: max(most, 0)] for e in _stretches(mask))
     return [[float(time_s[a]), float(time_s[b - 1] + dt[b - 1])] for a, b in zip(starts, ends, strict=True)]

@@ -31,9 +31,9 @@ the code).
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
 from components.constants import FARADAY_C_PER_MOL, H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+from orchestrator.results.records import as_records
 
 TOLERANCE = 0.005
 ULTRACAPACITOR_TOLERANCE = 1e-4
@@ -81,131 +81,188 @@ def per_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
     return np.asarray(power_w, dtype=float)[1:] * np.diff(t)
 
 
-def _balance(
-    name: str,
-    source: np.ndarray,
-    terms: dict[str, np.ndarray],
-    throughput: np.ndarray,
-    tolerance: float = TOLERANCE,
-    direction: np.ndarray | None = None,
-) -> dict:
-    """``source - sum(terms)`` over the run, and, given the per-step ``direction`` (> 0
-    discharging), over the discharging and the charging steps apart: a balance of a storage element
-    over a whole cycle nets out its two directions, where an error in one would hide."""
+class _Balance:
+    """``source - sum(terms)`` summed over the chunks, over the whole run and, given the per-step
+    ``direction`` (> 0 discharging), over the discharging and the charging steps apart: a balance of
+    a storage element over a whole cycle nets out its two directions, where an error in one would
+    hide."""
 
-    def summed(mask):
-        src = float(np.sum(source[mask]))
-        parts = {k: float(np.sum(v[mask])) for k, v in terms.items()}
-        basis = float(np.sum(throughput[mask]))
-        residual = src - sum(parts.values())
+    def __init__(self, name: str, tolerance: float = TOLERANCE, directed: bool = False):
+        self.name, self.tolerance = name, tolerance
+        self.phases = ("all", "discharging", "charging") if directed else ("all",)
+        self.sums: dict[str, dict[str, float]] = {}
+
+    def add(
+        self,
+        source: np.ndarray,
+        terms: dict[str, np.ndarray],
+        throughput: np.ndarray,
+        direction: np.ndarray | None = None,
+    ) -> None:
+        masks = {"all": np.ones(len(source), dtype=bool)}
+        if direction is not None:
+            masks.update(discharging=direction > 0, charging=direction < 0)
+        for phase in self.phases:
+            mask = masks[phase]
+            sums = self.sums.setdefault(phase, {"source_j": 0.0, **dict.fromkeys(terms, 0.0), "throughput_j": 0.0})
+            sums["source_j"] += float(np.sum(source[mask]))
+            for k, v in terms.items():
+                sums[k] += float(np.sum(v[mask]))
+            sums["throughput_j"] += float(np.sum(throughput[mask]))
+
+    def _summed(self, phase: str) -> dict:
+        sums = dict(self.sums[phase])
+        basis = sums.pop("throughput_j")
+        src = sums.pop("source_j")
+        residual = src - sum(sums.values())
         fraction = residual / max(basis, MIN_BASIS_J)
         return {
             "source_j": src,
-            **parts,
+            **sums,
             "residual_j": residual,
             "throughput_j": basis,
             "residual_fraction": fraction,
-            "closes": bool(abs(fraction) <= tolerance),
+            "closes": bool(abs(fraction) <= self.tolerance),
         }
 
-    everything = np.ones(len(source), dtype=bool)
-    out = {"component": name, **summed(everything), "tolerance": tolerance}
-    if direction is not None:
-        phases = {"discharging": summed(direction > 0), "charging": summed(direction < 0)}
-        out["phases"] = phases
-        out["worst_fraction"] = max((abs(p["residual_fraction"]) for p in phases.values()), default=0.0)
-        out["closes"] = out["closes"] and all(p["closes"] for p in phases.values())
-    return out
+    def result(self) -> dict:
+        out = {"component": self.name, **self._summed("all"), "tolerance": self.tolerance}
+        if len(self.phases) > 1:
+            phases = {p: self._summed(p) for p in self.phases[1:]}
+            out["phases"] = phases
+            out["worst_fraction"] = max((abs(p["residual_fraction"]) for p in phases.values()), default=0.0)
+            out["closes"] = out["closes"] and all(p["closes"] for p in phases.values())
+        return out
 
 
-def fuel_cell_balance(steps: pd.DataFrame, n_cells: int | None = None) -> dict:
-    """The stack's balance (see the module text); ``n_cells`` defaults to the stack's datasheet."""
+FUEL_CELL_COLUMNS = [
+    "converters.i_fc_a",
+    "fuel_cell.u_h2",
+    "fuel_cell.h2_used_g",
+    "fuel_cell.e_oc_v",
+    "fuel_cell.v_act_v",
+    "fuel_cell.v_ohm_v",
+    "fuel_cell.v_fc_v",
+]
+AUDIT_COLUMNS = [
+    *FUEL_CELL_COLUMNS,
+    "ultracapacitor.v_bus_v",
+    "converters.i_bat_a",
+    "battery.v_bat_v",
+    "battery.v_oc_v",
+    "battery.p_ohmic_w",
+    "battery.p_polarisation_w",
+    "ultracapacitor.i_uc_a",
+    "ultracapacitor.e_terminal_j",
+    "ultracapacitor.e_stored_j",
+    "ultracapacitor.e_loss_j",
+    "converters.i_fc_bus_a",
+    "converters.p_fc_loss_w",
+    "converters.i_bat_bus_a",
+    "converters.p_bat_loss_w",
+    "drive_cycle.i_load_a",
+]
+"""The columns :func:`first_law_audit` reads."""
+
+
+def _stack_cells(n_cells: int | None) -> int:
     if n_cells is None:
         from components.fuel_cell import FuelCellDatasheet
 
         n_cells = FuelCellDatasheet.default().n_cells
-    t = steps["time"].to_numpy()
-    i_fc = steps["converters.i_fc_a"].to_numpy()
+    return n_cells
+
+
+def _add_fuel_cell(balance: _Balance, chunk, n_cells: int) -> None:
+    t = chunk["time"]
+    i_fc = chunk["converters.i_fc_a"]
     stack_lhv_v = n_cells * E_LHV_PER_CELL_V
-    u_h2 = steps["fuel_cell.u_h2"].to_numpy()
+    u_h2 = chunk["fuel_cell.u_h2"]
     u_h2 = np.where(u_h2 > 0, u_h2, 1.0)
-    supplied = np.diff(steps["fuel_cell.h2_used_g"].to_numpy()) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    heat_v = stack_lhv_v - steps["fuel_cell.e_oc_v"] + steps["fuel_cell.v_act_v"] + steps["fuel_cell.v_ohm_v"]
-    return _balance(
-        "fuel cell",
+    supplied = np.diff(chunk["fuel_cell.h2_used_g"]) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    heat_v = stack_lhv_v - chunk["fuel_cell.e_oc_v"] + chunk["fuel_cell.v_act_v"] + chunk["fuel_cell.v_ohm_v"]
+    balance.add(
         supplied,
         {
-            "electric_j": per_step_energy(t, steps["fuel_cell.v_fc_v"].to_numpy() * i_fc),
-            "heat_j": per_step_energy(t, heat_v.to_numpy() * i_fc),
+            "electric_j": per_step_energy(t, chunk["fuel_cell.v_fc_v"] * i_fc),
+            "heat_j": per_step_energy(t, heat_v * i_fc),
             "unreacted_j": per_step_energy(t, stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0)),
         },
         supplied,
     )
 
 
-def first_law_audit(steps: pd.DataFrame, n_cells: int | None = None) -> list[dict]:
-    """One balance per component (see the module text); ``n_cells`` defaults to the stack's datasheet."""
-    t = steps["time"].to_numpy()
-    col = {c: steps[c].to_numpy() for c in steps.columns}
+def fuel_cell_balance(steps, n_cells: int | None = None) -> dict:
+    """The stack's balance (see the module text); ``n_cells`` defaults to the stack's datasheet."""
+    n_cells = _stack_cells(n_cells)
+    balance = _Balance("fuel cell")
+    for chunk in as_records(steps).chunks(FUEL_CELL_COLUMNS):
+        _add_fuel_cell(balance, chunk, n_cells)
+    return balance.result()
 
-    def e(power):
-        return per_step_energy(t, power)
 
-    v_bus = col["ultracapacitor.v_bus_v"]
-    fc = fuel_cell_balance(steps, n_cells)
-    electric = e(col["fuel_cell.v_fc_v"] * col["converters.i_fc_a"])
-
-    i_bat, v_bat = col["converters.i_bat_a"], col["battery.v_bat_v"]
-    terminal_bat = e(v_bat * i_bat)
-    battery = _balance(
-        "battery",
-        e(col["battery.v_oc_v"] * i_bat),
-        {
-            "terminal_j": terminal_bat,
-            "ohmic_j": e(col["battery.p_ohmic_w"]),
-            "polarisation_j": e(col["battery.p_polarisation_w"]),
-        },
-        np.abs(terminal_bat),
-        BATTERY_TOLERANCE,
-        direction=i_bat[1:],
+def first_law_audit(steps, n_cells: int | None = None) -> list[dict]:
+    """One balance per component (see the module text), from every step a chunk at a time;
+    ``n_cells`` defaults to the stack's datasheet."""
+    n_cells = _stack_cells(n_cells)
+    fc, battery = _Balance("fuel cell"), _Balance("battery", BATTERY_TOLERANCE, directed=True)
+    uc = _Balance("ultracapacitor", ULTRACAPACITOR_TOLERANCE, directed=True)
+    fc_conv, bat_conv = (
+        _Balance("FC converter", CONVERTER_TOLERANCE),
+        _Balance("BAT converter", CONVERTER_TOLERANCE, True),
     )
+    bus = _Balance("bus")
+    for chunk in as_records(steps).chunks(AUDIT_COLUMNS):
+        t = chunk["time"]
 
-    i_uc = col["ultracapacitor.i_uc_a"]
-    terminal_uc = e(v_bus * i_uc)
-    # the ultracapacitor closes the bus's algebraic loop: the current it integrates over a step
-    # is the one its inputs held then, which the per-step records (taken after the loop's
-    # exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
-    held_uc = np.diff(col["ultracapacitor.e_terminal_j"])
-    uc = _balance(
-        "ultracapacitor",
-        -np.diff(col["ultracapacitor.e_stored_j"]),
-        {"terminal_j": held_uc, "loss_j": np.diff(col["ultracapacitor.e_loss_j"])},
-        np.abs(held_uc),
-        ULTRACAPACITOR_TOLERANCE,
-        direction=held_uc,
-    )
+        def e(power, t=t):
+            return per_step_energy(t, power)
 
-    fc_conv = _balance(
-        "FC converter",
-        electric,
-        {"output_j": e(v_bus * col["converters.i_fc_bus_a"]), "loss_j": e(col["converters.p_fc_loss_w"])},
-        np.abs(electric),
-        CONVERTER_TOLERANCE,
-    )
-    bat_conv = _balance(
-        "BAT converter",
-        terminal_bat,
-        {"output_j": e(v_bus * col["converters.i_bat_bus_a"]), "loss_j": e(col["converters.p_bat_loss_w"])},
-        np.abs(terminal_bat),
-        CONVERTER_TOLERANCE,
-        direction=i_bat[1:],
-    )
+        v_bus = chunk["ultracapacitor.v_bus_v"]
+        _add_fuel_cell(fc, chunk, n_cells)
+        electric = e(chunk["fuel_cell.v_fc_v"] * chunk["converters.i_fc_a"])
 
-    load = e(v_bus * col["drive_cycle.i_load_a"])
-    bus = _balance(
-        "bus",
-        e(v_bus * (col["converters.i_fc_bus_a"] + col["converters.i_bat_bus_a"])),
-        {"load_j": load, "ultracapacitor_in_j": -terminal_uc},
-        np.abs(load),
-    )
-    return [fc, battery, uc, fc_conv, bat_conv, bus]
+        i_bat, v_bat = chunk["converters.i_bat_a"], chunk["battery.v_bat_v"]
+        terminal_bat = e(v_bat * i_bat)
+        battery.add(
+            e(chunk["battery.v_oc_v"] * i_bat),
+            {
+                "terminal_j": terminal_bat,
+                "ohmic_j": e(chunk["battery.p_ohmic_w"]),
+                "polarisation_j": e(chunk["battery.p_polarisation_w"]),
+            },
+            np.abs(terminal_bat),
+            direction=i_bat[1:],
+        )
+
+        terminal_uc = e(v_bus * chunk["ultracapacitor.i_uc_a"])
+        # the ultracapacitor closes the bus's algebraic loop: the current it integrates over a step
+        # is the one its inputs held then, which the per-step records (taken after the loop's
+        # exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
+        held_uc = np.diff(chunk["ultracapacitor.e_terminal_j"])
+        uc.add(
+            -np.diff(chunk["ultracapacitor.e_stored_j"]),
+            {"terminal_j": held_uc, "loss_j": np.diff(chunk["ultracapacitor.e_loss_j"])},
+            np.abs(held_uc),
+            direction=held_uc,
+        )
+
+        fc_conv.add(
+            electric,
+            {"output_j": e(v_bus * chunk["converters.i_fc_bus_a"]), "loss_j": e(chunk["converters.p_fc_loss_w"])},
+            np.abs(electric),
+        )
+        bat_conv.add(
+            terminal_bat,
+            {"output_j": e(v_bus * chunk["converters.i_bat_bus_a"]), "loss_j": e(chunk["converters.p_bat_loss_w"])},
+            np.abs(terminal_bat),
+            direction=i_bat[1:],
+        )
+
+        load = e(v_bus * chunk["drive_cycle.i_load_a"])
+        bus.add(
+            e(v_bus * (chunk["converters.i_fc_bus_a"] + chunk["converters.i_bat_bus_a"])),
+            {"load_j": load, "ultracapacitor_in_j": -terminal_uc},
+            np.abs(load),
+        )
+    return [b.result() for b in (fc, battery, uc, fc_conv, bat_conv, bus)]

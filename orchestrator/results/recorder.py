@@ -6,13 +6,15 @@ and energies are evaluated on every step, so no extreme falls between samples), 
 (Real, Integer, Boolean) at the output interval. :meth:`Recorder.frame` is the table at the output
 interval with columns ``time`` and ``<instance>.<variable>``; :meth:`Recorder.steps` the per-step
 signals. :meth:`Recorder.write` saves the first as ``timeseries.csv``, ``.parquet`` and ``.mat``, the
-second as ``steps.parquet``.
+second as ``steps.parquet`` (the MATLAB file by :mod:`orchestrator.results.mat_file`).
 
 Two ways to hold the records. In memory (no ``spill_dir``): buffers for the whole run, for the
 short runs of tuning and tests. Streamed (a ``spill_dir``): buffers of :data:`CHUNK_ROWS` rows that
 are appended to ``steps.parquet`` and ``timeseries.parquet`` in that folder whenever they fill, so a
 run of any length holds at most one chunk of each while it steps; the CSV and MATLAB files are then
-converted from the Parquet files a row group or an instance at a time.
+converted from the Parquet files, the CSV a row group at a time and the MATLAB file a column and a
+row group at a time (:mod:`orchestrator.results.mat_file`), and the evaluation reads them a chunk at
+a time (:mod:`orchestrator.results.records`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from orchestrator.results.mat_file import write_mat
+from orchestrator.results.records import Records
 
 CHUNK_ROWS = 1 << 15
 """Rows of a streamed buffer: 1,638 s of steps at the default 0.05 s step, about 6 MB for the
@@ -132,6 +137,21 @@ class Recorder:
         frame.insert(0, "time", self.interval_time[:n])
         return frame if columns is None else frame[["time", *columns]]
 
+    def step_records(self, columns: list[str] | None = None) -> Records:
+        """:meth:`steps` as :class:`~orchestrator.results.records.Records`: a streamed run's file is
+        read a chunk at a time, not at once."""
+        if self.spill_dir is None:
+            return Records(self.steps(columns))
+        self.finish()
+        return Records(self.spill_dir / STEPS_FILE, columns)
+
+    def interval_records(self, columns: list[str] | None = None) -> Records:
+        """:meth:`frame` as :class:`~orchestrator.results.records.Records`."""
+        if self.spill_dir is None:
+            return Records(self.frame(columns))
+        self.finish()
+        return Records(self.spill_dir / TIMESERIES_FILE, columns)
+
     def _read(self, name: str, columns: list[str] | None) -> pd.DataFrame:
         import pyarrow.parquet as pq
 
@@ -158,7 +178,7 @@ class Recorder:
         if self.spill_dir is not None and self.spill_dir.resolve() == out_dir.resolve():
             self.finish()
             write_csv_from_parquet(parquet, csv)
-            write_mat_from_parquet(parquet, mat)
+            write_mat(Records(parquet), mat)
             return [csv, parquet, mat, steps]
         frame = self.frame()
         write_csv(frame, csv)
@@ -186,7 +206,8 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
 
 
 def write_csv_from_parquet(parquet: Path, path: Path) -> None:
-    """The same CSV as :func:`write_csv`, converted one row group at a time."""
+    """The same CSV as :func:`write_csv`, converted one row group at a time (Arrow's batch iterator
+    buffers the whole file ahead: 280 MB for a 24-hour run against 15 MB a row group)."""
     import pyarrow.csv as pa_csv
     import pyarrow.parquet as pq
 
@@ -194,41 +215,5 @@ def write_csv_from_parquet(parquet: Path, path: Path) -> None:
     with open(path, "wb") as f:
         f.write(_csv_header(source.schema_arrow.names))
         with pa_csv.CSVWriter(f, source.schema_arrow, write_options=pa_csv.WriteOptions(include_header=False)) as w:
-            for batch in source.iter_batches(batch_size=8192):
-                w.write_batch(batch)
-
-
-def _mat_variables(frame: pd.DataFrame) -> dict:
-    data: dict = {}
-    for column in frame.columns:
-        if column == "time":
-            data["time"] = frame[column].to_numpy()
-            continue
-        instance, _, variable = column.partition(".")
-        data.setdefault(instance, {})[variable] = frame[column].to_numpy()
-    return data
-
-
-def write_mat(frame: pd.DataFrame, path: Path) -> None:
-    """MATLAB file with the same names: ``time`` and one struct per instance, whose fields are its
-    variables (``ultracapacitor.v_bus_v`` is ``ultracapacitor.v_bus_v`` in MATLAB too)."""
-    from scipy.io import savemat
-
-    savemat(str(path), _mat_variables(frame), long_field_names=True, do_compression=True)
-
-
-def write_mat_from_parquet(parquet: Path, path: Path) -> None:
-    """The same MATLAB file as :func:`write_mat`, written one variable (``time``, then each
-    instance's struct) at a time: :func:`scipy.io.savemat` given an open file writes the file
-    header only at its start, so each call appends its variables."""
-    import pyarrow.parquet as pq
-    from scipy.io import savemat
-
-    names = pq.ParquetFile(parquet).schema_arrow.names
-    groups: dict[str, list[str]] = {"time": []}
-    for column in names[1:]:
-        groups.setdefault(column.partition(".")[0], []).append(column)
-    with open(path, "wb") as f:
-        for columns in groups.values():
-            frame = pq.read_table(parquet, columns=columns or ["time"]).to_pandas()
-            savemat(f, _mat_variables(frame), long_field_names=True, do_compression=True)
+            for group in range(source.num_row_groups):
+                w.write_table(source.read_row_group(group))

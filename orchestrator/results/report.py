@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from orchestrator.results.claims import REGULATION_BAND, V_BUS_REF_V
 from orchestrator.results.demand import unmet_demand_mask
+from orchestrator.results.records import Records, as_records
 
 ROWS = (  # key, label, unit, how it is computed
     ("v_bus_v", "DC link voltage", "V", "range"),
@@ -40,58 +42,133 @@ ROWS = (  # key, label, unit, how it is computed
 )
 
 
-def table_values(steps: pd.DataFrame) -> dict[str, float | list[float]]:
-    """This run's values of the thesis' table rows, from every step."""
-
-    def rng(series: pd.Series) -> list[float]:
-        return [float(series.min()), float(series.max())] if len(series) else [math.nan, math.nan]
-
-    conducting = steps["converters.i_fc_a"] > 0
-    d_fc = steps.loc[conducting, "converters.d_fc"]
-    boost = steps["converters.d_bat_boost"][steps["converters.d_bat_boost"] > 0]
-    buck = steps["converters.d_bat_buck"][steps["converters.d_bat_buck"] > 0]
-    efficiency = steps.loc[conducting, "fuel_cell.efficiency"]
-    return {
-        "v_bus_v": rng(steps["ultracapacitor.v_bus_v"]),
-        "v_bus_mean_v": float(steps["ultracapacitor.v_bus_v"].mean()),
-        "v_fc_v": rng(steps["fuel_cell.v_fc_v"]),
-        "i_fc_max_a": float(steps["converters.i_fc_a"].max()),
-        "i_fc_bus_max_a": float(steps["converters.i_fc_bus_a"].max()),
-        "d_fc": rng(d_fc),
-        "v_bat_v": rng(steps["battery.v_bat_v"]),
-        "i_bat_max_a": float(steps["converters.i_bat_a"].max()),
-        "i_bat_bus_max_a": float(steps["converters.i_bat_bus_a"].max()),
-        "d_bat_boost": rng(boost),
-        "d_bat_buck": rng(buck),
-        "soc_bat_pct": rng(100 * steps["battery.soc"]),
-        "soc_uc_pct": rng(100 * steps["ultracapacitor.soc"]),
-        "fc_efficiency_mean_pct": float(100 * efficiency.mean()) if len(efficiency) else math.nan,
-        "h2_flow_max_lpm": float(steps["fuel_cell.h2_flow_lpm"].max()),
-        "h2_flow_mean_lpm": float(steps["fuel_cell.h2_flow_lpm"].mean()),
-        "h2_stoich_max_lpm": float(steps["fuel_cell.h2_stoich_lpm"].max()),
-        "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()),
-        "fc_lhv_efficiency_pct": _lhv_efficiency_pct(steps),
-        "p_load_mean_w": float(steps["drive_cycle.p_load_w"].mean()),
-        "p_traction_mean_w": float(steps["drive_cycle.p_load_w"].clip(lower=0).mean()),
-        "p_load_driving_mean_w": _driving_mean_w(steps),
-        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
-    }
+TABLE_COLUMNS = [
+    "ultracapacitor.v_bus_v",
+    "ultracapacitor.soc",
+    "fuel_cell.v_fc_v",
+    "fuel_cell.efficiency",
+    "fuel_cell.h2_flow_lpm",
+    "fuel_cell.h2_stoich_lpm",
+    "fuel_cell.h2_used_g",
+    "converters.i_fc_a",
+    "converters.i_fc_bus_a",
+    "converters.d_fc",
+    "battery.v_bat_v",
+    "battery.soc",
+    "converters.i_bat_a",
+    "converters.i_bat_bus_a",
+    "converters.d_bat_boost",
+    "converters.d_bat_buck",
+    "drive_cycle.p_load_w",
+]
+"""The columns :func:`table_values` reads."""
 
 
-def _lhv_efficiency_pct(steps: pd.DataFrame) -> float:
-    """The stack's electric energy over the LHV of the hydrogen supplied, over the run (the fuel
-    cell's first-law balance)."""
+class _Stats:
+    """Smallest, largest, sum and count of the values added (values that are not a number left out)."""
+
+    def __init__(self):
+        self.low, self.high, self.total, self.count = math.inf, -math.inf, 0.0, 0
+
+    def add(self, values: np.ndarray) -> None:
+        values = values[~np.isnan(values)]
+        if len(values):
+            self.low, self.high = min(self.low, float(values.min())), max(self.high, float(values.max()))
+            self.total += float(values.sum())
+            self.count += len(values)
+
+    def range(self) -> list[float]:
+        return [self.low, self.high] if self.count else [math.nan, math.nan]
+
+    def mean(self, empty: float = math.nan) -> float:
+        return self.total / self.count if self.count else empty
+
+
+def table_values(steps) -> dict[str, float | list[float]]:
+    """This run's values of the thesis' table rows, from every step (a chunk at a time)."""
     from orchestrator.results.energy_audit import fuel_cell_balance
 
-    fc = fuel_cell_balance(steps)
-    return 100 * fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else math.nan
+    names = (
+        "v_bus",
+        "v_fc",
+        "i_fc",
+        "i_fc_bus",
+        "d_fc",
+        "v_bat",
+        "i_bat",
+        "i_bat_bus",
+        "boost",
+        "buck",
+        "soc_bat",
+        "soc_uc",
+        "efficiency",
+        "h2_flow",
+        "h2_stoich",
+        "p_load",
+        "traction",
+        "driving",
+    )
+    stats = {name: _Stats() for name in names}
+    h2_used = math.nan
+    records = as_records(steps)
+    for chunk in records.chunks(TABLE_COLUMNS):
+        f = chunk.frame.iloc[chunk.new]
+        if not len(f):
+            continue
 
+        def col(name, f=f):
+            return f[name].to_numpy()
 
-def _driving_mean_w(steps: pd.DataFrame) -> float:
-    """Mean load power over the steps that draw power (braking steps left out)."""
-    p = steps["drive_cycle.p_load_w"]
-    drawing = p > 0
-    return float(p[drawing].mean()) if drawing.any() else 0.0
+        conducting = col("converters.i_fc_a") > 0
+        boost, buck, p = col("converters.d_bat_boost"), col("converters.d_bat_buck"), col("drive_cycle.p_load_w")
+        for name, values in (
+            ("v_bus", col("ultracapacitor.v_bus_v")),
+            ("v_fc", col("fuel_cell.v_fc_v")),
+            ("i_fc", col("converters.i_fc_a")),
+            ("i_fc_bus", col("converters.i_fc_bus_a")),
+            ("d_fc", col("converters.d_fc")[conducting]),
+            ("v_bat", col("battery.v_bat_v")),
+            ("i_bat", col("converters.i_bat_a")),
+            ("i_bat_bus", col("converters.i_bat_bus_a")),
+            ("boost", boost[boost > 0]),
+            ("buck", buck[buck > 0]),
+            ("soc_bat", 100 * col("battery.soc")),
+            ("soc_uc", 100 * col("ultracapacitor.soc")),
+            ("efficiency", col("fuel_cell.efficiency")[conducting]),
+            ("h2_flow", col("fuel_cell.h2_flow_lpm")),
+            ("h2_stoich", col("fuel_cell.h2_stoich_lpm")),
+            ("p_load", p),
+            ("traction", np.clip(p, 0.0, None)),
+            ("driving", p[p > 0]),
+        ):
+            stats[name].add(values)
+        h2_used = float(col("fuel_cell.h2_used_g")[-1])
+    fc = fuel_cell_balance(records)
+    return {
+        "v_bus_v": stats["v_bus"].range(),
+        "v_bus_mean_v": stats["v_bus"].mean(),
+        "v_fc_v": stats["v_fc"].range(),
+        "i_fc_max_a": stats["i_fc"].range()[1],
+        "i_fc_bus_max_a": stats["i_fc_bus"].range()[1],
+        "d_fc": stats["d_fc"].range(),
+        "v_bat_v": stats["v_bat"].range(),
+        "i_bat_max_a": stats["i_bat"].range()[1],
+        "i_bat_bus_max_a": stats["i_bat_bus"].range()[1],
+        "d_bat_boost": stats["boost"].range(),
+        "d_bat_buck": stats["buck"].range(),
+        "soc_bat_pct": stats["soc_bat"].range(),
+        "soc_uc_pct": stats["soc_uc"].range(),
+        "fc_efficiency_mean_pct": 100 * stats["efficiency"].mean(),
+        "h2_flow_max_lpm": stats["h2_flow"].range()[1],
+        "h2_flow_mean_lpm": stats["h2_flow"].mean(),
+        "h2_stoich_max_lpm": stats["h2_stoich"].range()[1],
+        "h2_stoich_mean_lpm": stats["h2_stoich"].mean(),
+        "fc_lhv_efficiency_pct": 100 * fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else math.nan,
+        "p_load_mean_w": stats["p_load"].mean(),
+        "p_traction_mean_w": stats["traction"].mean(),
+        "p_load_driving_mean_w": stats["driving"].mean(empty=0.0),
+        "h2_used_g": h2_used,
+    }
 
 
 def definitions_markdown(summary: dict, thesis: dict | None) -> list[str]:
@@ -197,119 +274,172 @@ samples: at the figures' 1,100 pixels' width that is the same picture, every pea
 def envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
     """The samples to draw for ``y(t)``: all of them, or each bucket's minimum and maximum in the
     order they occur."""
-    n = len(y) // buckets
-    if n < 2:
+    if len(y) // buckets < 2:
         return t, y
-    m = n * buckets
-    runs = y[:m].reshape(buckets, n)
-    gaps = np.isnan(runs)
-    lo = np.argmin(np.where(gaps, np.inf, runs), axis=1)
-    hi = np.argmax(np.where(gaps, -np.inf, runs), axis=1)
-    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
-    index = (np.arange(buckets) * n)[:, None] + np.stack([first, second], axis=1)
-    index = np.concatenate([index.ravel(), np.arange(m, len(y))])
-    return t[index], y[index]
+    curve = Envelope(len(y), buckets)
+    curve.add(t, y)
+    return curve.points()
 
 
-def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
+class Envelope:
+    """:func:`envelope` of a curve of ``n_rows`` samples given a chunk at a time: the buckets are
+    runs of ``n_rows // buckets`` samples from the first, as if the curve were given at once."""
+
+    def __init__(self, n_rows: int, buckets: int = PLOT_BUCKETS):
+        self.size = n_rows // buckets
+        self.buckets = buckets if self.size >= 2 else 0
+        self.t, self.y = np.empty(0), np.empty(0)  # samples not yet in a finished bucket
+        self.done = 0
+        self.parts_t: list[np.ndarray] = []
+        self.parts_y: list[np.ndarray] = []
+
+    def add(self, t: np.ndarray, y: np.ndarray) -> None:
+        t, y = np.concatenate([self.t, t]), np.concatenate([self.y, np.asarray(y, dtype=float)])
+        whole = min(len(y) // self.size, self.buckets - self.done) if self.buckets else 0
+        if whole:
+            m = whole * self.size
+            runs = y[:m].reshape(whole, self.size)
+            gaps = np.isnan(runs)
+            lo = np.argmin(np.where(gaps, np.inf, runs), axis=1)
+            hi = np.argmax(np.where(gaps, -np.inf, runs), axis=1)
+            first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+            index = ((np.arange(whole) * self.size)[:, None] + np.stack([first, second], axis=1)).ravel()
+            self.parts_t.append(t[index])
+            self.parts_y.append(y[index])
+            self.done += whole
+            t, y = t[m:], y[m:]
+        if self.buckets and self.done == self.buckets:  # the samples after the last bucket: all of them
+            self.parts_t.append(t)
+            self.parts_y.append(y)
+            t, y = t[:0], y[:0]
+        self.t, self.y = t, y
+
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.concatenate([*self.parts_t, self.t]), np.concatenate([*self.parts_y, self.y])
+
+
+def _series(frame: pd.DataFrame) -> dict[str, np.ndarray]:
+    """The curves the figures draw, by name, from a chunk of the records."""
+    v_bus = frame["ultracapacitor.v_bus_v"]
+    return {
+        "load": frame["drive_cycle.p_load_w"] / 1e3,
+        "FC (bus side)": frame["converters.i_fc_bus_a"] * v_bus / 1e3,
+        "BAT (bus side)": frame["converters.i_bat_bus_a"] * v_bus / 1e3,
+        "UC": frame["ultracapacitor.i_uc_a"] * v_bus / 1e3,
+        "bus": v_bus,
+        "FC boost": frame["converters.d_fc"],
+        "BAT boost d1": frame["converters.d_bat_boost"],
+        "BAT buck d2": frame["converters.d_bat_buck"],
+        "battery": 100 * frame["battery.soc"],
+        "ultracapacitor": 100 * frame["ultracapacitor.soc"],
+        "stack voltage": frame["fuel_cell.v_fc_v"],
+        "stack efficiency": 100 * frame["fuel_cell.efficiency"],
+        "FC converter in": frame["converters.i_fc_a"],
+        "FC converter out": frame["converters.i_fc_bus_a"],
+        "BAT converter in": frame["converters.i_bat_a"],
+        "BAT converter out": frame["converters.i_bat_bus_a"],
+        "H2 flow": frame["fuel_cell.h2_flow_lpm"],
+        "H2 used": frame["fuel_cell.h2_used_g"],
+        "speed": 3.6 * frame["drive_cycle.speed_mps"],
+    }
+
+
+FIGURE_SPECS = [
+    # (file, title, left axis label, left curves, limit lines, right axis label, right curves)
+    ("power_split.png", "Power split", "power (kW)", ["load", "FC (bus side)", "BAT (bus side)", "UC"], [], None, []),
+    (
+        "bus_voltage.png",
+        "DC bus voltage",
+        "voltage (V)",
+        ["bus"],
+        [
+            (290.0, "claim: 290 V", "r"),
+            (325.0, "claim: 325 V", "r"),
+            (V_BUS_REF_V * (1 - REGULATION_BAND), "300 V ± 2 %", "g"),
+            (V_BUS_REF_V * (1 + REGULATION_BAND), None, "g"),
+        ],
+        None,
+        [],
+    ),
+    (
+        "duty_cycles.png",
+        "Duty cycles",
+        "duty cycle",
+        ["FC boost", "BAT boost d1", "BAT buck d2"],
+        [(0.9, "claim: duty ≤ 0.9", "r")],
+        None,
+        [],
+    ),
+    (
+        "soc.png",
+        "State of charge",
+        "battery SOC (%)",
+        ["battery"],
+        [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
+        "ultracapacitor SOC (%)",
+        ["ultracapacitor"],
+    ),
+    (
+        "fc_voltage_efficiency.png",
+        "Fuel cell voltage and efficiency",
+        "stack voltage (V)",
+        ["stack voltage"],
+        [(39.2, "claim: ≥ 39.2 V", "r")],
+        "stack efficiency (%)",
+        ["stack efficiency"],
+    ),
+    (
+        "converter_currents.png",
+        "Converter currents",
+        "current (A)",
+        ["FC converter in", "FC converter out", "BAT converter in", "BAT converter out"],
+        [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
+        None,
+        [],
+    ),
+    ("hydrogen.png", "Hydrogen", "H2 flow (l/min)", ["H2 flow"], [], "H2 used (g)", ["H2 used"]),
+    ("speed.png", "Vehicle speed", "speed (km/h)", ["speed"], [], None, []),
+]
+
+
+def _unmet_spans(chunk) -> list[tuple[float, float]]:
+    """The stretches of a chunk's records in which the demand was not met, [start, end) in s."""
+    from orchestrator.results.demand import _stretches
+    from orchestrator.results.records import forward_steps
+
+    frame, dt = forward_steps(chunk)
+    if not len(frame):
+        return []
+    mask = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
+    t = frame["time"].to_numpy()
+    return [(float(t[a]), float(t[b - 1] + dt[b - 1])) for a, b in zip(*_stretches(mask), strict=True)]
+
+
+def figures(records, out_dir: Path, title: str = "") -> list[Path]:
     """The figures of thesis Figures IV-20...IV-44 for this run, as PNG: one quantity per axis
     (a second quantity on the right-hand axis), the claims' limits drawn where a figure has one,
-    ``title`` (cycle, EMS, controller) after each figure's own."""
+    ``title`` (cycle, EMS, controller) after each figure's own. ``records`` (a DataFrame or
+    :class:`~orchestrator.results.records.Records` of the output-interval records) are read a chunk
+    at a time, each curve kept as its per-pixel envelope."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = frame["time"]
-    v_bus = frame["ultracapacitor.v_bus_v"]
-    band = V_REF_V * 0.02
-    # (file, title, left axis label, left series, limit lines, right axis label, right series)
-    specs = [
-        (
-            "power_split.png",
-            "Power split",
-            "power (kW)",
-            [
-                ("load", frame["drive_cycle.p_load_w"] / 1e3),
-                ("FC (bus side)", frame["converters.i_fc_bus_a"] * v_bus / 1e3),
-                ("BAT (bus side)", frame["converters.i_bat_bus_a"] * v_bus / 1e3),
-                ("UC", frame["ultracapacitor.i_uc_a"] * v_bus / 1e3),
-            ],
-            [],
-            None,
-            [],
-        ),
-        (
-            "bus_voltage.png",
-            "DC bus voltage",
-            "voltage (V)",
-            [("bus", v_bus)],
-            [
-                (290.0, "claim: 290 V", "r"),
-                (325.0, "claim: 325 V", "r"),
-                (V_REF_V - band, "300 V ± 2 %", "g"),
-                (V_REF_V + band, None, "g"),
-            ],
-            None,
-            [],
-        ),
-        (
-            "duty_cycles.png",
-            "Duty cycles",
-            "duty cycle",
-            [
-                ("FC boost", frame["converters.d_fc"]),
-                ("BAT boost d1", frame["converters.d_bat_boost"]),
-                ("BAT buck d2", frame["converters.d_bat_buck"]),
-            ],
-            [(0.9, "claim: duty ≤ 0.9", "r")],
-            None,
-            [],
-        ),
-        (
-            "soc.png",
-            "State of charge",
-            "battery SOC (%)",
-            [("battery", 100 * frame["battery.soc"])],
-            [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
-            "ultracapacitor SOC (%)",
-            [("ultracapacitor", 100 * frame["ultracapacitor.soc"])],
-        ),
-        (
-            "fc_voltage_efficiency.png",
-            "Fuel cell voltage and efficiency",
-            "stack voltage (V)",
-            [("stack voltage", frame["fuel_cell.v_fc_v"])],
-            [(39.2, "claim: ≥ 39.2 V", "r")],
-            "stack efficiency (%)",
-            [("stack efficiency", 100 * frame["fuel_cell.efficiency"])],
-        ),
-        (
-            "converter_currents.png",
-            "Converter currents",
-            "current (A)",
-            [
-                ("FC converter in", frame["converters.i_fc_a"]),
-                ("FC converter out", frame["converters.i_fc_bus_a"]),
-                ("BAT converter in", frame["converters.i_bat_a"]),
-                ("BAT converter out", frame["converters.i_bat_bus_a"]),
-            ],
-            [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
-            None,
-            [],
-        ),
-        (
-            "hydrogen.png",
-            "Hydrogen",
-            "H2 flow (l/min)",
-            [("H2 flow", frame["fuel_cell.h2_flow_lpm"])],
-            [],
-            "H2 used (g)",
-            [("H2 used", frame["fuel_cell.h2_used_g"])],
-        ),
-        ("speed.png", "Vehicle speed", "speed (km/h)", [("speed", 3.6 * frame["drive_cycle.speed_mps"])], [], None, []),
-    ]
-    unmet = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
+    records = as_records(records)
+    n_rows = len(records)
+    curves: dict[str, Envelope] = {}
+    unmet: list[tuple[float, float]] = []
+    for chunk in records.chunks([c for c in FIGURE_COLUMNS if c in records]):
+        new = chunk.frame.iloc[chunk.new]
+        t = new["time"].to_numpy()
+        for name, values in _series(new).items():
+            curves.setdefault(name, Envelope(n_rows)).add(t, np.asarray(values))
+        for span in _unmet_spans(chunk):
+            if unmet and unmet[-1][1] == span[0]:
+                unmet[-1] = (unmet[-1][0], span[1])
+            else:
+                unmet.append(span)
     paths = []
     # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
     # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
@@ -317,37 +447,27 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(12, 4))
     fig.subplots_adjust(left=0.065, right=0.77, top=0.91, bottom=0.12)
     right_ax = None
-    x = t.to_numpy()
-    for name, heading, ylabel, series, limits, right_label, right_series in specs:
+    for name, heading, ylabel, series, limits, right_label, right_series in FIGURE_SPECS:
         ax.clear()
         if right_ax is not None:
             right_ax.remove()
             right_ax = None
         handles = []
-        for label, values in series:
-            handles += ax.plot(*envelope(x, np.asarray(values)), label=label, linewidth=0.8)
+        for label in series:
+            handles += ax.plot(*curves[label].points(), label=label, linewidth=0.8)
         for value, label, colour in limits:
             handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
-        if name == "speed.png" and unmet.any():
-            handles.append(
-                ax.fill_between(
-                    x,
-                    0,
-                    1,
-                    where=unmet,
-                    transform=ax.get_xaxis_transform(),
-                    color="r",
-                    alpha=0.25,
-                    linewidth=0,
-                    label="demand not met",
+        if name == "speed.png" and unmet:
+            for k, (start, end) in enumerate(unmet):
+                span = ax.axvspan(
+                    start, end, color="r", alpha=0.25, linewidth=0, label="demand not met" if k == 0 else None
                 )
-            )
+                if k == 0:
+                    handles.append(span)
         if right_label:
             right_ax = ax.twinx()
-            for label, values in right_series:
-                handles += right_ax.plot(
-                    *envelope(x, np.asarray(values)), label=label, linewidth=0.8, color="tab:purple"
-                )
+            for label in right_series:
+                handles += right_ax.plot(*curves[label].points(), label=label, linewidth=0.8, color="tab:purple")
             right_ax.set_ylabel(right_label)
         ax.set_title(f"{heading}: {title}" if title else heading)
         ax.set_xlabel("time (s)")
@@ -368,9 +488,6 @@ def figures(frame: pd.DataFrame, out_dir: Path, title: str = "") -> list[Path]:
     plt.close(fig)
     assert [p.name for p in paths] == list(FIGURE_NAMES)
     return paths
-
-
-V_REF_V = 300.0
 
 
 class FigureDrawer:
@@ -410,8 +527,7 @@ class FigureDrawer:
         self.pid, self._command = pid, os.fdopen(write_end, "wb")
 
     def _draw(self, title: str = "") -> list[Path]:
-        columns = ["time", *FIGURE_COLUMNS]
-        return figures(pd.read_parquet(self.out_dir / "timeseries.parquet", columns=columns), self.out_dir, title)
+        return figures(Records(self.out_dir / "timeseries.parquet"), self.out_dir, title)
 
     def draw(self, title: str = ""):
         """Start drawing from the output folder's ``timeseries.parquet`` (``title``: the cycle, EMS
