@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from components.quasi_static import QuasiStaticVehicle
+from orchestrator.allocator import keep_freed_memory
 
 INFEASIBLE_G = 1e4
 TERMINAL_G_PER_SOC = 1e4
@@ -130,37 +131,12 @@ def solve(
     cost_to_go = np.empty((n + 1, len(s_axis), len(q_axis)), dtype=np.float32)
     cost_to_go[n] = terminal
     following = cost_to_go[n]
-    _keep_freed_memory()
+    keep_freed_memory()
     for k in range(n - 1, -1, -1):
         total = _step_costs(model, s, q, c, float(demand_w[k]), dt_s, following, s_axis, q_axis)
         following = total.min(axis=2)
         cost_to_go[k] = following
     return _forward(model, demand_w, dt_s, soc_start, i_fc, cost_to_go, s_axis, q_axis, grid, target)
-
-
-def _keep_freed_memory() -> None:
-    """Let the C allocator keep the memory of the step's temporaries between steps.
-
-    Every backward step allocates and frees some forty arrays of a few hundred kB. glibc's malloc
-    returns freed memory at the top of its heap to the system once more than its trim threshold lies
-    there (128 kB at first, raised by the first large block freed, unless MALLOC_TRIM_THRESHOLD_ fixes
-    it, as Dask's workers do); each step's arrays are then faulted in afresh and the UDDS optimum
-    takes 13 s instead of 4 s (measured). Under glibc the thresholds are set for the process (up to
-    256 MiB of freed memory kept, blocks up to 32 MiB from the heap); elsewhere nothing is done."""
-    import ctypes
-    import ctypes.util
-    import sys
-
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
-        return
-    m_trim_threshold, m_mmap_threshold = -1, -3
-    mallopt(m_trim_threshold, 1 << 28)
-    mallopt(m_mmap_threshold, 1 << 25)
 
 
 def _step_costs(model, s, q, c, demand_w, dt_s, following, s_axis, q_axis):

@@ -258,6 +258,15 @@ def fc_power_slew(steps, window_s: float = SLEW_WINDOW_S) -> tuple[float, float]
     return slew.result()
 
 
+def bound_claim(steps, *args, **kwargs) -> Claim:
+    """One claim of a column on one side of a bound (the arguments of :class:`_Bound`) over every
+    step."""
+    bound = _Bound(*args, **kwargs)
+    for chunk in as_records(steps).chunks():
+        bound.add(chunk, np.diff(chunk["time"]))
+    return bound.claim()
+
+
 def _bounds() -> list[_Bound]:
     def at_fc_cap(chunk):
         return chunk["converters.i_fc_a"] >= FC_CURRENT_CAP_A * (1 - CLAIM_TOLERANCE)

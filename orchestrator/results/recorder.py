@@ -27,9 +27,12 @@ import pandas as pd
 from orchestrator.results.mat_file import write_mat
 from orchestrator.results.records import Records
 
-CHUNK_ROWS = 1 << 15
-"""Rows of a streamed buffer: 1,638 s of steps at the default 0.05 s step, about 6 MB for the
-vehicle's 25 per-step signals and 14 MB for its 55 outputs."""
+CHUNK_ROWS = 1 << 13
+"""Rows of a streamed buffer and of a row group of the files: 410 s of steps at the default 0.05 s
+step, about 2.7 MB for the vehicle's 41 per-step signals and 3.9 MB for its 59 outputs. Arrow's
+reader needs about five times a row group's size to read one, so the row group bounds the memory
+of the evaluation that reads the files back (a 24-hour run's steps read with 32,768-row groups:
+peak 164 MB; with these: 97 MB)."""
 STEPS_FILE, TIMESERIES_FILE = "steps.parquet", "timeseries.parquet"
 
 

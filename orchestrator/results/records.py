@@ -86,11 +86,12 @@ class Records:
             return
         import pyarrow.parquet as pq
 
-        source = pq.ParquetFile(self.source)
+        # no read-ahead cache and no thread pool: a row group at a time is the point
+        source = pq.ParquetFile(self.source, pre_buffer=False)
         carried = None
         groups = [g for g in range(source.num_row_groups) if source.metadata.row_group(g).num_rows]
         for n, group in enumerate(groups):
-            table = source.read_row_group(group, columns=names)
+            table = source.read_row_group(group, columns=names, use_threads=False)
             values = np.empty((len(table) + (carried is not None), len(names)))
             for j, column in enumerate(table.columns):
                 values[(carried is not None) :, j] = column.to_numpy()

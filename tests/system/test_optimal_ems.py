@@ -129,7 +129,7 @@ def test_the_day_judges_the_band_as_the_soc_claims_do():
     import numpy as np
 
     from orchestrator.optimal.day import band_with_slack
-    from orchestrator.results.claims import _bound
+    from orchestrator.results.claims import bound_claim
 
     low, high = band_with_slack()
     assert (low, high) == pytest.approx((0.5994, 0.9009))
@@ -140,7 +140,7 @@ def test_the_day_judges_the_band_as_the_soc_claims_do():
         (0.5995, 60.0, ">=", True),
     ):
         steps = pd.DataFrame({"time": [0.0, 1.0], "battery.soc": [0.7, soc]})
-        claim = _bound(steps, "battery SOC", "battery.soc", bound, side, "%", 100.0)
+        claim = bound_claim(steps, "battery SOC", "battery.soc", bound, side, "%", 100.0)
         assert claim.holds == holds and (low <= soc <= high) == holds
     assert np.isclose(high, 0.9 * 1.001) and np.isclose(low, 0.6 * 0.999)
     # the day's count: 0.0024 points past the stop is inside, 0.1 point past is outside
