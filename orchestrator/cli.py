@@ -8,6 +8,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from orchestrator.allocator import return_freed_memory
 from orchestrator.exchange.build import DEFAULT_OUT, FmuBuildError, build_all
 from orchestrator.results.output_folder import WorkFolder
 from orchestrator.system import TOPOLOGIES
@@ -216,6 +217,7 @@ def _run(args: argparse.Namespace) -> int:
             overrides={SELECTORS[k]: chosen[k] for k in SELECTORS if chosen[k] is not None},
         )
     label = args.ssp.name if args.ssp else f"{config.cycle} {config.ems} {config.battery_control}"
+    return_freed_memory()  # this process writes the run's files and reads them back a chunk at a time
     with StopRequest() as stop:
         try:
             with _progress_bar(label) as update:
@@ -275,6 +277,7 @@ def _batch(args: argparse.Namespace) -> int:
         StopRequest() as stop,
         _progress_bar(f"batch of {len(matrix)}") as update,
     ):
+        return_freed_memory()  # each run's files are written and read back a chunk at a time
         table = run_batch(
             matrix,
             lambda c, e, b: _config(args, c, e, b),

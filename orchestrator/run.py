@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from components.drive_cycle import DriveCycle, load_cycle
-from orchestrator.allocator import return_freed_memory
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.exchange.ssp import SspExperiment, read_ssp
 from orchestrator.masters.master import (
@@ -316,7 +315,6 @@ def run_vehicle(
         raise
     with folder:  # moved into place however the run ends
         drawer = None
-        return_freed_memory()  # the records are written and read back a chunk at a time
         try:
             options = dataclasses.replace(options, record_dir=folder.path)
             drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
