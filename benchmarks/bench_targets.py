@@ -64,21 +64,30 @@ def calibration_s() -> float:
     return best
 
 
+LAUNCHER = """
+import os, subprocess, sys, time
+start = time.perf_counter()
+proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+text = proc.stdout.read()
+_, status, usage = os.wait4(proc.pid, 0)
+sys.stdout.buffer.write(text)
+print(f"\\nLAUNCHER {os.waitstatus_to_exitcode(status)} {time.perf_counter() - start} {usage.ru_maxrss}")
+"""
+"""Runs a command and reports its exit code, wall time and peak memory. Linux keeps a process's
+peak memory across exec, and a child forked from this process starts with this process's memory
+counted (the runs above make it large), so the command is started by this small launcher."""
+
+
 def command(args: list[str], out: Path) -> tuple[float, float, str]:
     """(wall s, peak MB of the process and the children it waited for, stdout+stderr) of a fresh
     ``python -m orchestrator`` process."""
-    started = time.perf_counter()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "orchestrator", *args, "--out", str(out), "--replace"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    text = proc.stdout.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"{' '.join(args)} failed:\n{text[-2000:]}")
-    return time.perf_counter() - started, usage.ru_maxrss / 1024, text
+    cmd = [sys.executable, "-m", "orchestrator", *args, "--out", str(out), "--replace"]
+    done = subprocess.run([sys.executable, "-c", LAUNCHER, *cmd], capture_output=True, text=True)
+    text, _, tail = done.stdout.rpartition("\nLAUNCHER ")
+    code, wall, peak_kb = tail.split()
+    if done.returncode != 0 or int(code) != 0:
+        raise RuntimeError(f"{' '.join(args)} failed:\n{text[-2000:]}{done.stderr[-2000:]}")
+    return float(wall), int(peak_kb) / 1024, text
 
 
 def loop_s(text: str) -> float:
