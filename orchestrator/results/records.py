@@ -75,10 +75,6 @@ class Records:
             raise ValueError("the records hold no row")
         return first, last
 
-    def select(self, columns: list[str]) -> Records:
-        """The same rows with only ``columns`` (those of them that are recorded)."""
-        return Records(self.source, [c for c in columns if c in self.columns])
-
     def chunks(self, columns: list[str] | None = None) -> Iterator[Chunk]:
         names = ["time", *(self.columns if columns is None else columns)]
         if isinstance(self.source, pd.DataFrame):
