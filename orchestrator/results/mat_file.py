@@ -99,8 +99,8 @@ def write_mat(records, path: Path) -> None:
         groups.setdefault(instance, []).append(column)
 
     def column_data(column: str):
-        for chunk in records.chunks([] if column == "time" else [column]):
-            yield np.ascontiguousarray(chunk[column][chunk.new], dtype="<f8").tobytes()
+        for part in records.column_parts(column):
+            yield np.ascontiguousarray(part, dtype="<f8").tobytes()
 
     with open(path, "wb") as f:
         text = b"MATLAB 5.0 MAT-file, written by fchev-cosim"

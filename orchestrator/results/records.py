@@ -98,6 +98,18 @@ class Records:
         if not groups:
             yield Chunk(pd.DataFrame(np.empty((0, len(names))), columns=names), True, True)
 
+    def column_parts(self, column: str) -> Iterator[np.ndarray]:
+        """One column's values in row order, a row group at a time, each row once (for writers
+        that need a column whole, in pieces)."""
+        if isinstance(self.source, pd.DataFrame):
+            yield self.source[column].to_numpy()
+            return
+        import pyarrow.parquet as pq
+
+        source = pq.ParquetFile(self.source, pre_buffer=False)
+        for group in range(source.num_row_groups):
+            yield source.read_row_group(group, columns=[column], use_threads=False).column(0).to_numpy()
+
     def frame(self, columns: list[str] | None = None) -> pd.DataFrame:
         """Every row at once (for the short tables of tests and studies)."""
         parts = [c.frame.iloc[c.new] for c in self.chunks(columns)]

@@ -7,7 +7,7 @@ import pytest
 from scipy.io import loadmat, savemat
 
 from orchestrator.results.mat_file import write_mat
-from orchestrator.results.records import Chunk, Records
+from orchestrator.results.records import Records
 
 
 def _table(n: int) -> pd.DataFrame:
@@ -20,11 +20,13 @@ def _table(n: int) -> pd.DataFrame:
 
 
 class _InChunks(Records):
-    def chunks(self, columns=None):
-        names = ["time", *(self.columns if columns is None else columns)]
-        edges = [0, 7, 8, 40, len(self.source) - 1]
-        for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-            yield Chunk(self.source.iloc[a : b + 1][names].reset_index(drop=True), k == 0, k == len(edges) - 2)
+    """The table's columns given in pieces of 7, 1, 32 and the rest rows, as a file's row groups
+    would give them."""
+
+    def column_parts(self, column):
+        values = self.source[column].to_numpy()
+        for a, b in ((0, 7), (7, 8), (8, 40), (40, len(values))):
+            yield values[a:b]
 
 
 @pytest.mark.parametrize("n", [1, 2, 100])
