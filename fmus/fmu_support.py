@@ -234,7 +234,7 @@ class ComponentSlave(Fmi2Slave):
                 operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
             )
             self._getters_for[key] = getter
-        return getter(self)
+        return list(getter(self))  # a list, as pythonfmu's get_real returns (its runtime indexes one)
 
     def _get_discrete(self, vrs, kind, fallback):
         if self._real_names is None:
@@ -250,7 +250,7 @@ class ComponentSlave(Fmi2Slave):
                 operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
             )
             self._getters_for[key] = getter
-        return getter(self)
+        return list(getter(self))
 
     def get_integer(self, vrs):
         return self._get_discrete(vrs, int, super().get_integer)

@@ -278,3 +278,39 @@ def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_d
     slave = helper.create_slave(str(tmp_path / "bare" / "resources"), "layout", False)
     assert helper.real_io(slave, str(tmp_path / "bare" / "resources")) == declared
     assert any(declared[2]) == (name in ("Battery", "DriveCycle", "Ultracapacitor"))
+
+
+def test_the_slaves_keep_pythonfmus_slave_api_under_pythonfmus_own_runtime(fmu_dir, tmp_path):
+    """The wrappers are pythonfmu slaves: with pythonfmu's own C++ runtime put back in place of
+    this project's, the Battery FMU steps and answers reads (its runtime indexes the list a
+    slave's get_real returns: a tuple there failed every fmi2GetReal)."""
+    import shutil
+    import zipfile
+    from importlib.metadata import distribution
+    from pathlib import Path
+
+    from fmpy.fmi2 import FMU2Slave
+
+    folder = tmp_path / "Battery"
+    zipfile.ZipFile(fmu_dir / "Battery.fmu").extractall(folder)
+    # the installed package's library (an FMU run in this process puts its own copy of pythonfmu,
+    # without binaries, first on sys.path)
+    theirs = Path(distribution("pythonfmu").locate_file("pythonfmu/resources/binaries/linux64/libpythonfmu-export.so"))
+    shutil.copy2(theirs, folder / "binaries" / "linux64" / "Battery.so")
+    md = read_model_description(str(fmu_dir / "Battery.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(
+        guid=md.guid, unzipDirectory=str(folder), modelIdentifier="Battery", instanceName="pythonfmu_runtime"
+    )
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.setReal([vr["i_bat_a"]], [40.0])
+    for k in range(10):
+        slave.doStep(k * 1.0, 1.0)
+    soc, v_bat = slave.getReal([vr["soc"], vr["v_bat_v"]])
+    assert soc == pytest.approx(0.7 - 400.0 / 3600.0 / 41.56, abs=2e-4)  # 40 A for 10 s from 70 %
+    assert 40.0 < v_bat < 60.0
+    slave.terminate()
+    slave.freeInstance()
