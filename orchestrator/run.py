@@ -360,7 +360,9 @@ def evaluate_vehicle_run(summary: dict, steps, interval, roles: dict, demand: De
     summary["demand_check"] = demand.as_dict()
     summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
     if len(steps) > 1:
-        summary.update(claims_summary(steps), table=table_values(steps))
+        summary.update(claims_summary(steps))
+        fuel_cell = next(b for b in summary["first_law_audit"] if b["component"] == "fuel cell")
+        summary["table"] = table_values(steps, fuel_cell)
         summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
 
 

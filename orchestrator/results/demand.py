@@ -158,11 +158,7 @@ def unmet_demand(records, bus_voltage: str, storage_powers: list[str]) -> dict:
             by_cause[name] = by_cause.get(name, 0.0) + float(dt[mask].sum())
         if first_time_s is None and unmet.any():
             first_time_s = float(time_s[unmet.argmax()])
-        for span in _intervals(time_s, dt, unmet, INTERVALS_LISTED + 1 - len(spans)):
-            if spans and spans[-1][1] == span[0]:  # a stretch across the joint of two chunks
-                spans[-1][1] = span[1]
-            else:
-                spans.append(span)
+        extend_stretches(spans, _intervals(time_s, dt, unmet, INTERVALS_LISTED + 1 - len(spans)))
     return {
         "duration_s": duration_s,
         "first_time_s": first_time_s,
@@ -180,6 +176,16 @@ def _stretches(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 INTERVALS_LISTED = 50
 """The summary lists the first 50 stretches of unmet demand (the figure marks every one)."""
+
+
+def extend_stretches(spans: list[list[float]], more: list[list[float]]) -> None:
+    """Append the stretches [start, end] of the next chunk to ``spans``, one that starts where the
+    last ended (a stretch across the joint of two chunks) joined to it."""
+    for span in more:
+        if spans and spans[-1][1] == span[0]:
+            spans[-1][1] = span[1]
+        else:
+            spans.append(span)
 
 
 def _intervals(time_s, dt, mask, most: int = INTERVALS_LISTED) -> list[list[float]]:

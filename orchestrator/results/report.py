@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.results.claims import REGULATION_BAND, V_BUS_REF_V
-from orchestrator.results.demand import unmet_demand_mask
+from orchestrator.results.demand import extend_stretches, unmet_demand_mask
 from orchestrator.results.records import Records, as_records
 
 ROWS = (  # key, label, unit, how it is computed
@@ -84,8 +84,9 @@ class _Stats:
         return self.total / self.count if self.count else empty
 
 
-def table_values(steps) -> dict[str, float | list[float]]:
-    """This run's values of the thesis' table rows, from every step (a chunk at a time)."""
+def table_values(steps, fuel_cell: dict | None = None) -> dict[str, float | list[float]]:
+    """This run's values of the thesis' table rows, from every step (a chunk at a time);
+    ``fuel_cell``: the stack's first-law balance when it is already computed (not read again)."""
     from orchestrator.results.energy_audit import fuel_cell_balance
 
     names = (
@@ -143,7 +144,7 @@ def table_values(steps) -> dict[str, float | list[float]]:
         ):
             stats[name].add(values)
         h2_used = float(col("fuel_cell.h2_used_g")[-1])
-    fc = fuel_cell_balance(records)
+    fc = fuel_cell if fuel_cell is not None else fuel_cell_balance(records)
     return {
         "v_bus_v": stats["v_bus"].range(),
         "v_bus_mean_v": stats["v_bus"].mean(),
@@ -402,17 +403,16 @@ FIGURE_SPECS = [
 ]
 
 
-def _unmet_spans(chunk) -> list[tuple[float, float]]:
-    """The stretches of a chunk's records in which the demand was not met, [start, end) in s."""
-    from orchestrator.results.demand import _stretches
+def _unmet_spans(chunk) -> list[list[float]]:
+    """The stretches [start, end] of a chunk's records in which the demand was not met."""
+    from orchestrator.results.demand import _intervals
     from orchestrator.results.records import forward_steps
 
     frame, dt = forward_steps(chunk)
     if not len(frame):
         return []
     mask = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
-    t = frame["time"].to_numpy()
-    return [(float(t[a]), float(t[b - 1] + dt[b - 1])) for a, b in zip(*_stretches(mask), strict=True)]
+    return _intervals(frame["time"].to_numpy(), dt, mask, most=len(mask))
 
 
 def figures(records, out_dir: Path, title: str = "") -> list[Path]:
@@ -429,17 +429,13 @@ def figures(records, out_dir: Path, title: str = "") -> list[Path]:
     records = as_records(records)
     n_rows = len(records)
     curves: dict[str, Envelope] = {}
-    unmet: list[tuple[float, float]] = []
+    unmet: list[list[float]] = []
     for chunk in records.chunks([c for c in FIGURE_COLUMNS if c in records]):
         new = chunk.frame.iloc[chunk.new]
         t = new["time"].to_numpy()
         for name, values in _series(new).items():
             curves.setdefault(name, Envelope(n_rows)).add(t, np.asarray(values))
-        for span in _unmet_spans(chunk):
-            if unmet and unmet[-1][1] == span[0]:
-                unmet[-1] = (unmet[-1][0], span[1])
-            else:
-                unmet.append(span)
+        extend_stretches(unmet, _unmet_spans(chunk))
     paths = []
     # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
     # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
