@@ -108,19 +108,24 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: Runt
 
 
 NATIVE_DIR = FMU_SOURCES / "native"
-RUNTIME_SOURCE = NATIVE_DIR / "fmi2_runtime.c"
-HELPER_SOURCE = NATIVE_DIR / "fmi2_helper.py"
+RUNTIME_SOURCES = {
+    version: [NATIVE_DIR / "python_binding.c", NATIVE_DIR / "instance.c", NATIVE_DIR / f"fmi{version}_runtime.c"]
+    for version in (2, 3)
+}
+"""The runtime's C sources for each FMI version: the shared layers and that version's binding."""
+HELPER_SOURCE = NATIVE_DIR / "runtime_helper.py"
 RUNTIME_DESCRIPTION = "fmu_runtime.txt"
 REQUIRES_PYTHON = (3, 11)
 
 
 class RuntimeLibrary:
-    """The FMUs' native runtime (``fmus/native/fmi2_runtime.c``), compiled once per build with the
-    system C compiler: one library serves every FMU (it reads the slave's module name from the FMU's
-    resources) and every Python from 3.11 on (it binds to one when the FMU is instantiated). The
-    Python helper is embedded in it as a C string; the FMI headers are fmpy's."""
+    """The FMUs' native runtime for one FMI version (``fmus/native/``: the shared layers and
+    ``fmi<version>_runtime.c``), compiled once per build with the system C compiler: one library
+    serves every FMU of that version (it reads the slave's module name from the FMU's resources) and
+    every Python from 3.11 on (it binds to one when the FMU is instantiated). The Python helper is
+    embedded in it as a C string; the FMI headers are fmpy's."""
 
-    def __init__(self, work_dir: Path):
+    def __init__(self, work_dir: Path, fmi_version: int = 2):
         import shutil as sh
         import subprocess
 
@@ -129,11 +134,18 @@ class RuntimeLibrary:
         compiler = sh.which("gcc") or sh.which("cc")
         if not compiler:
             raise FmuBuildError("a C compiler (gcc or cc) is needed to build the FMUs' runtime library")
-        header = work_dir / "fmi2_helper.h"
+        header = work_dir / "runtime_helper.h"
         helper = HELPER_SOURCE.read_text()
-        module = f"_fchev_fmi2_helper_{hashlib.sha256(helper.encode()).hexdigest()[:12]}"
-        header.write_text(f'#define FCHEV_HELPER_SOURCE {_c_string(helper)}\n#define FCHEV_HELPER_MODULE "{module}"\n')
-        self.path = work_dir / "fmi2_runtime.so"
+        module = f"_fchev_runtime_helper_{hashlib.sha256(helper.encode()).hexdigest()[:12]}"
+        from orchestrator.exchange.fmi3_description import TIME_VALUE_REFERENCE
+
+        header.write_text(
+            f"#define FCHEV_HELPER_SOURCE {_c_string(helper)}\n"
+            f'#define FCHEV_HELPER_MODULE "{module}"\n'
+            f"#define FCHEV_TIME_VR {TIME_VALUE_REFERENCE}u\n"
+        )
+        self.fmi_version = fmi_version
+        self.path = work_dir / f"fmi{fmi_version}_runtime.so"
         # messages are cut to their buffers on purpose: -Wno-format-truncation
         command = [
             compiler,
@@ -147,7 +159,8 @@ class RuntimeLibrary:
             "-Wno-format-truncation",
             f"-I{Path(fmpy.__file__).parent / 'c-code'}",
             f"-I{work_dir}",
-            str(RUNTIME_SOURCE),
+            f"-I{NATIVE_DIR}",
+            *map(str, RUNTIME_SOURCES[fmi_version]),
             "-o",
             str(self.path),
             "-ldl",
@@ -156,7 +169,7 @@ class RuntimeLibrary:
         ]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise FmuBuildError(f"compiling {RUNTIME_SOURCE.name} failed:\n{proc.stderr}")
+            raise FmuBuildError(f"compiling the FMI {fmi_version} runtime failed:\n{proc.stderr}")
         self.warnings = proc.stderr
         self.data = self.path.read_bytes()
 
@@ -191,18 +204,36 @@ def _direct_feedthrough(script: Path) -> dict[str, tuple[str, ...]]:
 
 
 FIXED_DATE = (1980, 1, 1, 0, 0, 0)
+FMI_VERSIONS = (2, 3)
+FMI3_FOLDER = "fmi3"
+
+
+def fmu_folder(out_dir: Path, fmi_version: int = 2) -> Path:
+    """Where the FMUs of one FMI version are: the FMU folder itself for 2.0, its ``fmi3/`` for 3.0
+    (the same file names, ``<Name>.fmu``, in both)."""
+    return Path(out_dir) if fmi_version == 2 else Path(out_dir) / FMI3_FOLDER
+
+
+def _read_fmu(fmu: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(fmu) as src:
+        return {info.filename: src.read(info.filename) for info in src.infolist() if not info.is_dir()}
+
+
+def _write_fmu(fmu: Path, files: dict[str, bytes]) -> None:
+    """Entries in name order with a fixed date, so the same sources give the same file."""
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name in sorted(files):
+            dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
 
 
 def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tuple[str, ...]]) -> None:
     """One rewrite of the built FMU: the modelDescription completed
     (:mod:`orchestrator.exchange.model_description`), this project's runtime as the Linux binary,
-    the runtime's description in the resources, and a GUID from the contents. Entries are written
-    in name order with a fixed date, so the same sources give the same file."""
+    the runtime's description in the resources, and a GUID from the contents."""
     from orchestrator.exchange.model_description import complete, content_guid, with_guid
 
     binary = f"binaries/linux64/{fmu.stem}.so"
-    with zipfile.ZipFile(fmu) as src:
-        files = {info.filename: src.read(info.filename) for info in src.infolist() if not info.is_dir()}
+    files = _read_fmu(fmu)
     if f"binaries/win64/{fmu.stem}.dll" not in files:
         raise FmuBuildError(
             f"{fmu.name}: pythonfmu wrote no win64 binary (is the pythonfmu in use the "
@@ -217,9 +248,24 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
         FMU_REQUIREMENTS.split(),
     )
     files["modelDescription.xml"] = with_guid(files["modelDescription.xml"], content_guid(files))
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
-        for name in sorted(files):
-            dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
+    _write_fmu(fmu, files)
+
+
+def fmi3_fmu(fmu2: Path, out_dir: Path, runtime: RuntimeLibrary) -> Path:
+    """The FMI 3.0 build of a finished FMI 2.0 FMU: the same resources (wrapper, physics, cycles),
+    the FMI 3.0 model description (:mod:`orchestrator.exchange.fmi3_description`), the FMI 3.0
+    runtime as its one binary, and an instantiation token from the contents."""
+    from orchestrator.exchange.fmi3_description import PLATFORM, fmi3_description, with_token
+    from orchestrator.exchange.model_description import content_guid
+
+    files = {n: d for n, d in _read_fmu(fmu2).items() if not n.startswith(("binaries/", "sources/"))}
+    files[f"binaries/{PLATFORM}/{fmu2.stem}.so"] = runtime.data
+    files["modelDescription.xml"] = fmi3_description(_read_fmu(fmu2)["modelDescription.xml"])
+    files["modelDescription.xml"] = with_token(files["modelDescription.xml"], content_guid(files))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / fmu2.name
+    _write_fmu(path, files)
+    return path
 
 
 ISOLATED_PACKAGES = ("pythonfmu", RESOURCES_PACKAGE)
@@ -258,11 +304,18 @@ def _isolated_imports():
         sys.modules.update(saved)
 
 
-def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> list[Path]:
-    """Build the named FMUs (default: all) into ``out_dir`` and return their paths."""
+def build_all(
+    out_dir: Path = DEFAULT_OUT, names: list[str] | None = None, fmi_versions: tuple[int, ...] = (2,)
+) -> list[Path]:
+    """Build the named FMUs (default: all) of each FMI version in ``fmi_versions`` (see
+    :func:`fmu_folder`) and return their paths. The 3.0 FMUs are made from the 2.0 build, which
+    goes to a temporary folder when 2.0 is not asked for."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise FmuBuildError(f"the FMU folder {out_dir} is a file")
+    unknown = sorted(set(fmi_versions) - set(FMI_VERSIONS))
+    if unknown or not fmi_versions:
+        raise FmuBuildError(f"FMI version {unknown or fmi_versions} is not built here; choose from {FMI_VERSIONS}")
     out_dir.mkdir(parents=True, exist_ok=True)
     names = names or available_fmus()
     with _isolated_imports(), tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
@@ -272,7 +325,14 @@ def build_all(out_dir: Path = DEFAULT_OUT, names: list[str] | None = None) -> li
         sys.path.insert(0, tmp)
         try:
             runtime = RuntimeLibrary(Path(tmp))
-            return [build_fmu(name, out_dir, project_files, runtime) for name in names]
+            folder2 = out_dir if 2 in fmi_versions else Path(tmp) / "fmi2"
+            folder2.mkdir(exist_ok=True)
+            built = [build_fmu(name, folder2, project_files, runtime) for name in names]
+            if 3 in fmi_versions:
+                runtime3 = RuntimeLibrary(Path(tmp), fmi_version=3)
+                fmi3 = [fmi3_fmu(path, fmu_folder(out_dir, 3), runtime3) for path in built]
+                built = (built if 2 in fmi_versions else []) + fmi3
+            return built
         finally:
             sys.path.remove(tmp)
 
@@ -286,19 +346,21 @@ def _newest_source_mtime() -> float:
         for p in folder.rglob("*")
         if p.is_file() and "__pycache__" not in p.parts
     ]
-    sources += [Path(__file__), Path(__file__).with_name("units.py"), Path(__file__).with_name("model_description.py")]
+    sources += [Path(__file__)] + [
+        Path(__file__).with_name(n) for n in ("units.py", "model_description.py", "fmi3_description.py")
+    ]
     return max(p.stat().st_mtime for p in sources)
 
 
-def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
-    """Build the FMUs unless every one exists and is newer than all its sources (``on_build()`` is
-    called first when a build is needed: a command says what it is doing). Commands started
-    at once share the folder: an exclusive lock on ``.build.lock`` in it makes one build while the
-    others wait and then find the FMUs built (no command reads a half-written FMU)."""
+def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None, fmi_version: int = 2) -> list[Path]:
+    """Build the FMUs of one FMI version unless every one exists and is newer than all its sources
+    (``on_build()`` is called first when a build is needed: a command says what it is doing).
+    Commands started at once share the folder: an exclusive lock on ``.build.lock`` in it makes one
+    build while the others wait and then find the FMUs built (no command reads a half-written FMU)."""
     import fcntl
 
     out_dir = Path(out_dir)
-    paths = [out_dir / f"{name}.fmu" for name in available_fmus()]
+    paths = [fmu_folder(out_dir, fmi_version) / f"{name}.fmu" for name in available_fmus()]
 
     def fresh() -> bool:
         return all(p.is_file() for p in paths) and min(p.stat().st_mtime for p in paths) >= _newest_source_mtime()
@@ -325,7 +387,7 @@ def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None) -> list[Path]:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if fresh():  # another command built them while this one waited
             return checked()
-        return build_all(out_dir)
+        return build_all(out_dir, fmi_versions=(fmi_version,))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -333,11 +395,18 @@ def main(argv: list[str] | None = None) -> int:
         prog="build_fmus.py (or python -m orchestrator build-fmus)", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument(
+        "--fmi-version",
+        choices=("2", "3", "both"),
+        default="both",
+        help="FMI 2.0 (into the output folder), 3.0 (into its fmi3/ subfolder) or both (default)",
+    )
     parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available_fmus())})")
     args = parser.parse_args(argv)
+    versions = FMI_VERSIONS if args.fmi_version == "both" else (int(args.fmi_version),)
     start = time.perf_counter()
     try:
-        paths = build_all(args.out, args.names or None)
+        paths = build_all(args.out, args.names or None, versions)
     except FmuBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

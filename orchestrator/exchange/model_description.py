@@ -106,13 +106,15 @@ def _vendor_annotation(root: ET.Element, requires_python: str, packages: list[st
 
 
 def content_guid(files: dict[str, bytes]) -> str:
-    """A GUID from the FMU's files (name -> bytes), the modelDescription's own GUID left out."""
+    """A GUID from the FMU's files (name -> bytes), the modelDescription's own GUID (2.0) or
+    instantiation token (3.0) left out."""
     digest = hashlib.sha256()
     for name in sorted(files):
         data = files[name]
         if name == "modelDescription.xml":
             root = ET.fromstring(data)
             root.attrib.pop("guid", None)
+            root.attrib.pop("instantiationToken", None)
             data = ET.tostring(root, encoding="UTF-8")
         digest.update(name.encode("utf-8") + b"\0" + hashlib.sha256(data).digest())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"

@@ -268,7 +268,7 @@ def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_d
     from pathlib import Path
 
     spec = importlib.util.spec_from_file_location(
-        "_helper_under_test", Path(__file__).parents[2] / "fmus" / "native" / "fmi2_helper.py"
+        "_helper_under_test", Path(__file__).parents[2] / "fmus" / "native" / "runtime_helper.py"
     )
     helper = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(helper)

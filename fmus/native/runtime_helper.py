@@ -1,4 +1,5 @@
-"""The Python half of the FMUs' native runtime (``fmi2_runtime.c``), embedded in it at build.
+"""The Python half of the FMUs' native runtime (``fmus/native/``, FMI 2.0 and 3.0), embedded in it
+at build.
 
 The C library calls these functions with the GIL held. They load the pythonfmu slave named by
 ``resources/slavemodule.txt``, keep ``sys.path`` bounded (one entry per FMU folder, entries of
@@ -158,6 +159,8 @@ def real_io(slave, resources: str) -> tuple:
         import xml.etree.ElementTree as ET
 
         root = ET.parse(path).getroot()
+        if root.get("fmiVersion", "").startswith("3."):
+            return _real_io_3(root)
         variables = root.find("ModelVariables").findall("ScalarVariable")
         inputs = {k for k, v in enumerate(variables, 1) if v.get("causality") == "input"}
         real_inputs = [
@@ -182,3 +185,21 @@ def real_io(slave, resources: str) -> tuple:
     outputs = [(vr, v.name) for vr, v in reals if v.causality == Fmi2Causality.output]
     follows = tuple(bool(declared.get(name)) for _, name in outputs)
     return real_inputs, tuple(vr for vr, _ in outputs), follows
+
+
+def _real_io_3(root) -> tuple:
+    """:func:`real_io` from an FMI 3.0 model description (``Float64`` variables, dependencies by
+    value reference; the independent variable is neither an input nor an output)."""
+    variables = list(root.find("ModelVariables"))
+    inputs = {int(v.get("valueReference")) for v in variables if v.get("causality") == "input"}
+    floats = {int(v.get("valueReference")) for v in variables if v.tag == "Float64"}
+    real_inputs = tuple(sorted(inputs & floats, key=[int(v.get("valueReference")) for v in variables].index))
+    outputs, follows = [], []
+    for output in root.findall("ModelStructure/Output"):
+        vr = int(output.get("valueReference"))
+        if vr not in floats:
+            continue
+        listed = output.get("dependencies")
+        outputs.append(vr)
+        follows.append(listed is None or any(int(k) in inputs for k in listed.split()))
+    return real_inputs, tuple(outputs), tuple(follows)
