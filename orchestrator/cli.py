@@ -149,6 +149,7 @@ def _config(
         output_interval_s=args.output_interval,
         overrides={**(overrides or {}), **_parse_overrides(args.set)},
         fmu_dir=args.fmu_dir,
+        fmi_version=args.fmi_version,
         reference=getattr(args, "reference", False),
         ssp=ssp,
     )
@@ -324,6 +325,13 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--fmu-dir", type=Path, default=DEFAULT_OUT, help="where the FMUs are (built there if missing or stale)"
+    )
+    parser.add_argument(
+        "--fmi-version",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="run the FMI 2.0 FMUs (default) or the FMI 3.0 ones (the FMU folder's fmi3/)",
     )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
@@ -829,13 +837,15 @@ def _external_master(args: argparse.Namespace) -> int:
 def _cross_check(args: argparse.Namespace) -> int:
     from importlib.metadata import version
 
-    from orchestrator.exchange.build import ensure_built
+    from orchestrator.exchange.build import FMI_VERSIONS, ensure_built, fmu_folder
     from orchestrator.exchange.cross_check import write_cross_check
 
-    ensure_built(args.fmu_dir)
     with WorkFolder(args.out, "cross-check", resume=True):
-        for folder in write_cross_check(args.fmu_dir, args.out, version("fchev-cosim")):
-            print(f"wrote {folder}")
+        for fmi_version in FMI_VERSIONS:
+            ensure_built(args.fmu_dir, fmi_version=fmi_version)
+            fmus = fmu_folder(args.fmu_dir, fmi_version)
+            for folder in write_cross_check(fmus, args.out, version("fchev-cosim"), fmi_version):
+                print(f"wrote {folder}")
     return 0
 
 

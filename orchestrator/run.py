@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from components.drive_cycle import DriveCycle, load_cycle
-from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built, fmu_folder
+from orchestrator.exchange.fmi_types import kind
 from orchestrator.exchange.ssp import SspExperiment, read_ssp
 from orchestrator.masters.master import (
     DEFAULT_STEP_S,
@@ -63,11 +64,18 @@ class RunConfig:
     """None: the master's default (0.1 s, or the step when that is longer)."""
     overrides: dict = field(default_factory=dict)
     fmu_dir: Path = DEFAULT_OUT
+    fmi_version: int = 2
+    """Which build of the FMUs runs: FMI 2.0 (the FMU folder) or 3.0 (its ``fmi3/``)."""
     reference: bool = False
     reference_step_s: float = DEFAULT_REFERENCE_STEP_S
     ssp: Path | None = None
     """Run this SSP file's system instead of the built-in vehicle; its selectors (drive cycle, EMS
     strategy, battery controller) replace ``cycle``, ``ems`` and ``battery_control``."""
+
+    @property
+    def fmus(self) -> Path:
+        """The folder of the FMUs that run (:func:`orchestrator.exchange.build.fmu_folder`)."""
+        return fmu_folder(self.fmu_dir, self.fmi_version)
 
     def system(self, on_build=None) -> tuple[SystemDescription, SspExperiment]:
         """The system to run, with its selectors and overrides set, and the experiment its SSP
@@ -75,7 +83,7 @@ class RunConfig:
         ``on_build()`` is called when the FMUs must be built first."""
         if self.ssp is None:
             cycle, _ = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
-            ensure_built(self.fmu_dir, on_build)
+            ensure_built(self.fmu_dir, on_build, self.fmi_version)
             return vehicle_system(cycle, self.ems, self.battery_control, self.overrides), SspExperiment()
         system, experiment = read_ssp(self.ssp)
         for key, value in self.overrides.items():
@@ -150,21 +158,21 @@ def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
                 close = difflib.get_close_matches(name, parameters, n=3)
                 hint = f"; did you mean {', '.join(close)}?" if close else ""
                 raise ConfigurationError(f"'{where}' is not a parameter of {path.name}{hint}")
-            if var.type in ("Real", "Integer"):
+            if kind(var) in ("Real", "Integer"):
                 if isinstance(value, bool) or not isinstance(value, int | float):
                     try:
                         value = float(value)
                     except (TypeError, ValueError):
-                        raise ConfigurationError(f"'{where}' = {value!r}: a number is needed ({var.type})") from None
+                        raise ConfigurationError(f"'{where}' = {value!r}: a number is needed ({kind(var)})") from None
                 if not math.isfinite(value):
                     raise ConfigurationError(f"'{where}' = {value!r}: must be finite")
-                if var.type == "Integer" and float(value) != int(value):
+                if kind(var) == "Integer" and float(value) != int(value):
                     raise ConfigurationError(f"'{where}' = {value!r}: an Integer parameter needs a whole number")
-                if var.type == "Integer" and not -(2**31) <= int(value) < 2**31:
+                if kind(var) == "Integer" and not -(2**31) <= int(value) < 2**31:
                     raise ConfigurationError(
                         f"'{where}' = {value!r}: an Integer parameter is a 32-bit integer (-2^31 to 2^31 - 1)"
                     )
-            elif var.type == "Boolean" and not isinstance(value, bool | int | float):
+            elif kind(var) == "Boolean" and not isinstance(value, bool | int | float):
                 raise ConfigurationError(f"'{where}' = {value!r}: a Boolean parameter needs true or false (1 or 0)")
 
 
@@ -303,7 +311,7 @@ def run_vehicle(
             component.multiple_at(options.step_s)
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
-    check_parameters(system, config.fmu_dir)
+    check_parameters(system, config.fmus)
     demand = demand_check(cycle, {c.name: c.parameters for c in system.components})
     if demand.leans_on_uc and notice is not None:
         notice(demand.message(config.cycle))
@@ -390,7 +398,7 @@ def _run_into(
     if progress is not None:
         progress(0.0, "co-simulating")
     try:
-        result = run_system(system, config.fmu_dir, options, progress, stop_requested)
+        result = run_system(system, config.fmus, options, progress, stop_requested)
     except MasterError as exc:
         result = getattr(exc, "result", None)
         error = str(exc)
@@ -406,6 +414,7 @@ def _run_into(
             "stop_time_s": stop_time_s,
             "overrides": config.overrides,
             "ssp": str(config.ssp) if config.ssp else None,
+            "fmi_version": f"{config.fmi_version}.0",
         },
         "completed": error is None,
         "error": error,

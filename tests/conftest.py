@@ -1,4 +1,5 @@
-"""Shared fixtures: the FMUs are built once per test session into a temporary folder.
+"""Shared fixtures: the FMUs (FMI 2.0, and 3.0 in the folder's ``fmi3/``) are built once per test
+session into a temporary folder.
 
 With ``FCHEV_NO_SKIP=1`` (set by ``.ci/run``) a test that skips fails instead: where CI promises an
 interpreter, a system package or a compiler, its absence is an error, not a silent skip."""
@@ -8,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.exchange.build import build_all
+from orchestrator.exchange.build import FMI_VERSIONS, build_all, fmu_folder
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -27,8 +28,14 @@ SHARED = Path(__file__).resolve().parents[2] / "shared"
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
+    build_all(out, fmi_versions=FMI_VERSIONS)
     return out
+
+
+@pytest.fixture(scope="session")
+def fmu3_dir(fmu_dir) -> Path:
+    """The FMI 3.0 builds of the same FMUs."""
+    return fmu_folder(fmu_dir, 3)
 
 
 @pytest.fixture(scope="session")

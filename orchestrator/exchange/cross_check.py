@@ -1,7 +1,8 @@
 """The FMUs in the layout of the Modelica Association's FMI cross-check repository.
 
-``python -m orchestrator cross-check --out DIR`` writes, per FMU,
-``DIR/fmus/2.0/cs/linux64/fchev-cosim/<version>/<Model>/`` with
+``python -m orchestrator cross-check --out DIR`` writes, per FMU and FMI version,
+``DIR/fmus/2.0/cs/linux64/fchev-cosim/<version>/<Model>/`` (and
+``DIR/fmus/3.0/cs/x86_64-linux/...`` for the FMI 3.0 builds, FMI 3.0's platform tuple) with
 
 - ``<Model>.fmu``;
 - ``<Model>_in.csv``: the inputs over time (``"time"`` first, one column per input; the FMU's
@@ -29,7 +30,8 @@ from fmpy import read_model_description, simulate_fmu
 from orchestrator.masters.standalone import Experiment
 
 TOOL = "fchev-cosim"
-PLATFORM = "linux64"
+PLATFORMS = {2: "linux64", 3: "x86_64-linux"}
+"""The platform folder of each FMI version's layout."""
 REL_TOL = 1e-4
 
 EXPERIMENTS = [
@@ -100,6 +102,18 @@ EXPERIMENTS = [
             "soc_uc": ([0.0, 100.0], [0.85, 0.85]),
             "v_fc_v": ([0.0, 100.0], [45.0, 45.0]),
             "v_bus_v": ([0.0, 100.0], [300.0, 300.0]),
+        },
+        [],
+        {},
+    ),
+    Experiment(
+        "StorageConverter",
+        "bus-voltage mode: the storage 2.5 V below its 47.5 V reference for 1 s, then back",
+        3.0,
+        0.01,
+        {
+            "v_bus_v": ([0.0, 3.0], [300.0, 300.0]),
+            "v_store_v": ([0.0, 1.0, 1.0, 3.0], [45.0, 45.0, 47.5, 47.5]),
         },
         [],
         {},
@@ -180,12 +194,14 @@ def simulate(fmu: Path, inputs: np.ndarray, options: Options) -> pd.DataFrame:
     return pd.DataFrame({name: result[name].astype(float) for name in result.dtype.names})
 
 
-def write_cross_check(fmu_dir: Path, out_dir: Path, version: str) -> list[Path]:
-    """Write the cross-check folders of every FMU; returns them."""
+def write_cross_check(fmu_dir: Path, out_dir: Path, version: str, fmi_version: int = 2) -> list[Path]:
+    """Write the cross-check folders of every FMU of one FMI version (its FMUs in ``fmu_dir``);
+    returns them."""
     folders = []
     for experiment in EXPERIMENTS:
         fmu = Path(fmu_dir) / f"{experiment.fmu}.fmu"
-        folder = Path(out_dir) / "fmus" / "2.0" / "cs" / PLATFORM / TOOL / version / experiment.fmu
+        platform = PLATFORMS[fmi_version]
+        folder = Path(out_dir) / "fmus" / f"{fmi_version}.0" / "cs" / platform / TOOL / version / experiment.fmu
         folder.mkdir(parents=True, exist_ok=True)
         shutil.copy2(fmu, folder / fmu.name)
         inputs = _inputs(experiment)

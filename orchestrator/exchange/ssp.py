@@ -33,6 +33,7 @@ from typing import Any
 
 from fmpy import read_model_description
 
+from orchestrator.exchange.fmi_types import kind
 from orchestrator.exchange.units import unit_element
 from orchestrator.system import Component, SystemDescription, SystemDescriptionError
 
@@ -133,11 +134,11 @@ def write_ssp(
     connections = ET.SubElement(ssd_system, _q(SSD, "Connections"))
     for dst, src in system.connections.items():
         ends = []
-        for end, kind in ((src, "output"), (dst, "input")):
+        for end, causality in ((src, "output"), (dst, "input")):
             instance, _, variable = end.partition(".")
             found = next((v for v in descriptions[instance].modelVariables if v.name == variable), None)
-            if found is None or found.causality != kind:
-                raise SspError(f"connection {src} -> {dst}: '{end}' is not an {kind} of {fmus[instance].name}")
+            if found is None or found.causality != causality:
+                raise SspError(f"connection {src} -> {dst}: '{end}' is not an {causality} of {fmus[instance].name}")
             ends.append((instance, variable))
         ET.SubElement(
             connections,
@@ -189,18 +190,19 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str], se
     for v in md.modelVariables:
         if v.causality not in ("input", "output", "parameter"):
             continue
-        if v.type not in TYPES:
+        value_kind = kind(v)  # SSP 1.0's connector types are FMI 2.0's, whatever the FMU's version
+        if value_kind not in TYPES:
             raise SspError(f"instance '{c.name}': {v.name} has type {v.type}, which the export does not handle")
         connector = ET.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
         if v.description:
             connector.set("description", v.description)
-        typed = ET.SubElement(connector, _q(SSC, v.type))
-        unit = v.unit if v.type == "Real" else None
+        typed = ET.SubElement(connector, _q(SSC, value_kind))
+        unit = v.unit if value_kind == "Real" else None
         if unit:
             typed.set("unit", unit)
             units.add(unit)
         if v.causality == "parameter":
-            value = _coerce(v.type, c.parameters.get(v.name, v.start), f"instance '{c.name}' parameter {v.name}")
+            value = _coerce(value_kind, c.parameters.get(v.name, v.start), f"instance '{c.name}' parameter {v.name}")
             values.append((v, unit, value))
     binding = ET.SubElement(ET.SubElement(element, _q(SSD, "ParameterBindings")), _q(SSD, "ParameterBinding"))
     # every component's set carries the system's name: ecos applies one named set
@@ -211,7 +213,7 @@ def _component(c: Component, source: str, md, step_s: float, units: set[str], se
     parameters = ET.SubElement(parameter_set, _q(SSV, "Parameters"))
     for v, unit, value in values:
         typed = ET.SubElement(
-            ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, v.type), value=_format(value)
+            ET.SubElement(parameters, _q(SSV, "Parameter"), name=v.name), _q(SSV, kind(v)), value=_format(value)
         )
         if unit:
             typed.set("unit", unit)
@@ -431,8 +433,15 @@ def _fmu_model_description(fmu: Path, where: str):
         raise SspError(f"{where}: FMU {fmu.name} has an unreadable modelDescription.xml ({exc})") from None
     if md.coSimulation is None:
         raise SspError(f"{where}: FMU {fmu.name} is not a co-simulation FMU")
-    folder = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "linux64")
-    suffix = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}[folder]
+    system = platform.system()
+    fmi3 = md.fmiVersion.startswith("3.")  # FMI 3.0 names a platform by its tuple
+    folders = (
+        {"Linux": "x86_64-linux", "Windows": "x86_64-windows", "Darwin": "x86_64-darwin"}
+        if fmi3
+        else {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}
+    )
+    folder = folders.get(system, folders["Linux"])
+    suffix = {"Windows": ".dll", "Darwin": ".dylib"}.get(system, ".so")
     binary = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{suffix}"
     if binary not in names:
         raise SspError(f"{where}: FMU {fmu.name} has no binary for this platform ({binary})")
@@ -445,7 +454,7 @@ def boolean_signals(path: str | Path, signals) -> set[str]:
     booleans = set()
     for component in system.components:
         for v in read_model_description(component.fmu).modelVariables:
-            if v.type == "Boolean":
+            if kind(v) == "Boolean":
                 booleans.add(f"{component.name}.{v.name}")
     return booleans & set(signals)
 

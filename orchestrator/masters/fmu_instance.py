@@ -1,4 +1,4 @@
-"""One FMI 2.0 co-simulation FMU instance under fmpy, with its log captured.
+"""One FMI 2.0 or 3.0 co-simulation FMU instance under fmpy, with its log captured.
 
 :class:`FmuInstance` extracts an FMU, instantiates it with a logger that keeps every message,
 sets parameters by name with the right FMI type, and turns a failing FMI call into an
@@ -26,6 +26,9 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi2 import calloc as _calloc
 from fmpy.fmi2 import free as _free
+from fmpy.fmi3 import FMU3Slave
+
+from orchestrator.exchange.fmi_types import kind
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -104,9 +107,11 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._unzip_dir = _extracted(self.path)
         self.log: list[LogMessage] = []
-        self._callbacks = self._make_callbacks()
+        self.fmi3 = self.model_description.fmiVersion.startswith("3.")
+        """An FMI 3.0 FMU (else 2.0): the calls are ``fmi3...`` with their own arguments."""
+        self.prefix = "fmi3" if self.fmi3 else "fmi2"
         cs = self.model_description.coSimulation
-        self.slave = FMU2Slave(
+        self.slave = (FMU3Slave if self.fmi3 else FMU2Slave)(
             guid=self.model_description.guid,
             unzipDirectory=self._unzip_dir,
             modelIdentifier=cs.modelIdentifier,
@@ -116,25 +121,38 @@ class FmuInstance:
         self.failed = False
         self.initialized = False
         try:
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            if self.fmi3:
+                self.slave.instantiate(loggingOn=logging_on, logMessage=self._log_message_3())
+                _CALLBACKS.append(self.slave.logMessage)  # fmpy's C callback of the logger
+            else:
+                self.slave.instantiate(callbacks=self._make_callbacks(), loggingOn=logging_on)
         except Exception as exc:
             self._freed = True
-            raise FmuError(instance_name, "fmi2Instantiate", None, "ERROR", self.log) from exc
+            call = "fmi3InstantiateCoSimulation" if self.fmi3 else "fmi2Instantiate"
+            raise FmuError(instance_name, call, None, "ERROR", self.log) from exc
         self.failed = False
         """Set once an FMI call has failed: the instance then takes no further calls."""
 
     # -- logging ------------------------------------------------------------------------------
+    def _keep(self, status: int, category: bytes | None, text: str) -> None:
+        self.log.append(
+            LogMessage(
+                STATUS_NAMES[status] if 0 <= status < 6 else str(status),
+                (category or b"").decode("utf-8", "replace"),
+                text,
+            )
+        )
+
+    def _log_message_3(self):
+        def log_message(_env, status, category, message):  # FMI 3.0: the message is plain text
+            self._keep(status, category, (message or b"").decode("utf-8", "replace"))
+
+        return log_message
+
     def _make_callbacks(self) -> fmi2CallbackFunctions:
         def logger(_env, _name, status, category, message):
             # the message is a printf format: '%%' stands for '%'
-            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
-            self.log.append(
-                LogMessage(
-                    STATUS_NAMES[status] if 0 <= status < 6 else str(status),
-                    (category or b"").decode("utf-8", "replace"),
-                    text,
-                )
-            )
+            self._keep(status, category, (message or b"").decode("utf-8", "replace").replace("%%", "%"))
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -165,42 +183,42 @@ class FmuInstance:
             var = self.variables.get(name)
             if var is None:
                 raise KeyError(f"FMU '{self.instance_name}' ({self.path.name}) has no variable '{name}'")
-            setter = {
-                "Real": self.slave.setReal,
-                "Integer": self.slave.setInteger,
-                "Boolean": self.slave.setBoolean,
-                "String": self.slave.setString,
-            }[var.type]
-            if var.type == "String":  # a number given on the command line keeps the text it was given
+            setter = self._accessor("set", kind(var))
+            if kind(var) == "String":  # a number given on the command line keeps the text it was given
                 value = getattr(value, "text", None) or str(value)
-            elif var.type == "Integer":
+            elif kind(var) == "Integer":
                 value = int(value)
             self._call(f"set {name}", setter, [var.valueReference], [value])
 
+    def _accessor(self, direction: str, value_kind: str):
+        """fmpy's getter or setter of one type (``direction`` "get" or "set")."""
+        name = {"Real": "Float64", "Integer": "Int32"}.get(value_kind, value_kind) if self.fmi3 else value_kind
+        return getattr(self.slave, f"{direction}{name}")
+
     def get_real(self, names: list[str]) -> list[float]:
-        return self.slave.getReal([self.vr(n) for n in names])
+        return self._accessor("get", "Real")([self.vr(n) for n in names])
 
     def get(self, name: str) -> Any:
         var = self.variables[name]
-        getter = {
-            "Real": self.slave.getReal,
-            "Integer": self.slave.getInteger,
-            "Boolean": self.slave.getBoolean,
-            "String": self.slave.getString,
-        }[var.type]
-        return getter([var.valueReference])[0]
+        return self._accessor("get", kind(var))([var.valueReference])[0]
 
     # -- life cycle ---------------------------------------------------------------------------
     def enter_initialization(
         self, parameters: dict[str, Any] | None = None, start_time: float = 0.0, stop_time: float | None = None
     ) -> None:
         """Set up the experiment, enter initialisation mode and set the parameters."""
-        self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time, time_s=start_time)
-        self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, time_s=start_time)
+        if self.fmi3:
+            enter = self.slave.enterInitializationMode
+            self._call("fmi3EnterInitializationMode", enter, None, start_time, stop_time, time_s=start_time)
+        else:
+            self._call(
+                "fmi2SetupExperiment", self.slave.setupExperiment, None, start_time, stop_time, time_s=start_time
+            )
+            self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode, time_s=start_time)
         self.set_values(parameters or {})
 
     def exit_initialization(self, start_time: float = 0.0) -> None:
-        self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode, time_s=start_time)
+        self._call(f"{self.prefix}ExitInitializationMode", self.slave.exitInitializationMode, time_s=start_time)
         self.initialized = True
 
     def initialize(
@@ -215,7 +233,7 @@ class FmuInstance:
         self.exit_initialization(start_time)
 
     def do_step(self, time_s: float, step_s: float) -> None:
-        self._call("fmi2DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)
+        self._call(f"{self.prefix}DoStep", self.slave.doStep, time_s, step_s, time_s=time_s)
 
     def free(self) -> None:
         """Terminate (if initialised and not failed) and free the instance.
@@ -226,9 +244,14 @@ class FmuInstance:
         if self._freed:
             return
         self._freed = True
+        terminate, free = (
+            (self.slave.fmi3Terminate, self.slave.fmi3FreeInstance)
+            if self.fmi3
+            else (self.slave.fmi2Terminate, self.slave.fmi2FreeInstance)
+        )
         if self.initialized and not self.failed:
-            self.slave.fmi2Terminate(self.slave.component)
-        self.slave.fmi2FreeInstance(self.slave.component)
+            terminate(self.slave.component)
+        free(self.slave.component)
 
     def __enter__(self) -> FmuInstance:
         return self

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.exchange.fmi_types import kind
 from orchestrator.masters.fmu_instance import STATUS_NAMES, FmuError, FmuInstance
 from orchestrator.results.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
@@ -161,6 +162,13 @@ class RunResult:
         return self.recorder.frame()
 
 
+SLOT_FUNCTIONS = {
+    False: ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"),
+    True: ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"),
+}
+"""The calls of a step, by whether the FMU is FMI 3.0."""
+
+
 class _Slot:
     """One instance: its FMU, the value-reference arrays of its calls, and where its outputs live.
 
@@ -175,9 +183,9 @@ class _Slot:
         self.fmu = fmu
         self.multiple = step_multiple
         md = fmu.model_description
-        self.real_outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.real_outputs = [v.name for v in md.modelVariables if v.causality == "output" and kind(v) == "Real"]
         self.discrete_outputs = [
-            v for v in md.modelVariables if v.causality == "output" and v.type in ("Integer", "Boolean")
+            v for v in md.modelVariables if v.causality == "output" and kind(v) in ("Integer", "Boolean")
         ]
         self.n_all = n = len(self.real_outputs)
         self.all_vr = (ctypes.c_uint * n)(*[fmu.vr(v) for v in self.real_outputs])
@@ -187,27 +195,43 @@ class _Slot:
         self.col0 = 0
         # The library's functions without argument types (``dll[name]`` is a fresh pointer; fmpy's
         # carry argtypes that convert every argument on every call) and with their arguments built
-        # once: the instance pointer and the array lengths as the C types they are.
+        # once: the instance pointer and the array lengths as the C types they are. An FMI 3.0
+        # FMU's calls take the number of values after the values, and its step reports through
+        # pointers; ``_set``, ``_get`` and ``_step`` take FMI 2.0's arguments for both.
         dll = fmu.slave.dll
         self.component = ctypes.c_void_p(fmu.slave.component)
-        self._set, self._get, self._step = dll["fmi2SetReal"], dll["fmi2GetReal"], dll["fmi2DoStep"]
+        self.function_names = SLOT_FUNCTIONS[fmu.fmi3]
+        set_real, get_real, do_step = (dll[name] for name in self.function_names)
+        if fmu.fmi3:
+            reported = (ctypes.c_bool * 3)()
+            last_s = ctypes.c_double()
+            flags = [ctypes.byref(reported, k) for k in range(3)]
+            self._set = lambda comp, vr, count, values: set_real(comp, vr, count, values, count)
+            self._get = lambda comp, vr, count, values: get_real(comp, vr, count, values, count)
+            self._step = lambda comp, t, h, no_set: do_step(
+                comp, t, h, ctypes.c_bool(no_set), *flags, ctypes.byref(last_s)
+            )
+        else:
+            self._set, self._get, self._step = set_real, get_real, do_step
         self._n_all = ctypes.c_size_t(n)
-        self._discrete = []  # one untyped call per type: (function, value references, count, buffer)
-        for kind in ("Integer", "Boolean"):
-            refs = [v.valueReference for v in self.discrete_outputs if v.type == kind]
+        self._discrete = []  # one untyped call per type: (function, value references, count, buffer, view, widen)
+        for value_kind in ("Integer", "Boolean"):
+            refs = [v.valueReference for v in self.discrete_outputs if kind(v) == value_kind]
             if refs:
                 buf = (ctypes.c_int * len(refs))()
+                name = {"Integer": "Int32", "Boolean": "Boolean"}[value_kind] if fmu.fmi3 else value_kind
                 self._discrete.append(
                     (
-                        dll[f"fmi2Get{kind}"],
+                        dll[f"{fmu.prefix}Get{name}"],
                         (ctypes.c_uint * len(refs))(*refs),
                         ctypes.c_size_t(len(refs)),
                         buf,
                         np.frombuffer(buf, dtype=np.intc),
+                        fmu.fmi3 and value_kind == "Boolean",  # FMI 3.0's one-byte bool, widened to int
                     )
                 )
         self.discrete_outputs = [
-            v for kind in ("Integer", "Boolean") for v in self.discrete_outputs if v.type == kind
+            v for value_kind in ("Integer", "Boolean") for v in self.discrete_outputs if kind(v) == value_kind
         ]  # in the order they are read
 
     def use_output(self, variable: str) -> int:
@@ -266,8 +290,11 @@ class _Slot:
     def read_discrete_into(self, row: np.ndarray, col: int) -> int:
         """The Integer and Boolean outputs into ``row[col:]``; the worst status."""
         worst = 0
-        for get, vr, n, buf, view in self._discrete:
-            worst = max(worst, get(self.component, vr, n, buf))
+        fmi3 = self.fmu.fmi3
+        for get, vr, n, buf, view, widen in self._discrete:
+            worst = max(worst, get(self.component, vr, n, buf, n) if fmi3 else get(self.component, vr, n, buf))
+            if widen:
+                view[:] = np.frombuffer(buf, dtype=np.uint8, count=len(view))
             end = col + len(view)
             row[col:end] = view
             col = end
@@ -514,6 +541,10 @@ class CoSimulation:
             return
         slot.fmu.failed = True
         name = STATUS_NAMES[status] if status < len(STATUS_NAMES) else str(status)
+        if slot.fmu.fmi3:  # the calls are named the FMI 2.0 way here
+            call = call.replace("fmi2GetInteger/fmi2GetBoolean", "fmi3GetInt32/fmi3GetBoolean")
+            for fmi2, fmi3 in zip(SLOT_FUNCTIONS[False], SLOT_FUNCTIONS[True], strict=True):
+                call = call.replace(fmi2, fmi3)
         err = FmuError(slot.name, call, t, name, slot.fmu.log)
         raise MasterError(str(err), err)
 

@@ -50,6 +50,8 @@ class Slot(ctypes.Structure):
         ("discrete_vr", _c_uint_p * 2),
         ("discrete_n", ctypes.c_size_t * 2),
         ("discrete_buf", _c_int_p * 2),
+        ("fmi3", ctypes.c_int),
+        ("discrete_widen", ctypes.c_int * 2),
     ]
 
 
@@ -129,8 +131,8 @@ class NativeLoop:
         for s, native in zip(slots, self.slots, strict=True):
             dll = s.fmu.slave.dll
             native.component = s.component.value
-            native.set_real, native.get_real = _address(dll, "fmi2SetReal"), _address(dll, "fmi2GetReal")
-            native.do_step = _address(dll, "fmi2DoStep")
+            native.set_real, native.get_real, native.do_step = (_address(dll, n) for n in s.function_names)
+            native.fmi3 = int(s.fmu.fmi3)
             native.multiple = s.multiple
             native.n_in = s.n_in
             if s.n_in:
@@ -144,7 +146,8 @@ class NativeLoop:
             native.dest = ctypes.cast(s.held, _c_double_p)
             native.public_ = ctypes.cast(s.public, _c_double_p)
             native.n_discrete_calls = len(s._discrete)
-            for c, (get, vr, n, buf, _view) in enumerate(s._discrete):
+            for c, (get, vr, n, buf, _view, widen) in enumerate(s._discrete):
+                native.discrete_widen[c] = int(widen)
                 native.discrete_get[c] = ctypes.cast(get, ctypes.c_void_p).value
                 native.discrete_vr[c] = ctypes.cast(vr, _c_uint_p)
                 native.discrete_n[c] = n.value

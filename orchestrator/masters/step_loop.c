@@ -11,20 +11,27 @@
  * the per-step record (step row k+1 at buffer row k+1-row0: the buffer holds the rows from row0 on);
  * at the output interval the interval record with the discrete outputs. Indices and counts are
  * int64_t, as the numpy arrays that hold them, on every platform. */
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
+/* FMI 2.0's calls, and FMI 3.0's, which take the number of values after the values and report a
+ * step's outcome through pointers */
 typedef int (*set_real_t)(void *, const unsigned *, size_t, const double *);
 typedef int (*get_real_t)(void *, const unsigned *, size_t, double *);
 typedef int (*get_int_t)(void *, const unsigned *, size_t, int *);
 typedef int (*do_step_t)(void *, double, double, int);
+typedef int (*set_float64_t)(void *, const unsigned *, size_t, const double *, size_t);
+typedef int (*get_float64_t)(void *, const unsigned *, size_t, double *, size_t);
+typedef int (*get_values_t)(void *, const unsigned *, size_t, void *, size_t);
+typedef int (*do_step3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
 typedef struct {
     void *component;
-    set_real_t set_real;
-    get_real_t get_real;
-    do_step_t do_step;
+    void *set_real; /* fmi2SetReal or fmi3SetFloat64 */
+    void *get_real; /* fmi2GetReal or fmi3GetFloat64 */
+    void *do_step;  /* fmi2DoStep or fmi3DoStep */
     int64_t multiple;
     size_t n_in;
     const unsigned *in_vr;
@@ -35,11 +42,47 @@ typedef struct {
     double *dest;   /* where a step's outputs go */
     double *public_; /* its place in `values` */
     size_t n_discrete_calls;
-    get_int_t discrete_get[2];
+    void *discrete_get[2];
     const unsigned *discrete_vr[2];
     size_t discrete_n[2];
     int *discrete_buf[2];
+    int fmi3;              /* the FMU is FMI 3.0 */
+    int discrete_widen[2]; /* FMI 3.0 Booleans: one byte each in the buffer, widened to int */
 } Slot;
+
+static int set_real(Slot *s, const unsigned *vr, size_t n, const double *v)
+{
+    return s->fmi3 ? ((set_float64_t)s->set_real)(s->component, vr, n, v, n)
+                   : ((set_real_t)s->set_real)(s->component, vr, n, v);
+}
+
+static int get_real(Slot *s, const unsigned *vr, size_t n, double *v)
+{
+    return s->fmi3 ? ((get_float64_t)s->get_real)(s->component, vr, n, v, n)
+                   : ((get_real_t)s->get_real)(s->component, vr, n, v);
+}
+
+static int do_step(Slot *s, double t, double h)
+{
+    if (!s->fmi3)
+        return ((do_step_t)s->do_step)(s->component, t, h, 1);
+    bool event, terminate, early;
+    double last;
+    return ((do_step3_t)s->do_step)(s->component, t, h, true, &event, &terminate, &early, &last);
+}
+
+static int get_discrete(Slot *s, size_t c)
+{
+    size_t n = s->discrete_n[c];
+    int *buf = s->discrete_buf[c];
+    if (!s->fmi3)
+        return ((get_int_t)s->discrete_get[c])(s->component, s->discrete_vr[c], n, buf);
+    int status = ((get_values_t)s->discrete_get[c])(s->component, s->discrete_vr[c], n, buf, n);
+    if (s->discrete_widen[c]) /* from the last: int j (bytes 4j..4j+3) never covers an unread bool */
+        for (size_t j = n; j-- > 0;)
+            buf[j] = ((const bool *)buf)[j];
+    return status;
+}
 
 typedef struct {
     int64_t step;   /* the step that failed */
@@ -55,7 +98,7 @@ static int pull(Slot *s, const double *values)
         return 0;
     for (size_t j = 0; j < s->n_in; j++)
         s->in_buf[j] = values[s->src[j]];
-    return s->set_real(s->component, s->in_vr, s->n_in, s->in_buf);
+    return set_real(s, s->in_vr, s->n_in, s->in_buf);
 }
 
 #define CHECK(expr, slot_index, call_code, t)                                                                 \
@@ -90,9 +133,9 @@ int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int i
                 continue;
             if (!jacobi)
                 CHECK(pull(s, values), i, 0, t);
-            CHECK(s->do_step(s->component, t, h * s->multiple, 1), i, 1, t);
+            CHECK(do_step(s, t, h * s->multiple), i, 1, t);
             if (s->n_out)
-                CHECK(s->get_real(s->component, s->out_vr, s->n_out, s->dest), i, 2, t);
+                CHECK(get_real(s, s->out_vr, s->n_out, s->dest), i, 2, t);
         }
         for (int i = 0; i < n_slots; i++)
             if (slots[i].multiple > 1 && (k + 1) % slots[i].multiple == 0)
@@ -102,7 +145,7 @@ int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int i
                 Slot *s = &slots[loop[j]];
                 CHECK(pull(s, values), loop[j], 0, t + h);
                 if (s->n_out)
-                    CHECK(s->get_real(s->component, s->out_vr, s->n_out, s->public_), loop[j], 2, t + h);
+                    CHECK(get_real(s, s->out_vr, s->n_out, s->public_), loop[j], 2, t + h);
             }
         step_time[k + 1 - row0] = t + h;
         double *row = step_rows + (size_t)(k + 1 - row0) * n_hot;
@@ -117,8 +160,7 @@ int fchev_step_loop(Slot *slots, int n_slots, const int *loop, int n_loop, int i
             for (int i = 0; i < n_slots; i++) {
                 Slot *s = &slots[i];
                 for (size_t c = 0; c < s->n_discrete_calls; c++) {
-                    CHECK(s->discrete_get[c](s->component, s->discrete_vr[c], s->discrete_n[c], s->discrete_buf[c]),
-                          i, 3, t + h);
+                    CHECK(get_discrete(s, c), i, 3, t + h);
                     for (size_t j = 0; j < s->discrete_n[c]; j++)
                         out[col++] = s->discrete_buf[c][j];
                 }

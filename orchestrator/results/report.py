@@ -698,7 +698,9 @@ def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str])
     status = "completed" if summary["completed"] else f"**stopped**: {summary['error']}"
     lines += [
         f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "
-        f"communication step ({cfg.get('master') or cfg['algorithm']}) in {summary['wall_time_s']:.1f} s "
+        f"communication step ({cfg.get('master') or cfg['algorithm']})"
+        + (f" of the FMI {cfg['fmi_version']} FMUs" if cfg.get("fmi_version") else "")
+        + f" in {summary['wall_time_s']:.1f} s "
         f"(real-time factor {summary['real_time_factor']:.0f})"
     ]
     e = summary.get("economy")

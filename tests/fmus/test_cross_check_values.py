@@ -126,3 +126,18 @@ def test_drive_cycle_road_load_on_udds(references):
         checked += expected != 0
     assert checked > 20
     assert d.loc[30.0, "speed_mps"] == pytest.approx(v[30])
+
+
+def test_storage_converter_pi_current_from_the_voltage_error(references):
+    """Bus-voltage mode, the storage 2.5 V below its 47.5 V reference: the bus reference is 1.25 V
+    below the bus, so the charge current is kp e + ki e t = 20 x -1.25 + 200 x -1.25 x t; back at
+    the reference after 1 s, only the integral of that second stays (200 x -1.25 x 1 = -250 A).
+    Charging, the bus gives the storage's power and the converter's loss (to 0.1 %)."""
+    s = references["StorageConverter"]
+    for t in (0.5, 0.9, 1.0):
+        assert s.loc[t, "i_store_a"] == pytest.approx(20 * -1.25 + 200 * -1.25 * t, rel=1e-9)
+    assert s.loc[1.5, "i_store_a"] == pytest.approx(-250.0, rel=1e-9)
+    for t in (0.5, 1.5):
+        v_store = 45.0 if t < 1.0 else 47.5
+        into_storage_w, from_bus_w = -s.loc[t, "i_store_a"] * v_store, -s.loc[t, "i_bus_a"] * 300.0
+        assert from_bus_w - into_storage_w == pytest.approx(s.loc[t, "p_loss_w"], rel=1e-3)

@@ -56,11 +56,15 @@ def test_fmu_declares_units_calculated_outputs_and_feedthrough(fmu_dir, name):
 
 
 def test_the_same_sources_give_the_same_fmus_and_guids(fmu_dir, tmp_path):
-    from orchestrator.exchange.build import build_all
+    """Both FMI versions: the same bytes, and a GUID (2.0) or instantiation token (3.0) of each FMU
+    its own."""
+    from orchestrator.exchange.build import FMI_VERSIONS, build_all
 
-    again = build_all(tmp_path)
+    again = build_all(tmp_path, fmi_versions=FMI_VERSIONS)
+    assert len(again) == 2 * len(SOURCES)
     for path in again:
-        assert path.read_bytes() == (fmu_dir / path.name).read_bytes(), f"{path.name} differs between builds"
+        name = path.relative_to(tmp_path)
+        assert path.read_bytes() == (fmu_dir / name).read_bytes(), f"{name} differs between builds"
     guids = {read_model_description(str(p)).guid for p in again}
     assert len(guids) == len(again)
 

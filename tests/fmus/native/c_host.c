@@ -15,6 +15,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "host_util.h"
+
 typedef void *fmi2Component;
 typedef unsigned int fmi2ValueReference;
 typedef double fmi2Real;
@@ -33,23 +35,6 @@ static void logger(void *env, const char *name, fmi2Status status, const char *c
     (void)env;
     (void)category;
     fprintf(stderr, "[%s status %d] %s\n", name, status, message);
-}
-
-static void *load(void *lib, const char *name)
-{
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "missing %s\n", name);
-        _exit(3);
-    }
-    return f;
-}
-
-static double now(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
 int main(int argc, char **argv)
