@@ -40,20 +40,23 @@ def simulate(
     stop_time_s: float | None = None,
     topology: str = "uc_on_bus",
     fmu_dir: str | Path | None = None,
+    fmi_version: int = 2,
 ) -> Simulation:
     """Co-simulate one case: ``cycle`` a name (udds, ftp, occ) or a cycle file; ``overrides`` maps
     ``instance.parameter`` to a value (checked against the FMUs like ``--set``); ``step_s`` the
     communication step (default: the converged default); ``topology`` one of the system
-    descriptions (the claims and audits are the vehicle's, evaluated for the selected topology)."""
-    from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
+    descriptions (the claims and audits are the vehicle's, evaluated for the selected topology);
+    ``fmi_version`` which build of the FMUs runs (2 or 3: the same records)."""
+    from orchestrator.exchange.build import DEFAULT_OUT, ensure_built, fmu_folder
     from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, claims_summary
     from orchestrator.results.report import table_values
     from orchestrator.run import check_parameters, cycle_parameter, fuel_economy
     from orchestrator.system import is_the_vehicle, vehicle_system
 
-    folder = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
-    ensure_built(folder)
+    root = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    ensure_built(root, fmi_version=fmi_version)
+    folder = fmu_folder(root, fmi_version)
     source, _ = cycle_parameter(cycle)
     system = vehicle_system(source, ems, battery_control, overrides, topology=topology)
     check_parameters(system, folder)

@@ -5,6 +5,7 @@ FMI 3.0 headers; the runtime's FMI 3.0 calls refuse what the FMUs do not offer w
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import subprocess
 import sys
@@ -432,3 +433,98 @@ def test_ecos_runs_the_fmi3_ssp_as_the_2_0_one_and_libcosim_refuses_it_by_name(f
     assert len(three) == 400 and two.equals(three)
     with pytest.raises(libcosim.LibcosimError, match="Unsupported FMI version"):
         libcosim.run_ssp_isolated(ssp3, 20.0, record)
+
+
+def _step(host: Host, t: float, h: float) -> int:
+    return host.raw("fmi3DoStep", fmi3Float64(t), fmi3Float64(h), fmi3Boolean(True), None, None, None, None)
+
+
+def _set_float(host: Host, name: str, value: float) -> int:
+    return host.raw(
+        "fmi3SetFloat64", _refs(host.vr[name]), ctypes.c_size_t(1), (fmi3Float64 * 1)(value), ctypes.c_size_t(1)
+    )
+
+
+def _last_error(host: Host) -> str:
+    return next((m for s, m in reversed(host.log) if s >= 3), "")
+
+
+def test_fmi3_calls_out_of_order_are_errors_and_the_instance_stays_usable(fmu3_dir, tmp_path):
+    host = Host(fmu3_dir, "Ultracapacitor", tmp_path)
+    assert _step(host, 0.0, 0.1) == 3 and "fmi3DoStep is not allowed in state 'instantiated'" in _last_error(host)
+    assert host.raw("fmi3ExitInitializationMode") == 3 and host.raw("fmi3Terminate") == 3
+    host.start()
+    assert host.raw("fmi3ExitInitializationMode") == 3 and "fmi3ExitInitializationMode" in _last_error(host)
+    assert _step(host, 0.0, 0.1) == 0
+
+
+def test_a_bad_fmi3_input_is_named_and_failed_instances_terminate_and_free_without_a_crash(fmu3_dir, tmp_path):
+    host = Host(fmu3_dir, "Converters", tmp_path).start()
+    assert _set_float(host, "v_bus_v", math.nan) == 0  # held until the model runs
+    assert _step(host, 0.0, 0.1) == 3 and "input 'v_bus_v'" in _last_error(host)
+    assert _step(host, 0.0, 0.1) == 3 and "an earlier call failed" in _last_error(host)
+    assert host.raw("fmi3Terminate") == 0
+    host.dll.fmi3FreeInstance(ctypes.c_void_p(host.slave.component))
+    host.dll.fmi3FreeInstance(ctypes.c_void_p(host.slave.component))  # a second free: refused, not a crash
+    assert _step(host, 0.0, 0.1) == 3
+
+
+def test_setting_an_fmi3_output_or_an_unknown_reference_is_refused_naming_it(fmu3_dir, tmp_path):
+    host = Host(fmu3_dir, "Battery", tmp_path).start()
+    assert _set_float(host, "soc", 0.5) == 3 and "soc" in _last_error(host) and "fmi3SetFloat64" in _last_error(host)
+    values = (fmi3Float64 * 1)()
+    assert host.raw("fmi3GetFloat64", _refs(4242), ctypes.c_size_t(1), values, ctypes.c_size_t(1)) == 3
+    assert "4242" in _last_error(host) and "fmi3GetFloat64" in _last_error(host)
+
+
+def test_an_fmi3_step_past_the_stop_time_is_an_error_and_a_foreign_state_is_refused(fmu3_dir, tmp_path):
+    battery = Host(fmu3_dir, "Battery", tmp_path)
+    battery.slave.enterInitializationMode(startTime=0.0, stopTime=1.0)
+    battery.slave.exitInitializationMode()
+    assert _step(battery, 0.0, 1.0) == 0
+    assert _step(battery, 1.0, 0.5) == 3 and "after the stop time" in _last_error(battery)
+    uc = Host(fmu3_dir, "Ultracapacitor", tmp_path).start()
+    state = uc.slave.getFMUState()
+    assert battery.raw("fmi3SetFMUState", state) == 3 and "belongs to another FMU" in _last_error(battery)
+
+
+@pytest.mark.slow
+def test_the_fmi3_runtime_is_clean_under_valgrind(fmu3_dir, tmp_path, c_host3):
+    """memcheck on the FMI 3.0 C host stepping the Battery's 3.0 build, exiting without freeing: no
+    invalid read, write or free (as for 2.0, in test_fmu_hosts.py)."""
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        pytest.fail("valgrind is needed for this test (apt-get install valgrind)")
+    folder = extract(fmu3_dir / "Battery.fmu", tmp_path)
+    md = read_model_description(str(fmu3_dir / "Battery.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    log = tmp_path / "valgrind.log"
+    suppressions = Path(__file__).parent / "native" / "ld-so.supp"
+    proc = subprocess.run(
+        ["valgrind", "--error-exitcode=99", "--errors-for-leak-kinds=none", "--undef-value-errors=no"]
+        + [f"--suppressions={suppressions}", f"--log-file={log}", str(c_host3)]
+        + [str(folder / "binaries" / PLATFORM / "Battery.so"), md.guid, str(folder / "resources") + os.sep]
+        + [str(vr["i_bat_a"]), "10.0", str(vr["soc"]), "20", "0.01", str(TIME_VALUE_REFERENCE)],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        env=plain_env(PYTHONMALLOC="malloc", C_HOST_FREE="0"),
+    )
+    text = log.read_text()
+    assert proc.returncode == 0, text[-5000:]
+    for error in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
+        assert error not in text, text[-5000:]
+    assert "ERROR SUMMARY: 0 errors" in text, text[-5000:]
+
+
+def test_fmi3_reset_gives_a_fresh_instance_that_runs_as_a_new_one(fmu3_dir, tmp_path):
+    host = Host(fmu3_dir, "Battery", tmp_path).start()
+    host.slave.setFloat64([host.vr["i_bat_a"]], [40.0])
+    host.slave.doStep(0.0, 10.0)
+    soc = host.vr["soc"]
+    assert host.slave.getFloat64([soc])[0] < 0.7
+    assert host.raw("fmi3Reset") == 0
+    host.start()
+    assert host.slave.getFloat64([soc, TIME_VALUE_REFERENCE]) == [pytest.approx(0.7), 0.0]
+    host.slave.doStep(0.0, 1.0)

@@ -21,19 +21,28 @@ def test_fmu_passes_fmpy_validation(fmu_dir, name):
     assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
 @pytest.mark.parametrize("name", SOURCES)
-def test_fmu_passes_the_fmu_manipulation_toolbox_check(fmu_dir, name):
-    """An independent checker of the modelDescription against the FMI 2.0 schema and its rules."""
+def test_fmu_passes_the_fmu_manipulation_toolbox_check(fmu_dir, name, fmi_version):
+    """An independent checker of the modelDescription against the schema and rules of its FMI
+    version, for both builds."""
     import subprocess
     import sys
 
+    from orchestrator.exchange.build import fmu_folder
+
+    fmu = fmu_folder(fmu_dir, fmi_version) / f"{name}.fmu"
     proc = subprocess.run(
-        [sys.executable, "-m", "fmu_manipulation_toolbox", "-input", str(fmu_dir / f"{name}.fmu"), "-check"],
+        [sys.executable, "-m", "fmu_manipulation_toolbox", "-input", str(fmu), "-check"],
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert "No semantic error against the FMI-2 standard" in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+    out = proc.stdout + proc.stderr
+    assert (
+        f"compliant with FMI-{fmi_version}.0" in out
+        and f"No semantic error against the FMI-{fmi_version} standard" in out
+    ), out
 
 
 @pytest.mark.parametrize("name", SOURCES)
