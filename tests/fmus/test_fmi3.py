@@ -17,7 +17,14 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64, fmi3Int32, fmi3ValueReference
 from fmpy.validation import validate_fmu
-from test_fmu_hosts import C_CASES, _expected, _host_or_skip, extract, plain_env  # beside this file
+from test_fmu_hosts import (  # beside this file
+    C_CASES,
+    _expected,
+    _host_or_skip,
+    assert_clean_under_valgrind,
+    extract,
+    plain_env,
+)
 
 from orchestrator.exchange.build import available_fmus
 from orchestrator.exchange.fmi3_description import PLATFORM, TIME_VALUE_REFERENCE
@@ -490,32 +497,15 @@ def test_an_fmi3_step_past_the_stop_time_is_an_error_and_a_foreign_state_is_refu
 
 @pytest.mark.slow
 def test_the_fmi3_runtime_is_clean_under_valgrind(fmu3_dir, tmp_path, c_host3):
-    """memcheck on the FMI 3.0 C host stepping the Battery's 3.0 build, exiting without freeing: no
-    invalid read, write or free (as for 2.0, in test_fmu_hosts.py)."""
-    import shutil
-
-    if shutil.which("valgrind") is None:
-        pytest.fail("valgrind is needed for this test (apt-get install valgrind)")
+    """The Battery's 3.0 build stepped by the FMI 3.0 C host under memcheck, as the 2.0 build is."""
     folder = extract(fmu3_dir / "Battery.fmu", tmp_path)
     md = read_model_description(str(fmu3_dir / "Battery.fmu"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    log = tmp_path / "valgrind.log"
-    suppressions = Path(__file__).parent / "native" / "ld-so.supp"
-    proc = subprocess.run(
-        ["valgrind", "--error-exitcode=99", "--errors-for-leak-kinds=none", "--undef-value-errors=no"]
-        + [f"--suppressions={suppressions}", f"--log-file={log}", str(c_host3)]
-        + [str(folder / "binaries" / PLATFORM / "Battery.so"), md.guid, str(folder / "resources") + os.sep]
+    assert_clean_under_valgrind(
+        [str(c_host3), str(folder / "binaries" / PLATFORM / "Battery.so"), md.guid, str(folder / "resources") + os.sep]
         + [str(vr["i_bat_a"]), "10.0", str(vr["soc"]), "20", "0.01", str(TIME_VALUE_REFERENCE)],
-        capture_output=True,
-        text=True,
-        timeout=1200,
-        env=plain_env(PYTHONMALLOC="malloc", C_HOST_FREE="0"),
+        tmp_path / "valgrind.log",
     )
-    text = log.read_text()
-    assert proc.returncode == 0, text[-5000:]
-    for error in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
-        assert error not in text, text[-5000:]
-    assert "ERROR SUMMARY: 0 errors" in text, text[-5000:]
 
 
 def test_fmi3_reset_gives_a_fresh_instance_that_runs_as_a_new_one(fmu3_dir, tmp_path):

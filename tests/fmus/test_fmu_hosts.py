@@ -345,36 +345,15 @@ def test_a_python_3_10_host_gets_a_clear_message_through_the_logger(fmu_dir, tmp
     assert "this process runs Python 3.10" in proc.stdout and "needs Python 3.11 or newer" in proc.stdout
 
 
-@pytest.mark.slow
-def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
-    """memcheck on a C host stepping the Battery FMU (numpy imported by the battery model), exiting without freeing: no
-    invalid read, write or free anywhere in the process (pythonfmu's runtime showed six invalid
-    reads at every exit). Checks of uninitialised values are off: CPython built without
-    --with-valgrind reports its own frame and GC internals there."""
+def assert_clean_under_valgrind(host_command: list[str], log: Path) -> None:
+    """memcheck on a C host's command, exiting without freeing: no invalid read, write or free
+    anywhere in the process. Checks of uninitialised values are off: CPython built without
+    --with-valgrind reports its own frame and GC internals there; ld.so's reports are suppressed."""
     if shutil.which("valgrind") is None:
         pytest.fail("valgrind is needed for this test (apt-get install valgrind)")
-    folder = extract(fmu_dir / "Battery.fmu", tmp_path)
-    md = read_model_description(str(fmu_dir / "Battery.fmu"))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    log = tmp_path / "valgrind.log"
     proc = subprocess.run(
-        [
-            "valgrind",
-            "--error-exitcode=99",
-            "--errors-for-leak-kinds=none",
-            "--undef-value-errors=no",
-            f"--suppressions={HERE / 'native' / 'ld-so.supp'}",
-            f"--log-file={log}",
-            str(c_host),
-            str(folder / "binaries" / "linux64" / "Battery.so"),
-            md.guid,
-            (folder / "resources").as_uri(),
-            str(vr["i_bat_a"]),
-            "10.0",
-            str(vr["soc"]),
-            "20",
-            "0.01",
-        ],
+        ["valgrind", "--error-exitcode=99", "--errors-for-leak-kinds=none", "--undef-value-errors=no"]
+        + [f"--suppressions={HERE / 'native' / 'ld-so.supp'}", f"--log-file={log}", *host_command],
         capture_output=True,
         text=True,
         timeout=1200,
@@ -382,6 +361,20 @@ def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
     )
     text = log.read_text()
     assert proc.returncode == 0, text[-5000:]
-    for kind in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
-        assert kind not in text, text[-5000:]
+    for error in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
+        assert error not in text, text[-5000:]
     assert "ERROR SUMMARY: 0 errors" in text, text[-5000:]
+
+
+@pytest.mark.slow
+def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
+    """The Battery FMU (numpy imported by the battery model) stepped by the C host under memcheck
+    (pythonfmu's runtime showed six invalid reads at every exit)."""
+    folder = extract(fmu_dir / "Battery.fmu", tmp_path)
+    md = read_model_description(str(fmu_dir / "Battery.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert_clean_under_valgrind(
+        [str(c_host), str(folder / "binaries" / "linux64" / "Battery.so"), md.guid, (folder / "resources").as_uri()]
+        + [str(vr["i_bat_a"]), "10.0", str(vr["soc"]), "20", "0.01"],
+        tmp_path / "valgrind.log",
+    )
