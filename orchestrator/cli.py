@@ -298,6 +298,16 @@ def _batch(args: argparse.Namespace) -> int:
     return 0 if table["completed"].all() else 1
 
 
+def _add_fmi_version(parser: argparse.ArgumentParser, verb: str) -> None:
+    parser.add_argument(
+        "--fmi-version",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help=f"{verb} the FMI 2.0 FMUs (default) or the FMI 3.0 ones (the FMU folder's fmi3/)",
+    )
+
+
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     from orchestrator.masters.master import ALGORITHMS, DEFAULT_STEP_S
 
@@ -326,13 +336,7 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fmu-dir", type=Path, default=DEFAULT_OUT, help="where the FMUs are (built there if missing or stale)"
     )
-    parser.add_argument(
-        "--fmi-version",
-        type=int,
-        choices=(2, 3),
-        default=2,
-        help="run the FMI 2.0 FMUs (default) or the FMI 3.0 ones (the FMU folder's fmi3/)",
-    )
+    _add_fmi_version(parser, "run")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--replace", action="store_true", help="replace an existing non-empty output folder (whole, once the run ends)"
@@ -776,7 +780,7 @@ def _parameters(args: argparse.Namespace) -> int:
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    from orchestrator.exchange.build import ensure_built
+    from orchestrator.exchange.build import ensure_built, fmu_folder
     from orchestrator.exchange.ssp import write_ssp
     from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
@@ -791,11 +795,11 @@ def _export_ssp(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {args.out}: cannot write there ({exc.strerror})") from None
     cycle, found = cycle_parameter(args.cycle)
     system = vehicle_system(cycle, args.ems, args.battery_control, _parse_overrides(args.set), topology=args.topology)
-    ensure_built(args.fmu_dir)
+    ensure_built(args.fmu_dir, fmi_version=args.fmi_version)
     stop = args.stop_time if args.stop_time is not None else found.duration_s
-    path = write_ssp(system, args.fmu_dir, args.out, args.step, stop)
+    path = write_ssp(system, fmu_folder(args.fmu_dir, args.fmi_version), args.out, args.step, stop)
     print(
-        f"wrote {path}: {len(system.components)} FMUs, {len(system.connections)} connections, "
+        f"wrote {path}: {len(system.components)} FMI {args.fmi_version}.0 FMUs, {len(system.connections)} connections, "
         f"step {args.step} s, stop time {stop:g} s"
     )
     return 0
@@ -1187,6 +1191,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", action="append", metavar="INSTANCE.PARAM=VALUE", help="set an FMU parameter in the file (repeatable)"
     )
     export.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT)
+    _add_fmi_version(export, "pack")
     export.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
     export.set_defaults(func=_export_ssp)
 

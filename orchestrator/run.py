@@ -135,6 +135,15 @@ def limits_hit(records) -> list[dict]:
     return [{"limit": c, "first_time_s": first[c], "duration_s": duration[c]} for c in columns if c in first]
 
 
+def fmi_versions(system: SystemDescription, fmu_dir: Path) -> str:
+    """The FMI version of the FMUs the system runs ("2.0", "3.0", or both named when mixed)."""
+    from orchestrator.exchange.build import fmi_version_of
+
+    paths = [Path(c.fmu) if c.fmu.endswith(".fmu") else Path(fmu_dir) / f"{c.fmu}.fmu" for c in system.components]
+    found = sorted({v for v in map(fmi_version_of, paths) if v})
+    return " and ".join(found)
+
+
 def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:
     """Every parameter value of the system (the description's, the selectors', ``--set``'s) against
     the FMU that takes it: the name must be a parameter of that FMU and the value of its type (an
@@ -414,7 +423,7 @@ def _run_into(
             "stop_time_s": stop_time_s,
             "overrides": config.overrides,
             "ssp": str(config.ssp) if config.ssp else None,
-            "fmi_version": f"{config.fmi_version}.0",
+            "fmi_version": fmi_versions(system, config.fmus),
         },
         "completed": error is None,
         "error": error,

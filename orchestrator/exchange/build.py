@@ -352,6 +352,19 @@ def _newest_source_mtime() -> float:
     return max(p.stat().st_mtime for p in sources)
 
 
+def fmi_version_of(path: Path) -> str | None:
+    """The ``fmiVersion`` of an FMU file's model description, None if it is not a readable FMU."""
+    import re
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            head = archive.read("modelDescription.xml")[:4096].decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    found = re.search(r'fmiVersion="([^"]+)"', head)
+    return found.group(1) if found else None
+
+
 def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None, fmi_version: int = 2) -> list[Path]:
     """Build the FMUs of one FMI version unless every one exists and is newer than all its sources
     (``on_build()`` is called first when a build is needed: a command says what it is doing).
@@ -374,6 +387,13 @@ def ensure_built(out_dir: Path = DEFAULT_OUT, on_build=None, fmi_version: int = 
     for path in paths:
         if path.exists() and not path.is_file():
             raise FmuBuildError(f"{path} is not a file; remove it, and the FMUs are rebuilt")
+        found = fmi_version_of(path) if path.is_file() else None
+        if found is not None and found != f"{fmi_version}.0":  # the other build's FMU is never overwritten
+            hint = f"; use --fmu-dir {out_dir.parent} --fmi-version 3" if out_dir.name == FMI3_FOLDER else ""
+            raise FmuBuildError(
+                f"{path} is an FMI {found} FMU, not {fmi_version}.0 (an FMU folder holds the 2.0 FMUs and its "
+                f"{FMI3_FOLDER}/ the 3.0 ones){hint}"
+            )
     if fresh():
         return checked()
     if on_build is not None:

@@ -518,3 +518,24 @@ def test_fmi3_reset_gives_a_fresh_instance_that_runs_as_a_new_one(fmu3_dir, tmp_
     host.start()
     assert host.slave.getFloat64([soc, TIME_VALUE_REFERENCE]) == [pytest.approx(0.7), 0.0]
     host.slave.doStep(0.0, 1.0)
+
+
+def test_a_folder_of_the_other_builds_fmus_is_named_not_overwritten(fmu3_dir, tmp_path):
+    """The 3.0 folder given where the 2.0 FMUs belong: refused with the right options named, and
+    every FMU in it left as it was."""
+    from orchestrator.exchange.build import FmuBuildError, ensure_built
+
+    before = {p.name: p.read_bytes() for p in fmu3_dir.glob("*.fmu")}
+    with pytest.raises(FmuBuildError, match=r"is an FMI 3\.0 FMU, not 2\.0.*--fmi-version 3"):
+        ensure_built(fmu3_dir)
+    assert {p.name: p.read_bytes() for p in fmu3_dir.glob("*.fmu")} == before
+
+
+def test_export_ssp_packs_the_fmi3_fmus_and_a_run_of_it_says_so(fmu_dir, tmp_path):
+    from orchestrator.cli import main
+
+    ssp = tmp_path / "vehicle3.ssp"
+    assert main(["export-ssp", "--fmu-dir", str(fmu_dir), "--fmi-version", "3", "--out", str(ssp)]) == 0
+    out = tmp_path / "run"
+    assert main(["run", "--ssp", str(ssp), "--stop-time", "5", "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 0
+    assert "of the FMI 3.0 FMUs" in (out / "report.md").read_text()
