@@ -38,6 +38,7 @@ PythonApi py;
 static pthread_mutex_t bind_lock = PTHREAD_MUTEX_INITIALIZER;
 
 /* ---- binding to an interpreter --------------------------------------------------------------- */
+/* The C-API functions every call into a running interpreter uses; `why` names a missing one. */
 static int resolve(void *handle, char *why, size_t n)
 {
 #define SYM(name)                                                                                             \
@@ -50,10 +51,6 @@ static int resolve(void *handle, char *why, size_t n)
     } while (0)
     SYM(Py_IsInitialized);
     SYM(Py_GetVersion);
-    SYM(Py_InitializeEx);
-    SYM(Py_SetProgramName);
-    SYM(Py_DecodeLocale);
-    SYM(PyEval_SaveThread);
     SYM(PyGILState_Ensure);
     SYM(PyGILState_Release);
     SYM(Py_IncRef);
@@ -86,13 +83,24 @@ static int resolve(void *handle, char *why, size_t n)
     SYM(PyErr_Clear);
     SYM(PyBytes_FromStringAndSize);
     SYM(PyBytes_AsStringAndSize);
-#undef SYM
     py.None = dlsym(handle, "_Py_NoneStruct");
     if (!py.None) {
         snprintf(why, n, "the interpreter has no _Py_NoneStruct");
         return 0;
     }
     return 1;
+}
+
+/* The functions only starting an interpreter needs (an interpreter already in the process, the
+ * host's own, is used without them: a Python that has dropped one of them still serves). */
+static int resolve_start(void *handle, char *why, size_t n)
+{
+    SYM(Py_InitializeEx);
+    SYM(Py_SetProgramName);
+    SYM(Py_DecodeLocale);
+    SYM(PyEval_SaveThread);
+    return 1;
+#undef SYM
 }
 
 static int find_loaded_libpython(struct dl_phdr_info *info, size_t size, void *data)
@@ -257,6 +265,8 @@ static int start_interpreter(const Probe *p, char *why, size_t n)
     if (!resolve(lib, why, n))
         return 0;
     if (!py.Py_IsInitialized()) {
+        if (!resolve_start(lib, why, n))
+            return 0;
         /* the program name is the interpreter's own executable: Python derives its prefix, and a
          * venv's pyvenv.cfg, from it. The string must live as long as the interpreter. */
         wchar_t *program = py.Py_DecodeLocale(p->executable, NULL);

@@ -539,3 +539,35 @@ def test_export_ssp_packs_the_fmi3_fmus_and_a_run_of_it_says_so(fmu_dir, tmp_pat
     out = tmp_path / "run"
     assert main(["run", "--ssp", str(ssp), "--stop-time", "5", "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 0
     assert "of the FMI 3.0 FMUs" in (out / "report.md").read_text()
+
+
+def test_an_fmi2_and_an_fmi3_runtime_in_one_c_process_share_one_interpreter(fmu_dir, fmu3_dir, tmp_path):
+    """Two runtime binaries (the Battery's 2.0 build, the Ultracapacitor's 3.0 build) loaded
+    RTLD_LOCAL into one C host with a plain environment, instantiated at the same moment from two
+    threads: both run, and one libpython is mapped."""
+    import shutil
+
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    exe = tmp_path / "c_host_both"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    source = Path(__file__).parent / "native" / "c_host_both.c"
+    subprocess.run([gcc, "-O1", "-Wall", "-pthread", f"-I{headers}", "-o", str(exe), str(source), "-ldl"], check=True)
+    two = extract(fmu_dir / "Battery.fmu", tmp_path / "two")
+    three = extract(fmu3_dir / "Ultracapacitor.fmu", tmp_path / "three")
+    md2 = read_model_description(str(fmu_dir / "Battery.fmu"))
+    md3 = read_model_description(str(fmu3_dir / "Ultracapacitor.fmu"))
+    vr2 = {v.name: v.valueReference for v in md2.modelVariables}["soc"]
+    vr3 = {v.name: v.valueReference for v in md3.modelVariables}["v_bus_v"]
+    proc = subprocess.run(
+        [str(exe), str(two / "binaries" / "linux64" / "Battery.so"), md2.guid, (two / "resources").as_uri()]
+        + [str(three / "binaries" / PLATFORM / "Ultracapacitor.so"), md3.guid, str(three / "resources") + os.sep]
+        + [str(vr2), str(vr3)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=plain_env(),
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    failed2, failed3, soc, v_bus, libpythons = proc.stdout.split()
+    assert (failed2, failed3, libpythons) == ("0", "0", "1")
+    assert float(soc) == pytest.approx(0.7) and float(v_bus) == pytest.approx(300.0, abs=0.01)

@@ -17,7 +17,7 @@ static void *load(void *lib, const char *name)
     return f;
 }
 
-static double now(void)
+__attribute__((unused)) static double now(void)
 {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
