@@ -293,8 +293,8 @@ class _Slot:
         fmi3 = self.fmu.fmi3
         for get, vr, n, buf, view, widen in self._discrete:
             worst = max(worst, get(self.component, vr, n, buf, n) if fmi3 else get(self.component, vr, n, buf))
-            if widen:
-                view[:] = np.frombuffer(buf, dtype=np.uint8, count=len(view))
+            if widen:  # copied first: widening in place would overwrite bytes not yet read
+                view[:] = np.frombuffer(buf, dtype=np.uint8, count=len(view)).copy()
             end = col + len(view)
             row[col:end] = view
             col = end

@@ -143,6 +143,27 @@ def test_the_vehicle_from_the_fmi3_fmus_gives_the_2_0_records(fmu_dir, fmu3_dir,
     assert frame3["battery.within_limits"].astype(bool).any()
 
 
+@pytest.mark.parametrize("native_loop", [True, False], ids=["C loop", "Python loop"])
+def test_fmi3_booleans_read_by_the_master_are_the_2_0_ones_when_several_are_true(fmu_dir, fmu3_dir, native_loop):
+    """A full Battery charged at 30 A: ``within_limits`` false (past the 20 A charge limit) and
+    ``limit_active`` true (full). FMI 3.0 returns its Booleans one byte each, read together into
+    one buffer: only a correct widening gives each its own value (the vehicle's first minute never
+    has a true Boolean after a false one)."""
+    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.system import Component, SystemDescription
+
+    frames = []
+    for folder in (fmu_dir, fmu3_dir):
+        system = SystemDescription(
+            "battery", [Component("battery", "Battery", {"soc_init": 1.0, "i_bat_a": -30.0})], {}
+        )
+        result = run_system(system, folder, MasterOptions(step_s=0.05, stop_time_s=1.0, native_loop=native_loop))
+        assert result.completed
+        frames.append(result.frame)
+    assert set(frames[0]["battery.within_limits"]) == {0.0} and set(frames[0]["battery.limit_active"]) == {1.0}
+    assert frames[0].equals(frames[1])
+
+
 def test_an_ssp_of_fmi3_fmus_is_exported_and_runs(fmu_dir, fmu3_dir, tmp_path):
     """The vehicle's SSP written from the 3.0 FMUs (they are packed inside it) runs in this master
     and gives the records of the 2.0 SSP."""
