@@ -21,6 +21,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -288,6 +289,40 @@ static int start_interpreter(const Probe *p, char *why, size_t n)
 static int load_helper(char *why, size_t n);
 
 /* Bind this library to an interpreter once; `why` explains a failure. */
+/* A lock every copy of this runtime in the process takes while it binds, whichever FMU binary it is
+ * (an FMI 2.0 and an FMI 3.0 FMU, two FMUs, two releases: each is its own library with its own
+ * bind_lock), so that two of them instantiated at once never both start an interpreter. It is an
+ * flock on one file per user: $XDG_RUNTIME_DIR/fchev-fmu-python.lock, else
+ * /tmp/fchev-fmu-python-<uid>.lock, opened without following a link and used only when it is a
+ * regular file of this user's (else -1: only this library's own lock is held). flock excludes each
+ * open of the file, in this process as in others, and is released if the process dies. */
+static int process_lock(void)
+{
+    char path[4096];
+    const char *runtime_dir = getenv("XDG_RUNTIME_DIR");
+    struct stat st;
+    if (runtime_dir && *runtime_dir && stat(runtime_dir, &st) == 0 && S_ISDIR(st.st_mode) && st.st_uid == geteuid())
+        snprintf(path, sizeof path, "%s/fchev-fmu-python.lock", runtime_dir);
+    else
+        snprintf(path, sizeof path, "/tmp/fchev-fmu-python-%u.lock", (unsigned)geteuid());
+    int fd = open(path, O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0600);
+    if (fd < 0)
+        return -1;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || st.st_uid != geteuid() || flock(fd, LOCK_EX) != 0) {
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+static void process_unlock(int fd)
+{
+    if (fd >= 0) {
+        flock(fd, LOCK_UN);
+        close(fd);
+    }
+}
+
 int bind_python(const char *resources, char *why, size_t n)
 {
     pthread_mutex_lock(&bind_lock);
@@ -295,6 +330,7 @@ int bind_python(const char *resources, char *why, size_t n)
         pthread_mutex_unlock(&bind_lock);
         return 1;
     }
+    int process = process_lock();
     int ok = 0;
     void *handle = NULL;
     int in_process = interpreter_in_process(&handle);
@@ -348,6 +384,7 @@ int bind_python(const char *resources, char *why, size_t n)
     if (ok)
         ok = load_helper(why, n);
     py.bound = ok;
+    process_unlock(process);
     pthread_mutex_unlock(&bind_lock);
     return ok;
 }

@@ -562,17 +562,50 @@ def test_export_ssp_packs_the_fmi3_fmus_and_a_run_of_it_says_so(fmu_dir, tmp_pat
     assert "of the FMI 3.0 FMUs" in (out / "report.md").read_text()
 
 
-def test_an_fmi2_and_an_fmi3_runtime_in_one_c_process_share_one_interpreter(fmu_dir, fmu3_dir, tmp_path):
-    """Two runtime binaries (the Battery's 2.0 build, the Ultracapacitor's 3.0 build) loaded
-    RTLD_LOCAL into one C host with a plain environment, instantiated at the same moment from two
-    threads: both run, and one libpython is mapped."""
+def _build(tmp_path: Path, source: str, *flags: str) -> Path:
     import shutil
 
     gcc = shutil.which("gcc") or shutil.which("cc")
-    exe = tmp_path / "c_host_both"
+    out = tmp_path / Path(source).stem
     headers = Path(fmpy.__file__).parent / "c-code"
-    source = Path(__file__).parent / "native" / "c_host_both.c"
-    subprocess.run([gcc, "-O1", "-Wall", "-pthread", f"-I{headers}", "-o", str(exe), str(source), "-ldl"], check=True)
+    subprocess.run(
+        [
+            gcc,
+            "-O1",
+            "-Wall",
+            *flags,
+            f"-I{headers}",
+            "-o",
+            str(out),
+            str(Path(__file__).parent / "native" / source),
+            "-ldl",
+        ],
+        check=True,
+    )
+    return out
+
+
+def test_an_fmi2_and_an_fmi3_runtime_starting_python_at_once_start_one_interpreter(fmu_dir, fmu3_dir, tmp_path):
+    """Two runtime binaries (the Battery's 2.0 build, the Ultracapacitor's 3.0 build), each with its
+    own lock, loaded RTLD_LOCAL into one C host with a plain environment and instantiated at the
+    same moment from two threads. A shim (``slow_python_start.c``, LD_PRELOAD) makes starting the
+    interpreter take half a second and counts the starts: one start, never two at once, and both
+    FMUs run on it (without the runtimes' common lock: two starts at once, and Python's fatal error
+    "failed to initialize importlib")."""
+    exe = _build(tmp_path, "c_host_both.c", "-pthread")
+    shim = tmp_path / "slow_python_start.so"
+    subprocess.run(
+        [
+            "gcc",
+            "-shared",
+            "-fPIC",
+            "-o",
+            str(shim),
+            str(Path(__file__).parent / "native" / "slow_python_start.c"),
+            "-ldl",
+        ],
+        check=True,
+    )
     two = extract(fmu_dir / "Battery.fmu", tmp_path / "two")
     three = extract(fmu3_dir / "Ultracapacitor.fmu", tmp_path / "three")
     md2 = read_model_description(str(fmu_dir / "Battery.fmu"))
@@ -586,9 +619,23 @@ def test_an_fmi2_and_an_fmi3_runtime_in_one_c_process_share_one_interpreter(fmu_
         capture_output=True,
         text=True,
         timeout=120,
-        env=plain_env(),
+        env=plain_env(LD_PRELOAD=str(shim)),
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Py_InitializeEx calls=1 most_at_once=1" in proc.stderr, proc.stderr
     failed2, failed3, soc, v_bus, libpythons = proc.stdout.split()
     assert (failed2, failed3, libpythons) == ("0", "0", "1")
     assert float(soc) == pytest.approx(0.7) and float(v_bus) == pytest.approx(300.0, abs=0.01)
+
+
+def test_a_lock_file_that_is_not_the_users_own_is_passed_over(fmu3_dir, tmp_path, c_host3):
+    """The common lock's file a link planted in the runtime folder: not followed, and the FMU runs
+    with its own library's lock."""
+    runtime_dir = tmp_path / "runtime"
+    runtime_dir.mkdir(mode=0o700)
+    target = tmp_path / "elsewhere"
+    (runtime_dir / "fchev-fmu-python.lock").symlink_to(target)
+    env = plain_env(XDG_RUNTIME_DIR=str(runtime_dir))
+    proc = _run_c_host3(c_host3, fmu3_dir, "Battery", extract(fmu3_dir / "Battery.fmu", tmp_path / "b"), env)
+    assert proc.returncode == 0, proc.stderr
+    assert not target.exists()
