@@ -256,9 +256,11 @@ def _batch(args: argparse.Namespace) -> int:
     from components.drive_cycle import CycleError, load_cycle
     from orchestrator.batch import run_batch
     from orchestrator.interrupts import StopRequest
-    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions
+    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, step_problem
 
     # the options every run shares are checked once, before the first run starts
+    if args.step is not None and (problem := step_problem(args.step, "--step")):
+        raise ValueError(problem)
     MasterOptions(
         step_s=args.step if args.step is not None else DEFAULT_STEP_S,
         stop_time_s=args.stop_time,
@@ -365,9 +367,12 @@ def _add_dask_options(parser: argparse.ArgumentParser) -> None:
 
 def _batch_problems(args: argparse.Namespace, stop_times: dict[str, float | None]) -> list[tuple[bool, str]]:
     """The checks every command that runs many co-simulations shares: workers, step, stop times."""
+    from orchestrator.masters.master import step_problem
+
+    step = step_problem(args.step, "--step")
     return [
         (args.workers is not None and args.workers < 0, f"--workers {args.workers}: 0 (serially) or more"),
-        (not 0 < args.step <= 1.0, f"--step {args.step}: the communication step must lie in (0, 1] s"),
+        (step is not None, step or ""),
     ] + [
         (t is not None and not 0 < t < float("inf"), f"{flag} {t}: a positive number of seconds")
         for flag, t in stop_times.items()
@@ -600,12 +605,13 @@ def _compare_topologies(args: argparse.Namespace) -> int:
 
 
 def _train_ann(args: argparse.Namespace) -> int:
+    from orchestrator.masters.master import step_problem
     from orchestrator.tuning.ann_training import train_ann
 
     if any(n < 1 for n in args.hidden):
         raise ValueError(f"--hidden {' '.join(map(str, args.hidden))}: every layer needs at least one neuron")
-    if not 0 < args.step <= 1.0:
-        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
+    if problem := step_problem(args.step, "--step"):
+        raise ValueError(problem)
     if args.max_iterations < 1:
         raise ValueError(f"--max-iterations {args.max_iterations}: at least 1")
     if args.initial is not None:  # named before the training runs, not after them
@@ -642,11 +648,12 @@ def _step_study(args: argparse.Namespace) -> int:
     import math
 
     from orchestrator.exchange.build import ensure_built
+    from orchestrator.masters.master import MAX_STEP_S, step_problem
     from orchestrator.step_study import step_study
 
     steps = sorted(set(args.steps), reverse=True)
-    if any(not 0 < s <= 1.0 for s in steps) or len(steps) < 2:
-        raise ValueError(f"--steps {' '.join(map(str, args.steps))}: at least two steps, each in (0, 1] s")
+    if any(step_problem(s) for s in steps) or len(steps) < 2:
+        raise ValueError(f"--steps {' '.join(map(str, args.steps))}: at least two steps, each in (0, {MAX_STEP_S:g}] s")
     if any(not math.isclose(fine, coarse / 2, rel_tol=1e-9) for coarse, fine in zip(steps, steps[1:], strict=False)):
         raise ValueError(
             f"--steps {' '.join(map(str, args.steps))}: each step must be half the one before "
@@ -741,10 +748,11 @@ def _tune_ecms(args: argparse.Namespace) -> int:
 def _deviations(args: argparse.Namespace) -> int:
     from orchestrator.deviation_study import deviation_study
     from orchestrator.exchange.build import ensure_built
+    from orchestrator.masters.master import step_problem
 
     _workers_problem(args)
-    if args.step is not None and not 0 < args.step <= 1.0:
-        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
+    if args.step is not None and (problem := step_problem(args.step, "--step")):
+        raise ValueError(problem)
     from components.drive_cycle import load_cycle
 
     load_cycle("occ")  # named before any run starts when it cannot be found
@@ -782,13 +790,14 @@ def _parameters(args: argparse.Namespace) -> int:
 def _export_ssp(args: argparse.Namespace) -> int:
     from orchestrator.exchange.build import ensure_built, fmu_folder
     from orchestrator.exchange.ssp import write_ssp
+    from orchestrator.masters.master import step_problem
     from orchestrator.run import cycle_parameter
     from orchestrator.system import vehicle_system
 
     if args.out.is_dir():
         raise ValueError(f"--out {args.out} is a folder; give the .ssp file to write")
-    if not 0 < args.step <= 1.0:
-        raise ValueError(f"--step {args.step}: the communication step must lie in (0, 1] s")
+    if problem := step_problem(args.step, "--step"):
+        raise ValueError(problem)
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

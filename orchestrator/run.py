@@ -21,6 +21,7 @@ from orchestrator.masters.master import (
     MasterOptions,
     ParameterRefused,
     run_system,
+    step_problem,
 )
 from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
 from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
@@ -302,6 +303,8 @@ def run_vehicle(
     if stop_time_s is None:  # the cycle's length: the run-size checks apply to it as to --stop-time
         stop_time_s = cycle.duration_s
         stop_from = f"the length of cycle '{config.cycle}'; --stop-time gives another"
+    if problem := step_problem(step_s, "--step" if config.step_s is not None else f"{config.ssp}: the base step"):
+        raise ConfigurationError(problem)
     options = MasterOptions(
         step_s=step_s,
         stop_time_s=stop_time_s,

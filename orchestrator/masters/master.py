@@ -67,6 +67,18 @@ DEFAULT_OUTPUT_INTERVAL_S = 0.1
 """All outputs are recorded every 0.1 s, or every step when the step is longer."""
 
 
+MAX_STEP_S = 1.0
+"""The longest communication step this master takes."""
+
+
+def step_problem(step_s: float, option: str = "step") -> str | None:
+    """Why ``step_s`` is not a communication step this master takes, naming ``option`` (None when
+    it is): the one rule, for the master's options and every command's ``--step``."""
+    if isinstance(step_s, int | float) and 0 < step_s <= MAX_STEP_S:
+        return None
+    return f"{option} {step_s}: the communication step must lie in (0, {MAX_STEP_S:g}] s"
+
+
 @dataclass(frozen=True)
 class MasterOptions:
     step_s: float = DEFAULT_STEP_S
@@ -87,8 +99,8 @@ class MasterOptions:
     ``timeseries.parquet`` there as the run goes (memory bounded whatever the run's length)."""
 
     def validate(self) -> None:
-        if not 0 < self.step_s <= 1.0:
-            raise ValueError(f"step {self.step_s} s: the communication step must lie in (0, 1] s")
+        if problem := step_problem(self.step_s):
+            raise ValueError(problem)
         if self.stop_time_s is not None:
             if not math.isfinite(self.stop_time_s) or self.stop_time_s <= 0:
                 raise ValueError(f"stop time {self.stop_time_s} s must be finite and positive")
