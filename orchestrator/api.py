@@ -16,6 +16,7 @@ run raises :class:`orchestrator.masters.master.MasterError` with the records so 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,27 +48,21 @@ def simulate(
     communication step (default: the converged default); ``topology`` one of the system
     descriptions (the claims and audits are the vehicle's, evaluated for the selected topology);
     ``fmi_version`` which build of the FMUs runs (2 or 3: the same records)."""
+    from orchestrator.case import Case, run_case
     from orchestrator.exchange.build import DEFAULT_OUT, ensure_built, fmu_folder
-    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
     from orchestrator.results.claims import MONITORED, claims_summary
     from orchestrator.results.report import table_values
-    from orchestrator.run import check_parameters, cycle_parameter, fuel_economy
-    from orchestrator.system import is_the_vehicle, vehicle_system
+    from orchestrator.run import fuel_economy
+    from orchestrator.system import is_the_vehicle
 
     root = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     ensure_built(root, fmi_version=fmi_version)
     folder = fmu_folder(root, fmi_version)
-    source, _ = cycle_parameter(cycle)
-    system = vehicle_system(source, ems, battery_control, overrides, topology=topology)
-    check_parameters(system, folder)
-    vehicle = is_the_vehicle(c.name for c in system.components)
-    options = MasterOptions(
-        step_s=step_s if step_s is not None else DEFAULT_STEP_S,
-        stop_time_s=stop_time_s,
-        monitor=MONITORED if vehicle else (),
-    )
-    options.validate()
-    result = run_system(system, folder, options)
+    case = Case(cycle, ems, battery_control, overrides or {}, topology=topology, step_s=step_s, stop_time_s=stop_time_s)
+    vehicle = is_the_vehicle(c.name for c in case.system().components)
+    case = dataclasses.replace(case, monitor=MONITORED if vehicle else ())
+    options = case.options()
+    result = run_case(case, folder)
     steps, frame = result.steps, result.frame
     if not vehicle:
         return Simulation(steps, frame, summary={"topology": topology, "completed": result.completed})

@@ -54,16 +54,11 @@ def cases() -> list[dict]:
 
 def run_case(fmu_dir: str, case: dict, step_s: float | None = None) -> dict:
     """One co-simulation and the figures the study compares (a plain function: workers run it)."""
-    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.case import Case, run_case
     from orchestrator.results.claims import MONITORED, soc_corrected_hydrogen
     from orchestrator.results.report import table_values
-    from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
 
-    source, _ = cycle_parameter(case["cycle"])
-    system = vehicle_system(source, "flc", "wnn_pi", case["overrides"])
-    options = MasterOptions(monitor=MONITORED) if step_s is None else MasterOptions(step_s=step_s, monitor=MONITORED)
-    result = run_system(system, Path(fmu_dir), options)
+    result = run_case(Case(case["cycle"], overrides=case["overrides"], step_s=step_s, monitor=MONITORED), fmu_dir)
     steps = result.steps
     t = table_values(steps)
     soc = 100 * steps["battery.soc"].to_numpy()

@@ -39,17 +39,12 @@ def controller_limits(controller: str) -> tuple[float, float]:
 def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time_s: float | None) -> dict:
     """One co-simulation (a plain function: worker processes run it): its quantities and the
     per-step signals the cross-controller figures need."""
-    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator import case
     from orchestrator.results.claims import MONITORED
-    from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
 
-    source, _ = cycle_parameter(cycle)
-    system = vehicle_system(source, "flc", controller)
     started = time.perf_counter()
-    result = run_system(
-        system, Path(fmu_dir), MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + SIGNALS)
-    )
+    run = case.Case(cycle, "flc", controller, step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + SIGNALS)
+    result = case.run_case(run, fmu_dir)
     steps = result.steps
     if not result.completed:
         raise RuntimeError(f"{cycle} {controller} at {step_s:g} s did not complete: {result.error}")

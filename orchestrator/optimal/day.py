@@ -40,21 +40,16 @@ def time_outside_band(t: np.ndarray, soc: np.ndarray) -> tuple[float, float]:
 
 def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = None) -> dict:
     """One strategy over ``hours`` of repeated UDDS (a plain function: a Dask task runs it)."""
-    from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
+    from orchestrator.case import Case, run_case
     from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
 
     spec = STRATEGIES[name]
-    source, cycle = cycle_parameter("udds")
+    _, cycle = cycle_parameter("udds")
     settings = {**spec.get("overrides", {}), "drive_cycle.after_end": "repeat", **(overrides or {})}
-    system = vehicle_system(source, spec["ems"], "wnn_pi", settings)
     started = time.perf_counter()
-    result = run_system(
-        system,
-        Path(fmu_dir),
-        MasterOptions(
-            step_s=DEFAULT_STEP_S, stop_time_s=3600.0 * hours, monitor=("battery.soc", "fuel_cell.h2_used_g")
-        ),
+    monitor = ("battery.soc", "fuel_cell.h2_used_g")
+    result = run_case(
+        Case("udds", spec["ems"], "wnn_pi", settings, stop_time_s=3600.0 * hours, monitor=monitor), fmu_dir
     )
     if not result.completed:
         raise RuntimeError(f"{name} over {hours:g} h did not complete: {result.error}")

@@ -21,10 +21,10 @@ import pandas as pd
 from components.drive_cycle import CycleError
 from components.ems.ann import train
 from components.ems.fuzzy import default_surface
+from orchestrator.case import Case, run_case
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
-from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system
+from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import MONITORED, evaluate_claims
-from orchestrator.system import vehicle_system
 
 CYCLES = ("udds", "ftp", "occ")
 
@@ -42,10 +42,17 @@ def _cycles(log) -> list[tuple[str, str]]:
 
 
 def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, overrides=None):
-    system = vehicle_system(source, strategy, "wnn_pi", overrides)
-    return run_system(
-        system, fmu_dir, MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED, output_interval_s=1.0)
+    case = Case(
+        source,
+        strategy,
+        "wnn_pi",
+        overrides or {},
+        step_s=step_s,
+        stop_time_s=stop_time_s,
+        monitor=MONITORED,
+        output_interval_s=1.0,
     )
+    return run_case(case, fmu_dir)
 
 
 def train_ann(

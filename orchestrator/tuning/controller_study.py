@@ -80,19 +80,25 @@ def judge_run(
     """Run the vehicle with ``parameters`` as the converters' (None: the untuned design) and
     measure it; a failed run is a row with its error."""
     from components.converters import ConverterDatasheet
-    from orchestrator.masters.master import MasterError, MasterOptions, run_system
+    from orchestrator.case import Case, run_case
+    from orchestrator.masters.master import MasterError
     from orchestrator.results.claims import MONITORED, evaluate_claims
     from orchestrator.results.convergence import saturated, squared_error
     from orchestrator.results.regulation import regulation_metrics
-    from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
 
-    source, _ = cycle_parameter(cycle)
     overrides = {f"converters.{k}": v for k, v in (parameters or {}).items()}
-    system = vehicle_system(source, ems, controller, overrides, tuned=False)
-    options = MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=MONITORED + JUDGE_SIGNALS)
+    case = Case(
+        cycle,
+        ems,
+        controller,
+        overrides,
+        tuned=False,
+        step_s=step_s,
+        stop_time_s=stop_time_s,
+        monitor=MONITORED + JUDGE_SIGNALS,
+    )
     try:
-        result = run_system(system, fmu_dir, options)
+        result = run_case(case, fmu_dir)
     except MasterError as exc:
         return {"error": str(exc).splitlines()[0]}
     steps = result.steps

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.case import Case, run_case
 from orchestrator.exchange.build import ensure_built
-from orchestrator.masters.master import DEFAULT_STEP_S, MasterError, MasterOptions, run_system
+from orchestrator.masters.master import DEFAULT_STEP_S, MasterError
 from orchestrator.results.claims import MONITORED
-from orchestrator.system import vehicle_system
 
 LOOP_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a")
 
@@ -70,10 +70,18 @@ def fitness_of_run(steps, v_ref: float = 300.0) -> float:
 def evaluate_candidate(setup: FitnessSetup, parameters: dict[str, float]) -> float:
     """Fitness of one candidate: converter parameters set, one co-simulation."""
     overrides = {f"converters.{k}": v for k, v in parameters.items()}
-    system = vehicle_system(setup.cycle, "flc", setup.battery_control, overrides, tuned=False)
-    options = MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED + LOOP_SIGNALS)
+    case = Case(
+        setup.cycle,
+        "flc",
+        setup.battery_control,
+        overrides,
+        tuned=False,
+        step_s=setup.step_s,
+        stop_time_s=setup.stop_time_s,
+        monitor=MONITORED + LOOP_SIGNALS,
+    )
     try:
-        result = run_system(system, fmu_folder(setup), options)
+        result = run_case(case, fmu_folder(setup))
     except MasterError:
         return math.inf
     return fitness_of_run(result.steps)

@@ -244,20 +244,17 @@ def candidate_rules_file(values: dict[str, float]) -> Path:
 
 def run_preset(setup: CalibrationSetup, cycle: str, rules: str, strategy: str = "flc", ann_weights: str | None = None):
     """One co-simulation of the vehicle with the fuzzy system ``rules`` (a name or a file)."""
-    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.case import Case, run_case
     from orchestrator.results.claims import MONITORED
-    from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
     from orchestrator.tuning.fitness import fmu_folder
 
-    source, _ = cycle_parameter(cycle)
     overrides = {"ems.fuzzy_rules_file": rules}
     if ann_weights is not None:
         overrides["ems.ann_weights_file"] = ann_weights
-    system = vehicle_system(source, strategy, "wnn_pi", overrides)
-    return run_system(
-        system, fmu_folder(setup), MasterOptions(step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED)
+    case = Case(
+        cycle, strategy, "wnn_pi", overrides, step_s=setup.step_s, stop_time_s=setup.stop_time_s, monitor=MONITORED
     )
+    return run_case(case, fmu_folder(setup))
 
 
 def evaluate_flc_candidate(setup: CalibrationSetup, values: dict[str, float]) -> float:

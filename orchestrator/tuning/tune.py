@@ -163,31 +163,32 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
     """The tuned controller beside the thesis preset and the untuned default on the cycles."""
     from components.converters import load_preset
     from components.drive_cycle import CycleError
-    from orchestrator.masters.master import MasterOptions, run_system
+    from orchestrator.case import Case, run_case
     from orchestrator.results.claims import MONITORED, evaluate_claims
     from orchestrator.run import cycle_parameter
-    from orchestrator.system import vehicle_system
     from orchestrator.tuning.fitness import LOOP_SIGNALS, fitness_of_run
 
     thesis = load_preset("thesis")
     rows = []
     for cycle in ("udds", "ftp", "occ"):
         try:
-            source, _ = cycle_parameter(cycle)
+            cycle_parameter(cycle)  # a cycle that cannot be found is left out, with why
         except CycleError as exc:
             log(f"  {cycle} left out of the comparison: {exc}")
             continue
         for label, params in (("tuned", tuned), ("thesis preset", thesis), ("default", {})):
             overrides = {f"converters.{k}": v for k, v in params.items()}
-            system = vehicle_system(source, "flc", config.battery_control, overrides)
+            case = Case(
+                cycle,
+                "flc",
+                config.battery_control,
+                overrides,
+                step_s=config.step_s,
+                stop_time_s=config.stop_time_s,
+                monitor=MONITORED + LOOP_SIGNALS,
+            )
             try:
-                result = run_system(
-                    system,
-                    config.fmu_dir,
-                    MasterOptions(
-                        step_s=config.step_s, stop_time_s=config.stop_time_s, monitor=MONITORED + LOOP_SIGNALS
-                    ),
-                )
+                result = run_case(case, config.fmu_dir)
                 steps = result.steps
                 claims = evaluate_claims(steps)
                 rows.append(
