@@ -404,8 +404,7 @@ def _stoppable_swarms(work):
     the exit status) after naming a cluster, swarm or interrupt problem."""
     from orchestrator.interrupts import StopRequest
     from orchestrator.tuning.distributed import ClusterError
-    from orchestrator.tuning.pso import PsoError
-    from orchestrator.tuning.tune import TuningInterrupted
+    from orchestrator.tuning.pso import PsoError, TuningInterrupted
 
     with StopRequest() as stop:
         try:

@@ -37,7 +37,6 @@ from orchestrator.tuning.disturbance import load_trace, run_disturbance
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, minimize
 from orchestrator.tuning.spaces import SPACES
-from orchestrator.tuning.tune import TuningInterrupted
 
 CONTROLLERS = ("pi", "wnn_pi", "rwnn_pi")
 CYCLES = ("udds", "ftp", "occ")
@@ -167,11 +166,6 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
             setup = FitnessSetup(controller, config.tune_cycle, config.tune_stop_time_s, config.step_s, fmu_dir)
             tuned[controller] = []
             for seed in config.seeds:
-                if stop_requested is not None and stop_requested():
-                    raise TuningInterrupted(
-                        f"controller study interrupted; the swarms' checkpoints in "
-                        f"{out_dir / 'pso'} are kept: continue with --resume"
-                    )
                 folder = out_dir / "pso" / f"{controller}-seed{seed}"
                 folder.mkdir(parents=True, exist_ok=True)
                 log(
@@ -196,6 +190,8 @@ def run_study(config: StudyConfig, out_dir: Path, log=print, stop_requested=None
                             "stop_time_s": config.tune_stop_time_s,
                             "step_s": config.step_s,
                         },
+                        stop_requested=stop_requested,
+                        stopped_as=f"controller study ({controller}, seed {seed})",
                     )
                 finally:
                     if hasattr(evaluate, "close"):

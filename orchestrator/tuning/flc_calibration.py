@@ -326,7 +326,7 @@ def compare_installed(config: CalibrationConfig, out_dir: Path, log=print) -> pd
 def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_requested=None) -> dict:
     from orchestrator.tuning.distributed import connect, dask_evaluator, release, serial_evaluator
     from orchestrator.tuning.pso import PsoOptions, minimize
-    from orchestrator.tuning.tune import TuningInterrupted, _history_plot
+    from orchestrator.tuning.tune import _history_plot
 
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(config.fmu_dir)
@@ -341,14 +341,6 @@ def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_re
         inner = dask_evaluator(client, setup, FLC_SPACE, evaluate_flc_candidate)
         where = f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
 
-    def evaluate(positions):
-        if stop_requested is not None and stop_requested():
-            raise TuningInterrupted(
-                f"calibration interrupted; {out_dir / 'pso' / 'checkpoint.json'} holds the last "
-                "whole iteration: continue with --resume"
-            )
-        return inner(positions)
-
     log(
         f"calibrating the FLC sets (dimension {FLC_SPACE.dimension}) to {len(targets)} thesis numbers on "
         f"{config.cycle} with {config.particles} particles x {config.iterations} iterations {where}"
@@ -358,7 +350,7 @@ def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_re
     design = np.array([design_values()[n] for n in FLC_SPACE.names])
     try:
         result = minimize(
-            evaluate,
+            inner,
             FLC_SPACE.names,
             FLC_SPACE.low,
             FLC_SPACE.high,
@@ -368,6 +360,8 @@ def run_calibration(config: CalibrationConfig, out_dir: Path, log=print, stop_re
             on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"),
             initial=design[None, :],
             context={"cycle": config.cycle, "stop_time_s": config.stop_time_s, "step_s": config.step_s},
+            stop_requested=stop_requested,
+            stopped_as="calibration",
         )
     finally:
         release(inner, client)

@@ -25,6 +25,11 @@ from pathlib import Path
 import numpy as np
 
 
+class TuningInterrupted(RuntimeError):
+    """A stop was asked for: the swarm under way was finished, and the checkpoint of the last whole
+    iteration is kept for --resume."""
+
+
 class PsoError(ValueError):
     """Bad bounds or options, or a checkpoint that cannot be used."""
 
@@ -192,11 +197,28 @@ def minimize(
     on_iteration: Callable[[dict], None] | None = None,
     initial=None,
     context: dict | None = None,
+    stop_requested: Callable[[], bool] | None = None,
+    stopped_as: str = "the swarm",
 ) -> PsoResult:
     """Minimise ``evaluate`` over the box [low, high]. ``initial``: positions (rows) that replace
     the first particles of the random start (a known design the swarm should not do worse than).
     ``context``: what else the fitness depends on (cycle, stop time, step, ...), saved in the
-    checkpoint; a checkpoint made with other options, bounds or context is not resumed."""
+    checkpoint; a checkpoint made with other options, bounds or context is not resumed.
+
+    The one stop behaviour of every swarm here: ``stop_requested()`` is asked before each swarm is
+    evaluated, so a stop asked for while one is under way lets it finish and be checkpointed, and
+    then raises :class:`TuningInterrupted` (its message begins with ``stopped_as``)."""
+
+    def evaluate_unless_stopped(positions):
+        if stop_requested is not None and stop_requested():
+            kept = (
+                f"the checkpoint {checkpoint} holds the last whole iteration: continue with --resume"
+                if checkpoint is not None and Path(checkpoint).exists()
+                else "no iteration was finished yet"
+            )
+            raise TuningInterrupted(f"{stopped_as} interrupted; {kept}")
+        return evaluate(positions)
+
     options.validate()
     low, high = check_bounds(names, low, high)
     provenance = made_by(names, low, high, options, context)
@@ -217,7 +239,7 @@ def minimize(
             seeds = np.clip(seeds, low, high)[:n]
             positions[: len(seeds)] = seeds
         velocities = 0.1 * width * rng.standard_normal((n, dim))
-        fitness = _fitness_array(evaluate(positions), n)
+        fitness = _fitness_array(evaluate_unless_stopped(positions), n)
         evaluations += n
         best = int(np.argmin(fitness))
         state = PsoState(
@@ -257,7 +279,7 @@ def minimize(
         below, above = x < low, x > high
         x = np.where(below, low, np.where(above, high, x))
         v = np.where(below | above, -v, v)
-        fitness = _fitness_array(evaluate(x), n)
+        fitness = _fitness_array(evaluate_unless_stopped(x), n)
         evaluations += n
         improved = fitness < state.personal_best_fitness
         state.personal_best[improved] = x[improved]

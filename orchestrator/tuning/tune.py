@@ -67,10 +67,6 @@ def _history_plot(history: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-class TuningInterrupted(RuntimeError):
-    """A stop was asked for; the checkpoint of the last whole iteration is kept for --resume."""
-
-
 def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None) -> PsoResult:
     out_dir.mkdir(parents=True, exist_ok=True)
     space = space_for(config.battery_control)
@@ -87,24 +83,6 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
         client = connect(config.workers, config.scheduler)
         evaluate = dask_evaluator(client, setup, space)
         where = f"on Dask ({len(client.scheduler_info()['workers'])} workers)"
-    inner = evaluate
-
-    def guarded(positions):
-        """Stop before a swarm's evaluation, or after it (its iteration is then not kept)."""
-        if stop_requested is not None and stop_requested():
-            raise TuningInterrupted(
-                f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
-                "last whole iteration: continue with --resume"
-            )
-        values = inner(positions)
-        if stop_requested is not None and stop_requested():
-            raise TuningInterrupted(
-                f"tuning interrupted; the checkpoint {out_dir / 'checkpoint.json'} holds the "
-                "last whole iteration: continue with --resume"
-            )
-        return values
-
-    evaluate = guarded
     log(
         f"tuning {space.name} (dimension {space.dimension}) with {config.particles} particles x "
         f"{config.iterations} iterations {where}"
@@ -126,9 +104,11 @@ def run_tuning(config: TuneConfig, out_dir: Path, log=print, stop_requested=None
                 "step_s": config.step_s,
             },
             on_iteration=lambda h: log(f"  iteration {h['iteration']}: best {h['best_fitness']:.6g}"),
+            stop_requested=stop_requested,
+            stopped_as="tuning",
         )
     finally:
-        release(inner, client)
+        release(evaluate, client)
     wall = time.perf_counter() - started
     history = pd.DataFrame(result.history)
     history.to_csv(out_dir / "history.csv", index=False)

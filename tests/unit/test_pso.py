@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from orchestrator.tuning.pso import PsoError, PsoOptions, load_checkpoint, minimize
+from orchestrator.tuning.pso import PsoError, PsoOptions, TuningInterrupted, load_checkpoint, minimize
 from orchestrator.tuning.spaces import RWNN_PI, WNN_PI, space_for
 
 SHIFT = np.array([1.5, -2.0, 0.7])
@@ -66,6 +66,43 @@ def test_an_interrupted_run_resumes_to_the_same_result(tmp_path):
     resumed = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
     assert np.array_equal(resumed.best_position, reference.best_position)
     assert resumed.history == reference.history
+
+
+def test_a_stop_asked_during_a_swarm_lets_it_finish_and_be_checkpointed(tmp_path):
+    """The one stop behaviour of every swarm: a stop asked while swarm 4 is evaluated (the 5th
+    evaluation, counting the start) lets it finish; its iteration is checkpointed; the next swarm
+    does not start; resuming gives the uninterrupted run's result."""
+    options = PsoOptions(particles=6, iterations=8, seed=7)
+    reference = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options)
+    checkpoint = tmp_path / "checkpoint.json"
+    calls = {"n": 0, "stop": False}
+
+    def evaluate(x):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            calls["stop"] = True  # asked for while this swarm is under way
+        return sphere(x)
+
+    with pytest.raises(TuningInterrupted, match=r"^tuning interrupted; the checkpoint .* holds the last whole"):
+        minimize(
+            evaluate,
+            ["a", "b", "c"],
+            [-5] * 3,
+            [5] * 3,
+            options,
+            checkpoint=checkpoint,
+            stop_requested=lambda: calls["stop"],
+            stopped_as="tuning",
+        )
+    assert calls["n"] == 5 and json.loads(checkpoint.read_text())["iteration"] == 4
+    resumed = minimize(sphere, ["a", "b", "c"], [-5] * 3, [5] * 3, options, checkpoint=checkpoint, resume=True)
+    assert np.array_equal(resumed.best_position, reference.best_position)
+    assert resumed.history == reference.history
+
+
+def test_a_stop_before_the_first_swarm_says_nothing_was_done(tmp_path):
+    with pytest.raises(TuningInterrupted, match="no iteration was finished yet"):
+        minimize(sphere, ["a"], [-1], [1], checkpoint=tmp_path / "c.json", stop_requested=lambda: True)
 
 
 def test_bounds_with_low_not_below_high_are_rejected():
