@@ -976,6 +976,8 @@ int rt_free_state(Instance *c, const char *function, void **state)
 }
 
 /* Serialised: SERIAL_MAGIC, token, NUL, then the helper's bytes. */
+static size_t serial_head(const Instance *c) { return sizeof SERIAL_MAGIC - 1 + strlen(c->token) + 1; }
+
 static PyObject *state_bytes(Instance *c, SavedState *st, const char *function)
 {
     PyObject *f = py.PyObject_GetAttrString(py.helper, "state_to_bytes");
@@ -1000,7 +1002,7 @@ int rt_serialized_size(Instance *c, const char *function, void *state, size_t *s
     char *data;
     ssize_t n = 0;
     int status = b && py.PyBytes_AsStringAndSize(b, &data, &n) == 0 ? RT_OK : RT_ERROR;
-    *size = sizeof SERIAL_MAGIC - 1 + strlen(c->token) + 1 + (size_t)n;
+    *size = serial_head(c) + (size_t)n;
     if (b)
         py.Py_DecRef(b);
     py.PyGILState_Release(g);
@@ -1019,7 +1021,7 @@ int rt_serialize(Instance *c, const char *function, void *state, uint8_t *out, s
     char *data;
     ssize_t n = 0;
     int status = RT_ERROR;
-    size_t head = sizeof SERIAL_MAGIC - 1 + strlen(c->token) + 1;
+    size_t head = serial_head(c);
     if (b && py.PyBytes_AsStringAndSize(b, &data, &n) == 0) {
         if (size < head + (size_t)n) {
             rt_error(&c->sink, c->name, "%s: buffer of %zu bytes is too small (%zu needed)", function, size,
@@ -1046,7 +1048,7 @@ int rt_deserialize(Instance *c, const char *function, const uint8_t *data, size_
         FAIL(c, RT_ERROR, "%s: the serialised state belongs to another FMU (this FMU's token is %s)", function,
              c->token);
     PyGILState_STATE g = py.PyGILState_Ensure();
-    size_t head = magic + token + 1;
+    size_t head = serial_head(c);
     PyObject *b = py.PyBytes_FromStringAndSize((const char *)data + head, (ssize_t)(size - head));
     PyObject *f = py.PyObject_GetAttrString(py.helper, "state_from_bytes");
     PyObject *args[2] = {c->slave, b};

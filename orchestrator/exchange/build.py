@@ -260,7 +260,7 @@ def fmi3_fmu(fmu2: Path, out_dir: Path, runtime: RuntimeLibrary) -> Path:
 
     files = {n: d for n, d in _read_fmu(fmu2).items() if not n.startswith(("binaries/", "sources/"))}
     files[f"binaries/{PLATFORM}/{fmu2.stem}.so"] = runtime.data
-    files["modelDescription.xml"] = fmi3_description(_read_fmu(fmu2)["modelDescription.xml"])
+    files["modelDescription.xml"] = fmi3_description(files["modelDescription.xml"])
     files["modelDescription.xml"] = with_token(files["modelDescription.xml"], content_guid(files))
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / fmu2.name

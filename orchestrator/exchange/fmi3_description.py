@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+from orchestrator.exchange.fmi_types import FMI3_TYPE
 from orchestrator.exchange.model_description import VENDOR
 
 TIME_VALUE_REFERENCE = 1_000_000
@@ -32,7 +33,6 @@ PLATFORM = "x86_64-linux"
 """FMI 3.0's platform tuple of the one binary the 3.0 FMUs carry (pythonfmu's Windows library is an
 FMI 2.0 runtime and has no 3.0 counterpart)."""
 
-_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 _ROOT_ATTRIBUTES = (
     "modelName",
     "description",
@@ -66,11 +66,11 @@ def _co_simulation(cs2: ET.Element) -> ET.Element:
 
 def _variable(sv: ET.Element) -> ET.Element:
     typed = next(iter(sv), None)
-    if typed is None or typed.tag not in _TYPES:
+    if typed is None or typed.tag not in FMI3_TYPE:
         raise Fmi3DescriptionError(
             f"variable '{sv.get('name')}': type {getattr(typed, 'tag', None)} has no FMI 3.0 form here"
         )
-    var = ET.Element(_TYPES[typed.tag])
+    var = ET.Element(FMI3_TYPE[typed.tag])
     for name in _VARIABLE_ATTRIBUTES:
         if sv.get(name) is not None:
             var.set(name, sv.get(name))

@@ -8,11 +8,18 @@ the same). Code that handles both (the master, the SSP export, the parameter che
 
 from __future__ import annotations
 
-KINDS = ("Real", "Integer", "Boolean", "String")
-_FMI3 = {"Float64": "Real", "Int32": "Integer"}
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+"""Each FMI 2.0 type's name in FMI 3.0 (the model description's element, the calls' suffix)."""
+_KIND = {fmi3: fmi2 for fmi2, fmi3 in FMI3_TYPE.items()}
 
 
 def kind(variable) -> str:
     """``Real``, ``Integer``, ``Boolean`` or ``String`` for an fmpy model variable of FMI 2.0 or
     3.0 (another FMI 3.0 type keeps its own name)."""
-    return _FMI3.get(variable.type, variable.type)
+    return _KIND.get(variable.type, variable.type)
+
+
+def type_name(value_kind: str, fmi3: bool) -> str:
+    """The name of the FMI 2.0 type ``value_kind`` in the FMU's version (in fmpy's and the
+    standard's function names: ``getReal`` / ``getFloat64``)."""
+    return FMI3_TYPE[value_kind] if fmi3 else value_kind

@@ -28,7 +28,7 @@ from fmpy.fmi2 import calloc as _calloc
 from fmpy.fmi2 import free as _free
 from fmpy.fmi3 import FMU3Slave
 
-from orchestrator.exchange.fmi_types import kind
+from orchestrator.exchange.fmi_types import kind, type_name
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -192,8 +192,7 @@ class FmuInstance:
 
     def _accessor(self, direction: str, value_kind: str):
         """fmpy's getter or setter of one type (``direction`` "get" or "set")."""
-        name = {"Real": "Float64", "Integer": "Int32"}.get(value_kind, value_kind) if self.fmi3 else value_kind
-        return getattr(self.slave, f"{direction}{name}")
+        return getattr(self.slave, f"{direction}{type_name(value_kind, self.fmi3)}")
 
     def get_real(self, names: list[str]) -> list[float]:
         return self._accessor("get", "Real")([self.vr(n) for n in names])

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.exchange.fmi_types import kind
+from orchestrator.exchange.fmi_types import kind, type_name
 from orchestrator.masters.fmu_instance import STATUS_NAMES, FmuError, FmuInstance
 from orchestrator.results.recorder import Recorder
 from orchestrator.system import SystemDescription, SystemDescriptionError
@@ -174,11 +174,21 @@ class RunResult:
         return self.recorder.frame()
 
 
-SLOT_FUNCTIONS = {
-    False: ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"),
-    True: ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"),
+CALLS = {
+    False: {
+        "set": "fmi2SetReal",
+        "get": "fmi2GetReal",
+        "step": "fmi2DoStep",
+        "discrete": "fmi2GetInteger/fmi2GetBoolean",
+    },
+    True: {
+        "set": "fmi3SetFloat64",
+        "get": "fmi3GetFloat64",
+        "step": "fmi3DoStep",
+        "discrete": "fmi3GetInt32/fmi3GetBoolean",
+    },
 }
-"""The calls of a step, by whether the FMU is FMI 3.0."""
+"""The FMI functions of a step's calls, by whether the FMU is FMI 3.0 (messages name these)."""
 
 
 class _Slot:
@@ -212,7 +222,8 @@ class _Slot:
         # pointers; ``_set``, ``_get`` and ``_step`` take FMI 2.0's arguments for both.
         dll = fmu.slave.dll
         self.component = ctypes.c_void_p(fmu.slave.component)
-        self.function_names = SLOT_FUNCTIONS[fmu.fmi3]
+        self.calls = CALLS[fmu.fmi3]
+        self.function_names = (self.calls["set"], self.calls["get"], self.calls["step"])
         set_real, get_real, do_step = (dll[name] for name in self.function_names)
         if fmu.fmi3:
             reported = (ctypes.c_bool * 3)()
@@ -231,10 +242,9 @@ class _Slot:
             refs = [v.valueReference for v in self.discrete_outputs if kind(v) == value_kind]
             if refs:
                 buf = (ctypes.c_int * len(refs))()
-                name = {"Integer": "Int32", "Boolean": "Boolean"}[value_kind] if fmu.fmi3 else value_kind
                 self._discrete.append(
                     (
-                        dll[f"{fmu.prefix}Get{name}"],
+                        dll[f"{fmu.prefix}Get{type_name(value_kind, fmu.fmi3)}"],
                         (ctypes.c_uint * len(refs))(*refs),
                         ctypes.c_size_t(len(refs)),
                         buf,
@@ -409,7 +419,7 @@ class CoSimulation:
             slot.fmu.enter_initialization(self.system.component(slot.name).parameters, start_time_s)
         ready: set[str] = set()
         for slot in self._init_order():
-            self._check(slot, slot.pull_from(ready, slot.src_owners), "fmi2SetReal", start_time_s)
+            self._check(slot, slot.pull_from(ready, slot.src_owners), "set", start_time_s)
             try:
                 slot.fmu.exit_initialization(start_time_s)
             except FmuError as exc:
@@ -417,12 +427,12 @@ class CoSimulation:
                 if refused is None:
                     raise
                 raise ParameterRefused(f"parameter '{slot.name}.{refused['name']}': {refused['reason']}") from None
-            self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
+            self._check(slot, slot.read(), "get", start_time_s)
             ready.add(slot.name)
         for _ in range(2):
             for slot in self.slots:
-                self._check(slot, slot.pull(), "fmi2SetReal", start_time_s)
-                self._check(slot, slot.read(), "fmi2GetReal", start_time_s)
+                self._check(slot, slot.pull(), "set", start_time_s)
+                self._check(slot, slot.read(), "get", start_time_s)
 
     def _init_order(self) -> list[_Slot]:
         """Sources before the instances that read them, as far as the connections allow."""
@@ -507,27 +517,27 @@ class CoSimulation:
                 if jacobi:
                     for slot in slots:
                         if k % slot.multiple == 0:
-                            check(slot, slot.pull(), "fmi2SetReal", t)
+                            check(slot, slot.pull(), "set", t)
                 for slot in slots:
                     if k % slot.multiple:
                         continue
                     if not jacobi and (status := slot.pull()) > 1:
-                        check(slot, status, "fmi2SetReal", t)
+                        check(slot, status, "set", t)
                     if (
                         status := slot._step(slot.component, ctypes.c_double(t), ctypes.c_double(h * slot.multiple), 1)
                     ) > 1:
-                        check(slot, status, "fmi2DoStep", t)
+                        check(slot, status, "step", t)
                     if (status := slot.read_step()) > 1:
-                        check(slot, status, "fmi2GetReal", t)
+                        check(slot, status, "get", t)
                 for slot in multi_rate:
                     if (k + 1) % slot.multiple == 0:
                         slot.publish_held()
                 for _ in range(iterations):
                     for slot in loop:
                         if (status := slot.pull()) > 1:
-                            check(slot, status, "fmi2SetReal", t + h)
+                            check(slot, status, "set", t + h)
                         if (status := slot.read()) > 1:
-                            check(slot, status, "fmi2GetReal", t + h)
+                            check(slot, status, "get", t + h)
                 self._record(rec, k + 1, t + h)
                 if (k + 1) % every == 0:
                     self._record_interval(rec, t + h, every)
@@ -548,16 +558,13 @@ class CoSimulation:
 
     @staticmethod
     def _check(slot: _Slot, status: int, call: str, t: float) -> None:
-        """Raise MasterError for a status worse than a warning."""
+        """Raise MasterError for a status worse than a warning; ``call`` is one of the slot's
+        :data:`CALLS` (set, get, step, discrete), named in the message by the FMU's FMI version."""
         if status <= 1:
             return
         slot.fmu.failed = True
         name = STATUS_NAMES[status] if status < len(STATUS_NAMES) else str(status)
-        if slot.fmu.fmi3:  # the calls are named the FMI 2.0 way here
-            call = call.replace("fmi2GetInteger/fmi2GetBoolean", "fmi3GetInt32/fmi3GetBoolean")
-            for fmi2, fmi3 in zip(SLOT_FUNCTIONS[False], SLOT_FUNCTIONS[True], strict=True):
-                call = call.replace(fmi2, fmi3)
-        err = FmuError(slot.name, call, t, name, slot.fmu.log)
+        err = FmuError(slot.name, slot.calls[call], t, name, slot.fmu.log)
         raise MasterError(str(err), err)
 
     def _record(self, rec: Recorder, row: int, t: float) -> None:
@@ -573,7 +580,7 @@ class CoSimulation:
         for slot in self.slots:
             if slot.discrete_outputs:
                 if (status := slot.read_discrete_into(row, col)) > 1:
-                    self._check(slot, status, "fmi2GetInteger/fmi2GetBoolean", t)
+                    self._check(slot, status, "discrete", t)
                 col += len(slot.discrete_outputs)
 
     def free(self) -> None:

@@ -65,7 +65,8 @@ class Failure(ctypes.Structure):
     ]
 
 
-CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger/fmi2GetBoolean")
+CALLS = ("set", "step", "get", "discrete")
+"""The loop's failure codes, as the master's ``_Slot.calls`` names them."""
 
 _LIBRARY = None
 
