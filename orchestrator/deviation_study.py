@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from components.drive_cycle import THESIS_CYCLES
+
 AUX_AT_BUS_W = (0.0, 500.0, 1000.0)
 THESIS_UDDS_H2_MEAN_LPM = 23.98
 """Thesis Table IV-14 (UDDS, FLC): mean H2 flow, read as stoichiometric normal litres per minute."""
@@ -29,7 +31,7 @@ def cases() -> list[dict]:
 
     scale = load_vehicle().power_scale
     out = []
-    for cycle in ("udds", "ftp", "occ"):
+    for cycle in THESIS_CYCLES:
         for loop, overrides in (("design", {}), ("thesis_fc_loop", {"converters.preset": "thesis_fc_loop"})):
             out.append({"study": "fc_loop", "cycle": cycle, "case": loop, "overrides": overrides})
     for basis, volts in (("P / v_bus", 0.0), ("P / 300 V", 300.0)):
@@ -95,7 +97,7 @@ def thesis_rows() -> list[dict]:
     from orchestrator.results.report import thesis_values
 
     rows = []
-    for cycle in ("udds", "ftp", "occ"):
+    for cycle in THESIS_CYCLES:
         th = thesis_values("flc", "wnn_pi", cycle)
         if th:
             rows.append(
@@ -119,7 +121,7 @@ def deviation_study(
     out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: float | None = None, log=print
 ) -> pd.DataFrame:
     """Every case at ``step_s`` (None: the default step), the table written into ``out_dir``."""
-    from orchestrator.tuning.distributed import map_in_processes
+    from orchestrator.cluster import map_in_processes
 
     rows = map_in_processes(
         run_case,

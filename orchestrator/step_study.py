@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from components.drive_cycle import THESIS_CYCLES
 from orchestrator.results.convergence import (
     CONTROLLERS,
     converged_step,
@@ -23,7 +24,7 @@ from orchestrator.results.convergence import (
 )
 
 STEPS_S = (0.2, 0.1, 0.05, 0.025, 0.0125)
-CYCLES = ("udds", "ftp", "occ")
+CYCLES = THESIS_CYCLES
 SIGNALS = ("converters.i_bat_ref_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a")
 
 
@@ -57,6 +58,24 @@ def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time
     }
 
 
+def check_steps(steps_s, flag: str = "--steps") -> tuple[float, ...]:
+    """The steps from the coarsest, each half the one before (the study judges each figure's change
+    on halving); a ValueError naming ``flag`` otherwise."""
+    import math
+
+    from orchestrator.masters.master import MAX_STEP_S, step_problem
+
+    steps = tuple(sorted(set(steps_s), reverse=True))
+    given = " ".join(map(str, steps_s))
+    if any(step_problem(s) for s in steps) or len(steps) < 2:
+        raise ValueError(f"{flag} {given}: at least two steps, each in (0, {MAX_STEP_S:g}] s")
+    if any(not math.isclose(fine, coarse / 2, rel_tol=1e-9) for coarse, fine in zip(steps, steps[1:], strict=False)):
+        raise ValueError(
+            f"{flag} {given}: each step must be half the one before (the study judges each figure's change on halving)"
+        )
+    return steps
+
+
 def step_study(
     out_dir: Path,
     fmu_dir: Path,
@@ -68,7 +87,7 @@ def step_study(
     log=print,
 ) -> dict:
     """Run every case and write the tables; returns the converged step and the tables."""
-    from orchestrator.tuning.distributed import map_in_processes
+    from orchestrator.cluster import map_in_processes
 
     cases = [(c, k, s) for c in cycles for s in steps_s for k in controllers]
     outcomes = map_in_processes(

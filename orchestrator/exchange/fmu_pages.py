@@ -68,3 +68,21 @@ def write_docs(fmu_dir: Path, out_dir: Path) -> list[Path]:
     index += [f"- [{p.stem}]({p.name})" for p in pages]
     (out_dir / "README.md").write_text("\n".join(index) + "\n")
     return pages
+
+
+def parameter_lines(system, fmu_dir: Path) -> list[str]:
+    """Per instance of ``system``: every parameter ``--set`` accepts, with its type, unit, the
+    value the system gives it (else the FMU's default) and its description."""
+    lines = []
+    for component in system.components:
+        path = Path(component.fmu) if component.fmu.endswith(".fmu") else fmu_dir / f"{component.fmu}.fmu"
+        md = read_model_description(str(path))
+        lines.append(f"\n{component.name} ({path.name}): {md.description}")
+        for v in md.modelVariables:
+            if v.causality != "parameter":
+                continue
+            value = component.parameters.get(v.name, v.start)
+            unit = f" {v.unit}" if getattr(v, "unit", None) and v.unit != "1" else ""
+            text = " ".join((v.description or "").split())
+            lines.append(f"  --set {component.name}.{v.name}=  {v.type}, default {value}{unit}: {text}")
+    return lines

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from orchestrator.cluster import run_tasks
 from orchestrator.optimal.study import STRATEGIES
-from orchestrator.tuning.distributed import run_tasks
 
 SOC_BAND = (0.60, 0.90)
 TRACE_INTERVAL_S = 10.0

@@ -162,8 +162,8 @@ def optimal_ems(
 ) -> dict:
     """Run every case (as Dask tasks unless ``workers`` is 0 with no scheduler: then here, one
     after another) and write the tables and the figure; returns the tables."""
+    from orchestrator.cluster import run_tasks
     from orchestrator.exchange.build import ensure_built
-    from orchestrator.tuning.distributed import run_tasks
 
     ensure_built(fmu_dir)
     tasks = [(dp_case, (c, None, SOC_START, grid)) for c in cycles]

@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from components.drive_cycle import THESIS_CYCLES
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.system import TOPOLOGIES
 
-CYCLES = ("udds", "ftp", "occ")
+CYCLES = THESIS_CYCLES
 BUS_BAND_V = (290.0, 325.0)
 TOPOLOGY_STEP_S = 0.1
 """The comparison's communication step, from its step study (docs/topologies.md): at 20, 50 and
@@ -187,10 +188,10 @@ def measure_topology(
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
+    from orchestrator.cluster import close_client, connect
     from orchestrator.run import check_parameters
     from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
     from orchestrator.tuning.controller_study import cycle_available
-    from orchestrator.tuning.distributed import close_client, connect
 
     out_dir.mkdir(parents=True, exist_ok=True)
     ensure_built(config.fmu_dir)

@@ -55,6 +55,32 @@ def _run(source: str, strategy: str, fmu_dir: Path, step_s: float, stop_time_s, 
     return run_case(case, fmu_dir)
 
 
+def check_training_options(
+    step_s: float, hidden, max_iterations: int, initial: Path | None, soc_inits, flag=lambda name: f"--{name}"
+) -> None:
+    """A ValueError naming the first option of a training that cannot run, before any run starts
+    (``flag(name)`` names an option as the caller knows it)."""
+    from orchestrator.masters.master import step_problem
+
+    if any(n < 1 for n in hidden):
+        raise ValueError(f"{flag('hidden')} {' '.join(map(str, hidden))}: every layer needs at least one neuron")
+    if problem := step_problem(step_s, flag("step")):
+        raise ValueError(problem)
+    if max_iterations < 1:
+        raise ValueError(f"{flag('max-iterations')} {max_iterations}: at least 1")
+    if initial is not None:
+        from components.ems.ann import load_network
+
+        sizes = load_network(initial).sizes
+        if tuple(sizes) != (2, *hidden, 1):
+            raise ValueError(
+                f"{flag('initial')} {initial}: a network of hidden sizes {list(sizes[1:-1])}, not the "
+                f"{flag('hidden')} {' '.join(map(str, hidden))} to be trained"
+            )
+    if soc_inits and not all(0.0 < s < 1.0 for s in soc_inits):
+        raise ValueError(f"{flag('soc-inits')} {' '.join(map(str, soc_inits))}: each a state of charge in (0, 1)")
+
+
 def train_ann(
     out_dir: Path,
     fmu_dir: Path = DEFAULT_OUT,

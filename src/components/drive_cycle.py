@@ -32,6 +32,8 @@ FT_M = 0.3048
 MILE_M = 1609.344
 SPEED_UNITS = {"speed_mps": 1.0, "speed_kmh": KMH_MPS, "speed_mph": MPH_MPS}
 KNOWN_CYCLES = ("udds", "ftp", "occ", "wltc3b", "us06", "hwfet")
+THESIS_CYCLES = KNOWN_CYCLES[:3]
+"""The thesis's three cycles (its Table IV-1), the studies' default."""
 """The thesis's three cycles and the ones users of vehicle tools expect beside them (cycles/README.md)."""
 CYCLE_PATH_ENV = "FCHEV_CYCLE_PATH"
 """Environment variable: folders (os.pathsep-separated) searched for cycle files such as

@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 
 from orchestrator import cli
+from orchestrator.commands import options
 from orchestrator.exchange.ssp import write_ssp
 from orchestrator.system import vehicle_system
 
@@ -700,8 +701,8 @@ def test_install_copies_into_the_folder_the_user_names_and_nowhere_else(tmp_path
     source = tmp_path / "presets.toml"
     source.write_text("[parameters]\n")
     (tmp_path / "data").mkdir()
-    target = cli.install_file(source, tmp_path / "data", "battery_control_tuned.toml")
+    target = options.install_file(source, tmp_path / "data", "battery_control_tuned.toml")
     assert target == tmp_path / "data" / "battery_control_tuned.toml" and target.read_text() == "[parameters]\n"
     with pytest.raises(ValueError, match="--install .*missing: not an existing folder"):
-        cli.install_file(source, tmp_path / "missing", "battery_control_tuned.toml")
+        options.install_file(source, tmp_path / "missing", "battery_control_tuned.toml")
     assert not (tmp_path / "missing").exists()

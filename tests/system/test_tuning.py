@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from orchestrator.cluster import ClusterError, connect
 from orchestrator.masters.fmu_instance import FmuInstance
-from orchestrator.tuning.distributed import ClusterError, connect
 from orchestrator.tuning.tune import TuneConfig, run_tuning
 
 REPO = Path(__file__).resolve().parents[2]

@@ -2,15 +2,21 @@
 
 from components.converters import BATTERY_CONTROLS
 from components.ems.strategies import STRATEGIES
-from orchestrator import cli
+from orchestrator.commands import options
 
 
 def test_command_line_choices_equal_the_fmu_selectors():
-    assert cli.EMS_STRATEGIES == STRATEGIES
-    assert cli.BATTERY_CONTROLS == BATTERY_CONTROLS
+    assert options.EMS_STRATEGIES == STRATEGIES
+    assert options.BATTERY_CONTROLS == BATTERY_CONTROLS
 
 
 def test_the_studies_strategies_are_the_command_lines():
     from orchestrator.optimal.study import STRATEGIES as STUDY
 
-    assert cli.STUDY_STRATEGIES == tuple(STUDY)
+    assert options.STUDY_STRATEGIES == tuple(STUDY)
+
+
+def test_the_command_lines_thesis_cycles_are_the_cycle_modules():
+    from components.drive_cycle import THESIS_CYCLES
+
+    assert options.THESIS_CYCLES == THESIS_CYCLES

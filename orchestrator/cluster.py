@@ -1,4 +1,4 @@
-"""Evaluating a swarm serially or on Dask: a local cluster (one single-threaded worker process per
+"""Running cases serially, in local processes or on Dask: a local cluster (one single-threaded worker process per
 core: the FMUs run Python and hold the GIL, so threads would not help) or an existing scheduler.
 
 Either way a candidate whose evaluation crashes its process costs that candidate (fitness inf),

@@ -1,0 +1,33 @@
+"""``deviations``: each departure from the thesis measured (the FC loop, the load current, an
+auxiliary load)."""
+
+from __future__ import annotations
+
+from orchestrator.commands.options import add_process_options, add_step, workers_problem
+
+
+def register(commands) -> None:
+    parser = commands.add_parser(
+        "deviations", help="each departure from the thesis measured: the FC loop, the load current, an auxiliary load"
+    )
+    add_step(parser, None, "communication step (default: the master's)")
+    add_process_options(parser)
+    parser.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from components.drive_cycle import load_cycle
+    from orchestrator.deviation_study import deviation_study
+    from orchestrator.exchange.build import ensure_built
+    from orchestrator.masters.master import step_problem
+    from orchestrator.results.output_folder import WorkFolder
+
+    workers_problem(args)
+    if args.step is not None and (problem := step_problem(args.step, "--step")):
+        raise ValueError(problem)
+    load_cycle("occ")  # named before any run starts when it cannot be found
+    ensure_built(args.fmu_dir)
+    with WorkFolder(args.out, "deviations", resume=True):
+        deviation_study(args.out, args.fmu_dir, args.workers, args.step)
+    print(f"report: {args.out / 'deviations.md'}")
+    return 0

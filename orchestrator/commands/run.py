@@ -1,0 +1,86 @@
+"""``run``: co-simulate the vehicle on a drive cycle and write its records and report."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from orchestrator.commands.options import (
+    BATTERY_CONTROLS,
+    EMS_STRATEGIES,
+    SELECTORS,
+    add_run_options,
+    claims_line,
+    progress_bar,
+    run_config,
+    selectors,
+)
+
+
+def register(commands) -> None:
+    parser = commands.add_parser("run", help="co-simulate the vehicle on a drive cycle and report")
+    parser.add_argument("--cycle", default=None, help="udds, ftp, occ or a cycle file (default udds)")
+    parser.add_argument("--ems", default=None, choices=EMS_STRATEGIES, help="default flc")
+    parser.add_argument("--battery-control", default=None, choices=BATTERY_CONTROLS, help="default wnn_pi")
+    parser.add_argument(
+        "--ssp",
+        type=Path,
+        default=None,
+        help="run the system of this .ssp file (its FMUs, connections and parameters); "
+        "--cycle, --ems, --battery-control and --set then change its parameters",
+    )
+    parser.add_argument(
+        "--reference",
+        action="store_true",
+        help="also run the in-process reference (1 ms, exact bus) and report the error",
+    )
+    add_run_options(parser)
+    parser.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from orchestrator.allocator import return_freed_memory
+    from orchestrator.interrupts import StopRequest
+    from orchestrator.run import RunFailed, run_vehicle
+
+    chosen = selectors(args)
+    if args.ssp is None:
+        config = run_config(
+            args, chosen["cycle"] or "udds", chosen["ems"] or "flc", chosen["battery_control"] or "wnn_pi"
+        )
+    else:  # the SSP's selectors, unless the command line names others
+        given = {SELECTORS[k]: chosen[k] for k in SELECTORS if chosen[k] is not None}
+        config = run_config(args, "", "", "", ssp=args.ssp, overrides=given)
+    label = args.ssp.name if args.ssp else f"{config.cycle} {config.ems} {config.battery_control}"
+    return_freed_memory()  # this process writes the run's files and reads them back a chunk at a time
+    with StopRequest() as stop:
+        try:
+            with progress_bar(label) as update:
+                summary = run_vehicle(
+                    config,
+                    args.out,
+                    update,
+                    replace=args.replace,
+                    stop_requested=stop,
+                    notice=lambda text: print(f"note: {text}", file=sys.stderr),
+                )
+        except RunFailed as exc:
+            print(
+                f"{'stopped by ' + stop.name + ': ' if exc.interrupted else 'error: '}{exc}\n"
+                f"partial results in {args.out}",
+                file=sys.stderr,
+            )
+            return stop.exit_code if exc.interrupted else 1
+    if stop():  # the signal came after the last step: the results are whole
+        print(f"stopped by {stop.name} after the run; results in {args.out}", file=sys.stderr)
+        return stop.exit_code
+    print(
+        f"{summary['simulated_time_s']:.0f} s simulated in {summary['wall_time_s']:.1f} s "
+        f"(real-time factor {summary['real_time_factor']:.0f}); {claims_line(summary)}"
+    )
+    for c in summary["claims"]:
+        if not c["holds"]:
+            at = "" if c["time_s"] is None or c["time_s"] != c["time_s"] else f" at {c['time_s']:.1f} s"
+            print(f"  claim fails ({c.get('kind', 'emergent')}): {c['name']} ({c['value']:.6g}{at})")
+    print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
