@@ -1,4 +1,5 @@
-"""The comparison matrix: every (cycle, EMS strategy, battery controller) run, one table."""
+"""The comparison matrix: every (cycle, EMS strategy, battery controller) run, one table; the runs
+one after another or on Dask (:func:`orchestrator.cluster.run_tasks`)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from orchestrator.results.output_folder import OutputFolderError
-from orchestrator.run import RunFailed, run_vehicle
+from orchestrator.run import RunConfig, RunFailed, run_vehicle
 
 COLUMNS = (
     "cycle",
@@ -51,27 +52,67 @@ def _row(cycle, ems, control, summary) -> dict:
     }
 
 
+def batch_run(config: RunConfig, run_dir: Path, replace: bool, stop_requested=None) -> dict:
+    """One run of the matrix into ``run_dir`` (a plain function: Dask workers run it); its summary,
+    or one saying why it failed or could not be configured."""
+    from orchestrator.allocator import return_freed_memory
+
+    return_freed_memory()  # each run's files are written and read back a chunk at a time
+    try:
+        return run_vehicle(config, run_dir, replace=replace, stop_requested=stop_requested)
+    except (RunFailed, ValueError, OutputFolderError) as exc:
+        return {"completed": False, "error": str(exc).splitlines()[0]}
+
+
 def run_batch(
-    matrix, make_config, out_dir: Path, progress=None, replace: bool = False, stop_requested=None
+    matrix,
+    make_config,
+    out_dir: Path,
+    progress=None,
+    replace: bool = False,
+    stop_requested=None,
+    workers: int | None = 0,
+    scheduler: str | None = None,
 ) -> pd.DataFrame:
     """Run each (cycle, ems, control) into ``out_dir/<cycle>_<ems>_<control>/`` and write
-    ``comparison.csv`` and ``comparison.md``. When ``stop_requested()`` turns true the run under
-    way ends as interrupted, no further run starts, and the table holds the runs done."""
+    ``comparison.csv`` and ``comparison.md``: one after another (``workers`` 0), or on Dask
+    (``workers`` local processes, None one per core, or the cluster at ``scheduler``, whose workers
+    must see ``out_dir``). When ``stop_requested()`` turns true no further run starts: serially
+    the run under way ends as interrupted, on Dask the runs under way finish; the table holds the
+    runs done. ``progress(k)``: k runs done."""
+    out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for k, (cycle, ems, control) in enumerate(matrix):
-        if stop_requested is not None and stop_requested():
-            break
-        run_dir = out_dir / f"{Path(cycle).stem}_{ems}_{control}"
-        try:
-            summary = run_vehicle(
-                make_config(cycle, ems, control), run_dir, replace=replace, stop_requested=stop_requested
-            )
-        except (RunFailed, ValueError, OutputFolderError) as exc:  # failed, or cannot be configured
-            summary = {"completed": False, "error": str(exc).splitlines()[0]}
-        rows.append(_row(Path(cycle).stem, ems, control, summary))
+    serial = workers == 0 and scheduler is None
+    run_stop = stop_requested if serial else None  # a worker cannot be handed this process's signal
+    tasks = [
+        (
+            batch_run,
+            (make_config(cycle, ems, control), out_dir / f"{Path(cycle).stem}_{ems}_{control}", replace, run_stop),
+        )
+        for cycle, ems, control in matrix
+    ]
+    from orchestrator.cluster import run_tasks
+
+    finished = []
+
+    def done(k, _summary) -> None:
+        finished.append(k)
         if progress:
-            progress(k + 1)
+            progress(len(finished))
+
+    summaries = run_tasks(
+        tasks,
+        workers,
+        scheduler,
+        done=done,
+        stop_requested=stop_requested,
+        failed=lambda _, exc: {"completed": False, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]},
+    )
+    rows = [
+        _row(Path(cycle).stem, ems, control, summary)
+        for (cycle, ems, control), summary in zip(matrix, summaries, strict=True)
+        if summary is not None
+    ]
     table = pd.DataFrame(rows, columns=list(COLUMNS))
     table.to_csv(out_dir / "comparison.csv", index=False)
     (out_dir / "comparison.md").write_text(

@@ -8,6 +8,7 @@ workers is given up on."""
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 
@@ -57,42 +58,65 @@ class SerialEvaluator:
             self._pool = None
 
 
-def map_in_processes(function, argument_tuples: list[tuple], workers: int, done=None) -> list:
-    """``function(*arguments)`` for each tuple, in ``workers`` spawned processes (0: here, one after
-    another), results in the order given; ``done(arguments, result)`` is called as each arrives."""
-    if workers <= 0:
-        results = []
-        for arguments in argument_tuples:
-            results.append(function(*arguments))
-            if done:
-                done(arguments, results[-1])
-        return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+def run_tasks(
+    tasks: list[tuple],
+    workers: int | None,
+    scheduler: str | None = None,
+    done=None,
+    stop_requested=None,
+    failed=None,
+) -> list:
+    """Each ``function(*arguments)`` of ``tasks`` (pairs), the results in the order given: the one
+    way this project runs many cases. Here, one after another, when ``workers`` is 0 and no
+    scheduler is given; else as Dask tasks on a local cluster of ``workers`` single-threaded
+    processes (None: one per core) or on the cluster at ``scheduler``.
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(function, *arguments) for arguments in argument_tuples]
-        results = []
-        for arguments, future in zip(argument_tuples, futures, strict=True):
-            results.append(future.result())
-            if done:
-                done(arguments, results[-1])
-        return results
+    At most one task per worker thread is in flight, so that once ``stop_requested()`` turns true
+    no further task starts while those under way finish; the list then holds None for the tasks not
+    run. ``done(k, result)`` is called as task ``k`` ends. A task that raises, or whose workers all
+    died (Dask reruns a task whose worker dies, up to its ``allowed-failures``), gives
+    ``failed(k, exception)`` when ``failed`` is given, else raises."""
+    results: list = [None] * len(tasks)
+    stopped = stop_requested or (lambda: False)
 
+    def finish(k, outcome):
+        try:
+            value = outcome()
+        except Exception as exc:  # the task raised, or killed every worker it was given to
+            if failed is None:
+                raise
+            value = failed(k, exc)
+        results[k] = value
+        if done:
+            done(k, value)
 
-def run_tasks(tasks: list[tuple], workers: int, scheduler: str | None = None):
-    """Each ``function(*arguments)`` of ``tasks`` (pairs), yielded in the order given: as Dask
-    tasks on a local cluster of ``workers`` processes or on ``scheduler``, or here, one after
-    another, when ``workers`` is 0 and no scheduler is given."""
     if scheduler is None and workers == 0:
-        for function, arguments in tasks:
-            yield function(*arguments)
-        return
+        for k, (function, arguments) in enumerate(tasks):
+            if stopped():
+                break
+            finish(k, lambda: function(*arguments))  # noqa: B023 (called at once)
+        return results
+    from distributed import as_completed
+
     client = connect(workers, scheduler)
     try:
-        futures = [client.submit(function, *arguments, pure=False) for function, arguments in tasks]
-        for future in futures:
-            yield future.result()
+        queue = list(enumerate(tasks))[::-1]
+        keys: dict = {}
+        running = as_completed()
+
+        def fill() -> None:  # one task per worker thread the cluster has now
+            threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+            while queue and len(keys) < max(1, threads) and not stopped():
+                k, (function, arguments) = queue.pop()
+                future = client.submit(function, *arguments, pure=False)
+                keys[future.key] = k
+                running.add(future)
+
+        fill()
+        for future in running:
+            finish(keys.pop(future.key), future.result)
+            fill()
+        return results
     finally:
         close_client(client)
 
@@ -113,7 +137,14 @@ def connect(workers: int | None = None, scheduler: str | None = None, timeout_s:
             raise ClusterError(
                 f"cannot reach the Dask scheduler at {scheduler} within {timeout_s:g} s ({type(exc).__name__}: {exc})"
             ) from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    # a task's own failure is reported by the caller (run_tasks' ``failed``), not logged by the workers
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
+    )
     return Client(cluster)
 
 

@@ -118,16 +118,21 @@ def thesis_rows() -> list[dict]:
 
 
 def deviation_study(
-    out_dir: Path, fmu_dir: Path, workers: int = 2, step_s: float | None = None, log=print
+    out_dir: Path,
+    fmu_dir: Path,
+    workers: int | None = 2,
+    step_s: float | None = None,
+    log=print,
+    scheduler: str | None = None,
 ) -> pd.DataFrame:
     """Every case at ``step_s`` (None: the default step), the table written into ``out_dir``."""
-    from orchestrator.cluster import map_in_processes
+    from orchestrator.cluster import run_tasks
 
-    rows = map_in_processes(
-        run_case,
-        [(str(fmu_dir), case, step_s) for case in cases()],
+    rows = run_tasks(
+        [(run_case, (str(fmu_dir), case, step_s)) for case in cases()],
         workers,
-        lambda _, row: log(f"  {row['study']} {row['cycle']} {row['case']}"),
+        scheduler,
+        done=lambda _, row: log(f"  {row['study']} {row['cycle']} {row['case']}"),
     )
     table = pd.DataFrame(rows + thesis_rows())
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -83,18 +83,19 @@ def step_study(
     steps_s=STEPS_S,
     controllers=CONTROLLERS,
     stop_time_s: float | None = None,
-    workers: int = 2,
+    workers: int | None = 2,
     log=print,
+    scheduler: str | None = None,
 ) -> dict:
     """Run every case and write the tables; returns the converged step and the tables."""
-    from orchestrator.cluster import map_in_processes
+    from orchestrator.cluster import run_tasks
 
     cases = [(c, k, s) for c in cycles for s in steps_s for k in controllers]
-    outcomes = map_in_processes(
-        run_case,
-        [(str(fmu_dir), c, k, s, stop_time_s) for c, k, s in cases],
+    outcomes = run_tasks(
+        [(run_case, (str(fmu_dir), c, k, s, stop_time_s)) for c, k, s in cases],
         workers,
-        lambda a, r: log(f"  {a[1]} {a[2]} {a[3]:g} s: {r['loop_s']:.1f} s"),
+        scheduler,
+        done=lambda n, r: log(f"  {cases[n][0]} {cases[n][1]} {cases[n][2]:g} s: {r['loop_s']:.1f} s"),
     )
     results = dict(zip(cases, outcomes, strict=True))
     value_rows, halving_rows = [], []

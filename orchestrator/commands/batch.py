@@ -9,7 +9,9 @@ from orchestrator.commands.options import (
     BATTERY_CONTROLS,
     EMS_STRATEGIES,
     THESIS_CYCLES,
+    add_dask_options,
     add_run_options,
+    dask_workers,
     progress_bar,
     run_config,
 )
@@ -21,18 +23,22 @@ def register(commands) -> None:
     parser.add_argument("--ems", nargs="+", default=["flc", "rule"], choices=EMS_STRATEGIES)
     parser.add_argument("--battery-control", nargs="+", default=BATTERY_CONTROLS, choices=BATTERY_CONTROLS)
     add_run_options(parser)
+    add_dask_options(parser)
     parser.set_defaults(func=main)
 
 
 def main(args) -> int:
+    import dataclasses
+
     from components.drive_cycle import CycleError, load_cycle
-    from orchestrator.allocator import return_freed_memory
     from orchestrator.batch import run_batch
+    from orchestrator.exchange.build import ensure_built
     from orchestrator.interrupts import StopRequest
     from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, step_problem
     from orchestrator.results.output_folder import WorkFolder
 
     # the options every run shares are checked once, before the first run starts
+    workers = dask_workers(args)
     if args.step is not None and (problem := step_problem(args.step, "--step")):
         raise ValueError(problem)
     MasterOptions(
@@ -48,20 +54,28 @@ def main(args) -> int:
         except CycleError as exc:
             print(f"error: --cycles: {exc}", file=sys.stderr)
             return 1
+    ensure_built(args.fmu_dir, fmi_version=args.fmi_version)  # once, before the workers read them
     matrix = [(c, e, b) for c in args.cycles for e in args.ems for b in args.battery_control]
+
+    def config(cycle, ems, control):  # paths a worker started elsewhere finds too
+        cycle = str(Path(cycle).resolve()) if Path(cycle).is_file() else cycle
+        made = run_config(args, cycle, ems, control)
+        return dataclasses.replace(made, fmu_dir=Path(made.fmu_dir).resolve())
+
     with (
         WorkFolder(args.out, "batch", resume=args.replace),
         StopRequest() as stop,
         progress_bar(f"batch of {len(matrix)}") as update,
     ):
-        return_freed_memory()  # each run's files are written and read back a chunk at a time
         table = run_batch(
             matrix,
-            lambda c, e, b: run_config(args, c, e, b),
+            config,
             Path(args.out),
             lambda k: update(k / len(matrix)),
             replace=args.replace,
             stop_requested=stop,
+            workers=workers,
+            scheduler=args.scheduler,
         )
     print(table.to_string(index=False))
     print(f"comparison: {Path(args.out) / 'comparison.md'}")

@@ -3,7 +3,7 @@ auxiliary load)."""
 
 from __future__ import annotations
 
-from orchestrator.commands.options import add_process_options, add_step, workers_problem
+from orchestrator.commands.options import add_dask_options, add_fmu_dir, add_out, add_step, dask_workers
 
 
 def register(commands) -> None:
@@ -11,7 +11,9 @@ def register(commands) -> None:
         "deviations", help="each departure from the thesis measured: the FC loop, the load current, an auxiliary load"
     )
     add_step(parser, None, "communication step (default: the master's)")
-    add_process_options(parser)
+    add_dask_options(parser)
+    add_fmu_dir(parser)
+    add_out(parser)
     parser.set_defaults(func=main)
 
 
@@ -22,12 +24,12 @@ def main(args) -> int:
     from orchestrator.masters.master import step_problem
     from orchestrator.results.output_folder import WorkFolder
 
-    workers_problem(args)
+    workers = dask_workers(args)
     if args.step is not None and (problem := step_problem(args.step, "--step")):
         raise ValueError(problem)
     load_cycle("occ")  # named before any run starts when it cannot be found
     ensure_built(args.fmu_dir)
     with WorkFolder(args.out, "deviations", resume=True):
-        deviation_study(args.out, args.fmu_dir, args.workers, args.step)
+        deviation_study(args.out, args.fmu_dir, workers, args.step, scheduler=args.scheduler)
     print(f"report: {args.out / 'deviations.md'}")
     return 0

@@ -109,13 +109,6 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     add_replace(parser)
 
 
-def add_process_options(parser: argparse.ArgumentParser) -> None:
-    """The options of the studies that run their cases in local worker processes."""
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2; 0: serial)")
-    add_fmu_dir(parser)
-    add_out(parser)
-
-
 def add_dask_options(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -260,17 +253,12 @@ def first_problem(problems: list[tuple[bool, str]]) -> int:
     return 0
 
 
-def workers_problem(args: argparse.Namespace) -> None:
-    if args.workers < 0:
-        raise ValueError(f"--workers {args.workers}: 0 (serial) or more")
-
-
-def dask_workers(args: argparse.Namespace) -> int:
-    """``--workers`` of a command on Dask: two local workers unless given, 0 for serial."""
-    workers = 2 if args.workers is None else args.workers
-    if workers < 0:
-        raise ValueError(f"--workers {workers}: 0 (serially) or more")
-    return workers
+def dask_workers(args: argparse.Namespace) -> int | None:
+    """``--workers`` of a command on Dask: None (one local worker per core) unless given, 0 for
+    serial; a ValueError names a negative count."""
+    if args.workers is not None and args.workers < 0:
+        raise ValueError(f"--workers {args.workers}: 0 (serially) or more")
+    return args.workers
 
 
 def install_file(source: Path, folder: Path, name: str) -> Path:

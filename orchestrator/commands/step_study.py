@@ -3,7 +3,14 @@ which halving changes none."""
 
 from __future__ import annotations
 
-from orchestrator.commands.options import add_cycles, add_process_options, add_stop_time, workers_problem
+from orchestrator.commands.options import (
+    add_cycles,
+    add_dask_options,
+    add_fmu_dir,
+    add_out,
+    add_stop_time,
+    dask_workers,
+)
 
 
 def register(commands) -> None:
@@ -20,7 +27,9 @@ def register(commands) -> None:
         help="the steps in s, each half the one before (default 0.2 0.1 0.05 0.025 0.0125)",
     )
     add_stop_time(parser, "simulated time of each run (default: each whole cycle)")
-    add_process_options(parser)
+    add_dask_options(parser)
+    add_fmu_dir(parser)
+    add_out(parser)
     parser.set_defaults(func=main)
 
 
@@ -31,13 +40,19 @@ def main(args) -> int:
     from orchestrator.step_study import check_steps, step_study
 
     steps = check_steps(args.steps)
-    workers_problem(args)
+    workers = dask_workers(args)
     for cycle in args.cycles:
         load_cycle(cycle)
     ensure_built(args.fmu_dir)
     with WorkFolder(args.out, "step-study", resume=True):
         result = step_study(
-            args.out, args.fmu_dir, tuple(args.cycles), steps, stop_time_s=args.stop_time, workers=args.workers
+            args.out,
+            args.fmu_dir,
+            tuple(args.cycles),
+            steps,
+            stop_time_s=args.stop_time,
+            workers=workers,
+            scheduler=args.scheduler,
         )
     for cycle, step in result["converged_step_s"].items():
         print(

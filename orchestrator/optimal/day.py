@@ -91,10 +91,14 @@ def charge_sustaining(
     from orchestrator.exchange.build import ensure_built
 
     ensure_built(fmu_dir)
-    runs = []
-    for run in run_tasks([(day_case, (str(fmu_dir), s, hours, overrides)) for s in strategies], workers, scheduler):
-        runs.append(run)
-        log(f"  {run['strategy']}: SOC {100 * run['soc_min']:.2f}-{100 * run['soc_max']:.2f} %, {run['loop_s']:.0f} s")
+    runs = run_tasks(
+        [(day_case, (str(fmu_dir), s, hours, overrides)) for s in strategies],
+        workers,
+        scheduler,
+        done=lambda _, run: log(
+            f"  {run['strategy']}: SOC {100 * run['soc_min']:.2f}-{100 * run['soc_max']:.2f} %, {run['loop_s']:.0f} s"
+        ),
+    )
     out_dir.mkdir(parents=True, exist_ok=True)
     table = pd.DataFrame([{k: v for k, v in r.items() if k != "trace"} for r in runs])
     soc = pd.concat([r["trace"].assign(strategy=r["strategy"]) for r in runs], ignore_index=True)

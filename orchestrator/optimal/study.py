@@ -170,29 +170,25 @@ def optimal_ems(
     tasks += [(dp_case, (c, r, SOC_START, grid)) for c in cycles for r in refinements]
     tasks += [(dp_case, (c, None, SOC_START + PRICE_STEP_SOC, grid)) for c in cycles]
     tasks += [(strategy_case, (str(fmu_dir), c, s)) for c in cycles for s in strategies]
-    results = _logged(run_tasks(tasks, workers, scheduler), log)
+    results = run_tasks(tasks, workers, scheduler, done=lambda _, result: _log(result, log))
     runs = [r for r in results if "optimum" not in r]
     # then the optimum at each run's own final SOC: equal SOC without a correction
     # (within the band the optimum keeps; a run that ends outside it has no such optimum)
     band = (EmsParameters.default().soc_min, EmsParameters.default().soc_max)
     inside = [r for r in runs if band[0] <= r["soc_final"] <= band[1]]
     own = [(dp_case, (r["cycle"], None, r["soc_final"], grid)) for r in inside]
-    for run, dp in zip(inside, _logged(run_tasks(own, workers, scheduler), log), strict=True):
+    for run, dp in zip(inside, run_tasks(own, workers, scheduler, done=lambda _, dp: _log(dp, log)), strict=True):
         run["dp_at_own_soc_g"] = dp["optimum"].h2_g
         run["dp_at_own_soc_final"] = dp["optimum"].soc_final
     return write_study(out_dir, [r for r in results if "optimum" in r], runs)
 
 
-def _logged(results, log) -> list[dict]:
-    done = []
-    for result in results:
-        done.append(result)
-        if "optimum" in result:
-            name = f"{result['cycle']} {result['refine'] or 'base'}"
-            log(f"  DP {name} to SOC {result['soc_target']:.4f}: {result['solve_s']:.0f} s")
-        else:
-            log(f"  {result['cycle']} {result['strategy']}: {result['loop_s']:.0f} s")
-    return done
+def _log(result: dict, log) -> None:
+    if "optimum" in result:
+        name = f"{result['cycle']} {result['refine'] or 'base'}"
+        log(f"  DP {name} to SOC {result['soc_target']:.4f}: {result['solve_s']:.0f} s")
+    else:
+        log(f"  {result['cycle']} {result['strategy']}: {result['loop_s']:.0f} s")
 
 
 def write_study(out_dir: Path, dps: list[dict], runs: list[dict]) -> dict:

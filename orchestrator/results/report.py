@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import threading
 import tomllib
 import traceback
 from importlib import resources
@@ -491,12 +492,13 @@ class FigureDrawer:
     while the run steps on the other core, then waits; :meth:`draw` has it read the run's
     ``timeseries.parquet`` and draw while this process writes the other outputs, :meth:`cancel`
     lets it go without drawing. If this process dies, the child reads end-of-file and leaves.
-    Where ``fork`` is not available the figures are drawn here, in :meth:`draw`."""
+    Where ``fork`` is not available, or this process runs other threads (a Dask worker: a forked
+    child could inherit a lock another thread holds), the figures are drawn here, in :meth:`draw`."""
 
     def __init__(self, out_dir: Path):
         self.out_dir = Path(out_dir)
         self.pid = None
-        if not hasattr(os, "fork"):
+        if not hasattr(os, "fork") or threading.active_count() > 1:
             return
         read_end, write_end = os.pipe()
         sys.stdout.flush()

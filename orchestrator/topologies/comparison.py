@@ -54,6 +54,11 @@ class TopologyConfig:
     fmu_dir: Path = DEFAULT_OUT
 
 
+def _percent(part: float, whole: float) -> float:
+    """100 part / whole; NaN when the whole is zero (a run stopped before the load drew energy)."""
+    return 100 * part / whole if whole else float("nan")
+
+
 def _integral(t: np.ndarray, y: np.ndarray) -> float:
     """Sum of y over the records with each value held until the next (J from W)."""
     return float(np.sum(y[1:] * np.diff(t)))
@@ -93,13 +98,13 @@ def topology_metrics(frame: pd.DataFrame, signals: dict, behind_converters=("fc"
         "e_fc_kwh": e_fc / 3.6e6,
         "e_bat_kwh": e_bat / 3.6e6,
         "e_uc_kwh": e_uc / 3.6e6,
-        "efficiency_sources_to_load_pct": 100 * e_load / (e_fc + e_bat + e_uc),
-        "efficiency_h2_to_wheel_pct": 100 * e_load / (e_h2 + e_bat + e_uc),
+        "efficiency_sources_to_load_pct": _percent(e_load, e_fc + e_bat + e_uc),
+        "efficiency_h2_to_wheel_pct": _percent(e_load, e_h2 + e_bat + e_uc),
         "converter_loss_kwh": e_loss / 3.6e6,
-        "converter_loss_pct_of_load": 100 * e_loss / e_load,
+        "converter_loss_pct_of_load": _percent(e_loss, e_load),
         "converter_throughput_kwh": throughput / 3.6e6,
-        "converter_loss_pct_of_throughput": 100 * e_loss / throughput if throughput > 0 else float("nan"),
-        "converter_loss_pct_of_traction": 100 * e_loss / traction if traction > 0 else float("nan"),
+        "converter_loss_pct_of_throughput": _percent(e_loss, throughput),
+        "converter_loss_pct_of_traction": _percent(e_loss, traction),
         "h2_used_g": h2_g,
         "v_bus_min_v": float(v_bus.min()),
         "v_bus_max_v": float(v_bus.max()),
@@ -188,7 +193,7 @@ def measure_topology(
 
 
 def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataFrame:
-    from orchestrator.cluster import close_client, connect
+    from orchestrator.cluster import run_tasks
     from orchestrator.run import check_parameters
     from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, size_topologies
     from orchestrator.tuning.controller_study import cycle_available
@@ -206,40 +211,20 @@ def run_comparison(config: TopologyConfig, out_dir: Path, log=print) -> pd.DataF
     cycles = [c for c in config.cycles if cycle_available(c, log)]
     jobs = [(topology, cycle) for topology in config.topologies for cycle in cycles]
     started = time.perf_counter()
-    if config.workers == 0 and not config.scheduler:
-        log(f"{len(jobs)} co-simulations serially")
-        rows = [
-            measure_topology(
-                fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides, config.converter_efficiency
-            )
-            for t, c in jobs
-        ]
-    else:
-        client = connect(config.workers, config.scheduler)
-        try:
-            log(f"{len(jobs)} co-simulations on Dask ({len(client.scheduler_info()['workers'])} workers)")
-            futures = [
-                client.submit(
-                    measure_topology,
-                    fmu_dir,
-                    t,
-                    c,
-                    config.step_s,
-                    config.stop_time_s,
-                    config.overrides,
-                    config.converter_efficiency,
-                    pure=False,
-                )
-                for t, c in jobs
-            ]
-            rows = []
-            for (t, c), future in zip(jobs, futures, strict=True):
-                try:
-                    rows.append(future.result())
-                except Exception as exc:  # a worker killed by this run
-                    rows.append({"topology": t, "cycle": c, "error": f"{type(exc).__name__}: {exc}"})
-        finally:
-            close_client(client)
+    log(f"{len(jobs)} co-simulations" + (" serially" if config.workers == 0 and not config.scheduler else " on Dask"))
+    tasks = [
+        (
+            measure_topology,
+            (fmu_dir, t, c, config.step_s, config.stop_time_s, config.overrides, config.converter_efficiency),
+        )
+        for t, c in jobs
+    ]
+    rows = run_tasks(
+        tasks,
+        config.workers,
+        config.scheduler,
+        failed=lambda k, exc: {"topology": jobs[k][0], "cycle": jobs[k][1], "error": f"{type(exc).__name__}: {exc}"},
+    )
     wall = time.perf_counter() - started
     traces = {(r["topology"], r["cycle"]): r.pop("trace") for r in rows if "trace" in r}
     sizes = {s.name: s for s in size_topologies()}

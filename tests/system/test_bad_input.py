@@ -543,8 +543,8 @@ def test_an_interrupt_stops_the_run_and_keeps_what_was_done(tmp_path, fmu_dir, s
 
 
 def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
-    """SIGINT during a batch: the run under way ends as interrupted, no further run starts, the table
-    holds the runs done, exit 130."""
+    """SIGINT during a serial batch: the run under way ends as interrupted, no further run starts, the
+    table holds the runs done, exit 130."""
     import os
     import signal
     import subprocess
@@ -566,6 +566,8 @@ def test_an_interrupted_batch_keeps_the_runs_done(tmp_path, fmu_dir):
             "--battery-control",
             "pi",
             "wnn_pi",
+            "--workers",
+            "0",
             "--fmu-dir",
             str(fmu_dir),
             "--out",
