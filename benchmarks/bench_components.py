@@ -19,6 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from record import figure  # noqa: E402  (benchmarks/record.py)
+
 from components.battery import Battery  # noqa: E402
 from components.converters import ConverterInputs, ConverterPair  # noqa: E402
 from components.drive_cycle import load_cycle  # noqa: E402
@@ -143,6 +145,7 @@ def main() -> None:
             f"{build_times[0]:.3f} s; median {statistics.median(build_times):.3f} s over "
             f"{args.repeats} builds"
         )
+        figure("build of all FMUs, median", statistics.median(build_times), "s", first_cold_s=build_times[0])
         print(f"{'FMU':16s} {'FMU step us':>12s} {'direct us':>10s} {'ratio':>7s}")
         for name in CASES:
             fmu_us = statistics.median(
@@ -150,6 +153,7 @@ def main() -> None:
             )
             direct_us = statistics.median(direct_step_us(name, args.steps) for _ in range(args.repeats))
             print(f"{name:16s} {fmu_us:12.2f} {direct_us:10.2f} {fmu_us / direct_us:7.2f}")
+            figure(f"{name} step through FMI", fmu_us, "us", direct_us=direct_us, ratio=fmu_us / direct_us)
 
     system = load_system()
     start = time.perf_counter()
@@ -165,6 +169,7 @@ def main() -> None:
         system.evaluate(soc, p)
     direct_us = (time.perf_counter() - start) / len(points) * 1e6
     worst = max(abs(surface(s, p) - system.evaluate(s, p)) for s, p in points)
+    figure("fuzzy surface evaluation", surface_us, "us", direct_mamdani_us=direct_us, largest_difference_w=worst)
     print(
         f"fuzzy controller: tabulated surface {surface_us:.2f} us per evaluation, direct Mamdani "
         f"{direct_us:.1f} us (ratio {direct_us / surface_us:.0f}); surface built in {build_s:.2f} s; "

@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from record import figure  # benchmarks/record.py
+
 from orchestrator.tuning.controller_study import StudyConfig, run_study
 
 
@@ -44,6 +46,7 @@ def main() -> None:
     print(f"{'evaluation':<18} {'wall (s)':>9} {'co-simulations':>15} {'speed-up':>9}")
     for label, wall, n in rows:
         print(f"{label:<18} {wall:>9.1f} {n:>15} {serial / wall:>9.2f}")
+        figure(f"reduced controller study, {label}", wall, "s", co_simulations=n, speed_up=serial / wall)
 
 
 if __name__ == "__main__":

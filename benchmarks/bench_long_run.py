@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from record import figure  # benchmarks/record.py
+
 
 def run(hours: float, out: Path) -> dict:
     command = [
@@ -60,6 +62,7 @@ def main() -> None:
         for hours in args.hours:
             r = run(hours, Path(tmp) / f"run-{hours:g}h")
             print(f"{hours:>8.2f} h {r['exit']:>4} {r['wall_s']:>9.1f} {r['peak_mb']:>14.0f} {r['files_mb']:>11.0f}")
+            figure(f"{hours:g} h of repeated UDDS, peak memory", r["peak_mb"], "MB", **r)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from record import figure  # noqa: E402  (benchmarks/record.py)
+
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 from orchestrator.exchange.ssp import write_ssp  # noqa: E402
 from orchestrator.masters.compare import compare_masters  # noqa: E402
@@ -59,6 +61,7 @@ def main() -> None:
     for label, wall in rows:
         per_step_us = 1e6 * wall * STEP_S / args.stop_time
         print(f"  {label:46s} {wall:7.2f} s   x{wall / ours:5.2f}   {per_step_us:6.0f} us/step")
+        figure(label, wall, "s", ratio_to_ours=wall / ours, us_per_step=per_step_us, step_s=STEP_S)
     for name in ("libcosim", "ecos"):
         print(f"  {name} loading the SSP (6 FMUs): {bare[name].load_time_s:.2f} s")
     for label, result in (("Gauss-Seidel", gs), ("Jacobi, no loop iteration", jacobi)):
@@ -67,6 +70,7 @@ def main() -> None:
             for signal, s in d["signals"].items():
                 print(f"  {signal:26s} max {s['max_abs']:10.3g} at {s['at_s']:7.2f} s   RMS {s['rms']:9.3g}")
             print(f"  hydrogen used: relative difference {d['h2_used_g']['relative']:.3g}")
+            figure(f"hydrogen used, our {label} vs {name}", d["h2_used_g"]["relative"], "relative")
 
 
 if __name__ == "__main__":

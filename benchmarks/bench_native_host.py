@@ -27,6 +27,8 @@ from fmpy import read_model_description
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from record import figure, write_if_asked  # noqa: E402  (benchmarks/record.py)
+
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 
 CASES = {
@@ -127,6 +129,7 @@ def main() -> None:
             )
             value, _, load_s = proc.stdout.split() if proc.returncode == 0 else ("failed", "", "nan")
             print(f"{name:16s} {float(load_s):8.3f} {output + ' = ' + value:>18s}")
+            figure(f"{name} load in a C host", float(load_s), "s", output=output, output_value=value)
 
         print(f"\none call in a Python host (µs, median of {args.calls}; pythonfmu's runtime / ours)")
         print(
@@ -144,7 +147,10 @@ def main() -> None:
             print(
                 f"{name:16s} " + " ".join(f"{ours[c]:17.2f} {theirs[c]:9.2f} {theirs[c] / ours[c]:5.2f}" for c in ours)
             )
+            for call in ours:
+                figure(f"{name} {call}", ours[call], "us", pythonfmu_us=theirs[call])
     sys.stdout.flush()
+    write_if_asked()
     os._exit(0)  # pythonfmu's runtime corrupts the heap at exit (see FMI-NOTES); ours does not need this
 
 

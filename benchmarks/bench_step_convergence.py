@@ -21,6 +21,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
+from record import figure  # noqa: E402  (benchmarks/record.py)
+
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 from orchestrator.masters.master import EMS_PERIOD_S, MasterOptions, run_system  # noqa: E402
 from orchestrator.masters.reference import run_reference  # noqa: E402
@@ -60,6 +62,18 @@ def main() -> None:
             f"{err['soc_bat_max_pp']:11.4f} {100 * err['h2_relative']:8.4f} "
             f"{v.min():7.2f}..{v.max():6.2f} {sum(c.holds for c in claims):3d}/{len(claims)}",
             flush=True,
+        )
+        figure(
+            f"UDDS at {step:g} s: bus voltage error against the reference, max",
+            err["v_bus_max_v"],
+            "V",
+            step_s=step,
+            loop_s=result.wall_time_s,
+            v_bus_rms_v=err["v_bus_rms_v"],
+            soc_bat_max_pp=err["soc_bat_max_pp"],
+            h2_relative=err["h2_relative"],
+            claims_hold=sum(c.holds for c in claims),
+            claims=len(claims),
         )
 
 

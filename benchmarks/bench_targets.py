@@ -25,7 +25,6 @@ Machines like this one are noisy: the ratios within one run are the figures to c
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import statistics
@@ -45,24 +44,8 @@ from orchestrator.masters.reference import run_reference  # noqa: E402
 from orchestrator.results.claims import MONITORED  # noqa: E402
 from orchestrator.system import vehicle_system  # noqa: E402
 
-
-def calibration_s() -> float:
-    """Seconds for a fixed pure-Python workload (best of five)."""
-
-    def work(n: int) -> float:
-        x, y = 0.5, 0.25
-        for k in range(n):
-            x = min(max(x * 0.999 + y * 0.001 + (k & 7) * 1e-6, -1.0), 1.0)
-            y = abs(x - y) * 0.5
-        return x + y
-
-    best = float("inf")
-    for _ in range(5):
-        start = time.perf_counter()
-        work(1_000_000)
-        best = min(best, time.perf_counter() - start)
-    return best
-
+sys.path.insert(0, str(REPO / "benchmarks"))
+import record  # noqa: E402
 
 LAUNCHER = """
 import os, subprocess, sys, time
@@ -109,14 +92,13 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=Path(__file__).with_name("targets.json"))
     args = parser.parse_args()
     ensure_built(DEFAULT_OUT)
-    rows: list[dict] = []
 
     def row(figure: str, value: float, unit: str, target: str, met: bool | None, note: str = "") -> None:
-        rows.append({"figure": figure, "value": value, "unit": unit, "target": target, "met": met, "note": note})
+        record.figure(figure, value, unit, target=target, met=met, note=note)
         shown = "n/a" if met is None else ("yes" if met else "no")
         print(f"{figure:<58} {value:>10.3f} {unit:<6} {target:<14} {shown:<4} {note}", flush=True)
 
-    calibration = calibration_s()
+    calibration = record.calibration_s()
     print(f"default step {DEFAULT_STEP_S} s; {os.cpu_count()} cores; calibration {calibration:.3f} s")
     print(f"{'figure':<58} {'measured':>10} {'unit':<6} {'target':<14} met")
 
@@ -167,15 +149,7 @@ def main() -> None:
             stretch = loop_s(day_text) / (24 * loop_s(hour_text))
             row("24-hour loop / (24 x 1-hour loop)", stretch, "ratio", "<= 1", stretch <= 1.0)
 
-    record = {
-        "step_s": DEFAULT_STEP_S,
-        "cores": os.cpu_count(),
-        "calibration_s": calibration,
-        "python": sys.version.split()[0],
-        "measured_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "figures": rows,
-    }
-    args.json.write_text(json.dumps(record, indent=2) + "\n")
+    record.write(args.json, calibration)
     print(f"written: {args.json}")
 
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from record import figure  # noqa: E402  (benchmarks/record.py)
+
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 from orchestrator.masters.master import DEFAULT_STEP_S  # noqa: E402
 from orchestrator.tuning.fitness import FitnessSetup, evaluate_candidate  # noqa: E402
@@ -36,6 +38,7 @@ def main() -> None:
     setup = FitnessSetup(args.battery_control, "udds", args.stop_time, DEFAULT_STEP_S, str(DEFAULT_OUT.resolve()))
     start = time.perf_counter()
     value = evaluate_candidate(setup, {})
+    figure("one fitness evaluation", time.perf_counter() - start, "s", fitness=value, stop_time_s=args.stop_time)
     span = "full UDDS" if args.stop_time is None else f"{args.stop_time:g} s of UDDS"
     print(
         f"one fitness evaluation, {span} at {DEFAULT_STEP_S:g} s: {time.perf_counter() - start:.2f} s "
@@ -55,6 +58,7 @@ def main() -> None:
             start = time.perf_counter()
             result = run_tuning(config, Path(tmp), log=lambda *_: None)
             walls[label] = time.perf_counter() - start
+            figure(f"{args.particles}x{args.iterations} PSO, {label}", walls[label], "s", best=result.best_fitness)
             print(
                 f"{args.particles}x{args.iterations} PSO, {span} per evaluation, {label}: "
                 f"{walls[label]:.1f} s, best fitness {result.best_fitness:.6g}"

@@ -35,6 +35,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
+from record import figure  # noqa: E402  (benchmarks/record.py)
+
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
 from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system  # noqa: E402
 from orchestrator.masters.reference import run_reference  # noqa: E402
@@ -85,8 +87,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         ftp_wall, ftp_peak_mb = whole_command("ftp", Path(tmp) / "ftp")
         print(f"whole 'run --cycle ftp' command: {ftp_wall:.2f} s, peak memory {ftp_peak_mb} MB")
+        figure("whole 'run --cycle ftp' command, peak memory", ftp_peak_mb, "MB", wall_s=ftp_wall)
         walls = [whole_command("udds", Path(tmp) / f"udds{k}")[0] for k in range(args.repeats)]
         print(f"whole 'run --cycle udds' command: {spread(walls)}")
+        figure("whole 'run --cycle udds' command, median", statistics.median(walls), "s", runs_s=walls)
 
     loops = [cosim("udds") for _ in range(args.repeats)]
     loop = statistics.median(r.wall_time_s for r in loops)
@@ -95,6 +99,8 @@ def main() -> None:
         f"UDDS stepping loop: {spread([r.wall_time_s for r in loops])}, real-time factor {stop / loop:.0f}, "
         f"{1e6 * loop * DEFAULT_STEP_S / stop:.0f} us per step"
     )
+
+    figure("UDDS stepping loop, median", loop, "s", us_per_step=1e6 * loop * DEFAULT_STEP_S / stop)
 
     busy = multiprocessing.get_context("fork").Process(target=spin, args=(time.perf_counter() + 60.0,))
     busy.start()
@@ -107,6 +113,8 @@ def main() -> None:
 
     ref = statistics.median(run_reference(vehicle_system("udds"), DEFAULT_STEP_S, stop).wall_time_s for _ in range(3))
     print(f"in-process model at the same step: {ref:.2f} s; co-simulation / in-process = {loop / ref:.2f}")
+    figure("UDDS stepping loop, the other core busy", loaded, "s", ratio_to_quiet=loaded / loop)
+    figure("co-simulation / in-process model, same step", loop / ref, "ratio", in_process_s=ref)
 
     if not args.skip_libcosim:
         from orchestrator.exchange.ssp import write_ssp
@@ -119,6 +127,7 @@ def main() -> None:
             f"libcosim, same SSP and step, nothing observed: {lib.wall_time_s:.2f} s; libcosim / ours = "
             f"{lib.wall_time_s / loop:.1f}"
         )
+        figure("libcosim / this master, same SSP and step", lib.wall_time_s / loop, "ratio", libcosim_s=lib.wall_time_s)
 
     for cycle in ("ftp", "occ"):
         try:
@@ -127,6 +136,7 @@ def main() -> None:
             print(f"{cycle}: not run ({exc})")
             continue
         per_s = result.wall_time_s / result.stop_time_s
+        figure(f"{cycle} stepping loop", result.wall_time_s, "s", simulated_s=result.stop_time_s)
         print(
             f"{cycle}: {result.stop_time_s:.0f} s simulated in {result.wall_time_s:.2f} s; loop per simulated "
             f"second x{per_s / (loop / stop):.2f} UDDS's"
@@ -140,6 +150,7 @@ def main() -> None:
         f"{err['v_bus_rms_v']:.3f} V, largest {err['v_bus_max_v']:.2f} V; SOC {err['soc_bat_max_pp']:.3f} pp; "
         f"H2 {100 * err['h2_relative']:+.3f} %; claims {sum(c.holds for c in claims)}/{len(claims)} hold"
     )
+    figure("UDDS bus voltage RMS error against the 1 ms reference", err["v_bus_rms_v"], "V", **err)
     print(f"this process's peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024} MB")
 
 
