@@ -46,31 +46,29 @@ def simulate(
     """Co-simulate one case: ``cycle`` a name (udds, ftp, occ) or a cycle file; ``overrides`` maps
     ``instance.parameter`` to a value (checked against the FMUs like ``--set``); ``step_s`` the
     communication step (default: the converged default); ``topology`` one of the system
-    descriptions (the claims and audits are the vehicle's, evaluated for the selected topology);
+    descriptions (its claims and audits those that apply to it, read by role);
     ``fmi_version`` which build of the FMUs runs (2 or 3: the same records)."""
     from orchestrator.case import Case, run_case
     from orchestrator.exchange.build import DEFAULT_OUT, ensure_built, fmu_folder
-    from orchestrator.results.claims import MONITORED, claims_summary
+    from orchestrator.results.claims import claims_summary, monitored
     from orchestrator.results.report import table_values
     from orchestrator.run import fuel_economy
-    from orchestrator.system import is_the_vehicle
 
     root = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     ensure_built(root, fmi_version=fmi_version)
     folder = fmu_folder(root, fmi_version)
     case = Case(cycle, ems, battery_control, overrides or {}, topology=topology, step_s=step_s, stop_time_s=stop_time_s)
-    vehicle = is_the_vehicle(c.name for c in case.system().components)
-    case = dataclasses.replace(case, monitor=MONITORED if vehicle else ())
+    roles = case.system().roles
+    case = dataclasses.replace(case, monitor=monitored(roles))
     options = case.options()
     result = run_case(case, folder)
     steps, frame = result.steps, result.frame
-    if not vehicle:
-        return Simulation(steps, frame, summary={"topology": topology, "completed": result.completed})
-    summary = claims_summary(steps)
+    summary = claims_summary(steps, roles)
     claims, audit = summary.pop("claims"), summary.pop("first_law_audit")
+    fuel_cell = next(b for b in audit if b["component"] == "fuel cell")
     summary.update(
-        table=table_values(steps),
-        economy=fuel_economy(steps, frame, audit),
+        table=table_values(steps, fuel_cell, roles),
+        economy=fuel_economy(steps, frame, audit, roles),
         topology=topology,
         completed=result.completed,
         step_s=options.step_s,

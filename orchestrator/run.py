@@ -23,18 +23,22 @@ from orchestrator.masters.master import (
     run_system,
     step_problem,
 )
-from orchestrator.results.claims import MONITORED, claims_summary, energy_audit
+from orchestrator.results.claims import claims_summary, energy_audit, monitored
 from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
 from orchestrator.results.records import as_records, first_and_last, forward_steps
 from orchestrator.results.report import (
-    FIGURE_COLUMNS,
     FigureDrawer,
+    figure_columns,
     report_markdown,
     table_values,
     thesis_values,
     write_summary,
 )
-from orchestrator.system import SystemDescription, is_the_vehicle, load_system, vehicle_system
+from orchestrator.roles import Roles, vehicle_roles
+from orchestrator.system import TOPOLOGIES, SystemDescription, load_system, shipped_topology, vehicle_system
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 DEFAULT_REFERENCE_STEP_S = 1e-3
 
@@ -72,6 +76,9 @@ class RunConfig:
     ssp: Path | None = None
     """Run this SSP file's system instead of the built-in vehicle; its selectors (drive cycle, EMS
     strategy, battery controller) replace ``cycle``, ``ems`` and ``battery_control``."""
+    topology: str = "uc_on_bus"
+    """The shipped topology run (orchestrator.system.TOPOLOGIES), when no SSP is given; an SSP's is
+    found from its instances (:func:`orchestrator.system.shipped_topology`)."""
 
     @property
     def fmus(self) -> Path:
@@ -85,8 +92,16 @@ class RunConfig:
         if self.ssp is None:
             cycle, _ = cycle_parameter(self.cycle)  # a clear error for an unknown cycle before any FMU starts
             ensure_built(self.fmu_dir, on_build, self.fmi_version)
-            return vehicle_system(cycle, self.ems, self.battery_control, self.overrides), SspExperiment()
+            if self.topology not in TOPOLOGIES:
+                raise ConfigurationError(f"--topology {self.topology}: one of {', '.join(TOPOLOGIES)}")
+            system = vehicle_system(cycle, self.ems, self.battery_control, self.overrides, topology=self.topology)
+            return system, SspExperiment()
         system, experiment = read_ssp(self.ssp)
+        topology = shipped_topology(system)
+        if topology is not None:  # an SSP carries no roles or physical ranges: its topology's
+            shipped = load_system(topology=topology)
+            system.signals, system.ranges, system.topology = shipped.signals, shipped.ranges, shipped.topology
+        self.topology = topology or ""
         for key, value in self.overrides.items():
             instance, _, name = key.partition(".")
             system.set_parameter(instance, name, value)
@@ -194,15 +209,15 @@ def reference_errors(steps, reference_steps, reference_step_s: float) -> dict:
     def at(column):
         return np.interp(t, steps["time"], steps[column])
 
-    dv = at("ultracapacitor.v_bus_v") - ref["ultracapacitor.v_bus_v"].to_numpy()
-    dsoc = at("battery.soc") - ref["battery.soc"].to_numpy()
-    h2_ref = float(ref["fuel_cell.h2_used_g"].iloc[-1])
+    dv = at(VEHICLE["bus_voltage"]) - ref[VEHICLE["bus_voltage"]].to_numpy()
+    dsoc = at(VEHICLE["battery_soc"]) - ref[VEHICLE["battery_soc"]].to_numpy()
+    h2_ref = float(ref[VEHICLE["h2_used"]].iloc[-1])
     errors = {
         "reference_step_s": reference_step_s,
         "v_bus_max_v": float(np.abs(dv).max()),
         "v_bus_rms_v": float(np.sqrt(np.mean(dv**2))),
         "soc_bat_max_pp": float(100 * np.abs(dsoc).max()),
-        "h2_relative": float(at("fuel_cell.h2_used_g")[-1] / h2_ref - 1) if h2_ref > 0 else 0.0,
+        "h2_relative": float(at(VEHICLE["h2_used"])[-1] / h2_ref - 1) if h2_ref > 0 else 0.0,
     }
     ours, theirs = energy_audit(steps[steps["time"] <= t[-1] + 1e-9]), energy_audit(ref)
     for key in ("fc_stack_j", "battery_j", "ultracapacitor_j", "load_j"):
@@ -215,20 +230,23 @@ KG_H2_PER_GGE = 1.0
 """One kilogram of hydrogen is one gallon of gasoline equivalent (the US EPA's convention, 33.7 kWh)."""
 
 
-def fuel_economy(steps, interval, balances: list[dict] | None = None) -> dict:
+def fuel_economy(steps, interval, balances: list[dict] | None = None, roles: Roles | None = None) -> dict:
     """What ADVISOR and FASTSim users read first: distance, hydrogen (as used and corrected to the
     starting SOC), the SOC's change, km per kg of H2 and miles per gallon of gasoline equivalent."""
     from orchestrator.results.claims import soc_corrected_hydrogen
+    from orchestrator.roles import vehicle_roles
 
+    roles = roles or vehicle_roles()
     distance_m = 0.0
     interval = as_records(interval)
-    if "drive_cycle.speed_mps" in interval:
-        for chunk in interval.chunks(["drive_cycle.speed_mps"]):
-            t, v = chunk["time"], chunk["drive_cycle.speed_mps"]
+    speed = roles["speed"]
+    if speed in interval:
+        for chunk in interval.chunks([speed]):
+            t, v = chunk["time"], chunk[speed]
             distance_m += float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum())
     distance_km = distance_m / 1e3
-    h2 = soc_corrected_hydrogen(steps, balances)
-    (soc_start,), (soc_end,) = first_and_last(steps, ["battery.soc"])
+    h2 = soc_corrected_hydrogen(steps, balances, roles)
+    (soc_start,), (soc_end,) = first_and_last(steps, [roles["battery_soc"]])
 
     def per_kg(grams):
         return distance_km / (grams / 1e3) if grams > 0 else float("nan")
@@ -289,12 +307,15 @@ def run_vehicle(
             progress(fraction, what)
 
     system, experiment = config.system(on_build=lambda: phase("building the FMUs"))
-    if not is_the_vehicle(c.name for c in system.components):
+    roles = system.roles
+    if not roles.has("bus_voltage"):
         raise ConfigurationError(
-            f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) are "
-            "not the vehicle's; run's claims, audit and report read the selected topology "
-            "(Fig. II-6): drive the other topologies with compare-topologies, or this SSP "
-            "in libcosim or ecos"
+            f"{config.ssp}: its instances ({', '.join(c.name for c in system.components)}) match none of the "
+            f"shipped topologies ({', '.join(TOPOLOGIES)}), so which signal is its bus voltage is not known"
+        )
+    if config.reference and config.topology != "uc_on_bus":
+        raise ConfigurationError(
+            f"--reference: the in-process reference models the vehicle (uc_on_bus, Fig. II-6), not {config.topology}"
         )
     stop_time_s = config.stop_time_s if config.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (config.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
@@ -311,7 +332,7 @@ def run_vehicle(
         algorithm=config.algorithm,
         algebraic_iterations=config.algebraic_iterations,
         output_interval_s=config.output_interval_s,
-        monitor=MONITORED,
+        monitor=monitored(roles),
     )
     try:
         options.validate()
@@ -337,7 +358,7 @@ def run_vehicle(
         drawer = None
         try:
             options = dataclasses.replace(options, record_dir=folder.path)
-            drawer = FigureDrawer(folder.path)  # imports matplotlib while the run steps
+            drawer = FigureDrawer(folder.path, roles)  # imports matplotlib while the run steps
             return _run_into(config, system, options, folder.path, progress, stop_requested, drawer, demand)
         except ParameterRefused as exc:  # nothing was simulated: nothing is written
             folder.discard()
@@ -347,48 +368,46 @@ def run_vehicle(
                 drawer.cancel()
 
 
-def interval_columns(columns, roles: dict) -> set[str]:
+INTERVAL_ROLES = ("cycle_duration", "speed", "load_power", "load_current", "bus_voltage", "battery_power", "uc_power")
+
+
+def interval_columns(columns, roles: Roles) -> set[str]:
     """The output-interval records the evaluation reads (the limits, the cycle, the distance, the
     demand), of the recorded ``columns``."""
-    storages = [roles["battery_power"], roles["uc_power"]]
-    wanted = {
-        "drive_cycle.cycle_duration_s",
-        "drive_cycle.speed_mps",
-        "drive_cycle.p_load_w",
-        "drive_cycle.i_load_a",
-        roles["bus_voltage"],
-        *storages,
-    }
+    wanted = set(roles.present(INTERVAL_ROLES))
     return {c for c in columns if c.endswith(".limit_active") or c in wanted}
 
 
-def evaluate_vehicle_run(summary: dict, steps, interval, roles: dict, demand: DemandCheck) -> None:
+def evaluate_vehicle_run(summary: dict, steps, interval, roles: Roles, demand: DemandCheck | None) -> None:
     """Add to ``summary`` what a vehicle run is judged by: the cycle's length, the limits hit, the
     demand before and the demand not met, and (for a run of more than one step) the claims, the
-    audits, the table values and the economy. ``steps`` holds the monitored signals at every step,
-    ``interval`` the :func:`interval_columns` at the output interval (or every step): DataFrames, or
+    audits, the table values and the economy, those that apply to the topology of ``roles``.
+    ``steps`` holds the monitored signals at every step, ``interval`` the :func:`interval_columns`
+    at the output interval (or every step): DataFrames, or
     :class:`~orchestrator.results.records.Records` of the files a long run streamed, read a chunk
     at a time so that memory does not grow with the run."""
     storages = [roles["battery_power"], roles["uc_power"]]
     steps, interval = as_records(steps), as_records(interval)
+    duration = roles.get("cycle_duration")
     summary["cycle_duration_s"] = (
-        first_and_last(interval, ["drive_cycle.cycle_duration_s"])[1][0]
-        if "drive_cycle.cycle_duration_s" in interval and len(interval)
-        else None
+        first_and_last(interval, [duration])[1][0] if duration in interval and len(interval) else None
     )
     summary["limits"] = limits_hit(interval)
-    summary["demand_check"] = demand.as_dict()
-    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages)
+    summary["demand_check"] = demand.as_dict() if demand is not None else None
+    load = (roles["load_power"], roles["load_current"])
+    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages, load)
     if len(steps) > 1:
-        summary.update(claims_summary(steps))
+        summary.update(claims_summary(steps, roles))
         fuel_cell = next(b for b in summary["first_law_audit"] if b["component"] == "fuel cell")
-        summary["table"] = table_values(steps, fuel_cell)
-        summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"])
+        summary["table"] = table_values(steps, fuel_cell, roles)
+        summary["economy"] = fuel_economy(steps, interval, summary["first_law_audit"], roles)
 
 
 def write_report(out_dir: Path, summary: dict, config: RunConfig, figure_names: list[str]) -> None:
-    """``report.md`` of an evaluated vehicle run, beside the thesis's table for its combination."""
-    thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower())
+    """``report.md`` of an evaluated vehicle run, beside the thesis's table for its combination (the
+    thesis's tables are of its selected topology, the vehicle, so another topology's has none)."""
+    vehicle = config.topology == "uc_on_bus"
+    thesis = thesis_values(config.ems, config.battery_control, config.cycle.lower()) if vehicle else None
     summary["thesis_table"] = thesis["table"] if thesis else None
     (out_dir / "report.md").write_text(report_markdown(summary, thesis, figure_names))
 
@@ -426,6 +445,7 @@ def _run_into(
             "stop_time_s": stop_time_s,
             "overrides": config.overrides,
             "ssp": str(config.ssp) if config.ssp else None,
+            "topology": config.topology,
             "fmi_version": fmi_versions(system, config.fmus),
         },
         "completed": error is None,
@@ -454,7 +474,7 @@ def _run_into(
         run_wall_time_s=result.wall_time_s,
         real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0,
     )
-    roles = system.signals or load_system().signals  # an SSP carries no roles; run takes the vehicle's only
+    roles = system.roles
     interval = rec.interval_records(sorted(interval_columns(rec.interval_columns, roles)))
     reference = None
     if config.reference and len(steps) > 1:
@@ -477,21 +497,10 @@ def _run_into(
     return summary
 
 
-EXTERNAL_RECORD = tuple(
-    dict.fromkeys(
-        (
-            *MONITORED,
-            *FIGURE_COLUMNS,
-            "drive_cycle.speed_mps",
-            "drive_cycle.cycle_duration_s",
-            "battery.limit_active",
-            "ultracapacitor.limit_active",
-            "fuel_cell.limit_active",
-        )
-    )
-)
-"""What libcosim and ecos record at every step of the vehicle: the monitored signals, the
-figures' and the limits."""
+def external_record(roles: Roles) -> tuple[str, ...]:
+    """What libcosim and ecos record at every step: the monitored signals, the figures' and the
+    limits."""
+    return tuple(dict.fromkeys((*monitored(roles), *figure_columns(roles), *roles.present(INTERVAL_ROLES))))
 
 
 def run_external(
@@ -501,13 +510,13 @@ def run_external(
     ``steps.parquet`` (every step), ``summary.json``, and for the vehicle the same claims, audits,
     demand, report and figures as :func:`run_vehicle` writes. Returns the summary; a failed run's
     summary says so (``completed`` false, ``error``) with what was recorded until then."""
-    from orchestrator.exchange.ssp import instance_names
     from orchestrator.masters.external import ExternalMasterError, run_isolated
     from orchestrator.results.report import figures
 
-    vehicle = is_the_vehicle(instance_names(ssp))
     config = RunConfig(ssp=ssp, step_s=step_s, stop_time_s=stop_time_s)
     system, _ = config.system()
+    roles = system.roles
+    vehicle = roles.has("bus_voltage")  # a system of a shipped topology: evaluated as run evaluates it
     summary = {
         "config": {
             "master": master,
@@ -518,6 +527,7 @@ def run_external(
             "ems": config.ems,
             "battery_control": config.battery_control,
             "algorithm": master,
+            "topology": config.topology,
             "overrides": {},
         },
         "completed": True,
@@ -529,7 +539,8 @@ def run_external(
         demand = demand_check(cycle, {c.name: c.parameters for c in system.components})
     started = time.perf_counter()
     try:
-        result = run_isolated(master, ssp, stop_time_s, EXTERNAL_RECORD if vehicle else MONITORED, step_s, progress)
+        record = external_record(roles) if vehicle else monitored(roles)
+        result = run_isolated(master, ssp, stop_time_s, record, step_s, progress)
         steps = result.steps
         summary.update(run_wall_time_s=result.wall_time_s, load_time_s=result.load_time_s)
         summary["config"]["step_s"] = result.step_s
@@ -543,8 +554,8 @@ def run_external(
         run_wall = summary.get("run_wall_time_s", 0.0)
         summary.update(simulated_time_s=simulated, real_time_factor=simulated / run_wall if run_wall > 0 else 0.0)
     if vehicle and len(steps) > 1:
-        evaluate_vehicle_run(summary, steps, steps, load_system().signals, demand)
+        evaluate_vehicle_run(summary, steps, steps, roles, demand)
         title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control} ({master})"
-        write_report(out_dir, summary, config, [p.name for p in figures(steps, out_dir, title)])
+        write_report(out_dir, summary, config, [p.name for p in figures(steps, out_dir, title, roles)])
     write_summary(out_dir, summary)
     return summary

@@ -22,10 +22,14 @@ from orchestrator.results.convergence import (
     halving_table,
     run_quantities,
 )
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 STEPS_S = (0.2, 0.1, 0.05, 0.025, 0.0125)
 CYCLES = THESIS_CYCLES
-SIGNALS = ("converters.i_bat_ref_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a")
+SIGNALS = (VEHICLE["battery_current_ref"], VEHICLE["battery_discharge_max"], VEHICLE["battery_charge_max"])
 
 
 def controller_limits(controller: str) -> tuple[float, float]:
@@ -49,7 +53,7 @@ def run_case(fmu_dir: str, cycle: str, controller: str, step_s: float, stop_time
     steps = result.steps
     if not result.completed:
         raise RuntimeError(f"{cycle} {controller} at {step_s:g} s did not complete: {result.error}")
-    keep = ["time", "ultracapacitor.v_bus_v", *SIGNALS]
+    keep = ["time", VEHICLE["bus_voltage"], *SIGNALS]
     return {
         "quantities": run_quantities(steps, controller_limits(controller)),
         "signals": steps[keep].copy(),

@@ -60,11 +60,22 @@ class SystemDescription:
     """Which storage element closes the bus node and which sources sit behind converters
     (``figure``, ``label``, ``bus_element``, ``converters``); informative."""
     signals: dict[str, Any] = field(default_factory=dict)
-    """Where this topology's quantities are, by role (``bus_voltage``, ``battery_power``,
-    ``uc_current``, ``uc_power``, ``converter_losses``): the topology comparison reads them."""
+    """Where this topology's quantities are, by role, where the wiring decides it (``bus_voltage``,
+    ``converter_losses``, and any role whose FMU default does not hold): see :mod:`orchestrator.roles`."""
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     """``instance.variable`` -> (lowest, highest) physical value: outside it (or not finite) the run
     has diverged and the master stops it with an error naming the signal."""
+
+    @property
+    def roles(self):
+        """Role -> recorded column in this system (:class:`orchestrator.roles.Roles`)."""
+        from orchestrator.roles import Roles
+
+        return Roles.of(self.signals, {c.name: Path(c.fmu).stem for c in self.components})
+
+    def models(self) -> dict[str, str]:
+        """Instance name -> the FMU's model name."""
+        return {c.name: Path(c.fmu).stem for c in self.components}
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -100,6 +111,15 @@ class SystemDescription:
                     raise SystemDescriptionError(
                         f"connection {src} -> {dst}: '{end}' is not <instance>.<variable> of this system"
                     )
+        from orchestrator.roles import RoleError
+
+        try:
+            roles = self.roles
+        except RoleError as exc:
+            raise SystemDescriptionError(f"system '{self.name}': {exc}") from None
+        for column in [*roles.columns.values(), *(c for cs in roles.lists.values() for c in cs)]:
+            if column.partition(".")[0] not in names:
+                raise SystemDescriptionError(f"signals: '{column}' is not <instance>.<variable> of this system")
         for name in self.algebraic_loop:
             if name not in names:
                 raise SystemDescriptionError(f"algebraic_loop names unknown instance '{name}'")
@@ -164,10 +184,15 @@ def load_system(path: str | Path | None = None, topology: str = "uc_on_bus") -> 
     return _from_dict(tomllib.loads(text))
 
 
-def is_the_vehicle(instances) -> bool:
-    """Whether a system with these instance names is the selected topology (the vehicle), whose
-    columns the claims, the first-law audit and the report read."""
-    return set(instances) == {c.name for c in load_system().components}
+def shipped_topology(system: SystemDescription) -> str | None:
+    """The shipped topology whose instances (names and FMU models) and connections ``system`` has,
+    or None: an SSP carries no ``[signals]`` or ``[ranges]``, so a run takes them from the topology
+    it is (two topologies can share their instances and differ in their wiring only)."""
+    for name in TOPOLOGIES:
+        shipped = load_system(topology=name)
+        if shipped.models() == system.models() and shipped.connections == system.connections:
+            return name
+    return None
 
 
 def tuned_parameters(battery_control: str) -> dict[str, float]:

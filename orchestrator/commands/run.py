@@ -15,6 +15,7 @@ from orchestrator.commands.options import (
     run_config,
     selectors,
 )
+from orchestrator.system import TOPOLOGIES
 
 
 def register(commands) -> None:
@@ -28,6 +29,13 @@ def register(commands) -> None:
         default=None,
         help="run the system of this .ssp file (its FMUs, connections and parameters); "
         "--cycle, --ems, --battery-control and --set then change its parameters",
+    )
+    parser.add_argument(
+        "--topology",
+        default="uc_on_bus",
+        choices=TOPOLOGIES,
+        help="uc_on_bus (the vehicle, Fig. II-6, default), battery_on_bus (Fig. II-5) or fully_active (Fig. II-4): "
+        "the report holds the claims and audits that apply to it",
     )
     parser.add_argument(
         "--reference",
@@ -48,10 +56,14 @@ def main(args) -> int:
         config = run_config(
             args, chosen["cycle"] or "udds", chosen["ems"] or "flc", chosen["battery_control"] or "wnn_pi"
         )
+        config.topology = args.topology
+    elif args.topology != "uc_on_bus":
+        raise ValueError(f"--topology {args.topology} and --ssp: the SSP's instances say its topology; give one")
     else:  # the SSP's selectors, unless the command line names others
         given = {SELECTORS[k]: chosen[k] for k in SELECTORS if chosen[k] is not None}
         config = run_config(args, "", "", "", ssp=args.ssp, overrides=given)
     label = args.ssp.name if args.ssp else f"{config.cycle} {config.ems} {config.battery_control}"
+    label += "" if args.ssp or args.topology == "uc_on_bus" else f" ({args.topology})"
     return_freed_memory()  # this process writes the run's files and reads them back a chunk at a time
     with StopRequest() as stop:
         try:

@@ -31,16 +31,20 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.exchange.ssp import read_experiment
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 COMPARED = (
-    "ultracapacitor.v_bus_v",
-    "battery.soc",
-    "ultracapacitor.soc",
-    "fuel_cell.h2_used_g",
-    "fuel_cell.h2_flow_lpm",
-    "converters.i_fc_a",
-    "converters.i_bat_a",
-    "drive_cycle.i_load_a",
+    VEHICLE["bus_voltage"],
+    VEHICLE["battery_soc"],
+    VEHICLE["uc_soc"],
+    VEHICLE["h2_used"],
+    VEHICLE["h2_flow"],
+    VEHICLE["fc_current"],
+    VEHICLE["battery_current"],
+    VEHICLE["load_current"],
 )
 
 
@@ -66,7 +70,7 @@ def differences(ours: pd.DataFrame, theirs: pd.DataFrame, step_s: float, columns
             "at_s": float(a["time"].iloc[k]),
             "rms": float(np.sqrt(np.mean(d * d))),
         }
-    h2_ours, h2_theirs = float(a["fuel_cell.h2_used_g"].iloc[-1]), float(b["fuel_cell.h2_used_g"].iloc[-1])
+    h2_ours, h2_theirs = float(a[VEHICLE["h2_used"]].iloc[-1]), float(b[VEHICLE["h2_used"]].iloc[-1])
     result["h2_used_g"] = {
         "ours": h2_ours,
         "theirs": h2_theirs,

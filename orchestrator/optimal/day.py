@@ -17,6 +17,10 @@ import pandas as pd
 
 from orchestrator.cluster import run_tasks
 from orchestrator.optimal.study import STRATEGIES
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 SOC_BAND = (0.60, 0.90)
 TRACE_INTERVAL_S = 10.0
@@ -47,7 +51,7 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
     _, cycle = cycle_parameter("udds")
     settings = {**spec.get("overrides", {}), "drive_cycle.after_end": "repeat", **(overrides or {})}
     started = time.perf_counter()
-    monitor = ("battery.soc", "fuel_cell.h2_used_g")
+    monitor = (VEHICLE["battery_soc"], VEHICLE["h2_used"])
     result = run_case(
         Case("udds", spec["ems"], "wnn_pi", settings, stop_time_s=3600.0 * hours, monitor=monitor), fmu_dir
     )
@@ -55,7 +59,7 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
         raise RuntimeError(f"{name} over {hours:g} h did not complete: {result.error}")
     steps = result.steps
     t = steps["time"].to_numpy()
-    soc = steps["battery.soc"].to_numpy()
+    soc = steps[VEHICLE["battery_soc"]].to_numpy()
     period = float(cycle.time_s[-1] - cycle.time_s[0])
     ends = np.arange(period, t[-1] + 1e-9, period)
     soc_at_ends = np.interp(ends, t, soc)
@@ -64,7 +68,7 @@ def day_case(fmu_dir: str, name: str, hours: float, overrides: dict | None = Non
     return {
         "strategy": name,
         "hours": hours,
-        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "h2_used_g": float(steps[VEHICLE["h2_used"]].iloc[-1]),
         "soc_final": float(soc[-1]),
         "soc_min": float(soc.min()),
         "soc_min_time_s": float(t[int(np.argmin(soc))]),

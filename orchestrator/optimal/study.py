@@ -26,6 +26,10 @@ import numpy as np
 import pandas as pd
 
 from components.ems.strategies import EmsParameters
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 CYCLES = ("udds", "ftp", "occ")
 STRATEGIES = {
@@ -98,9 +102,9 @@ def per_second(steps: pd.DataFrame, duration_s: int) -> pd.DataFrame:
     t = steps["time"].to_numpy()
     dt = np.diff(t)
     k = np.minimum(np.floor(t[:-1] + 1e-9).astype(int), duration_s - 1)
-    p = (steps["converters.i_fc_bus_a"] * steps["ultracapacitor.v_bus_v"]).to_numpy()[:-1]
+    p = (steps[VEHICLE["fc_bus_current"]] * steps[VEHICLE["bus_voltage"]]).to_numpy()[:-1]
     p_fc = np.bincount(k, weights=p * dt, minlength=duration_s) / np.bincount(k, weights=dt, minlength=duration_s)
-    soc = np.interp(np.arange(duration_s + 1), t, steps["battery.soc"].to_numpy())
+    soc = np.interp(np.arange(duration_s + 1), t, steps[VEHICLE["battery_soc"]].to_numpy())
     return pd.DataFrame({"p_fc_bus_w": np.append(p_fc, np.nan), "soc": soc})
 
 
@@ -120,13 +124,13 @@ def strategy_case(fmu_dir: str, cycle: str, name: str) -> dict:
     demand = cycle_demand_w(cycle)
     trace = per_second(steps, len(demand))
     corrected = soc_corrected_hydrogen(steps, run.first_law_audit)
-    model_run = replay(demand, trace["p_fc_bus_w"].to_numpy()[:-1], 1.0, float(steps["battery.soc"].iloc[0]))
-    i_fc = steps["converters.i_fc_a"].to_numpy()[:-1]
+    model_run = replay(demand, trace["p_fc_bus_w"].to_numpy()[:-1], 1.0, float(steps[VEHICLE["battery_soc"]].iloc[0]))
+    i_fc = steps[VEHICLE["fc_current"]].to_numpy()[:-1]
     dt = np.diff(steps["time"].to_numpy())
     on = i_fc > 1.0
-    p_stack = steps["fuel_cell.p_fc_w"].to_numpy()[:-1]
+    p_stack = steps[VEHICLE["fc_power"]].to_numpy()[:-1]
     h2_j = corrected["h2_used_g"] / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    soc = steps["battery.soc"].to_numpy()
+    soc = steps[VEHICLE["battery_soc"]].to_numpy()
     return {
         "cycle": cycle,
         "strategy": name,

@@ -30,38 +30,49 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from orchestrator.results.energy_audit import AUDIT_SIGNALS, per_step_energy
+from orchestrator.results.energy_audit import AUDIT_ROLES, per_step_energy
 from orchestrator.results.records import Chunk, as_records, column_mean, first_and_last
+from orchestrator.roles import Roles, vehicle_roles
 
-MONITORED = AUDIT_SIGNALS + (
-    "converters.i_fc_ref_a",
-    "converters.i_bat_ref_a",
-    "ems.i_fc_max_a",
-    "ems.i_bat_max_a",
-    "ems.i_bat_chg_max_a",
-    "ultracapacitor.v_bus_v",
-    "ultracapacitor.i_uc_a",
-    "ultracapacitor.soc",
-    "battery.soc",
-    "battery.v_bat_v",
-    "battery.p_bat_w",
-    "fuel_cell.v_fc_v",
-    "fuel_cell.p_fc_w",
-    "fuel_cell.h2_used_g",
-    "fuel_cell.h2_flow_lpm",
-    "fuel_cell.efficiency",
-    "converters.i_fc_a",
-    "converters.i_bat_a",
-    "converters.i_fc_bus_a",
-    "converters.i_bat_bus_a",
-    "converters.d_fc",
-    "converters.d_bat_boost",
-    "converters.d_bat_buck",
-    "drive_cycle.p_load_w",
-    "drive_cycle.i_load_a",
-    "ems.p_fc_ref_w",
+MONITORED_ROLES = AUDIT_ROLES + (
+    "fc_current_ref",
+    "battery_current_ref",
+    "fc_current_max",
+    "battery_discharge_max",
+    "battery_charge_max",
+    "bus_voltage",
+    "uc_voltage",
+    "uc_current",
+    "uc_soc",
+    "battery_soc",
+    "battery_voltage",
+    "battery_power",
+    "fc_voltage",
+    "fc_power",
+    "h2_used",
+    "h2_flow",
+    "fc_efficiency",
+    "fc_current",
+    "battery_current",
+    "fc_bus_current",
+    "battery_bus_current",
+    "fc_duty",
+    "battery_boost_duty",
+    "battery_buck_duty",
+    "load_power",
+    "load_current",
+    "fc_power_ref",
 )
-"""Signals the master records at every step for the claims, the audit and the report."""
+"""The roles the master records at every step for the claims, the audits and the report."""
+
+
+def monitored(roles: Roles) -> tuple[str, ...]:
+    """The columns of :data:`MONITORED_ROLES` (and every converter's loss) in a topology."""
+    return tuple(dict.fromkeys([*roles.present(MONITORED_ROLES), *roles.many("converter_losses")]))
+
+
+MONITORED = monitored(vehicle_roles())
+"""The vehicle's (Fig. II-6) monitored columns."""
 
 AUDIT_TOLERANCE = 0.005
 MIN_AUDIT_BASIS_J = 1e3
@@ -193,15 +204,18 @@ class _FastLoadShare:
     """The least-squares coefficient of the ultracapacitor's high-passed power on the load's, the
     filters carried from chunk to chunk."""
 
-    def __init__(self, tau_s: float):
+    ROLES = ("load_power", "uc_voltage", "uc_current")
+
+    def __init__(self, tau_s: float, roles: Roles):
         self.tau_s, self.low, self.cross, self.energy = tau_s, None, 0.0, 0.0
+        self.load, self.v_uc, self.i_uc = (roles[r] for r in self.ROLES)
 
     def add(self, chunk: Chunk) -> None:
         if not len(chunk.frame):
             return
         t = chunk["time"]
-        p_load = chunk["drive_cycle.p_load_w"]
-        p_uc = (chunk.frame["ultracapacitor.v_bus_v"] * chunk.frame["ultracapacitor.i_uc_a"]).to_numpy()
+        p_load = chunk[self.load]
+        p_uc = (chunk.frame[self.v_uc] * chunk.frame[self.i_uc]).to_numpy()
         start = self.low or (None, None)
         low_load, low_uc = low_pass(t, p_load, self.tau_s, start[0]), low_pass(t, p_uc, self.tau_s, start[1])
         self.low = (low_load[-1], low_uc[-1])
@@ -214,11 +228,12 @@ class _FastLoadShare:
         return self.cross / self.energy if self.energy > 0 else 1.0
 
 
-def fast_load_share(steps, tau_s: float = FAST_LOAD_TAU_S) -> float:
+def fast_load_share(steps, tau_s: float = FAST_LOAD_TAU_S, roles: Roles | None = None) -> float:
     """The share of the load's fast part (faster than ``tau_s``) the ultracapacitor carries: the
     least-squares coefficient of its power on the load's, both high-passed (1: all of it)."""
-    share = _FastLoadShare(tau_s)
-    for chunk in as_records(steps).chunks(["drive_cycle.p_load_w", "ultracapacitor.v_bus_v", "ultracapacitor.i_uc_a"]):
+    roles = roles or vehicle_roles()
+    share = _FastLoadShare(tau_s, roles)
+    for chunk in as_records(steps).chunks(roles.present(_FastLoadShare.ROLES)):
         share.add(chunk)
     return share.share()
 
@@ -227,14 +242,14 @@ class _Slew:
     """The largest change of the stack's power over a window, per second, and when it ended; the
     rows whose window reaches past a chunk are carried into the next."""
 
-    def __init__(self, window_s: float):
-        self.window_s = window_s
+    def __init__(self, window_s: float, power_column: str):
+        self.window_s, self.column = window_s, power_column
         self.t, self.p = np.empty(0), np.empty(0)
         self.rate, self.when = None, float("nan")
 
     def add(self, chunk: Chunk) -> None:
         t = np.concatenate([self.t, chunk["time"][chunk.new]])
-        p = np.concatenate([self.p, chunk["fuel_cell.p_fc_w"][chunk.new]])
+        p = np.concatenate([self.p, chunk[self.column][chunk.new]])
         later = np.searchsorted(t, t + self.window_s - 1e-9)
         valid = later < len(t)
         if valid.any():
@@ -250,10 +265,11 @@ class _Slew:
         return (0.0, float("nan")) if self.rate is None else (self.rate, self.when)
 
 
-def fc_power_slew(steps, window_s: float = SLEW_WINDOW_S) -> tuple[float, float]:
+def fc_power_slew(steps, window_s: float = SLEW_WINDOW_S, roles: Roles | None = None) -> tuple[float, float]:
     """The largest change of the stack's power over ``window_s``, per second, and when it ended."""
-    slew = _Slew(window_s)
-    for chunk in as_records(steps).chunks(["fuel_cell.p_fc_w"]):
+    column = (roles or vehicle_roles())["fc_power"]
+    slew = _Slew(window_s, column)
+    for chunk in as_records(steps).chunks([column]):
         slew.add(chunk)
     return slew.result()
 
@@ -267,86 +283,119 @@ def bound_claim(steps, *args, **kwargs) -> Claim:
     return bound.claim()
 
 
-def _bounds() -> list[_Bound]:
-    def at_fc_cap(chunk):
-        return chunk["converters.i_fc_a"] >= FC_CURRENT_CAP_A * (1 - CLAIM_TOLERANCE)
+BOUNDS = (
+    # name, role, bound, side, unit, scale, what enforces it (or ""), the roles its activity reads
+    ("bus voltage", "bus_voltage", 290.0, ">=", "V", 1.0, "", ()),
+    ("bus voltage", "bus_voltage", 325.0, "<=", "V", 1.0, "", ()),
+    ("battery SOC", "battery_soc", 60.0, ">=", "%", 100.0, "", ()),
+    (
+        "battery SOC",
+        "battery_soc",
+        90.0,
+        "<=",
+        "%",
+        100.0,
+        "the SOC supervisor's charging stop: no charge current at 90 %",
+        ("battery_charge_max",),
+    ),
+    (
+        "FC current",
+        "fc_current",
+        0.0,
+        ">=",
+        "A",
+        1.0,
+        "the FC voltage loop's lower saturation (0 A) and the boost's diode",
+        ("fc_current",),
+    ),
+    (
+        "FC current",
+        "fc_current",
+        FC_CURRENT_CAP_A,
+        "<=",
+        "A",
+        1.0,
+        "the EMS's current cap i_fc_limit_a (250 A) on the FC voltage loop",
+        ("fc_current",),
+    ),
+    (
+        "battery current",
+        "battery_current",
+        -20.0,
+        ">=",
+        "A",
+        1.0,
+        "the battery controller's saturation bat_ref_min_a and the EMS's charge limit",
+        ("battery_current_ref",),
+    ),
+    (
+        "battery current",
+        "battery_current",
+        80.0,
+        "<=",
+        "A",
+        1.0,
+        "the battery controller's saturation bat_ref_max_a and the EMS's discharge limit",
+        ("battery_current_ref",),
+    ),
+    ("d_fc", "fc_duty", 0.9, "<=", "", 1.0, "the converters' duty clamp duty_max (0.9)", ()),
+    ("d_bat_boost", "battery_boost_duty", 0.9, "<=", "", 1.0, "the converters' duty clamp duty_max (0.9)", ()),
+    ("d_bat_buck", "battery_buck_duty", 0.9, "<=", "", 1.0, "the converters' duty clamp duty_max (0.9)", ()),
+    (
+        "FC voltage (ohmic region)",
+        "fc_voltage",
+        39.2,
+        ">=",
+        "V",
+        1.0,
+        "the 250 A cap: the polarisation curve reaches 39.2 V only at the 320 A maximum operating point",
+        ("fc_current",),
+    ),
+)
+"""The thesis's ranges (Sec. 4.8.3), each on a role: those whose role a topology lacks do not apply
+to it, and one whose enforcing saturation is not in the topology (its roles missing) is emergent
+there."""
 
-    bounds = [
-        _Bound("bus voltage", "ultracapacitor.v_bus_v", 290.0, ">=", "V"),
-        _Bound("bus voltage", "ultracapacitor.v_bus_v", 325.0, "<=", "V"),
-        _Bound("battery SOC", "battery.soc", 60.0, ">=", "%", 100.0),
-        _Bound(
-            "battery SOC",
-            "battery.soc",
-            90.0,
-            "<=",
-            "%",
-            100.0,
-            enforced_by="the SOC supervisor's charging stop: no charge current at 90 %",
-            active=lambda chunk: chunk["ems.i_bat_chg_max_a"] <= 0.0,
-        ),
-        _Bound(
-            "FC current",
-            "converters.i_fc_a",
-            0.0,
-            ">=",
-            "A",
-            enforced_by="the FC voltage loop's lower saturation (0 A) and the boost's diode",
-            active=lambda chunk: chunk["converters.i_fc_a"] <= 0.0,
-        ),
-        _Bound(
-            "FC current",
-            "converters.i_fc_a",
-            FC_CURRENT_CAP_A,
-            "<=",
-            "A",
-            enforced_by="the EMS's current cap i_fc_limit_a (250 A) on the FC voltage loop",
-            active=at_fc_cap,
-        ),
-        _Bound(
-            "battery current",
-            "converters.i_bat_a",
-            -20.0,
-            ">=",
-            "A",
-            enforced_by="the battery controller's saturation bat_ref_min_a and the EMS's charge limit",
-        ),
-        _Bound(
-            "battery current",
-            "converters.i_bat_a",
-            80.0,
-            "<=",
-            "A",
-            enforced_by="the battery controller's saturation bat_ref_max_a and the EMS's discharge limit",
-        ),
-    ]
-    for column in ("converters.d_fc", "converters.d_bat_boost", "converters.d_bat_buck"):
-        bounds.append(
-            _Bound(column.split(".")[1], column, 0.9, "<=", "", enforced_by="the converters' duty clamp duty_max (0.9)")
-        )
-    bounds.append(
-        _Bound(
-            "FC voltage (ohmic region)",
-            "fuel_cell.v_fc_v",
-            39.2,
-            ">=",
-            "V",
-            enforced_by="the 250 A cap: the polarisation curve reaches 39.2 V only at the 320 A "
-            "maximum operating point",
-            active=at_fc_cap,
-        )
-    )
+
+def _bounds(roles: Roles) -> list[_Bound]:
+    def active_for(role: str, bound: float):
+        """When the saturation that keeps a bound acts: the charge limit at zero, the FC current at
+        zero or at its cap; else (None) the bounded column at its bound."""
+        if role not in ("battery_charge_max", "fc_current"):
+            return None
+        column = roles[role]
+        if role == "battery_charge_max" or bound == 0.0:
+            return lambda chunk: chunk[column] <= 0.0
+        return lambda chunk: chunk[column] >= FC_CURRENT_CAP_A * (1 - CLAIM_TOLERANCE)
+
+    bounds = []
+    for name, role, bound, side, unit, scale, enforced_by, activity in BOUNDS:
+        if not roles.has(role):
+            continue
+        enforced = enforced_by if roles.has(*activity) else ""
+        active = active_for(activity[0], bound) if enforced and activity else None
+        bounds.append(_Bound(name, roles[role], bound, side, unit, scale, enforced_by=enforced, active=active))
     return bounds
 
 
-def evaluate_claims(steps) -> list[Claim]:
+def claim_columns(roles: Roles) -> list[str]:
+    """The columns :func:`evaluate_claims` reads in a topology."""
+    bound_roles = [r for b in BOUNDS for r in (b[1], *b[7])]
+    return roles.present([*bound_roles, "bus_voltage", "fc_power", *_FastLoadShare.ROLES])
+
+
+def evaluate_claims(steps, roles: Roles | None = None) -> list[Claim]:
     """The thesis' claims, labelled enforced or emergent, and the emergent ones it implies, from
     every step (a DataFrame or :class:`~orchestrator.results.records.Records`, read a chunk at a
-    time)."""
-    bounds = _bounds()
-    slew, share = _Slew(SLEW_WINDOW_S), _FastLoadShare(FAST_LOAD_TAU_S)
+    time), in the topology of ``roles`` (default: the vehicle's): a claim on a quantity the
+    topology lacks does not apply and is left out."""
+    roles = roles or vehicle_roles()
+    bounds = _bounds(roles)
+    slew = _Slew(SLEW_WINDOW_S, roles["fc_power"]) if roles.has("fc_power") else None
+    share = _FastLoadShare(FAST_LOAD_TAU_S, roles) if roles.has(*_FastLoadShare.ROLES) else None
+    bus = roles.get("bus_voltage")
     inside_s, t_first, t_last = 0.0, None, None
-    for chunk in as_records(steps).chunks(MONITORED_FOR_CLAIMS):
+    for chunk in as_records(steps).chunks(claim_columns(roles)):
         t = chunk["time"]
         if not len(t):
             continue
@@ -355,61 +404,57 @@ def evaluate_claims(steps) -> list[Claim]:
         t_last = t[-1]
         for bound in bounds:
             bound.add(chunk, dt)
-        inside = np.abs(chunk["ultracapacitor.v_bus_v"] - V_BUS_REF_V) <= REGULATION_BAND * V_BUS_REF_V
-        inside_s += float(np.sum(dt[inside[1:]]))
-        slew.add(chunk)
-        share.add(chunk)
+        if bus is not None:
+            inside = np.abs(chunk[bus] - V_BUS_REF_V) <= REGULATION_BAND * V_BUS_REF_V
+            inside_s += float(np.sum(dt[inside[1:]]))
+        for measure in (slew, share):
+            if measure is not None:
+                measure.add(chunk)
     claims = [b.claim() for b in bounds]
-    total = float(t_last - t_first) if t_first is not None else 0.0
-    fraction = inside_s / total if total > 0 else 1.0
-    regulation = Claim(
-        f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least {100 * REGULATION_TIME_SHARE:g} % of the time",
-        fraction >= REGULATION_TIME_SHARE,
-        fraction,
-        float("nan"),
-        f">= {REGULATION_TIME_SHARE:g}",
-        source=REGULATION_SOURCE,
+    on_bus = sum(b.column == bus for b in bounds)  # the bus band's claims come first
+    added = []
+    regulation = (
+        f"bus within 300 V +/- {100 * REGULATION_BAND:g} % at least {100 * REGULATION_TIME_SHARE:g} % of the time"
     )
-    rate, when = slew.result()
-    fast = share.share()
-    return [
-        *claims[:2],
-        regulation,
-        *claims[2:],
-        Claim(
-            f"FC power slew <= {FC_SLEW_LIMIT_W_PER_S:g} W/s over {SLEW_WINDOW_S:g} s",
-            rate <= FC_SLEW_LIMIT_W_PER_S,
-            rate,
-            when,
-            f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
-            source=FC_SLEW_SOURCE,
-        ),
-        Claim(
-            f"ultracapacitor carries >= {100 * FAST_LOAD_SHARE:g} % of the load faster than {FAST_LOAD_TAU_S:g} s",
-            fast >= FAST_LOAD_SHARE,
-            fast,
-            float("nan"),
-            f">= {FAST_LOAD_SHARE:g}",
-            source=FAST_LOAD_SOURCE,
-        ),
-    ]
-
-
-MONITORED_FOR_CLAIMS = [
-    "ultracapacitor.v_bus_v",
-    "ultracapacitor.i_uc_a",
-    "battery.soc",
-    "ems.i_bat_chg_max_a",
-    "converters.i_fc_a",
-    "converters.i_bat_a",
-    "converters.d_fc",
-    "converters.d_bat_boost",
-    "converters.d_bat_buck",
-    "fuel_cell.v_fc_v",
-    "fuel_cell.p_fc_w",
-    "drive_cycle.p_load_w",
-]
-"""The columns :func:`evaluate_claims` reads."""
+    if bus is not None:
+        total = float(t_last - t_first) if t_first is not None else 0.0
+        fraction = inside_s / total if total > 0 else 1.0
+        added.append(
+            Claim(
+                regulation,
+                fraction >= REGULATION_TIME_SHARE,
+                fraction,
+                float("nan"),
+                f">= {REGULATION_TIME_SHARE:g}",
+                source=REGULATION_SOURCE,
+            )
+        )
+    tail = []
+    if slew is not None:
+        rate, when = slew.result()
+        tail.append(
+            Claim(
+                f"FC power slew <= {FC_SLEW_LIMIT_W_PER_S:g} W/s over {SLEW_WINDOW_S:g} s",
+                rate <= FC_SLEW_LIMIT_W_PER_S,
+                rate,
+                when,
+                f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
+                source=FC_SLEW_SOURCE,
+            )
+        )
+    if share is not None:
+        fast = share.share()
+        tail.append(
+            Claim(
+                f"ultracapacitor carries >= {100 * FAST_LOAD_SHARE:g} % of the load faster than {FAST_LOAD_TAU_S:g} s",
+                fast >= FAST_LOAD_SHARE,
+                fast,
+                float("nan"),
+                f">= {FAST_LOAD_SHARE:g}",
+                source=FAST_LOAD_SOURCE,
+            )
+        )
+    return [*claims[:on_bus], *added, *claims[on_bus:], *tail]
 
 
 def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
@@ -417,44 +462,75 @@ def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
     return float(np.sum(per_step_energy(time_s, power_w)))
 
 
-AUDIT_COLUMNS = [
-    "ultracapacitor.v_bus_v",
-    "ultracapacitor.i_uc_a",
-    "fuel_cell.v_fc_v",
-    "converters.i_fc_a",
-    "battery.v_bat_v",
-    "converters.i_bat_a",
-    "converters.i_fc_bus_a",
-    "converters.i_bat_bus_a",
-    "drive_cycle.i_load_a",
-    "drive_cycle.p_load_w",
-    "fuel_cell.h2_used_g",
-]
+BUS_AUDIT_ROLES = (
+    "bus_voltage",
+    "uc_current",
+    "fc_voltage",
+    "fc_current",
+    "battery_voltage",
+    "battery_current",
+    "fc_bus_current",
+    "battery_bus_current",
+    "load_current",
+    "load_power",
+    "h2_used",
+)
+"""The roles of the bus balance in the vehicle's form (the ultracapacitor on the bus, both other
+sources behind the converter pair)."""
+TERMINAL_AUDIT_ROLES = ("fc_power", "battery_power", "uc_voltage", "uc_current", "load_power", "h2_used")
+"""The roles of its form for any topology: the sources' terminal energies, the load's and every
+converter's loss (``converter_losses``)."""
 
 
-def energy_audit(steps) -> dict:
-    """The bus's energy balance (the module text) from every step, a chunk at a time."""
+def energy_audit(steps, roles: Roles | None = None) -> dict:
+    """The bus's energy balance (the module text) from every step, a chunk at a time. In a topology
+    without the vehicle's bus node (:func:`~orchestrator.results.energy_audit.uc_on_the_bus`) the
+    sources' terminal energies are balanced against the load's and the converters' losses as the
+    topology reports them (``converter_losses``)."""
+    from orchestrator.results.energy_audit import uc_on_the_bus
+
+    roles = roles or vehicle_roles()
+    vehicle_form = uc_on_the_bus(roles) and roles.has(*BUS_AUDIT_ROLES)
     keys = ("fc_stack_j", "battery_j", "ultracapacitor_j", "fc_bus_j", "battery_bus_j", "load_j")
     e = dict.fromkeys(keys, 0.0)
+    losses_j = 0.0
     traction, h2_g = 0.0, math.nan
-    for chunk in as_records(steps).chunks(AUDIT_COLUMNS):
+    columns = [*roles.present(BUS_AUDIT_ROLES if vehicle_form else TERMINAL_AUDIT_ROLES)]
+    columns += [] if vehicle_form else list(roles.many("converter_losses"))
+    for chunk in as_records(steps).chunks(columns):
         t = chunk["time"]
-        v_bus = chunk["ultracapacitor.v_bus_v"]
-        e["fc_stack_j"] += _integral(t, chunk["fuel_cell.v_fc_v"] * chunk["converters.i_fc_a"])
-        e["battery_j"] += _integral(t, chunk["battery.v_bat_v"] * chunk["converters.i_bat_a"])
-        e["ultracapacitor_j"] += _integral(t, v_bus * chunk["ultracapacitor.i_uc_a"])
-        e["fc_bus_j"] += _integral(t, v_bus * chunk["converters.i_fc_bus_a"])
-        e["battery_bus_j"] += _integral(t, v_bus * chunk["converters.i_bat_bus_a"])
-        e["load_j"] += _integral(t, v_bus * chunk["drive_cycle.i_load_a"])
-        traction += _integral(t, np.clip(chunk["drive_cycle.p_load_w"], 0.0, None))
+
+        def col(role, chunk=chunk):
+            return chunk[roles[role]]
+
+        if vehicle_form:
+            v_bus = col("bus_voltage")
+            e["fc_stack_j"] += _integral(t, col("fc_voltage") * col("fc_current"))
+            e["battery_j"] += _integral(t, col("battery_voltage") * col("battery_current"))
+            e["ultracapacitor_j"] += _integral(t, v_bus * col("uc_current"))
+            e["fc_bus_j"] += _integral(t, v_bus * col("fc_bus_current"))
+            e["battery_bus_j"] += _integral(t, v_bus * col("battery_bus_current"))
+            e["load_j"] += _integral(t, v_bus * col("load_current"))
+        else:
+            e["fc_stack_j"] += _integral(t, col("fc_power"))
+            e["battery_j"] += _integral(t, col("battery_power"))
+            e["ultracapacitor_j"] += _integral(t, col("uc_voltage") * col("uc_current"))
+            e["load_j"] += _integral(t, col("load_power"))
+            losses_j += sum(_integral(t, chunk[c]) for c in roles.many("converter_losses"))
+        traction += _integral(t, np.clip(col("load_power"), 0.0, None))
         if len(t):
-            h2_g = float(chunk["fuel_cell.h2_used_g"][-1])
+            h2_g = float(col("h2_used")[-1])
     sources = e["fc_stack_j"] + e["battery_j"] + e["ultracapacitor_j"]
-    converter_losses = (e["fc_stack_j"] - e["fc_bus_j"]) + (e["battery_j"] - e["battery_bus_j"])
+    if vehicle_form:
+        converter_losses = (e["fc_stack_j"] - e["fc_bus_j"]) + (e["battery_j"] - e["battery_bus_j"])
+    else:
+        converter_losses = losses_j
+        e = {k: v for k, v in e.items() if k not in ("fc_bus_j", "battery_bus_j")}
     residual = sources - e["load_j"] - converter_losses
     relative = residual / max(traction, MIN_AUDIT_BASIS_J)
     return {
         **e,
+        "form": "bus node" if vehicle_form else "terminals and reported losses",
         "converter_losses_j": converter_losses,
         "traction_energy_j": traction,
         "sources_j": sources,
@@ -485,20 +561,23 @@ def hydrogen_for_energy_g(energy_j: float, chain_efficiency: float) -> float:
     return energy_j / chain_efficiency / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
 
 
-def soc_corrected_hydrogen(steps, balances: list[dict] | None = None) -> dict:
+def soc_corrected_hydrogen(steps, balances: list[dict] | None = None, roles: Roles | None = None) -> dict:
     """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
     (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
     cell would have spent to put it back, through the run's own mean stack efficiency (LHV), FC
     converter efficiency and BAT converter charging efficiency (from the first-law audit). A run
     that ends with more charge is credited with the hydrogen that charge cost. ``balances``: the
-    run's first-law audit when it is already computed."""
+    run's first-law audit when it is already computed. Where the battery sits on the bus (no BAT
+    converter) its charge costs no converter loss."""
     from orchestrator.results.energy_audit import first_law_audit
 
-    ends = first_and_last(steps, ["battery.soc", "fuel_cell.h2_used_g"])
+    roles = roles or vehicle_roles()
+    ends = first_and_last(steps, [roles["battery_soc"], roles["h2_used"]])
     (soc_start, h2_start), (soc_end, h2_end) = ends
-    deficit_j = charge_deficit_j(soc_start, soc_end, column_mean(steps, "battery.v_oc_v"))
-    audit = {b["component"]: b for b in (balances if balances is not None else first_law_audit(steps))}
-    fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit["BAT converter"]
+    deficit_j = charge_deficit_j(soc_start, soc_end, column_mean(steps, roles["battery_open_circuit_voltage"]))
+    given = balances if balances is not None else first_law_audit(steps, roles=roles)
+    audit = {b["component"]: b for b in given}
+    fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit.get("BAT converter", {})
     stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
     conv = fc_conv["output_j"] / fc_conv["source_j"] if fc_conv["source_j"] > 0 else 0.0
     charging = bat_conv.get("phases", {}).get("charging", {})
@@ -563,15 +642,16 @@ def first_law_claim(balances: list[dict]) -> Claim:
     )
 
 
-def claims_summary(steps) -> dict:
+def claims_summary(steps, roles: Roles | None = None) -> dict:
     """``claims`` (as dicts: the thesis' first, then the added emergent ones, then the first-law
     audit), ``energy_audit`` (the bus's), ``first_law_audit`` (per component), the counts by kind,
-    and ``all_claims_hold``, as summary.json holds them."""
+    and ``all_claims_hold``, as summary.json holds them; in the topology of ``roles`` (default the
+    vehicle's), whose claims and balances that do not apply to it are left out."""
     from orchestrator.results.energy_audit import first_law_audit
 
-    claims = evaluate_claims(steps)
-    audit = energy_audit(steps)
-    balances = first_law_audit(steps)
+    claims = evaluate_claims(steps, roles)
+    audit = energy_audit(steps, roles)
+    balances = first_law_audit(steps, roles=roles)
     thesis = [c for c in claims if not c.source or c.source == THESIS] + [audit_claim(audit)]
     added = [c for c in claims if c.source and c.source != THESIS] + [first_law_claim(balances)]
     ordered = thesis + added

@@ -35,6 +35,10 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.results.regulation import saturated
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 CONTROLLERS = ("pi", "wnn_pi", "rwnn_pi")
 RELATIVE_TOLERANCE = 0.02
@@ -59,7 +63,7 @@ class Verdict:
 def squared_error(steps: pd.DataFrame) -> np.ndarray:
     """Per step: the bus voltage's squared error against 300 V times the step (V^2 s)."""
     t = steps["time"].to_numpy()
-    e = steps["ultracapacitor.v_bus_v"].to_numpy()[1:] - V_REF
+    e = steps[VEHICLE["bus_voltage"]].to_numpy()[1:] - V_REF
     return e * e * np.diff(t)
 
 
@@ -74,7 +78,7 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
         q[f"claim: {claim.name} [{claim.limit}]"] = claim.value
     balances = first_law_audit(steps)
     reg = regulation_metrics(steps, limits_a, balances)
-    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    v = steps[VEHICLE["bus_voltage"]].to_numpy()
     q.update(
         {
             "h2_used_g": reg["h2_used_g"],
@@ -97,7 +101,7 @@ def run_quantities(steps: pd.DataFrame, limits_a: tuple[float, float]) -> dict[s
 
 def time_outside_claims_band(steps: pd.DataFrame) -> float:
     """Time (s) the bus spent below 290 V or above 325 V (each step counted by its end)."""
-    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    v = steps[VEHICLE["bus_voltage"]].to_numpy()
     dt = np.diff(steps["time"].to_numpy())
     return float(np.sum(dt[(v[1:] < 290.0) | (v[1:] > 325.0)]))
 

@@ -110,10 +110,21 @@ def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
     )
 
 
-def _causes(frame, bus_voltage: str, storage_powers: list[str]):
-    demanded = frame["drive_cycle.p_load_w"].to_numpy()
+def _load_columns(load: tuple[str, str] | None) -> tuple[str, str]:
+    """The load's power and current columns (default: the vehicle's roles)."""
+    if load is not None:
+        return load
+    from orchestrator.roles import vehicle_roles
+
+    roles = vehicle_roles()
+    return roles["load_power"], roles["load_current"]
+
+
+def _causes(frame, bus_voltage: str, storage_powers: list[str], load: tuple[str, str] | None = None):
+    power, current = _load_columns(load)
+    demanded = frame[power].to_numpy()
     v_bus = frame[bus_voltage].to_numpy()
-    drawn = frame["drive_cycle.i_load_a"].to_numpy() * v_bus
+    drawn = frame[current].to_numpy() * v_bus
     short_w = np.where(demanded > 0.0, np.maximum(demanded - drawn, 0.0), 0.0)
     short_w[short_w <= SHORTFALL_FRACTION * demanded] = 0.0
     causes = {
@@ -127,19 +138,20 @@ def _causes(frame, bus_voltage: str, storage_powers: list[str]):
     return causes, short_w
 
 
-def unmet_demand_mask(frame, bus_voltage: str, storage_powers: list[str]) -> np.ndarray:
+def unmet_demand_mask(frame, bus_voltage: str, storage_powers: list[str], load=None) -> np.ndarray:
     """Per record of ``frame``: the demand was not met (see :func:`unmet_demand`)."""
-    causes, _ = _causes(frame, bus_voltage, storage_powers)
+    causes, _ = _causes(frame, bus_voltage, storage_powers, load)
     return np.logical_or.reduce(list(causes.values()))
 
 
-def unmet_demand(records, bus_voltage: str, storage_powers: list[str]) -> dict:
+def unmet_demand(records, bus_voltage: str, storage_powers: list[str], load: tuple[str, str] | None = None) -> dict:
     """Time (s) and first time at which the load's demand was not supplied at the bus's rating, in
     the output-interval ``records`` (a DataFrame or
     :class:`~orchestrator.results.records.Records`, read a chunk at a time); the energy the load
     demanded but did not draw (J); and each cause's time. ``storage_powers`` are the powers of the
     storages (positive discharging) whose ``limit_active`` output sits beside them. Each record
-    counts over the step after it."""
+    counts over the step after it. ``load``: the load's power and current columns (default: the
+    vehicle's roles)."""
     from orchestrator.results.records import as_records, forward_steps
 
     duration_s, energy_j, first_time_s = 0.0, 0.0, None
@@ -150,7 +162,7 @@ def unmet_demand(records, bus_voltage: str, storage_powers: list[str]) -> dict:
         if not len(frame):
             continue
         time_s = frame["time"].to_numpy()
-        causes, short_w = _causes(frame, bus_voltage, storage_powers)
+        causes, short_w = _causes(frame, bus_voltage, storage_powers, load)
         unmet = np.logical_or.reduce(list(causes.values()))
         duration_s += float(dt[unmet].sum())
         energy_j += float((short_w * dt).sum())

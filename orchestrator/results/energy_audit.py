@@ -17,12 +17,14 @@ the code).
   ``K*Q/(Q-it)*i*`` (charging ``K*Q/(it+0.1Q)*i*``) with the filtered current; that drop times the
   current is dissipated, as large over a cycle as the ohmic loss (3.7 against 3.8 Wh on UDDS), and
   with it the balance closes at every instant: the residual left is the records' holding of the
-  powers over a step.
+  powers over a step. A battery on the bus (Fig. II-5) has no converter current: its current is
+  its terminal power over its voltage.
 - **Ultracapacitor**: stored energy released (``e_stored_j``, the closed-form integral of its
   open-circuit voltage over the charge) = terminal energy + ESR and self-discharge loss, as the
   FMU integrated them with the current it held (``e_terminal_j``, ``e_loss_j``).
 - **Converters**: input (source side) = output (bus side) + loss (``p_fc_loss_w``,
-  ``p_bat_loss_w``); the residual is the records' sampling of currents that move within a step
+  ``p_bat_loss_w``, and the storage converter's ``p_loss_w`` in Figs. II-4 and II-5); the residual
+  is the records' sampling of currents that move within a step
   (:data:`CONVERTER_TOLERANCE`), and the inductors' stored energy.
 - **Bus**: the sources' bus-side energy = the load's + the ultracapacitor's intake (Kirchhoff's
   current law at one voltage: it holds exactly when the bus node is closed).
@@ -57,23 +59,27 @@ MIN_BASIS_J = 1e3
 a residual cannot close because nothing flowed (a diverged run with no throughput fails)."""
 E_LHV_PER_CELL_V = H2_LHV_J_PER_MOL / (2 * FARADAY_C_PER_MOL)
 
-AUDIT_SIGNALS = (
-    "fuel_cell.e_oc_v",
-    "fuel_cell.v_act_v",
-    "fuel_cell.v_ohm_v",
-    "fuel_cell.u_h2",
-    "fuel_cell.h2_consumed_g",
-    "fuel_cell.h2_stoich_lpm",
-    "battery.v_oc_v",
-    "battery.p_ohmic_w",
-    "battery.p_polarisation_w",
-    "ultracapacitor.e_stored_j",
-    "ultracapacitor.e_terminal_j",
-    "ultracapacitor.e_loss_j",
-    "converters.p_fc_loss_w",
-    "converters.p_bat_loss_w",
+AUDIT_ROLES = (
+    "fc_open_circuit_voltage",
+    "fc_activation_loss_voltage",
+    "fc_ohmic_loss_voltage",
+    "h2_utilisation",
+    "h2_consumed",
+    "h2_stoich_flow",
+    "battery_open_circuit_voltage",
+    "battery_ohmic_loss",
+    "battery_polarisation_loss",
+    "uc_stored_energy",
+    "uc_terminal_energy",
+    "uc_loss_energy",
+    "fc_converter_loss",
+    "battery_converter_loss",
+    "storage_converter_current",
+    "storage_converter_bus_current",
+    "storage_converter_loss",
+    "storage_converter_store_voltage",
 )
-"""Outputs the audit needs besides the claims' signals (recorded at every step)."""
+"""The roles only the audits read, recorded at every step besides the claims' (:mod:`orchestrator.roles`)."""
 
 
 def per_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
@@ -135,34 +141,68 @@ class _Balance:
         return out
 
 
-FUEL_CELL_COLUMNS = [
-    "converters.i_fc_a",
-    "fuel_cell.u_h2",
-    "fuel_cell.h2_used_g",
-    "fuel_cell.e_oc_v",
-    "fuel_cell.v_act_v",
-    "fuel_cell.v_ohm_v",
-    "fuel_cell.v_fc_v",
-]
-AUDIT_COLUMNS = [
-    *FUEL_CELL_COLUMNS,
-    "ultracapacitor.v_bus_v",
-    "converters.i_bat_a",
-    "battery.v_bat_v",
-    "battery.v_oc_v",
-    "battery.p_ohmic_w",
-    "battery.p_polarisation_w",
-    "ultracapacitor.i_uc_a",
-    "ultracapacitor.e_terminal_j",
-    "ultracapacitor.e_stored_j",
-    "ultracapacitor.e_loss_j",
-    "converters.i_fc_bus_a",
-    "converters.p_fc_loss_w",
-    "converters.i_bat_bus_a",
-    "converters.p_bat_loss_w",
-    "drive_cycle.i_load_a",
-]
-"""The columns :func:`first_law_audit` reads."""
+FUEL_CELL_ROLES = (
+    "fc_current",
+    "h2_utilisation",
+    "h2_used",
+    "fc_open_circuit_voltage",
+    "fc_activation_loss_voltage",
+    "fc_ohmic_loss_voltage",
+    "fc_voltage",
+)
+BATTERY_ROLES = (
+    "battery_voltage",
+    "battery_open_circuit_voltage",
+    "battery_ohmic_loss",
+    "battery_polarisation_loss",
+)
+BATTERY_CURRENT_ROLES = ("battery_current", "battery_power")
+"""The battery's current: its converter's, or (on the bus) its terminal power over its voltage."""
+ULTRACAPACITOR_ROLES = ("uc_terminal_energy", "uc_stored_energy", "uc_loss_energy")
+FC_CONVERTER_ROLES = ("fc_voltage", "fc_current", "bus_voltage", "fc_bus_current", "fc_converter_loss")
+BAT_CONVERTER_ROLES = (
+    "battery_current",
+    "battery_voltage",
+    "bus_voltage",
+    "battery_bus_current",
+    "battery_converter_loss",
+)
+STORAGE_CONVERTER_ROLES = (
+    "storage_converter_store_voltage",
+    "storage_converter_current",
+    "bus_voltage",
+    "storage_converter_bus_current",
+    "storage_converter_loss",
+)
+BUS_ROLES = ("bus_voltage", "fc_bus_current", "battery_bus_current", "load_current", "uc_current")
+AUDIT_COLUMN_ROLES = tuple(
+    dict.fromkeys(
+        (
+            *FUEL_CELL_ROLES,
+            *BATTERY_ROLES,
+            *BATTERY_CURRENT_ROLES,
+            *ULTRACAPACITOR_ROLES,
+            *FC_CONVERTER_ROLES,
+            *BAT_CONVERTER_ROLES,
+            *STORAGE_CONVERTER_ROLES,
+            *BUS_ROLES,
+        )
+    )
+)
+"""The roles :func:`first_law_audit` reads (those the topology has)."""
+
+
+def _roles(roles):
+    if roles is None:
+        from orchestrator.roles import vehicle_roles
+
+        return vehicle_roles()
+    return roles
+
+
+def uc_on_the_bus(roles) -> bool:
+    """Whether the ultracapacitor closes the bus node (its terminals are the bus), as in the vehicle."""
+    return roles.has("uc_voltage", "bus_voltage") and roles["uc_voltage"] == roles["bus_voltage"]
 
 
 def _stack_cells(n_cells: int | None) -> int:
@@ -173,18 +213,23 @@ def _stack_cells(n_cells: int | None) -> int:
     return n_cells
 
 
-def _add_fuel_cell(balance: _Balance, chunk, n_cells: int) -> None:
+def _add_fuel_cell(balance: _Balance, chunk, n_cells: int, roles) -> None:
+    def col(role):
+        return chunk[roles[role]]
+
     t = chunk["time"]
-    i_fc = chunk["converters.i_fc_a"]
+    i_fc = col("fc_current")
     stack_lhv_v = n_cells * E_LHV_PER_CELL_V
-    u_h2 = chunk["fuel_cell.u_h2"]
+    u_h2 = col("h2_utilisation")
     u_h2 = np.where(u_h2 > 0, u_h2, 1.0)
-    supplied = np.diff(chunk["fuel_cell.h2_used_g"]) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    heat_v = stack_lhv_v - chunk["fuel_cell.e_oc_v"] + chunk["fuel_cell.v_act_v"] + chunk["fuel_cell.v_ohm_v"]
+    supplied = np.diff(col("h2_used")) / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
+    heat_v = (
+        stack_lhv_v - col("fc_open_circuit_voltage") + col("fc_activation_loss_voltage") + col("fc_ohmic_loss_voltage")
+    )
     balance.add(
         supplied,
         {
-            "electric_j": per_step_energy(t, chunk["fuel_cell.v_fc_v"] * i_fc),
+            "electric_j": per_step_energy(t, col("fc_voltage") * i_fc),
             "heat_j": per_step_energy(t, heat_v * i_fc),
             "unreacted_j": per_step_energy(t, stack_lhv_v * i_fc * (1.0 / u_h2 - 1.0)),
         },
@@ -192,77 +237,91 @@ def _add_fuel_cell(balance: _Balance, chunk, n_cells: int) -> None:
     )
 
 
-def fuel_cell_balance(steps, n_cells: int | None = None) -> dict:
-    """The stack's balance (see the module text); ``n_cells`` defaults to the stack's datasheet."""
-    n_cells = _stack_cells(n_cells)
+def fuel_cell_balance(steps, n_cells: int | None = None, roles=None) -> dict:
+    """The stack's balance (see the module text); ``n_cells`` defaults to the stack's datasheet,
+    ``roles`` to the vehicle's."""
+    n_cells, roles = _stack_cells(n_cells), _roles(roles)
     balance = _Balance("fuel cell")
-    for chunk in as_records(steps).chunks(FUEL_CELL_COLUMNS):
-        _add_fuel_cell(balance, chunk, n_cells)
+    for chunk in as_records(steps).chunks(roles.present(FUEL_CELL_ROLES)):
+        _add_fuel_cell(balance, chunk, n_cells, roles)
     return balance.result()
 
 
-def first_law_audit(steps, n_cells: int | None = None) -> list[dict]:
-    """One balance per component (see the module text), from every step a chunk at a time;
-    ``n_cells`` defaults to the stack's datasheet."""
-    n_cells = _stack_cells(n_cells)
-    fc, battery = _Balance("fuel cell"), _Balance("battery", BATTERY_TOLERANCE, directed=True)
-    uc = _Balance("ultracapacitor", ULTRACAPACITOR_TOLERANCE, directed=True)
-    fc_conv, bat_conv = (
-        _Balance("FC converter", CONVERTER_TOLERANCE),
-        _Balance("BAT converter", CONVERTER_TOLERANCE, True),
-    )
-    bus = _Balance("bus")
-    for chunk in as_records(steps).chunks(AUDIT_COLUMNS):
+def first_law_audit(steps, n_cells: int | None = None, roles=None) -> list[dict]:
+    """One balance per component the topology's roles describe (see the module text), from every
+    step a chunk at a time; ``n_cells`` defaults to the stack's datasheet, ``roles`` to the
+    vehicle's. A component whose signals the topology lacks (the BAT converter when the battery is
+    on the bus) has no balance; the bus node's is the vehicle's form, with the ultracapacitor on it."""
+    n_cells, roles = _stack_cells(n_cells), _roles(roles)
+    balances = {
+        "fuel cell": (_Balance("fuel cell"), FUEL_CELL_ROLES),
+        "battery": (_Balance("battery", BATTERY_TOLERANCE, directed=True), BATTERY_ROLES),
+        "ultracapacitor": (_Balance("ultracapacitor", ULTRACAPACITOR_TOLERANCE, directed=True), ULTRACAPACITOR_ROLES),
+        "FC converter": (_Balance("FC converter", CONVERTER_TOLERANCE), FC_CONVERTER_ROLES),
+        "BAT converter": (_Balance("BAT converter", CONVERTER_TOLERANCE, True), BAT_CONVERTER_ROLES),
+        "storage converter": (_Balance("storage converter", CONVERTER_TOLERANCE, True), STORAGE_CONVERTER_ROLES),
+        "bus": (_Balance("bus"), BUS_ROLES),
+    }
+    kept = {k: b for k, (b, needs) in balances.items() if roles.has(*needs) and (k != "bus" or uc_on_the_bus(roles))}
+    if "battery" in kept and not any(roles.has(r) for r in BATTERY_CURRENT_ROLES):
+        del kept["battery"]
+    for chunk in as_records(steps).chunks(roles.present(AUDIT_COLUMN_ROLES)):
         t = chunk["time"]
 
         def e(power, t=t):
             return per_step_energy(t, power)
 
-        v_bus = chunk["ultracapacitor.v_bus_v"]
-        _add_fuel_cell(fc, chunk, n_cells)
-        electric = e(chunk["fuel_cell.v_fc_v"] * chunk["converters.i_fc_a"])
+        def col(role, chunk=chunk):
+            return chunk[roles[role]]
 
-        i_bat, v_bat = chunk["converters.i_bat_a"], chunk["battery.v_bat_v"]
-        terminal_bat = e(v_bat * i_bat)
-        battery.add(
-            e(chunk["battery.v_oc_v"] * i_bat),
-            {
-                "terminal_j": terminal_bat,
-                "ohmic_j": e(chunk["battery.p_ohmic_w"]),
-                "polarisation_j": e(chunk["battery.p_polarisation_w"]),
-            },
-            np.abs(terminal_bat),
-            direction=i_bat[1:],
-        )
+        if "fuel cell" in kept:
+            _add_fuel_cell(kept["fuel cell"], chunk, n_cells, roles)
+        if "battery" in kept or "BAT converter" in kept:
+            v_bat = col("battery_voltage")
+            i_bat = col("battery_current") if roles.has("battery_current") else col("battery_power") / v_bat
+            terminal_bat = e(v_bat * i_bat)
+        if "battery" in kept:
+            kept["battery"].add(
+                e(col("battery_open_circuit_voltage") * i_bat),
+                {
+                    "terminal_j": terminal_bat,
+                    "ohmic_j": e(col("battery_ohmic_loss")),
+                    "polarisation_j": e(col("battery_polarisation_loss")),
+                },
+                np.abs(terminal_bat),
+                direction=i_bat[1:],
+            )
+        if "ultracapacitor" in kept:
+            # on the bus the ultracapacitor closes the algebraic loop: the current it integrates over
+            # a step is the one its inputs held then, which the per-step records (taken after the
+            # loop's exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
+            held_uc = np.diff(col("uc_terminal_energy"))
+            kept["ultracapacitor"].add(
+                -np.diff(col("uc_stored_energy")),
+                {"terminal_j": held_uc, "loss_j": np.diff(col("uc_loss_energy"))},
+                np.abs(held_uc),
+                direction=held_uc,
+            )
 
-        terminal_uc = e(v_bus * chunk["ultracapacitor.i_uc_a"])
-        # the ultracapacitor closes the bus's algebraic loop: the current it integrates over a step
-        # is the one its inputs held then, which the per-step records (taken after the loop's
-        # exchange) do not show; the FMU's own integrals of its terminal energy and loss are used
-        held_uc = np.diff(chunk["ultracapacitor.e_terminal_j"])
-        uc.add(
-            -np.diff(chunk["ultracapacitor.e_stored_j"]),
-            {"terminal_j": held_uc, "loss_j": np.diff(chunk["ultracapacitor.e_loss_j"])},
-            np.abs(held_uc),
-            direction=held_uc,
-        )
+        def converter(name, source_j, bus_current, loss, direction=None):
+            output_j = e(col("bus_voltage") * col(bus_current))
+            kept[name].add(source_j, {"output_j": output_j, "loss_j": e(col(loss))}, np.abs(source_j), direction)
 
-        fc_conv.add(
-            electric,
-            {"output_j": e(v_bus * chunk["converters.i_fc_bus_a"]), "loss_j": e(chunk["converters.p_fc_loss_w"])},
-            np.abs(electric),
-        )
-        bat_conv.add(
-            terminal_bat,
-            {"output_j": e(v_bus * chunk["converters.i_bat_bus_a"]), "loss_j": e(chunk["converters.p_bat_loss_w"])},
-            np.abs(terminal_bat),
-            direction=i_bat[1:],
-        )
-
-        load = e(v_bus * chunk["drive_cycle.i_load_a"])
-        bus.add(
-            e(v_bus * (chunk["converters.i_fc_bus_a"] + chunk["converters.i_bat_bus_a"])),
-            {"load_j": load, "ultracapacitor_in_j": -terminal_uc},
-            np.abs(load),
-        )
-    return [b.result() for b in (fc, battery, uc, fc_conv, bat_conv, bus)]
+        if "FC converter" in kept:
+            converter("FC converter", e(col("fc_voltage") * col("fc_current")), "fc_bus_current", "fc_converter_loss")
+        if "BAT converter" in kept:
+            converter("BAT converter", terminal_bat, "battery_bus_current", "battery_converter_loss", i_bat[1:])
+        if "storage converter" in kept:
+            i_store = col("storage_converter_current")
+            stored = e(col("storage_converter_store_voltage") * i_store)
+            bus_current, loss = "storage_converter_bus_current", "storage_converter_loss"
+            converter("storage converter", stored, bus_current, loss, i_store[1:])
+        if "bus" in kept:
+            v_bus = col("bus_voltage")
+            load = e(v_bus * col("load_current"))
+            kept["bus"].add(
+                e(v_bus * (col("fc_bus_current") + col("battery_bus_current"))),
+                {"load_j": load, "ultracapacitor_in_j": -e(v_bus * col("uc_current"))},
+                np.abs(load),
+            )
+    return [b.result() for b in kept.values()]

@@ -26,6 +26,10 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.results.claims import soc_corrected_hydrogen
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 V_REF = 300.0
 LOAD_STEPS = 5
@@ -39,12 +43,12 @@ AT_LIMIT_A = 0.05
 def saturated(steps: pd.DataFrame, limits_a: tuple[float, float]) -> np.ndarray:
     """Per step (held over the step that ends at its time): the battery controller's output on a
     limit, its own saturation ``limits_a`` or the EMS's charge and discharge limits."""
-    ref = steps["converters.i_bat_ref_a"].to_numpy()[1:]
+    ref = steps[VEHICLE["battery_current_ref"]].to_numpy()[1:]
     low, high = limits_a
     at = (ref >= high - AT_LIMIT_A) | (ref <= low + AT_LIMIT_A)
-    if "ems.i_bat_max_a" in steps and "ems.i_bat_chg_max_a" in steps:
-        at |= ref >= steps["ems.i_bat_max_a"].to_numpy()[1:] - AT_LIMIT_A
-        at |= ref <= -steps["ems.i_bat_chg_max_a"].to_numpy()[1:] + AT_LIMIT_A
+    if VEHICLE["battery_discharge_max"] in steps and VEHICLE["battery_charge_max"] in steps:
+        at |= ref >= steps[VEHICLE["battery_discharge_max"]].to_numpy()[1:] - AT_LIMIT_A
+        at |= ref <= -steps[VEHICLE["battery_charge_max"]].to_numpy()[1:] + AT_LIMIT_A
     return at
 
 
@@ -82,29 +86,29 @@ def regulation_metrics(
     """The measures of the module text; ``balances``: the run's first-law audit when computed."""
     t = steps["time"].to_numpy()
     dt = np.diff(t)
-    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    v = steps[VEHICLE["bus_voltage"]].to_numpy()
     e = v - V_REF
     e1 = e[1:]
     outside = np.abs(e1)
     window = max(1, int(round(RIPPLE_WINDOW_S / np.median(dt)))) if len(dt) else 1
     mean = pd.Series(v).rolling(window, center=True, min_periods=1).mean().to_numpy()
-    soc = 100.0 * steps["battery.soc"].to_numpy()
+    soc = 100.0 * steps[VEHICLE["battery_soc"]].to_numpy()
     metrics = {
         "ise_v2s": float(np.sum(e1**2 * dt)),
         "iae_vs": float(np.sum(np.abs(e1) * dt)),
         "max_deviation_v": float(np.max(np.abs(e))),
         "outside_1pct_s": float(np.sum(dt[outside > 0.01 * V_REF])),
         "outside_2pct_s": float(np.sum(dt[outside > 0.02 * V_REF])),
-        "recovery_s": float(np.mean(recovery_times(t, e, steps["drive_cycle.p_load_w"].to_numpy()) or [0.0])),
+        "recovery_s": float(np.mean(recovery_times(t, e, steps[VEHICLE["load_power"]].to_numpy()) or [0.0])),
         "ripple_v": float(np.sqrt(np.mean((v - mean) ** 2))),
-        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "h2_used_g": float(steps[VEHICLE["h2_used"]].iloc[-1]),
         "h2_soc_corrected_g": soc_corrected_hydrogen(steps, balances)["h2_soc_corrected_g"],
         "final_soc_pct": float(soc[-1]),
         "soc_swing_pp": float(soc.max() - soc.min()),
         "bat_at_limit_s": float("nan"),
         "ise_at_limit_share": float("nan"),
     }
-    if "converters.i_bat_ref_a" in steps and bat_limits_a is not None:
+    if VEHICLE["battery_current_ref"] in steps and bat_limits_a is not None:
         at = saturated(steps, bat_limits_a)
         metrics["bat_at_limit_s"] = float(np.sum(dt[at]))
         squared = e1**2 * dt

@@ -43,26 +43,26 @@ ROWS = (  # key, label, unit, how it is computed
 )
 
 
-TABLE_COLUMNS = [
-    "ultracapacitor.v_bus_v",
-    "ultracapacitor.soc",
-    "fuel_cell.v_fc_v",
-    "fuel_cell.efficiency",
-    "fuel_cell.h2_flow_lpm",
-    "fuel_cell.h2_stoich_lpm",
-    "fuel_cell.h2_used_g",
-    "converters.i_fc_a",
-    "converters.i_fc_bus_a",
-    "converters.d_fc",
-    "battery.v_bat_v",
-    "battery.soc",
-    "converters.i_bat_a",
-    "converters.i_bat_bus_a",
-    "converters.d_bat_boost",
-    "converters.d_bat_buck",
-    "drive_cycle.p_load_w",
-]
-"""The columns :func:`table_values` reads."""
+TABLE_ROLES = (
+    "bus_voltage",
+    "uc_soc",
+    "fc_voltage",
+    "fc_efficiency",
+    "h2_flow",
+    "h2_stoich_flow",
+    "h2_used",
+    "fc_current",
+    "fc_bus_current",
+    "fc_duty",
+    "battery_voltage",
+    "battery_soc",
+    "battery_current",
+    "battery_bus_current",
+    "battery_boost_duty",
+    "battery_buck_duty",
+    "load_power",
+)
+"""The roles :func:`table_values` reads."""
 
 
 class _Stats:
@@ -85,67 +85,60 @@ class _Stats:
         return self.total / self.count if self.count else empty
 
 
-def table_values(steps, fuel_cell: dict | None = None) -> dict[str, float | list[float]]:
+def table_values(steps, fuel_cell: dict | None = None, roles=None) -> dict[str, float | list[float]]:
     """This run's values of the thesis' table rows, from every step (a chunk at a time);
-    ``fuel_cell``: the stack's first-law balance when it is already computed (not read again)."""
+    ``fuel_cell``: the stack's first-law balance when it is already computed (not read again);
+    ``roles``: the topology's (default the vehicle's), a row whose quantity it lacks left empty."""
     from orchestrator.results.energy_audit import fuel_cell_balance
 
-    names = (
-        "v_bus",
-        "v_fc",
-        "i_fc",
-        "i_fc_bus",
-        "d_fc",
-        "v_bat",
-        "i_bat",
-        "i_bat_bus",
-        "boost",
-        "buck",
-        "soc_bat",
-        "soc_uc",
-        "efficiency",
-        "h2_flow",
-        "h2_stoich",
-        "p_load",
-        "traction",
-        "driving",
-    )
-    stats = {name: _Stats() for name in names}
+    roles = roles or _vehicle_roles()
+    sources = {  # statistic -> (role, which values: all, conducting FC, nonzero, driving)
+        "v_bus": "bus_voltage",
+        "v_fc": "fc_voltage",
+        "i_fc": "fc_current",
+        "i_fc_bus": "fc_bus_current",
+        "d_fc": "fc_duty",
+        "v_bat": "battery_voltage",
+        "i_bat": "battery_current",
+        "i_bat_bus": "battery_bus_current",
+        "boost": "battery_boost_duty",
+        "buck": "battery_buck_duty",
+        "soc_bat": "battery_soc",
+        "soc_uc": "uc_soc",
+        "efficiency": "fc_efficiency",
+        "h2_flow": "h2_flow",
+        "h2_stoich": "h2_stoich_flow",
+        "p_load": "load_power",
+        "traction": "load_power",
+        "driving": "load_power",
+    }
+    stats = {name: _Stats() for name in sources}
     h2_used = math.nan
     records = as_records(steps)
-    for chunk in records.chunks(TABLE_COLUMNS):
+    for chunk in records.chunks(roles.present(TABLE_ROLES)):
         f = chunk.frame.iloc[chunk.new]
         if not len(f):
             continue
 
-        def col(name, f=f):
-            return f[name].to_numpy()
+        def col(role, f=f):
+            return f[roles[role]].to_numpy()
 
-        conducting = col("converters.i_fc_a") > 0
-        boost, buck, p = col("converters.d_bat_boost"), col("converters.d_bat_buck"), col("drive_cycle.p_load_w")
-        for name, values in (
-            ("v_bus", col("ultracapacitor.v_bus_v")),
-            ("v_fc", col("fuel_cell.v_fc_v")),
-            ("i_fc", col("converters.i_fc_a")),
-            ("i_fc_bus", col("converters.i_fc_bus_a")),
-            ("d_fc", col("converters.d_fc")[conducting]),
-            ("v_bat", col("battery.v_bat_v")),
-            ("i_bat", col("converters.i_bat_a")),
-            ("i_bat_bus", col("converters.i_bat_bus_a")),
-            ("boost", boost[boost > 0]),
-            ("buck", buck[buck > 0]),
-            ("soc_bat", 100 * col("battery.soc")),
-            ("soc_uc", 100 * col("ultracapacitor.soc")),
-            ("efficiency", col("fuel_cell.efficiency")[conducting]),
-            ("h2_flow", col("fuel_cell.h2_flow_lpm")),
-            ("h2_stoich", col("fuel_cell.h2_stoich_lpm")),
-            ("p_load", p),
-            ("traction", np.clip(p, 0.0, None)),
-            ("driving", p[p > 0]),
-        ):
+        conducting = col("fc_current") > 0
+        for name, role in sources.items():
+            if not roles.has(role):
+                continue
+            values = col(role)
+            if name in ("d_fc", "efficiency"):
+                values = values[conducting]
+            elif name in ("boost", "buck", "driving"):
+                values = values[values > 0]
+            elif name in ("soc_bat", "soc_uc"):
+                values = 100 * values
+            elif name == "traction":
+                values = np.clip(values, 0.0, None)
             stats[name].add(values)
-        h2_used = float(col("fuel_cell.h2_used_g")[-1])
-    fc = fuel_cell if fuel_cell is not None else fuel_cell_balance(records)
+        h2_used = float(col("h2_used")[-1])
+    fc = fuel_cell if fuel_cell is not None else fuel_cell_balance(records, roles=roles)
     return {
         "v_bus_v": stats["v_bus"].range(),
         "v_bus_mean_v": stats["v_bus"].mean(),
@@ -253,18 +246,46 @@ FIGURE_NAMES = (
 )
 
 
-FIGURE_COLUMNS = [
-    f"{instance}.{variable}"
-    for instance, variables in {
-        "drive_cycle": ["p_load_w", "speed_mps", "i_load_a"],
-        "ultracapacitor": ["v_bus_v", "i_uc_a", "soc", "p_uc_w", "limit_active"],
-        "battery": ["soc", "p_bat_w", "limit_active"],
-        "converters": ["i_fc_bus_a", "i_bat_bus_a", "d_fc", "d_bat_boost", "d_bat_buck", "i_fc_a", "i_bat_a"],
-        "fuel_cell": ["v_fc_v", "efficiency", "h2_flow_lpm", "h2_used_g"],
-    }.items()
-    for variable in variables
-]
-"""The outputs :func:`figures` draws (a long run's records are read back for these only)."""
+FIGURE_ROLES = (
+    "load_power",
+    "speed",
+    "load_current",
+    "bus_voltage",
+    "uc_voltage",
+    "uc_current",
+    "uc_soc",
+    "uc_power",
+    "battery_soc",
+    "battery_power",
+    "fc_bus_current",
+    "battery_bus_current",
+    "fc_duty",
+    "battery_boost_duty",
+    "battery_buck_duty",
+    "fc_current",
+    "battery_current",
+    "fc_voltage",
+    "fc_efficiency",
+    "h2_flow",
+    "h2_used",
+)
+
+
+def figure_columns(roles) -> list[str]:
+    """The outputs :func:`figures` draws in a topology, and its FMUs' ``limit_active`` flags (a long
+    run's records are read back for these only)."""
+    limits = [f"{roles[r].partition('.')[0]}.limit_active" for r in ("uc_soc", "battery_soc") if roles.has(r)]
+    return list(dict.fromkeys([*roles.present(FIGURE_ROLES), *limits]))
+
+
+def _vehicle_roles():
+    from orchestrator.roles import vehicle_roles
+
+    return vehicle_roles()
+
+
+FIGURE_COLUMNS = figure_columns(_vehicle_roles())
+"""The vehicle's :func:`figure_columns`."""
 
 
 PLOT_BUCKETS = 2000
@@ -320,30 +341,46 @@ class Envelope:
         return np.concatenate([*self.parts_t, self.t]), np.concatenate([*self.parts_y, self.y])
 
 
-def _series(frame: pd.DataFrame) -> dict[str, np.ndarray]:
-    """The curves the figures draw, by name, from a chunk of the records."""
-    v_bus = frame["ultracapacitor.v_bus_v"]
-    return {
-        "load": frame["drive_cycle.p_load_w"] / 1e3,
-        "FC (bus side)": frame["converters.i_fc_bus_a"] * v_bus / 1e3,
-        "BAT (bus side)": frame["converters.i_bat_bus_a"] * v_bus / 1e3,
-        "UC": frame["ultracapacitor.i_uc_a"] * v_bus / 1e3,
-        "bus": v_bus,
-        "FC boost": frame["converters.d_fc"],
-        "BAT boost d1": frame["converters.d_bat_boost"],
-        "BAT buck d2": frame["converters.d_bat_buck"],
-        "battery": 100 * frame["battery.soc"],
-        "ultracapacitor": 100 * frame["ultracapacitor.soc"],
-        "stack voltage": frame["fuel_cell.v_fc_v"],
-        "stack efficiency": 100 * frame["fuel_cell.efficiency"],
-        "FC converter in": frame["converters.i_fc_a"],
-        "FC converter out": frame["converters.i_fc_bus_a"],
-        "BAT converter in": frame["converters.i_bat_a"],
-        "BAT converter out": frame["converters.i_bat_bus_a"],
-        "H2 flow": frame["fuel_cell.h2_flow_lpm"],
-        "H2 used": frame["fuel_cell.h2_used_g"],
-        "speed": 3.6 * frame["drive_cycle.speed_mps"],
+def _series(frame: pd.DataFrame, roles=None) -> dict[str, np.ndarray]:
+    """The curves the figures draw, by name, from a chunk of the records: those whose roles the
+    topology has (default: the vehicle's)."""
+    roles = roles or _vehicle_roles()
+
+    def has(*names):
+        return roles.has(*names) and all(roles[n] in frame for n in names)
+
+    def col(name):
+        return frame[roles[name]]
+
+    curves = {}
+    v_bus = col("bus_voltage") if has("bus_voltage") else None
+    recipes = {
+        "load": (("load_power",), lambda: col("load_power") / 1e3),
+        "FC (bus side)": (("fc_bus_current", "bus_voltage"), lambda: col("fc_bus_current") * v_bus / 1e3),
+        "BAT (bus side)": (("battery_bus_current", "bus_voltage"), lambda: col("battery_bus_current") * v_bus / 1e3),
+        "UC": (("uc_current", "uc_voltage"), lambda: col("uc_current") * col("uc_voltage") / 1e3),
+        "bus": (("bus_voltage",), lambda: v_bus),
+        "FC boost": (("fc_duty",), lambda: col("fc_duty")),
+        "BAT boost d1": (("battery_boost_duty",), lambda: col("battery_boost_duty")),
+        "BAT buck d2": (("battery_buck_duty",), lambda: col("battery_buck_duty")),
+        "battery": (("battery_soc",), lambda: 100 * col("battery_soc")),
+        "ultracapacitor": (("uc_soc",), lambda: 100 * col("uc_soc")),
+        "stack voltage": (("fc_voltage",), lambda: col("fc_voltage")),
+        "stack efficiency": (("fc_efficiency",), lambda: 100 * col("fc_efficiency")),
+        "FC converter in": (("fc_current",), lambda: col("fc_current")),
+        "FC converter out": (("fc_bus_current",), lambda: col("fc_bus_current")),
+        "BAT converter in": (("battery_current",), lambda: col("battery_current")),
+        "BAT converter out": (("battery_bus_current",), lambda: col("battery_bus_current")),
+        "H2 flow": (("h2_flow",), lambda: col("h2_flow")),
+        "H2 used": (("h2_used",), lambda: col("h2_used")),
+        "speed": (("speed",), lambda: 3.6 * col("speed")),
     }
+    if not has("battery_bus_current") and has("battery_power"):  # the battery on the bus: its terminals
+        recipes["BAT (bus side)"] = (("battery_power",), lambda: col("battery_power") / 1e3)
+    for name, (needs, curve) in recipes.items():
+        if has(*needs):
+            curves[name] = curve()
+    return curves
 
 
 FIGURE_SPECS = [
@@ -404,7 +441,7 @@ FIGURE_SPECS = [
 ]
 
 
-def _unmet_spans(chunk) -> list[list[float]]:
+def _unmet_spans(chunk, roles) -> list[list[float]]:
     """The stretches [start, end] of a chunk's records in which the demand was not met."""
     from orchestrator.results.demand import _intervals
     from orchestrator.results.records import forward_steps
@@ -412,31 +449,36 @@ def _unmet_spans(chunk) -> list[list[float]]:
     frame, dt = forward_steps(chunk)
     if not len(frame):
         return []
-    mask = unmet_demand_mask(frame, "ultracapacitor.v_bus_v", ["battery.p_bat_w", "ultracapacitor.p_uc_w"])
+    load = (roles["load_power"], roles["load_current"])
+    mask = unmet_demand_mask(frame, roles["bus_voltage"], [roles["battery_power"], roles["uc_power"]], load)
     return _intervals(frame["time"].to_numpy(), dt, mask, most=len(mask))
 
 
-def figures(records, out_dir: Path, title: str = "") -> list[Path]:
+def figures(records, out_dir: Path, title: str = "", roles=None) -> list[Path]:
     """The figures of thesis Figures IV-20...IV-44 for this run, as PNG: one quantity per axis
     (a second quantity on the right-hand axis), the claims' limits drawn where a figure has one,
     ``title`` (cycle, EMS, controller) after each figure's own. ``records`` (a DataFrame or
     :class:`~orchestrator.results.records.Records` of the output-interval records) are read a chunk
-    at a time, each curve kept as its per-pixel envelope."""
+    at a time, each curve kept as its per-pixel envelope. ``roles``: the topology's (default the
+    vehicle's); a curve whose quantity the topology lacks is left out, and a figure left with none."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    roles = roles or _vehicle_roles()
     records = as_records(records)
     n_rows = len(records)
     curves: dict[str, Envelope] = {}
     unmet: list[list[float]] = []
-    for chunk in records.chunks([c for c in FIGURE_COLUMNS if c in records]):
+    unmet_roles = roles.has("bus_voltage", "battery_power", "uc_power")
+    for chunk in records.chunks([c for c in figure_columns(roles) if c in records]):
         new = chunk.frame.iloc[chunk.new]
         t = new["time"].to_numpy()
-        for name, values in _series(new).items():
+        for name, values in _series(new, roles).items():
             curves.setdefault(name, Envelope(n_rows)).add(t, np.asarray(values))
-        extend_stretches(unmet, _unmet_spans(chunk))
+        if unmet_roles:
+            extend_stretches(unmet, _unmet_spans(chunk, roles))
     paths = []
     # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
     # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
@@ -445,6 +487,10 @@ def figures(records, out_dir: Path, title: str = "") -> list[Path]:
     fig.subplots_adjust(left=0.065, right=0.77, top=0.91, bottom=0.12)
     right_ax = None
     for name, heading, ylabel, series, limits, right_label, right_series in FIGURE_SPECS:
+        series, right_series = [c for c in series if c in curves], [c for c in right_series if c in curves]
+        if not series:
+            continue
+        right_label = right_label if right_series else None
         ax.clear()
         if right_ax is not None:
             right_ax.remove()
@@ -495,8 +541,8 @@ class FigureDrawer:
     Where ``fork`` is not available, or this process runs other threads (a Dask worker: a forked
     child could inherit a lock another thread holds), the figures are drawn here, in :meth:`draw`."""
 
-    def __init__(self, out_dir: Path):
-        self.out_dir = Path(out_dir)
+    def __init__(self, out_dir: Path, roles=None):
+        self.out_dir, self.roles = Path(out_dir), roles
         self.pid = None
         if not hasattr(os, "fork") or threading.active_count() > 1:
             return
@@ -525,7 +571,7 @@ class FigureDrawer:
         self.pid, self._command = pid, os.fdopen(write_end, "wb")
 
     def _draw(self, title: str = "") -> list[Path]:
-        return figures(Records(self.out_dir / "timeseries.parquet"), self.out_dir, title)
+        return figures(Records(self.out_dir / "timeseries.parquet"), self.out_dir, title, self.roles)
 
     def draw(self, title: str = ""):
         """Start drawing from the output folder's ``timeseries.parquet`` (``title``: the cycle, EMS
@@ -541,7 +587,7 @@ class FigureDrawer:
             status = self._reap()
             if status != 0:
                 raise RuntimeError(f"drawing the figures into {self.out_dir} failed (exit status {status})")
-            return [self.out_dir / name for name in FIGURE_NAMES]
+            return [self.out_dir / name for name in FIGURE_NAMES if (self.out_dir / name).is_file()]
 
         return wait
 
@@ -696,7 +742,12 @@ def demand_markdown(summary: dict) -> list[str]:
 
 def report_markdown(summary: dict, thesis: dict | None, figure_names: list[str]) -> str:
     cfg = summary["config"]
-    lines = [f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control {cfg['battery_control']}", ""]
+    topology = cfg.get("topology")
+    where = f", topology {topology}" if topology and topology != "uc_on_bus" else ""
+    lines = [
+        f"# Co-simulation report: {cfg['cycle']}, EMS {cfg['ems']}, battery control {cfg['battery_control']}{where}",
+        "",
+    ]
     status = "completed" if summary["completed"] else f"**stopped**: {summary['error']}"
     lines += [
         f"- run {status}; {summary['simulated_time_s']:.1f} s simulated at a {cfg['step_s'] * 1e3:g} ms "

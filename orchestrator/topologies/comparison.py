@@ -2,8 +2,8 @@
 IV-6) and driven on UDDS, FTP and OCC with the same EMS (flc) and the tuned battery controller,
 the nine co-simulations on Dask.
 
-Measured per run, from the records of every step (each topology names where its quantities are,
-``[signals]`` of its description):
+Measured per run, from the records of every step (each quantity found by its role,
+:mod:`orchestrator.roles`):
 
 * energy-based efficiency, sources to load: the load's net energy over the net energy the FC stack
   and both storage terminals deliver (what eq. 4.3 rates, measured: the difference is the
@@ -64,34 +64,32 @@ def _integral(t: np.ndarray, y: np.ndarray) -> float:
     return float(np.sum(y[1:] * np.diff(t)))
 
 
-def topology_metrics(frame: pd.DataFrame, signals: dict, behind_converters=("fc", "bat")) -> dict:
-    """The comparison's measures of one run (see the module docstring); ``behind_converters``: the
-    sources whose power passes a converter (the topology's ``converters``), for the throughput."""
+def topology_metrics(frame: pd.DataFrame, roles, behind_converters=("fc", "bat")) -> dict:
+    """The comparison's measures of one run (see the module docstring); ``roles``: the topology's
+    :class:`~orchestrator.roles.Roles`; ``behind_converters``: the sources whose power passes a
+    converter (the topology's ``converters``), for the throughput."""
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
 
+    def column(role):
+        return frame[roles[role]].to_numpy()
+
     t = frame["time"].to_numpy()
-    p_load = frame["drive_cycle.p_load_w"].to_numpy()
-    p_fc = frame["fuel_cell.p_fc_w"].to_numpy()
-    p_bat = frame[signals["battery_power"]].to_numpy()
-    p_uc = frame[signals["uc_power"]].to_numpy()
-    v_bus = frame[signals["bus_voltage"]].to_numpy()
+    p_load, p_fc, p_bat, p_uc, v_bus = (
+        column(r) for r in ("load_power", "fc_power", "battery_power", "uc_power", "bus_voltage")
+    )
     e_load, e_fc, e_bat, e_uc = (_integral(t, p) for p in (p_load, p_fc, p_bat, p_uc))
-    h2_g = float(frame["fuel_cell.h2_used_g"].iloc[-1])
+    h2_g = float(frame[roles["h2_used"]].iloc[-1])
     e_h2 = h2_g / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    losses = {c.replace(".", "_"): _integral(t, frame[c].to_numpy()) for c in signals["converter_losses"]}
+    losses = {c.replace(".", "_"): _integral(t, frame[c].to_numpy()) for c in roles.many("converter_losses")}
     e_loss = sum(losses.values())
     source_power = {"fc": p_fc, "bat": p_bat, "uc": p_uc}
     throughput = sum(_integral(t, np.abs(source_power[k])) for k in behind_converters)
     traction = _integral(t, np.clip(p_load, 0.0, None))
-    i_bat = np.divide(
-        p_bat,
-        frame["battery.v_bat_v"].to_numpy(),
-        out=np.zeros_like(p_bat),
-        where=frame["battery.v_bat_v"].to_numpy() > 0,
-    )
-    i_uc = frame[signals["uc_current"]].to_numpy()
+    v_bat = column("battery_voltage")
+    i_bat = np.divide(p_bat, v_bat, out=np.zeros_like(p_bat), where=v_bat > 0)
+    i_uc = column("uc_current")
     dt = np.diff(t, prepend=t[0])
-    soc_bat, soc_uc = 100 * frame["battery.soc"], 100 * frame["ultracapacitor.soc"]
+    soc_bat, soc_uc = 100 * frame[roles["battery_soc"]], 100 * frame[roles["uc_soc"]]
     return {
         "simulated_s": float(t[-1]),
         "e_load_kwh": e_load / 3.6e6,
@@ -119,23 +117,23 @@ def topology_metrics(frame: pd.DataFrame, signals: dict, behind_converters=("fc"
     }
 
 
-def measured_columns(signals: dict) -> tuple[str, ...]:
+MEASURED_ROLES = (
+    "bus_voltage",
+    "battery_power",
+    "uc_power",
+    "uc_current",
+    "load_power",
+    "fc_power",
+    "h2_used",
+    "battery_voltage",
+    "battery_soc",
+    "uc_soc",
+)
+
+
+def measured_columns(roles) -> tuple[str, ...]:
     """The per-step records :func:`topology_metrics` reads."""
-    roles = [signals[k] for k in ("bus_voltage", "battery_power", "uc_power", "uc_current")]
-    return tuple(
-        dict.fromkeys(
-            [
-                *roles,
-                *signals["converter_losses"],
-                "drive_cycle.p_load_w",
-                "fuel_cell.p_fc_w",
-                "fuel_cell.h2_used_g",
-                "battery.v_bat_v",
-                "battery.soc",
-                "ultracapacitor.soc",
-            ]
-        )
-    )
+    return tuple(dict.fromkeys([*roles.present(MEASURED_ROLES), *roles.many("converter_losses")]))
 
 
 def topology_system(cycle: str, topology: str, overrides: dict | None, converter_efficiency: float | None = None):
@@ -175,7 +173,7 @@ def measure_topology(
         result = run_system(
             system,
             fmu_dir,
-            MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=measured_columns(system.signals)),
+            MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=measured_columns(system.roles)),
         )
     except MasterError as exc:
         error, result = str(exc).splitlines()[0], exc.result
@@ -184,10 +182,10 @@ def measure_topology(
         return row
     frame = result.steps  # every step: the energies are sums over the steps, not over a sample of them
     # a failed run keeps the measures of what it recorded (``simulated_s`` says how far it got)
-    bus = frame[["time", system.signals["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
+    bus = frame[["time", system.roles["bus_voltage"]]].iloc[:: max(1, round(1.0 / step_s))]
     return {
         **row,
-        **topology_metrics(frame, system.signals, system.topology.get("converters", ("fc", "bat"))),
+        **topology_metrics(frame, system.roles, system.topology.get("converters", ("fc", "bat"))),
         "trace": {"time_s": bus["time"].tolist(), "v_bus_v": bus.iloc[:, 1].tolist()},
     }
 

@@ -33,16 +33,25 @@ from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import hydrogen_claim
 from orchestrator.results.convergence import unsaturated_ise
+from orchestrator.roles import vehicle_roles
 from orchestrator.tuning.disturbance import load_trace, run_disturbance
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, minimize
 from orchestrator.tuning.spaces import SPACES
 
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
+
 CONTROLLERS = ("pi", "wnn_pi", "rwnn_pi")
 CYCLES = ("udds", "ftp", "occ")
 EMS_STRATEGIES = ("flc", "ann", "rule")
 DEFAULT_CONTROLLER = "wnn_pi"
-JUDGE_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a", "ems.i_bat_max_a", "ems.i_bat_chg_max_a")
+JUDGE_SIGNALS = (
+    VEHICLE["battery_current_ref"],
+    VEHICLE["fc_current_ref"],
+    VEHICLE["battery_discharge_max"],
+    VEHICLE["battery_charge_max"],
+)
 
 
 @dataclass
@@ -107,7 +116,7 @@ def judge_run(
         (parameters or {}).get("bat_ref_max_a", ds.bat_ref_max_a),
     )
     claims = evaluate_claims(steps)
-    v = steps["ultracapacitor.v_bus_v"].to_numpy()
+    v = steps[VEHICLE["bus_voltage"]].to_numpy()
     return {
         **regulation_metrics(steps, limits),
         "overshoot_v": float(v.max() - 300.0),
@@ -125,14 +134,14 @@ def judge_run(
 
 def _trace_near_largest_step(steps: pd.DataFrame, before_s: float = 5.0, after_s: float = 25.0) -> dict:
     """The bus voltage around the largest one-step rise of the load (for the figure)."""
-    p = steps["drive_cycle.p_load_w"].to_numpy()
+    p = steps[VEHICLE["load_power"]].to_numpy()
     t = steps["time"].to_numpy()
     k = int(np.argmax(np.diff(p))) if len(p) > 1 else 0
     window = (t >= t[k] - before_s) & (t <= t[k] + after_s)
     return {
         "t_step_s": float(t[k]),
         "time_s": (t[window] - t[k]).tolist(),
-        "v_bus_v": steps["ultracapacitor.v_bus_v"].to_numpy()[window].tolist(),
+        "v_bus_v": steps[VEHICLE["bus_voltage"]].to_numpy()[window].tolist(),
     }
 
 

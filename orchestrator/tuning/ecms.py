@@ -11,6 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from orchestrator.api import simulate
+from orchestrator.roles import vehicle_roles
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 
 def soc_deviation(cycle: str, factor: float, fmu_dir: Path, overrides: dict | None = None) -> tuple[float, dict]:
@@ -18,7 +22,7 @@ def soc_deviation(cycle: str, factor: float, fmu_dir: Path, overrides: dict | No
     run = simulate(
         cycle, ems="ecms", overrides={**(overrides or {}), "ems.ecms_equivalence_factor": factor}, fmu_dir=fmu_dir
     )
-    soc = run.steps["battery.soc"]
+    soc = run.steps[VEHICLE["battery_soc"]]
     return float(soc.iloc[-1] - soc.iloc[0]), run.summary["economy"]
 
 

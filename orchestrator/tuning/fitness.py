@@ -26,8 +26,12 @@ from orchestrator.case import Case, run_case
 from orchestrator.exchange.build import ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S, MasterError
 from orchestrator.results.claims import MONITORED
+from orchestrator.roles import vehicle_roles
 
-LOOP_SIGNALS = ("converters.i_bat_ref_a", "converters.i_fc_ref_a")
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
+
+LOOP_SIGNALS = (VEHICLE["battery_current_ref"], VEHICLE["fc_current_ref"])
 
 
 @dataclass(frozen=True)
@@ -61,9 +65,9 @@ def fmu_folder(setup) -> Path:
 
 def fitness_of_run(steps, v_ref: float = 300.0) -> float:
     t = steps["time"].to_numpy()
-    e_v = v_ref - steps["ultracapacitor.v_bus_v"].to_numpy()[1:]
+    e_v = v_ref - steps[VEHICLE["bus_voltage"]].to_numpy()[1:]
     ise = float(np.sum(e_v**2 * np.diff(t)))
-    overshoot = max(0.0, float(steps["ultracapacitor.v_bus_v"].max()) - v_ref)
+    overshoot = max(0.0, float(steps[VEHICLE["bus_voltage"]].max()) - v_ref)
     return ise + overshoot
 
 

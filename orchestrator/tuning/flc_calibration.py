@@ -36,7 +36,11 @@ import pandas as pd
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.roles import vehicle_roles
 from orchestrator.tuning.spaces import Space
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 CALIBRATED_FILE = "ems_fuzzy_calibrated.toml"
 CYCLES = ("udds", "ftp", "occ")
@@ -171,28 +175,28 @@ def _at(steps: pd.DataFrame, column: str, time_s: float) -> float:
 
 def operating_points(steps: pd.DataFrame, split_time_s: float = 195.0) -> dict[str, float]:
     """What the thesis reports, measured on a run's per-step records."""
-    soc, soc_uc = 100 * steps["battery.soc"], 100 * steps["ultracapacitor.soc"]
-    v_bus = steps["ultracapacitor.v_bus_v"]
-    p_uc = steps["ultracapacitor.i_uc_a"] * v_bus
+    soc, soc_uc = 100 * steps[VEHICLE["battery_soc"]], 100 * steps[VEHICLE["uc_soc"]]
+    v_bus = steps[VEHICLE["bus_voltage"]]
+    p_uc = steps[VEHICLE["uc_current"]] * v_bus
     has_split = steps["time"].iloc[-1] >= split_time_s
     return {
         "soc_bat_min_pct": float(soc.min()),
         "soc_bat_max_pct": float(soc.max()),
-        "h2_stoich_mean_lpm": float(steps["fuel_cell.h2_stoich_lpm"].mean()),
-        "h2_stoich_max_lpm": float(steps["fuel_cell.h2_stoich_lpm"].max()),
-        "i_fc_max_a": float(steps["converters.i_fc_a"].max()),
-        "v_fc_min_v": float(steps["fuel_cell.v_fc_v"].min()),
-        "v_fc_max_v": float(steps["fuel_cell.v_fc_v"].max()),
-        "p_fc_195_w": _at(steps, "fuel_cell.p_fc_w", split_time_s) if has_split else math.nan,
-        "p_bat_195_w": _at(steps, "battery.p_bat_w", split_time_s) if has_split else math.nan,
+        "h2_stoich_mean_lpm": float(steps[VEHICLE["h2_stoich_flow"]].mean()),
+        "h2_stoich_max_lpm": float(steps[VEHICLE["h2_stoich_flow"]].max()),
+        "i_fc_max_a": float(steps[VEHICLE["fc_current"]].max()),
+        "v_fc_min_v": float(steps[VEHICLE["fc_voltage"]].min()),
+        "v_fc_max_v": float(steps[VEHICLE["fc_voltage"]].max()),
+        "p_fc_195_w": _at(steps, VEHICLE["fc_power"], split_time_s) if has_split else math.nan,
+        "p_bat_195_w": _at(steps, VEHICLE["battery_power"], split_time_s) if has_split else math.nan,
         "p_uc_195_w": float(np.interp(split_time_s, steps["time"], p_uc)) if has_split else math.nan,
         "v_bus_min_v": float(v_bus.min()),
         "v_bus_max_v": float(v_bus.max()),
         "soc_uc_min_pct": float(soc_uc.min()),
         "soc_uc_max_pct": float(soc_uc.max()),
-        "v_bat_min_v": float(steps["battery.v_bat_v"].min()),
-        "v_bat_max_v": float(steps["battery.v_bat_v"].max()),
-        "h2_used_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
+        "v_bat_min_v": float(steps[VEHICLE["battery_voltage"]].min()),
+        "v_bat_max_v": float(steps[VEHICLE["battery_voltage"]].max()),
+        "h2_used_g": float(steps[VEHICLE["h2_used"]].iloc[-1]),
     }
 
 
@@ -447,11 +451,11 @@ def _judge(setup: CalibrationSetup, cycle: str, rules: str, network: str | None)
     row = {
         "points": operating_points(steps),
         "claims": f"{sum(c.holds for c in claims)}/{len(claims)}",
-        "e_fc_j": float(np.sum(steps["fuel_cell.p_fc_w"].to_numpy() * dt)),
-        "fc_off_s": float(dt[steps["converters.i_fc_a"].to_numpy() <= 0.0].sum()),
+        "e_fc_j": float(np.sum(steps[VEHICLE["fc_power"]].to_numpy() * dt)),
+        "fc_off_s": float(dt[steps[VEHICLE["fc_current"]].to_numpy() <= 0.0].sum()),
         "fc_off_bus_high_s": float(
             dt[
-                (steps["converters.i_fc_a"].to_numpy() <= 0.0) & (steps["ultracapacitor.v_bus_v"].to_numpy() > 305.0)
+                (steps[VEHICLE["fc_current"]].to_numpy() <= 0.0) & (steps[VEHICLE["bus_voltage"]].to_numpy() > 305.0)
             ].sum()
         ),
         "failing": [c.name for c in claims if not c.holds],
@@ -459,14 +463,14 @@ def _judge(setup: CalibrationSetup, cycle: str, rules: str, network: str | None)
         "trace": steps[
             [
                 "time",
-                "drive_cycle.p_load_w",
-                "fuel_cell.p_fc_w",
-                "battery.p_bat_w",
-                "ultracapacitor.i_uc_a",
-                "ultracapacitor.v_bus_v",
-                "battery.soc",
-                "ultracapacitor.soc",
-                "fuel_cell.h2_stoich_lpm",
+                VEHICLE["load_power"],
+                VEHICLE["fc_power"],
+                VEHICLE["battery_power"],
+                VEHICLE["uc_current"],
+                VEHICLE["bus_voltage"],
+                VEHICLE["battery_soc"],
+                VEHICLE["uc_soc"],
+                VEHICLE["h2_stoich_flow"],
             ]
         ]
         .iloc[::5]
@@ -474,14 +478,14 @@ def _judge(setup: CalibrationSetup, cycle: str, rules: str, network: str | None)
     }
     if network is not None:
         ann = run_preset(setup, cycle, rules, "ann", network).steps
-        diff = ann["ems.p_fc_ref_w"].to_numpy() - steps["ems.p_fc_ref_w"].to_numpy()
+        diff = ann[VEHICLE["fc_power_ref"]].to_numpy() - steps[VEHICLE["fc_power_ref"]].to_numpy()
         row["ann"] = {
             "p_fc_ref_rms_difference_w": float(np.sqrt(np.mean(diff**2))),
             "p_fc_ref_max_difference_w": float(np.max(np.abs(diff))),
-            "h2_used_g": float(ann["fuel_cell.h2_used_g"].iloc[-1]),
-            "h2_flc_g": float(steps["fuel_cell.h2_used_g"].iloc[-1]),
-            "soc_final_pct": float(100 * ann["battery.soc"].iloc[-1]),
-            "soc_final_flc_pct": float(100 * steps["battery.soc"].iloc[-1]),
+            "h2_used_g": float(ann[VEHICLE["h2_used"]].iloc[-1]),
+            "h2_flc_g": float(steps[VEHICLE["h2_used"]].iloc[-1]),
+            "soc_final_pct": float(100 * ann[VEHICLE["battery_soc"]].iloc[-1]),
+            "soc_final_flc_pct": float(100 * steps[VEHICLE["battery_soc"]].iloc[-1]),
         }
     return row
 
@@ -579,15 +583,15 @@ def _side_by_side(cycle: str, runs: dict[str, dict], out_dir: Path) -> str:
         tr = run["trace"]
         t = tr["time"]
         ax = axes[0, col]
-        ax.plot(t, tr["drive_cycle.p_load_w"] / 1e3, color="0.6", lw=0.6, label="load")
-        ax.plot(t, tr["fuel_cell.p_fc_w"] / 1e3, lw=0.8, label="FC")
-        ax.plot(t, tr["battery.p_bat_w"] / 1e3, lw=0.8, label="BAT")
-        ax.plot(t, tr["ultracapacitor.i_uc_a"] * tr["ultracapacitor.v_bus_v"] / 1e3, lw=0.6, label="UC")
+        ax.plot(t, tr[VEHICLE["load_power"]] / 1e3, color="0.6", lw=0.6, label="load")
+        ax.plot(t, tr[VEHICLE["fc_power"]] / 1e3, lw=0.8, label="FC")
+        ax.plot(t, tr[VEHICLE["battery_power"]] / 1e3, lw=0.8, label="BAT")
+        ax.plot(t, tr[VEHICLE["uc_current"]] * tr[VEHICLE["bus_voltage"]] / 1e3, lw=0.6, label="UC")
         ax.set_title(f"{cycle.upper()}, {label} sets")
-        axes[1, col].plot(t, 100 * tr["battery.soc"], label="battery")
-        axes[1, col].plot(t, 100 * tr["ultracapacitor.soc"], label="ultracapacitor")
-        axes[2, col].plot(t, tr["ultracapacitor.v_bus_v"], lw=0.6)
-        axes[3, col].plot(t, tr["fuel_cell.h2_stoich_lpm"], lw=0.7)
+        axes[1, col].plot(t, 100 * tr[VEHICLE["battery_soc"]], label="battery")
+        axes[1, col].plot(t, 100 * tr[VEHICLE["uc_soc"]], label="ultracapacitor")
+        axes[2, col].plot(t, tr[VEHICLE["bus_voltage"]], lw=0.6)
+        axes[3, col].plot(t, tr[VEHICLE["h2_stoich_flow"]], lw=0.7)
         axes[3, col].set_xlabel("time (s)")
     for row, ylabel in enumerate(("power (kW)", "SOC (%)", "bus voltage (V)", "H2 flow (l/min, stoichiometric)")):
         axes[row, 0].set_ylabel(ylabel)

@@ -19,9 +19,13 @@ import pandas as pd
 from orchestrator.cluster import connect, dask_evaluator, release, serial_evaluator
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
+from orchestrator.roles import vehicle_roles
 from orchestrator.tuning.fitness import FitnessSetup
 from orchestrator.tuning.pso import PsoOptions, PsoResult, minimize
 from orchestrator.tuning.spaces import space_for
+
+VEHICLE = vehicle_roles()
+"""The vehicle's roles (Fig. II-6): where this module finds each quantity it reads."""
 
 
 @dataclass
@@ -175,8 +179,8 @@ def compare(config: TuneConfig, tuned: dict[str, float], out_dir: Path, log=prin
                     {
                         "cycle": cycle,
                         "controller": label,
-                        "v_bus_min_v": steps["ultracapacitor.v_bus_v"].min(),
-                        "v_bus_max_v": steps["ultracapacitor.v_bus_v"].max(),
+                        "v_bus_min_v": steps[VEHICLE["bus_voltage"]].min(),
+                        "v_bus_max_v": steps[VEHICLE["bus_voltage"]].max(),
                         "fitness": fitness_of_run(steps),
                         "claims_hold": f"{sum(c.holds for c in claims)}/{len(claims)}",
                     }

@@ -5,14 +5,14 @@ import pytest
 
 from orchestrator.masters.master import MasterOptions, run_system
 from orchestrator.results.claims import MONITORED
-from orchestrator.results.energy_audit import AUDIT_SIGNALS, BATTERY_TOLERANCE, first_law_audit
+from orchestrator.results.energy_audit import BATTERY_TOLERANCE, first_law_audit
 from orchestrator.system import vehicle_system
 
 
 @pytest.fixture(scope="module")
 def steps(fmu_dir):
     system = vehicle_system("udds", "flc", "wnn_pi")
-    return run_system(system, fmu_dir, MasterOptions(stop_time_s=400.0, monitor=MONITORED + AUDIT_SIGNALS)).steps
+    return run_system(system, fmu_dir, MasterOptions(stop_time_s=400.0, monitor=MONITORED)).steps
 
 
 def _by_component(steps):

@@ -17,13 +17,13 @@ from orchestrator.topologies.sizing import converter_specific_mass_kg_per_kw, si
 def test_each_topology_validates_and_runs_60_s_within_its_bands(fmu_dir, topology):
     system = vehicle_system("udds", topology=topology)
     system.validate()
-    assert {"bus_voltage", "battery_power", "uc_power", "uc_current", "converter_losses"} <= set(system.signals)
+    assert system.roles.has("bus_voltage", "battery_power", "uc_power", "uc_current", "converter_losses")
     frame = run_system(system, fmu_dir, MasterOptions(stop_time_s=60.0)).frame
-    v_bus = frame[system.signals["bus_voltage"]]
+    v_bus = frame[system.roles["bus_voltage"]]
     assert 290.0 <= v_bus.min() and v_bus.max() <= 325.0, (v_bus.min(), v_bus.max())
     assert 0.60 <= frame["battery.soc"].min() and frame["battery.soc"].max() <= 0.90
     assert 0.0 < frame["ultracapacitor.soc"].min() and frame["ultracapacitor.soc"].max() < 1.0
-    metrics = topology_metrics(frame, system.signals)
+    metrics = topology_metrics(frame, system.roles)
     # first law over the bus: what the sources deliver is the load plus the converters' losses
     delivered = metrics["e_fc_kwh"] + metrics["e_bat_kwh"] + metrics["e_uc_kwh"]
     assert delivered == pytest.approx(metrics["e_load_kwh"] + metrics["converter_loss_kwh"], rel=0.02)
@@ -145,7 +145,7 @@ def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
             names = z.namelist()
             ssd = z.read("SystemStructure.ssd").decode()
         assert "resources/StorageConverter.fmu" in names and 'name="uc_converter"' in ssd
-    # run's report reads the vehicle's columns: another topology's SSP is refused, by name
+    # run finds the SSP's topology from its instances and reports with that topology's roles
     proc = subprocess.run(
         [
             sys.executable,
@@ -154,6 +154,8 @@ def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
             "run",
             "--ssp",
             str(tmp_path / "fully_active.ssp"),
+            "--stop-time",
+            "60",
             "--fmu-dir",
             str(fmu_dir),
             "--out",
@@ -163,12 +165,15 @@ def test_export_ssp_writes_each_topology(fmu_dir, tmp_path):
         text=True,
         timeout=300,
     )
-    assert proc.returncode != 0 and "not the vehicle's" in proc.stderr and "compare-topologies" in proc.stderr
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["config"]["topology"] == "fully_active" and summary["energy_audit"]["closes"]
+    assert "topology fully_active" in (tmp_path / "run" / "report.md").read_text()
 
 
 def test_libcosim_runs_another_topology_without_the_vehicles_claims(fmu_dir, tmp_path):
     """The battery-on-bus SSP in libcosim: the StorageConverter and the battery on the bus run in
-    another master; the vehicle's claims are not applied to its columns."""
+    another master, and are judged by the claims and audits of their topology (read by role)."""
     ssp = tmp_path / "battery_on_bus.ssp"
     command = [sys.executable, "-m", "orchestrator"]
     assert (
@@ -197,7 +202,10 @@ def test_libcosim_runs_another_topology_without_the_vehicles_claims(fmu_dir, tmp
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
-    assert "not the vehicle's instances" in proc.stdout
+    assert "thesis claims 9/9 hold" in proc.stdout, proc.stdout
+    summary = json.loads((tmp_path / "lc" / "summary.json").read_text())
+    assert summary["config"]["topology"] == "battery_on_bus"
+    assert not [c for c in summary["claims"] if c["name"].startswith("battery current")]
     import pandas as pd
 
     steps = pd.read_parquet(tmp_path / "lc" / "steps.parquet")
@@ -211,7 +219,7 @@ def test_the_rewired_topologies_are_stable_at_fine_communication_steps(fmu_dir, 
     import numpy as np
 
     system = vehicle_system("udds", topology=topology)
-    bus = system.signals["bus_voltage"]
+    bus = system.roles["bus_voltage"]
     monitor = (bus, "fuel_cell.h2_used_g", "battery.soc")
     runs = {
         step: run_system(system, fmu_dir, MasterOptions(step_s=step, stop_time_s=60.0, monitor=monitor)).steps
@@ -222,6 +230,59 @@ def test_the_rewired_topologies_are_stable_at_fine_communication_steps(fmu_dir, 
     coarse = runs[0.1]
     assert fine["fuel_cell.h2_used_g"].iloc[-1] == pytest.approx(coarse["fuel_cell.h2_used_g"].iloc[-1], rel=0.01)
     assert fine["battery.soc"].iloc[-1] == pytest.approx(coarse["battery.soc"].iloc[-1], abs=2e-4)
+
+
+@pytest.mark.parametrize("topology", ["battery_on_bus", "fully_active"])
+def test_run_reports_another_topology_with_the_claims_and_audits_that_apply(fmu_dir, tmp_path, topology):
+    """run --topology: the full report, its claims and balances those the topology's roles allow
+    (the battery on the bus has no converter current of its own: no battery-current claim, no BAT
+    converter balance, the battery's balance from its terminal power, the bus audited at the
+    sources' terminals; the ultracapacitor's own converter balanced), each audit closing."""
+    out = tmp_path / topology
+    command = ["run", "--topology", topology, "--stop-time", "120", "--fmu-dir", str(fmu_dir), "--out", str(out)]
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", *command], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["topology"] == topology and summary["completed"]
+    battery_claims = [c["name"] for c in summary["claims"] if c["name"].startswith("battery current")]
+    components = [b["component"] for b in summary["first_law_audit"]]
+    assert {"fuel cell", "battery", "ultracapacitor", "FC converter", "storage converter"} <= set(components)
+    if topology == "battery_on_bus":
+        assert battery_claims == [] and "BAT converter" not in components and "bus" not in components
+    else:
+        assert len(battery_claims) == 2 and "BAT converter" in components
+    assert summary["energy_audit"]["form"] == "terminals and reported losses" and summary["energy_audit"]["closes"]
+    assert all(b["closes"] for b in summary["first_law_audit"]), summary["first_law_audit"]
+    report = (out / "report.md").read_text()
+    assert f"topology {topology}" in report and "## First-law audit" in report
+    assert {"bus_voltage.png", "soc.png", "power_split.png"} <= {p.name for p in out.glob("*.png")}
+    assert summary["thesis_table"] is None  # the thesis's tables are of the vehicle
+
+
+def test_a_wrong_term_breaks_its_balance_in_the_battery_on_bus_topology(fmu_dir):
+    """The balances that only the rewired topologies have fail when their terms are wrong: the
+    storage converter's loss scaled, the battery's terminal power (its current on the bus) scaled."""
+    from orchestrator.results.claims import monitored
+    from orchestrator.results.energy_audit import first_law_audit
+
+    system = vehicle_system("udds", topology="battery_on_bus")
+    roles = system.roles
+    options = MasterOptions(stop_time_s=120.0, monitor=monitored(roles))
+    steps = run_system(system, fmu_dir, options).steps
+
+    def failing(frame):
+        return {b["component"] for b in first_law_audit(frame, roles=roles) if not b["closes"]}
+
+    assert failing(steps) == set()
+    for column, factor, broken in [
+        ("uc_converter.p_loss_w", 1.5, {"storage converter"}),
+        ("uc_converter.i_store_a", 1.05, {"storage converter"}),
+        ("battery.p_bat_w", 1.02, {"battery"}),
+        ("battery.p_ohmic_w", 0.0, {"battery"}),
+    ]:
+        wrong = steps.copy()
+        wrong[column] = wrong[column] * factor
+        assert failing(wrong) == broken, column
 
 
 def test_the_command_line_default_step_is_the_comparisons():
