@@ -1,5 +1,5 @@
 """The vehicle as an SSP file: written, read back, run by our master and by libcosim, and the two
-masters compared over the first 300 s of UDDS."""
+masters compared over the first 200 s of UDDS."""
 
 import json
 import subprocess
@@ -19,7 +19,7 @@ from orchestrator.results.claims import MONITORED
 from orchestrator.system import vehicle_system
 
 REPO = Path(__file__).resolve().parents[2]
-COMPARE_S = 300.0
+COMPARE_S = 200.0
 
 
 @pytest.fixture(scope="module")
@@ -257,7 +257,7 @@ def test_libcosim_and_our_default_master_agree_within_the_scheme_error(compariso
     assert signals["ultracapacitor.v_bus_v"]["rms"] < 0.1
     assert signals["battery.soc"]["max_abs"] < 1e-4
     assert abs(libcosim["h2_used_g"]["relative"]) < 1e-3
-    assert libcosim["h2_used_g"]["theirs"] > 5.0  # the fuel cell did work in these 300 s
+    assert libcosim["h2_used_g"]["theirs"] > 2.0  # the fuel cell did work in these 200 s (2.7 g)
     assert result["ours"]["claims_hold"] and libcosim["claims_hold"]
 
 

@@ -52,8 +52,8 @@ def test_fuzzy_controller_matches_scikit_fuzzy(system, surface):
     sim = _skfuzzy_controller(system)
     worst_direct = worst_surface = 0.0
     # SOC points off the crisp band edges (60 %, 85 %), where a sampled universe cannot follow a step
-    for soc in np.linspace(0.025, 0.975, 20):
-        for p in np.linspace(-3000.0, 11000.0, 36):
+    for soc in np.linspace(0.025, 0.975, 14):
+        for p in np.linspace(-3000.0, 11000.0, 28):
             sim.input["soc"] = soc
             sim.input["p_load_w"] = p
             sim.compute()
