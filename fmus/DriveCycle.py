@@ -103,6 +103,7 @@ class DriveCycle(ComponentSlave):
         vehicle = self.datasheet_values(Vehicle)
         cycle = load_cycle(self.cycle, search=[Path(self.resources) / "cycles"])
         self.profile = LoadProfile(cycle, vehicle, self.after_end)
+        self.cycle_duration_s = cycle.duration_s
         self.check_inputs(self.t_s)
         self._update(self.t_s, 0.0)
 
@@ -113,7 +114,6 @@ class DriveCycle(ComponentSlave):
             window_end = min(window_end, max(t_s, self.profile.end_time_s))
         self.p_load_w = self.profile.mean_power_w(t_s, window_end)
         self.i_load_a = self._load_current()
-        self.cycle_duration_s = self.profile.cycle.duration_s
         self.speed_mps = self.profile.speed_mps(t_s)
         self.cycle_finished = self.profile.finished(t_s)
 

@@ -150,7 +150,8 @@ class ComponentSlave(Fmi2Slave):
             self._input_getter = (
                 operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
             )
-        if all(map(math.isfinite, self._input_getter(self))):
+        values = self._input_getter(self)
+        if math.isfinite(sum(values)) or all(map(math.isfinite, values)):  # the sum first: see finite_sum
             for name, (low, high) in self.INPUT_RANGES.items():
                 value = getattr(self, name)
                 if not low <= value <= high:
@@ -190,15 +191,21 @@ class ComponentSlave(Fmi2Slave):
             known = self._published[type(outputs)] = (names, getter)
         names, getter = known
         values = getter(outputs)
-        if not all(map(math.isfinite, values)):
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # see finite_sum
             name = next(n for n, v in zip(names, values, strict=True) if not math.isfinite(v))
             raise ValueError(
                 f"{self.instance_name}: output '{name}' is {getattr(outputs, name)!r}: the model left the range "
                 "of finite numbers (a step or a parameter beyond what it can take)"
             )
-        self.__dict__.update(zip(names, values, strict=True))
+        self.__dict__.update(zip(names, values))  # noqa: B905 (one getter made both; the zip note below)
 
     # -- faster Real access (the importer calls these every step) ----------------------------
+    # publish and set_real call zip without ``strict=``: any keyword argument costs
+    # CPython's zip 0.4 µs a call (0.66 against 1.07 µs for a one-value update), about thirteen
+    # calls a step in the vehicle; the lengths are equal by construction or checked first.
+    # finite_sum: check_inputs and publish test a sum of the values for finiteness first (0.30 µs
+    # against 0.84 µs for each of 14 values); a NaN or an infinity makes the sum not finite, and a
+    # sum that overflows from finite values only sends them to the value-by-value test.
     # A master asks for the same value references step after step: for each list of them the
     # wrapper keeps one attrgetter (all values in one call) and, for setting, the attribute names
     # (one dict update). pythonfmu's generic path looks every variable up on every call.
@@ -311,7 +318,9 @@ class ComponentSlave(Fmi2Slave):
             self._setters_for[key] = None if None in names or fixed else tuple(names)
         names = self._setters_for[key]
         if names is not None:
-            self.__dict__.update(zip(names, values, strict=True))
+            if len(values) != len(names):
+                raise ValueError(f"{self.instance_name}: {len(names)} value references but {len(values)} values")
+            self.__dict__.update(zip(names, values))  # noqa: B905 (lengths checked; the zip note above)
             return
         self._refuse_unsettable(key)  # a key with a fixed parameter: checked at every call
         for vr, value in zip(vrs, values, strict=False):

@@ -37,6 +37,7 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
+from .records import step_record
 
 DATA_FILE = "battery_valence_u1_12xp.toml"
 DATASHEET_MODULES = 4
@@ -196,7 +197,7 @@ class BatteryState:
     """Time spent above the continuous discharge limit in the present episode."""
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class BatteryOutputs:
     v_bat_v: float
     p_bat_w: float

@@ -51,6 +51,7 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
+from .records import step_record
 
 DATA_FILE = "converters.toml"
 THESIS_PRESET_FILE = "battery_control_thesis.toml"
@@ -286,7 +287,7 @@ class ConverterState:
     """Time since the RWNN's last sample."""
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class ConverterInputs:
     v_bus_v: float
     v_fc_v: float
@@ -306,7 +307,7 @@ class ConverterInputs:
                 raise ValueError(f"input '{name}' is a limit and must not be negative, got {getattr(self, name)}")
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class ConverterOutputs:
     i_fc_a: float
     i_bat_a: float

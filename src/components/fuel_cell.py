@@ -47,6 +47,7 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
+from .records import step_record
 
 DATA_FILE = "fuel_cell_hypm_hd12.toml"
 ELECTRONS_PER_H2 = 2
@@ -254,7 +255,7 @@ class FuelCellState:
     """H2 the reaction consumed (stoichiometric, N*i/(2F)); the rest of ``h2_used_g`` leaves unreacted."""
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class FuelCellOutputs:
     v_fc_v: float
     p_fc_w: float

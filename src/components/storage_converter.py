@@ -57,6 +57,7 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
+from .records import step_record
 
 DATA_FILE = "storage_converter.toml"
 MODES = ("bus_voltage", "bus_forming")
@@ -154,7 +155,7 @@ class StorageConverterState:
     """bus_forming: integral of the DC-link voltage error (V s)."""
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class StorageConverterInputs:
     v_bus_v: float
     v_store_v: float
@@ -172,7 +173,7 @@ class StorageConverterInputs:
                 raise ValueError(f"input '{name}' is a limit and must not be negative, got {getattr(self, name)}")
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class StorageConverterOutputs:
     i_store_a: float
     """Storage-side current, positive when discharging the storage."""

@@ -39,6 +39,7 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
+from .records import step_record
 
 DATA_FILE = "ultracapacitor_bcap1200.toml"
 
@@ -153,7 +154,7 @@ class UltracapacitorState:
     """ESR and self-discharge loss so far."""
 
 
-@dataclass(frozen=True, slots=True)
+@step_record
 class UltracapacitorOutputs:
     v_bus_v: float
     i_uc_a: float
