@@ -19,7 +19,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 QUICK = ("components", "native_host", "vehicle", "masters", "step_convergence")
 """The benchmarks that take a few minutes each; the others (targets, tuning, controller_study,
-long_run) run PSOs or 24-hour runs."""
+long_run, loop_growth) run PSOs or runs of hours."""
 
 
 def names() -> list[str]:
