@@ -255,16 +255,9 @@ def test_an_input_refused_when_the_model_gets_it_names_the_call_that_handed_it_o
     assert "input 'i_load_a'" in uc.last_error()
 
 
-@pytest.mark.parametrize(
-    "name", ["Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "StorageConverter", "Ultracapacitor"]
-)
-def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_dir, name, tmp_path):
-    """A host that extracts only ``resources`` and ``binaries`` (fmpy's simulate_fmu) leaves the
-    runtime no model description: the layout it then reads from the slave and the wrapper's
-    DIRECT_FEEDTHROUGH is the one the model description declares."""
+def _runtime_helper():
+    """The runtime's Python side (fmus/native/runtime_helper.py), loaded as the runtime loads it."""
     import importlib.util
-    import shutil
-    import zipfile
     from pathlib import Path
 
     spec = importlib.util.spec_from_file_location(
@@ -272,12 +265,41 @@ def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_d
     )
     helper = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(helper)
+    return helper
+
+
+@pytest.mark.parametrize(
+    "name", ["Battery", "Converters", "DriveCycle", "EMS", "FuelCell", "StorageConverter", "Ultracapacitor"]
+)
+def test_the_held_layout_is_the_same_with_or_without_the_model_description(fmu_dir, name, tmp_path):
+    """A host that extracts only ``resources`` and ``binaries`` (fmpy's simulate_fmu) leaves the
+    runtime no model description: the layout it then reads from the slave and the wrapper's
+    DIRECT_FEEDTHROUGH is the one the model description declares."""
+    import shutil
+    import zipfile
+
+    helper = _runtime_helper()
     zipfile.ZipFile(fmu_dir / f"{name}.fmu").extractall(tmp_path / "whole")
     shutil.copytree(tmp_path / "whole" / "resources", tmp_path / "bare" / "resources")
     declared = helper.real_io(None, str(tmp_path / "whole" / "resources"))
     slave = helper.create_slave(str(tmp_path / "bare" / "resources"), "layout", False)
     assert helper.real_io(slave, str(tmp_path / "bare" / "resources")) == declared
     assert any(declared[2]) == (name in ("Battery", "DriveCycle", "Ultracapacitor"))
+
+
+def test_a_slave_given_more_values_than_references_says_so(fmu_dir, tmp_path):
+    """pythonfmu's slave API called directly (as pythonfmu's own runtime calls it): values and
+    references of different lengths are an error naming the instance, nothing is set."""
+    import zipfile
+
+    helper = _runtime_helper()
+    zipfile.ZipFile(fmu_dir / "FuelCell.fmu").extractall(tmp_path)
+    slave = helper.create_slave(str(tmp_path / "resources"), "lengths", False)
+    ref = next(vr for vr, v in slave.vars.items() if v.name == "i_fc_a")
+    slave.set_real((ref,), [12.0])
+    with pytest.raises(ValueError, match="lengths: 1 value references but 2 values"):
+        slave.set_real((ref,), [30.0, 40.0])
+    assert slave.i_fc_a == 12.0
 
 
 def test_the_slaves_keep_pythonfmus_slave_api_under_pythonfmus_own_runtime(fmu_dir, tmp_path):

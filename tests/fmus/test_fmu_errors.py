@@ -91,6 +91,8 @@ def test_a_full_battery_fmu_signals_its_limit_with_one_warning(fmu_dir):
         ("Battery", {"i_bat_a": 2500.0}, "i_bat_a"),
         ("Ultracapacitor", {"i_load_a": 1e6}, "i_load_a"),
         ("Ultracapacitor", {"i_fc_bus_a": -2e4}, "i_fc_bus_a"),
+        # finite, but their sum overflows: the finiteness test by the sum must not call them infinite
+        ("Ultracapacitor", {"i_load_a": 1e308, "i_fc_bus_a": 1e308}, "i_load_a"),
     ],
 )
 def test_a_current_the_model_cannot_take_fails_the_step_instead_of_leaving_physics(fmu_dir, name, inputs, culprit):
