@@ -151,7 +151,7 @@ class ComponentSlave(Fmi2Slave):
                 operator.attrgetter(*names) if len(names) > 1 else (lambda s, g=operator.attrgetter(names[0]): (g(s),))
             )
         values = self._input_getter(self)
-        if math.isfinite(sum(values)) or all(map(math.isfinite, values)):  # the sum first: see finite_sum
+        if math.isfinite(sum(values)) or all(map(math.isfinite, values)):  # the sum first: the note on finiteness below
             for name, (low, high) in self.INPUT_RANGES.items():
                 value = getattr(self, name)
                 if not low <= value <= high:
@@ -191,7 +191,7 @@ class ComponentSlave(Fmi2Slave):
             known = self._published[type(outputs)] = (names, getter)
         names, getter = known
         values = getter(outputs)
-        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # see finite_sum
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # the note on finiteness below
             name = next(n for n, v in zip(names, values, strict=True) if not math.isfinite(v))
             raise ValueError(
                 f"{self.instance_name}: output '{name}' is {getattr(outputs, name)!r}: the model left the range "
@@ -203,7 +203,7 @@ class ComponentSlave(Fmi2Slave):
     # publish and set_real call zip without ``strict=``: any keyword argument costs
     # CPython's zip 0.4 µs a call (0.66 against 1.07 µs for a one-value update), about thirteen
     # calls a step in the vehicle; the lengths are equal by construction or checked first.
-    # finite_sum: check_inputs and publish test a sum of the values for finiteness first (0.30 µs
+    # Finiteness: check_inputs and publish test a sum of the values for finiteness first (0.30 µs
     # against 0.84 µs for each of 14 values); a NaN or an infinity makes the sum not finite, and a
     # sum that overflows from finite values only sends them to the value-by-value test.
     # A master asks for the same value references step after step: for each list of them the
