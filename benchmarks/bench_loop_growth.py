@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gc
+import itertools
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ from pathlib import Path
 from record import figure  # benchmarks/record.py
 
 from orchestrator.case import Case
-from orchestrator.exchange.build import ensure_built
+from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import run_system
 
 
@@ -30,9 +31,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hours", type=float, default=6.0)
     args = parser.parse_args()
+    if not args.hours > 0:
+        parser.error(f"--hours {args.hours:g}: the run's length must be positive")
     stop_s = args.hours * 3600.0
+    fmu_dir = ensure_built(DEFAULT_OUT)[0].parent  # the FMUs run uses, built only when stale
     with tempfile.TemporaryDirectory() as tmp:
-        fmu_dir = ensure_built(Path(tmp) / "fmus")[0].parent
         case = Case(overrides={"drive_cycle.after_end": "repeat"}, stop_time_s=stop_s)
         options = dataclasses.replace(case.options(), record_dir=Path(tmp) / "records")
         n_steps = stop_s / options.step_s
@@ -60,7 +63,7 @@ def main() -> None:
     print(f"{args.hours:g} h of repeated UDDS at {options.step_s:g} s, {n_steps:.0f} steps")
     print(f"{'tenth':>9} {'us/step':>8} {'gc us/step':>10} {'objects':>8}")
     per_step = []
-    for (f0, t0, g0, _), (f1, t1, g1, objects) in zip(marks, marks[1:], strict=False):
+    for (f0, t0, g0, _), (f1, t1, g1, objects) in itertools.pairwise(marks):
         steps = (f1 - f0) * n_steps
         per_step.append((t1 - t0) / steps * 1e6)
         print(f"{f0:4.2f}-{f1:4.2f} {per_step[-1]:8.1f} {(g1 - g0) / steps * 1e6:10.2f} {objects:8d}")
