@@ -15,6 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+CONVERTER_FMUS = ("Converters", "StorageConverter")
+"""The FMUs whose ``efficiency`` parameter :attr:`Case.converter_efficiency` sets."""
+
 
 @dataclass(frozen=True)
 class Case:
@@ -35,6 +38,9 @@ class Case:
     """``instance.variable`` outputs recorded at every step besides the connected ones."""
     output_interval_s: float | None = None
     """None: the master's default output interval."""
+    converter_efficiency: float | None = None
+    """Every converter's efficiency in place of its datasheet's (the topology comparison's
+    sensitivity); None: the datasheets'."""
 
     def system(self):
         """The system description of this case (the cycle found first: a clear error otherwise)."""
@@ -42,9 +48,14 @@ class Case:
         from orchestrator.system import vehicle_system
 
         source, _ = cycle_parameter(self.cycle)
-        return vehicle_system(
+        system = vehicle_system(
             source, self.ems, self.battery_control, dict(self.overrides), tuned=self.tuned, topology=self.topology
         )
+        if self.converter_efficiency is not None:
+            for component in system.components:
+                if Path(component.fmu).stem in CONVERTER_FMUS:
+                    component.parameters["efficiency"] = self.converter_efficiency
+        return system
 
     def options(self):
         from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions

@@ -18,6 +18,7 @@ measured table, the rankings side by side), ``topologies.png`` (bar chart) and `
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from components.drive_cycle import THESIS_CYCLES
+from orchestrator.case import Case
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.system import TOPOLOGIES
 
@@ -138,17 +140,18 @@ def measured_columns(roles) -> tuple[str, ...]:
 
 def topology_system(cycle: str, topology: str, overrides: dict | None, converter_efficiency: float | None = None):
     """The topology's system with the run's overrides and, given, every converter's efficiency."""
-    from orchestrator.system import vehicle_system
-
-    system = vehicle_system(cycle, "flc", "wnn_pi", overrides, topology=topology)
-    if converter_efficiency is not None:
-        for component in system.components:
-            if Path(component.fmu).stem in CONVERTER_FMUS:
-                component.parameters["efficiency"] = converter_efficiency
-    return system
+    return _case(cycle, topology, overrides, converter_efficiency).system()
 
 
-CONVERTER_FMUS = ("Converters", "StorageConverter")
+def _case(cycle, topology, overrides, converter_efficiency, step_s=None, stop_time_s=None) -> Case:
+    return Case(
+        cycle=cycle,
+        overrides=dict(overrides or {}),
+        topology=topology,
+        step_s=step_s,
+        stop_time_s=stop_time_s,
+        converter_efficiency=converter_efficiency,
+    )
 
 
 def measure_topology(
@@ -162,19 +165,15 @@ def measure_topology(
 ) -> dict:
     """One co-simulation of ``topology`` on ``cycle`` (a plain function: Dask workers run it);
     ``overrides`` maps ``instance.parameter`` to a value."""
-    from orchestrator.masters.master import MasterError, MasterOptions, run_system
-    from orchestrator.run import cycle_parameter
+    from orchestrator.case import run_case
+    from orchestrator.masters.master import MasterError
 
-    source, _ = cycle_parameter(cycle)
-    system = topology_system(source, topology, overrides, converter_efficiency)
+    case = _case(cycle, topology, overrides, converter_efficiency, step_s, stop_time_s)
+    system = case.system()
     started = time.perf_counter()
     error = None
     try:
-        result = run_system(
-            system,
-            fmu_dir,
-            MasterOptions(step_s=step_s, stop_time_s=stop_time_s, monitor=measured_columns(system.roles)),
-        )
+        result = run_case(dataclasses.replace(case, monitor=measured_columns(system.roles)), fmu_dir)
     except MasterError as exc:
         error, result = str(exc).splitlines()[0], exc.result
     row = {"topology": topology, "cycle": cycle, "error": error, "wall_s": time.perf_counter() - started}
