@@ -10,6 +10,8 @@ IV-12 and IV-18. The vehicle (``orchestrator/data/vehicle.toml``) runs the tuned
 parameters.
 """
 
+import dataclasses
+
 from fchev_fmu.components.converters import (
     DATA_FILE,
     ConverterDatasheet,
@@ -96,7 +98,7 @@ class Converters(ComponentSlave):
         self.check_inputs(0.0)
         self._inputs().validate()
         initial = self.model.initial_state()
-        for name in ConverterState.__slots__:
+        for name in (f.name for f in dataclasses.fields(initial)):
             setattr(self.state, name, getattr(initial, name))
 
     def _inputs(self) -> ConverterInputs:

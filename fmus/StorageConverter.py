@@ -11,6 +11,8 @@ defaults serve the 19-cell ultracapacitor of Table IV-5 behind the converter, th
 bus (Fig. II-5); ``orchestrator/data/topologies/`` sets the others.
 """
 
+import dataclasses
+
 from fchev_fmu.components.storage_converter import (
     DATA_FILE,
     CannotHoldBus,
@@ -92,7 +94,7 @@ class StorageConverter(ComponentSlave):
         self.check_inputs(0.0)
         self._inputs().validate()
         initial = self.model.initial_state()
-        for name in StorageConverterState.__slots__:
+        for name in (f.name for f in dataclasses.fields(initial)):
             setattr(self.state, name, getattr(initial, name))
         try:
             self._publish(self.model.outputs_at_rest(self.state, self._inputs()))

@@ -17,6 +17,7 @@ controller) and overrides as the system description.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -92,7 +93,7 @@ def build_models(system: SystemDescription):
     )
     dc = p["drive_cycle"]
     vehicle = load_vehicle("thesis")
-    vehicle = Vehicle(**{**vehicle.__dict__, **_split(dc, Vehicle)})
+    vehicle = dataclasses.replace(vehicle, **_split(dc, Vehicle))
     profile = LoadProfile(load_cycle(dc.get("cycle", "udds")), vehicle, dc.get("after_end", "stop"))
     return fc, bat, uc, conv, ems, profile
 

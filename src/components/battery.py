@@ -37,7 +37,6 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
-from .records import step_record
 
 DATA_FILE = "battery_valence_u1_12xp.toml"
 DATASHEET_MODULES = 4
@@ -197,7 +196,7 @@ class BatteryState:
     """Time spent above the continuous discharge limit in the present episode."""
 
 
-@step_record
+@dataclass(slots=True)
 class BatteryOutputs:
     v_bat_v: float
     p_bat_w: float

@@ -27,7 +27,7 @@ error they see.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from .control.pi import (
     PIController,
@@ -51,7 +51,6 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
-from .records import step_record
 
 DATA_FILE = "converters.toml"
 THESIS_PRESET_FILE = "battery_control_thesis.toml"
@@ -287,7 +286,7 @@ class ConverterState:
     """Time since the RWNN's last sample."""
 
 
-@step_record
+@dataclass(slots=True)
 class ConverterInputs:
     v_bus_v: float
     v_fc_v: float
@@ -300,14 +299,17 @@ class ConverterInputs:
         """Non-finite values and negative limits are errors. A voltage at or below zero is not: it
         is a bus or source that is not up yet (a master that starts its inputs at 0), and the
         converter concerned stays idle (:meth:`ConverterPair.step`)."""
-        for name in ConverterInputs.__slots__:
+        for name in CONVERTER_INPUT_NAMES:
             require_finite_input(name, getattr(self, name))
         for name in ("i_fc_max_a", "i_bat_max_a", "i_bat_chg_max_a"):
             if getattr(self, name) < 0:
                 raise ValueError(f"input '{name}' is a limit and must not be negative, got {getattr(self, name)}")
 
 
-@step_record
+CONVERTER_INPUT_NAMES = tuple(f.name for f in fields(ConverterInputs))
+
+
+@dataclass(slots=True)
 class ConverterOutputs:
     i_fc_a: float
     i_bat_a: float
@@ -346,8 +348,10 @@ class BatteryController:
     def network_output(self, error: float, state: ConverterState, dt: float) -> float:
         """The network's contribution held over the coming step; advances the RWNN's clock."""
         if self.kind == "wnn_pi":
+            assert self.wnn is not None  # build_battery_controller gives each kind its network
             return self.wnn(error) - self.rest_output
         if self.kind == "rwnn_pi":
+            assert self.rwnn is not None
             state.rwnn_clock_s += dt
             if state.rwnn_clock_s + 1e-12 >= self.rwnn_sample_time_s:
                 memory = self._memory
@@ -367,6 +371,7 @@ class BatteryController:
     def initial_state(self) -> ConverterState:
         state = ConverterState()
         if self.kind == "rwnn_pi":
+            assert self.rwnn is not None
             memory, y = self.rwnn.rest_state()
             (state.rwnn_psi_1, state.rwnn_psi_2, state.rwnn_psi_3, state.rwnn_psi_4) = memory
             state.rwnn_y = y
@@ -385,15 +390,15 @@ def build_battery_controller(
     prefix = {"pi": "pi", "wnn_pi": "wnn", "rwnn_pi": "rwnn"}[kind]
     pi = PIController(_gains(params, f"{prefix}_kp", f"{prefix}_ki"))
     if kind == "wnn_pi":
-        wnn = WaveletNetwork(
-            *(tuple(params[f"wnn_{p}_{k}"] for k in range(1, WNN_SIZE + 1)) for p in "abw"),
-            wavelet=wavelet,
-            morlet_frequency=ds.morlet_frequency,
-        )
+        a, b, w = (tuple(params[f"wnn_{p}_{k}"] for k in range(1, WNN_SIZE + 1)) for p in "abw")
+        wnn = WaveletNetwork(a, b, w, wavelet=wavelet, morlet_frequency=ds.morlet_frequency)
         return BatteryController(kind, pi, wnn=wnn, rest_output=wnn(0.0))
     if kind == "rwnn_pi":
+        a, b, w = (tuple(params[f"rwnn_{p}_{k}"] for k in range(1, RWNN_SIZE + 1)) for p in "abw")
         rwnn = RecurrentWaveletNetwork(
-            *(tuple(params[f"rwnn_{p}_{k}"] for k in range(1, RWNN_SIZE + 1)) for p in "abw"),
+            a,
+            b,
+            w,
             self_feedback=(ds.rwnn_phi,) * RWNN_SIZE,
             output_feedback=ds.rwnn_r,
             wavelet=wavelet,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import csv
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +71,8 @@ class DriveCycle:
     name: str
     time_s: np.ndarray
     speed_mps: np.ndarray
-    key_on: np.ndarray = field(default=None)  # type: ignore[assignment]
+    key_on: np.ndarray | None = None
+    """Engine on per sample (default: always); an array of bools once made."""
     source: str = ""
     load_w: np.ndarray | None = None
     """A load trace instead of a drive: the power drawn from the bus on each interval (W, one value
@@ -250,7 +251,8 @@ def read_advisor_mat(path: str | Path, name: str | None = None) -> DriveCycle:
 def read_epa_txt(path: str | Path, name: str | None = None) -> DriveCycle:
     """EPA dynamometer schedule: header lines, then 'seconds<TAB>mph' per line."""
     path = Path(path)
-    times, speeds = [], []
+    times: list[float] = []
+    speeds: list[float] = []
     for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
         fields = line.split()
         if not fields:

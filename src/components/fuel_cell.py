@@ -47,7 +47,6 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
-from .records import step_record
 
 DATA_FILE = "fuel_cell_hypm_hd12.toml"
 ELECTRONS_PER_H2 = 2
@@ -255,7 +254,7 @@ class FuelCellState:
     """H2 the reaction consumed (stoichiometric, N*i/(2F)); the rest of ``h2_used_g`` leaves unreacted."""
 
 
-@step_record
+@dataclass(slots=True)
 class FuelCellOutputs:
     v_fc_v: float
     p_fc_w: float

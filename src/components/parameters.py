@@ -95,7 +95,7 @@ def load_table(filename: str, directory: str | Path | None = None) -> ParameterT
 
 def dataclass_from_table(cls: type[T], table: ParameterTable, **overrides: Any) -> T:
     """Build the parameter dataclass ``cls`` from a table, with values overridden by keyword."""
-    fields = {f.name for f in dataclasses.fields(cls)}
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]  # cls is a dataclass
     unknown = set(overrides) - fields
     if unknown:
         raise ParameterError(sorted(unknown)[0], f"unknown parameter of {cls.__name__}")

@@ -35,8 +35,9 @@ Two ways of running it (``mode``):
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from .control.pi import hz_to_rad_s, pole_placement_pi
 from .converters import (
@@ -57,7 +58,6 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
-from .records import step_record
 
 DATA_FILE = "storage_converter.toml"
 MODES = ("bus_voltage", "bus_forming")
@@ -122,20 +122,17 @@ class StorageConverterDatasheet:
 
     def pair_datasheet(self) -> ConverterDatasheet:
         """The converter pair's datasheet whose BAT half is this converter (its FC half stays idle)."""
-        base = ConverterDatasheet.default()
-        return ConverterDatasheet(
-            **{
-                **base.__dict__,
-                "efficiency": self.efficiency,
-                "bat_inductance_h": self.inductance_h,
-                "v_bus_ref_v": self.v_bus_ref_v,
-                "duty_max": self.duty_max,
-                "idle_current_a": self.idle_current_a,
-                "bat_ref_max_a": self.i_ref_max_a,
-                "bat_ref_min_a": self.i_ref_min_a,
-                "current_loop_bandwidth_hz": self.current_loop_bandwidth_hz,
-                "current_loop_damping": self.current_loop_damping,
-            }
+        return dataclasses.replace(
+            ConverterDatasheet.default(),
+            efficiency=self.efficiency,
+            bat_inductance_h=self.inductance_h,
+            v_bus_ref_v=self.v_bus_ref_v,
+            duty_max=self.duty_max,
+            idle_current_a=self.idle_current_a,
+            bat_ref_max_a=self.i_ref_max_a,
+            bat_ref_min_a=self.i_ref_min_a,
+            current_loop_bandwidth_hz=self.current_loop_bandwidth_hz,
+            current_loop_damping=self.current_loop_damping,
         )
 
 
@@ -155,7 +152,7 @@ class StorageConverterState:
     """bus_forming: integral of the DC-link voltage error (V s)."""
 
 
-@step_record
+@dataclass(slots=True)
 class StorageConverterInputs:
     v_bus_v: float
     v_store_v: float
@@ -166,14 +163,17 @@ class StorageConverterInputs:
     i_bat_bus_a: float = 0.0
 
     def validate(self) -> None:
-        for name in StorageConverterInputs.__slots__:
+        for name in STORAGE_INPUT_NAMES:
             require_finite_input(name, getattr(self, name))
         for name in ("i_max_a", "i_chg_max_a"):
             if getattr(self, name) < 0:
                 raise ValueError(f"input '{name}' is a limit and must not be negative, got {getattr(self, name)}")
 
 
-@step_record
+STORAGE_INPUT_NAMES = tuple(f.name for f in fields(StorageConverterInputs))
+
+
+@dataclass(slots=True)
 class StorageConverterOutputs:
     i_store_a: float
     """Storage-side current, positive when discharging the storage."""

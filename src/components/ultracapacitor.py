@@ -39,7 +39,6 @@ from .parameters import (
     require_non_negative,
     require_positive,
 )
-from .records import step_record
 
 DATA_FILE = "ultracapacitor_bcap1200.toml"
 
@@ -154,7 +153,7 @@ class UltracapacitorState:
     """ESR and self-discharge loss so far."""
 
 
-@step_record
+@dataclass(slots=True)
 class UltracapacitorOutputs:
     v_bus_v: float
     i_uc_a: float

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..parameters import ParameterError, require_finite
 
@@ -83,6 +83,9 @@ class WaveletNetwork:
     weights: tuple[float, ...]
     wavelet: str = "mexican_hat"
     morlet_frequency: float = DEFAULT_MORLET_FREQUENCY
+    _psi: Callable[[float], float] = field(init=False, repr=False, compare=False)
+    _terms: tuple[tuple[float, float, float], ...] = field(init=False, repr=False, compare=False)
+    """(weight, translation, 1/dilation) of each wavelon."""
 
     def __post_init__(self):
         _check("wnn", self.dilations, self.translations, self.weights)
@@ -107,6 +110,7 @@ class RecurrentWaveletNetwork:
     output_feedback: float
     wavelet: str = "mexican_hat"
     morlet_frequency: float = DEFAULT_MORLET_FREQUENCY
+    _psi: Callable[[float], float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         _check("rwnn", self.dilations, self.translations, self.weights)

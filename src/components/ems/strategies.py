@@ -30,7 +30,6 @@ from ..parameters import (
     require_non_negative,
     require_positive,
 )
-from ..records import step_record
 from .ecms import EquivalentConsumption
 from .fuzzy import FuzzySurface, default_surface
 from .supervisor import MODE_FULL, MODE_NORMAL, MODE_RECHARGING, next_mode
@@ -124,7 +123,7 @@ class EmsState:
     rule_on: int = 0
 
 
-@step_record
+@dataclass(slots=True)
 class EmsOutputs:
     p_fc_ref_w: float
     i_fc_max_a: float
