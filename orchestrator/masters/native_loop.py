@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.private_cache import private_cache
+
 SOURCE = Path(__file__).with_name("step_loop.c")
 CHUNK_STEPS = 100
 
@@ -71,22 +73,6 @@ CALLS = ("set", "step", "get", "discrete")
 _LIBRARY = None
 
 
-def _private_cache() -> Path | None:
-    """The user's own cache folder for the compiled loop (mode 0700, owned by this user): a library
-    another user could have planted there is never loaded. None when it cannot be made so."""
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fchev-cosim"
-    try:
-        base.mkdir(parents=True, exist_ok=True, mode=0o700)
-        info = base.stat()
-        if info.st_uid != os.getuid():
-            return None
-        if info.st_mode & 0o077:
-            os.chmod(base, 0o700)
-    except OSError:
-        return None
-    return base
-
-
 def library():
     """The compiled loop, or None where no C compiler is found (the Python loop then runs)."""
     global _LIBRARY
@@ -99,7 +85,7 @@ def library():
     flags = ["-shared", "-fPIC", "-O2"]
     version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
     key = hashlib.sha256(SOURCE.read_bytes() + repr((compiler, version, flags)).encode()).hexdigest()[:16]
-    cache = _private_cache()
+    cache = private_cache()
     if cache is None:
         _LIBRARY = False
         return None
