@@ -21,6 +21,8 @@ import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from orchestrator.exchange import compiled
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CHECKOUT = (REPO_ROOT / "fmus" / "fmu_support.py").is_file() and (REPO_ROOT / "pyproject.toml").is_file()
 """Running from the repository (a checkout, installed editable or not) rather than from a wheel."""
@@ -71,9 +73,10 @@ def available_fmus() -> list[str]:
     return sorted(p.stem for p in FMU_SOURCES.glob("*.py") if p.stem[:1].isupper())
 
 
-def _stage_resources(staging: Path) -> list[Path]:
+def _stage_resources(staging: Path, compile_physics: bool = True) -> list[Path]:
     """The FMUs' shared resources: the package ``fchev_fmu`` (the wrapper support and a copy of the
-    physics, imported by the wrappers under that name), the shipped cycles and the requirements."""
+    physics, imported by the wrappers under that name, its step's modules compiled where they can
+    be: :mod:`orchestrator.exchange.compiled`), the shipped cycles and the requirements."""
     from components.ems.fuzzy import write_surface_cache
 
     package = staging / RESOURCES_PACKAGE
@@ -86,11 +89,16 @@ def _stage_resources(staging: Path) -> list[Path]:
     )
     for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
         write_surface_cache(rules)  # the EMS then starts without tabulating
+    shared = []
+    if compile_physics:
+        _, shared = compiled.compile_physics(package)
+    else:
+        (package / compiled.ACCOUNT_FILE).write_text("not compiled (built so); the FMU runs the Python source\n")
     cycles = staging / "cycles"
     shutil.copytree(CYCLES_SOURCE, cycles)
     requirements = staging / "requirements.txt"
     requirements.write_text(FMU_REQUIREMENTS)
-    return [package, cycles, requirements]
+    return [package, *shared, cycles, requirements]
 
 
 def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: RuntimeLibrary) -> Path:
@@ -305,11 +313,15 @@ def _isolated_imports():
 
 
 def build_all(
-    out_dir: Path = DEFAULT_OUT, names: list[str] | None = None, fmi_versions: tuple[int, ...] = (2,)
+    out_dir: Path = DEFAULT_OUT,
+    names: list[str] | None = None,
+    fmi_versions: tuple[int, ...] = (2,),
+    compile_physics: bool = True,
 ) -> list[Path]:
     """Build the named FMUs (default: all) of each FMI version in ``fmi_versions`` (see
     :func:`fmu_folder`) and return their paths. The 3.0 FMUs are made from the 2.0 build, which
-    goes to a temporary folder when 2.0 is not asked for."""
+    goes to a temporary folder when 2.0 is not asked for. ``compile_physics``: the physics' step
+    compiled for this Python where it can be (:mod:`orchestrator.exchange.compiled`)."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise FmuBuildError(f"the FMU folder {out_dir} is a file")
@@ -319,7 +331,7 @@ def build_all(
     out_dir.mkdir(parents=True, exist_ok=True)
     names = names or available_fmus()
     with _isolated_imports(), tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
-        project_files = _stage_resources(Path(tmp))
+        project_files = _stage_resources(Path(tmp), compile_physics)
         # pythonfmu imports each script in this process to read its variables: make the staged
         # copy of the physics importable for that.
         sys.path.insert(0, tmp)
@@ -422,15 +434,28 @@ def main(argv: list[str] | None = None) -> int:
         help="FMI 2.0 (into the output folder), 3.0 (into its fmi3/ subfolder) or both (default)",
     )
     parser.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available_fmus())})")
+    parser.add_argument(
+        "--no-compile", action="store_true", help="leave the physics as Python source (no mypyc compilation)"
+    )
     args = parser.parse_args(argv)
     versions = FMI_VERSIONS if args.fmi_version == "both" else (int(args.fmi_version),)
     start = time.perf_counter()
     try:
-        paths = build_all(args.out, args.names or None, versions)
+        paths = build_all(args.out, args.names or None, versions, compile_physics=not args.no_compile)
     except FmuBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     for path in paths:
         print(f"built {path}")
-    print(f"{len(paths)} FMUs in {time.perf_counter() - start:.2f} s")
+    print(f"{len(paths)} FMUs in {time.perf_counter() - start:.2f} s; physics {compiled_account(paths[0])}")
     return 0
+
+
+def compiled_account(fmu: Path) -> str:
+    """What an FMU says of its compiled physics (:mod:`orchestrator.exchange.compiled`)."""
+    name = f"resources/{RESOURCES_PACKAGE}/{compiled.ACCOUNT_FILE}"
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            return archive.read(name).decode().strip()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return "not compiled (the FMU says nothing of it)"
