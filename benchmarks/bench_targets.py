@@ -9,7 +9,9 @@ Prints a table (figure, measured, target, met) and writes the same as JSON (defa
 - the UDDS stepping loop (median of ``--repeats``) and its time per step;
 - the whole ``python -m orchestrator run --cycle udds`` command in a fresh process (imports,
   FMUs, run, every file and figure);
-- the co-simulation's loop against the in-process model at the same step (the cost of FMI);
+- the co-simulation's loop against the in-process model at the same step (the cost of FMI), with
+  FMUs built with the physics as Python source as the in-process model runs it; the loop with the
+  compiled physics (orchestrator/exchange/compiled.py) against it, pairs in fresh processes;
 - libcosim against this master on the same SSP and step (loop only, nothing observed);
 - the thesis's PSO, 10 particles x 10 iterations, each a full UDDS, on 2 local Dask workers;
 - the peak memory of a whole FTP command;
@@ -38,7 +40,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("FCHEV_CYCLE_PATH", str(REPO.parent / "shared" / "cycles"))
 
-from orchestrator.exchange.build import DEFAULT_OUT, ensure_built  # noqa: E402
+from orchestrator.exchange.build import DEFAULT_OUT, build_all, ensure_built  # noqa: E402
 from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, run_system  # noqa: E402
 from orchestrator.masters.reference import run_reference  # noqa: E402
 from orchestrator.results.claims import MONITORED  # noqa: E402
@@ -76,6 +78,22 @@ def command(args: list[str], out: Path) -> tuple[float, float, str]:
 def loop_s(text: str) -> float:
     """The stepping loop's wall time from ``run``'s last line ('... simulated in X s')."""
     return float(re.findall(r"simulated in ([0-9.]+) s", text)[-1])
+
+
+CHILD_LOOP = """
+import sys
+from orchestrator.case import Case, run_case
+print(run_case(Case(), sys.argv[1]).wall_time_s)
+"""
+
+
+def loop_in_child(fmu_dir: Path) -> float:
+    """The UDDS loop's wall time with the FMUs of ``fmu_dir``, in a fresh process (the first FMU a
+    process loads gives every later one its ``fchev_fmu`` package, compiled or not)."""
+    done = subprocess.run([sys.executable, "-c", CHILD_LOOP, str(fmu_dir)], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"the UDDS loop with {fmu_dir} failed:\n{done.stderr[-2000:]}")
+    return float(done.stdout.split()[-1])
 
 
 def cosim(cycle: str, stop: float | None = None):
@@ -117,7 +135,22 @@ def main() -> None:
         ref = statistics.median(
             run_reference(vehicle_system("udds"), DEFAULT_STEP_S, stop).wall_time_s for _ in range(3)
         )
-        row("co-simulation / in-process model, same step", loop / ref, "ratio", "<= 1.3", loop / ref <= 1.3)
+        # the in-process model runs the physics' Python source; so do these FMUs (the cost of FMI alone)
+        source_fmus = build_all(Path(tmp) / "source_fmus", compile_physics=False)[0].parent
+        pairs = [(loop_in_child(DEFAULT_OUT), loop_in_child(source_fmus)) for _ in range(args.repeats)]
+        compiled_loop = statistics.median(c for c, _ in pairs)
+        source_loop = statistics.median(s for _, s in pairs)
+        fmi = source_loop / ref
+        row("co-simulation / in-process model, same step, both source", fmi, "ratio", "<= 1.3", fmi <= 1.3)
+        row(
+            "UDDS loop, compiled physics / its Python source",
+            compiled_loop / source_loop,
+            "ratio",
+            "",
+            None,
+            f"{compiled_loop:.2f} s against {source_loop:.2f} s, {args.repeats} pairs in fresh processes",
+        )
+        row("co-simulation, compiled physics / in-process model (source)", loop / ref, "ratio", "", None)
 
         from orchestrator.exchange.ssp import write_ssp
         from orchestrator.masters.libcosim import run_ssp_isolated

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-QUICK = ("components", "native_host", "vehicle", "masters", "step_convergence")
+QUICK = ("components", "native_host", "vehicle", "masters", "step_convergence", "wrapper_floor")
 """The benchmarks that take a few minutes each; the others (targets, tuning, controller_study,
 long_run, loop_growth) run PSOs or runs of hours."""
 
