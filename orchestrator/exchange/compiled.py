@@ -44,6 +44,9 @@ readers stay source: they are a small part of a step). Each must type-check unde
 ACCOUNT_FILE = "COMPILED.txt"
 """In the FMU's ``resources/fchev_fmu``: which modules are compiled, for which Python, or why not."""
 MYPY_FLAGS = ("--ignore-missing-imports", "--no-incremental")
+KEPT_BUILDS = 8
+"""Compiled builds kept in the cache (the most recently used): one per version of the physics'
+source, Python, mypy and compiler met; older ones are removed as new ones are made."""
 
 
 def _tool_versions() -> tuple[str, str] | None:
@@ -100,6 +103,18 @@ def _compile(package: Path, target: Path) -> None:
                 raise
 
 
+def _prune(cache: Path, keep: Path) -> None:
+    """Remove all but the :data:`KEPT_BUILDS` most recently used compiled builds (``mypyc-*``
+    folders this module made; nothing else in the cache is touched)."""
+    builds = sorted(
+        (p for p in cache.glob("mypyc-*") if p.is_dir() and len(p.name) == len("mypyc-") + 16 and p != keep),
+        key=lambda p: p.stat().st_mtime,
+        reverse=True,
+    )
+    for old in builds[KEPT_BUILDS - 1 :]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def compile_physics(package: Path) -> tuple[str, list[Path]]:
     """Put the compiled modules beside the source in the staged ``package`` (``fchev_fmu``), and
     the library they share in its parent folder (the FMU's ``resources``). Returns the account
@@ -116,6 +131,8 @@ def compile_physics(package: Path) -> tuple[str, list[Path]]:
         try:
             if not target.is_dir():
                 _compile(package, target)
+                _prune(cache, keep=target)
+            os.utime(target)  # most recently used
             for built in target.rglob("*"):
                 if built.is_file():
                     dest = package.parent / built.relative_to(target)

@@ -118,3 +118,22 @@ def test_the_compiled_modules_load_under_their_package_name(fmu_dir, tmp_path):
     path, value = proc.stdout.split()
     assert path.endswith(f"fuel_cell{SUFFIX}")
     assert 40.0 < float(value) < 70.0
+
+
+def test_the_cache_keeps_the_most_recently_used_builds_and_nothing_else_is_touched(tmp_path):
+    import os
+
+    builds = [tmp_path / f"mypyc-{k:016x}" for k in range(compiled.KEPT_BUILDS + 3)]
+    for k, build in enumerate(builds):  # build k used at time k: the last is the newest
+        build.mkdir()
+        (build / "module.so").write_bytes(b"")
+        os.utime(build, (1e9 + k, 1e9 + k))
+    foreign = [tmp_path / "mypyc-notours", tmp_path / "step-loop-0123456789abcdef.so", tmp_path / "mine"]
+    foreign[0].mkdir()
+    foreign[1].write_bytes(b"")
+    foreign[2].mkdir()
+    keep = builds[0]  # the build just made is kept, whatever its time
+    compiled._prune(tmp_path, keep=keep)
+    left = [p for p in builds if p.exists()]
+    assert left == [keep, *builds[-(compiled.KEPT_BUILDS - 1) :]]
+    assert all(p.exists() for p in foreign)
