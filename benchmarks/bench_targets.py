@@ -80,22 +80,6 @@ def loop_s(text: str) -> float:
     return float(re.findall(r"simulated in ([0-9.]+) s", text)[-1])
 
 
-CHILD_LOOP = """
-import sys
-from orchestrator.case import Case, run_case
-print(run_case(Case(), sys.argv[1]).wall_time_s)
-"""
-
-
-def loop_in_child(fmu_dir: Path) -> float:
-    """The UDDS loop's wall time with the FMUs of ``fmu_dir``, in a fresh process (the first FMU a
-    process loads gives every later one its ``fchev_fmu`` package, compiled or not)."""
-    done = subprocess.run([sys.executable, "-c", CHILD_LOOP, str(fmu_dir)], capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"the UDDS loop with {fmu_dir} failed:\n{done.stderr[-2000:]}")
-    return float(done.stdout.split()[-1])
-
-
 def cosim(cycle: str, stop: float | None = None):
     return run_system(
         vehicle_system(cycle), DEFAULT_OUT, MasterOptions(step_s=DEFAULT_STEP_S, stop_time_s=stop, monitor=MONITORED)
@@ -137,7 +121,7 @@ def main() -> None:
         )
         # the in-process model runs the physics' Python source; so do these FMUs (the cost of FMI alone)
         source_fmus = build_all(Path(tmp) / "source_fmus", compile_physics=False)[0].parent
-        pairs = [(loop_in_child(DEFAULT_OUT), loop_in_child(source_fmus)) for _ in range(args.repeats)]
+        pairs = [(record.udds_in_child(DEFAULT_OUT), record.udds_in_child(source_fmus)) for _ in range(args.repeats)]
         compiled_loop = statistics.median(c for c, _ in pairs)
         source_loop = statistics.median(s for _, s in pairs)
         fmi = source_loop / ref

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,7 +25,7 @@ import zipfile
 from pathlib import Path
 
 import pandas as pd
-from record import calibration_s, figure  # benchmarks/record.py
+from record import calibration_s, figure, udds_in_child  # benchmarks/record.py
 
 from orchestrator.exchange.build import DEFAULT_OUT, ensure_built
 from orchestrator.masters.master import DEFAULT_STEP_S
@@ -76,13 +75,6 @@ class Answered:
         return getattr(self._model, name)
 
 
-TRACE = """
-import sys
-from orchestrator.case import Case, run_case
-run_case(Case(), sys.argv[1]).steps.to_parquet(sys.argv[2])
-"""
-
-
 def input_trace(folder: Path) -> pd.DataFrame:
     """Every connected output of the vehicle at each step of a whole UDDS (``instance.variable``
     columns): the inputs each FMU was given, to give it again. Run in a child process: the first
@@ -90,7 +82,7 @@ def input_trace(folder: Path) -> pd.DataFrame:
     this process is to load only the FMUs it times."""
     path = folder / "trace.parquet"
     fmus = ensure_built(DEFAULT_OUT)[0].parent
-    subprocess.run([sys.executable, "-c", TRACE, str(fmus), str(path)], check=True)
+    udds_in_child(fmus, path)
     return pd.read_parquet(path)
 
 

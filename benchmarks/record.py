@@ -67,3 +67,26 @@ def write_if_asked() -> None:
     path = os.environ.get(ENV)
     if path and FIGURES:
         write(Path(path))
+
+
+CHILD_UDDS = """
+import sys
+from orchestrator.case import Case, run_case
+result = run_case(Case(), sys.argv[1])
+if len(sys.argv) > 2:
+    result.steps.to_parquet(sys.argv[2])
+print(result.wall_time_s)
+"""
+
+
+def udds_in_child(fmu_dir: Path, steps_to: Path | None = None) -> float:
+    """The UDDS loop's wall time with the FMUs of ``fmu_dir`` in a fresh process (the first FMU a
+    process loads gives every later one its ``fchev_fmu`` package, compiled or not, so two builds
+    compare only in processes of their own); its steps written to ``steps_to`` if given."""
+    import subprocess
+
+    args = [sys.executable, "-c", CHILD_UDDS, str(fmu_dir), *([str(steps_to)] if steps_to else [])]
+    done = subprocess.run(args, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"the UDDS run with {fmu_dir} failed:\n{done.stderr[-2000:]}")
+    return float(done.stdout.split()[-1])

@@ -89,11 +89,7 @@ def _stage_resources(staging: Path, compile_physics: bool = True) -> list[Path]:
     )
     for rules in sorted((components / "data").glob("ems_fuzzy*.toml")):
         write_surface_cache(rules)  # the EMS then starts without tabulating
-    shared = []
-    if compile_physics:
-        _, shared = compiled.compile_physics(package)
-    else:
-        (package / compiled.ACCOUNT_FILE).write_text("not compiled (built so); the FMU runs the Python source\n")
+    _, shared = compiled.compile_physics(package, enabled=compile_physics)
     cycles = staging / "cycles"
     shutil.copytree(CYCLES_SOURCE, cycles)
     requirements = staging / "requirements.txt"
@@ -452,10 +448,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def compiled_account(fmu: Path) -> str:
-    """What an FMU says of its compiled physics (:mod:`orchestrator.exchange.compiled`)."""
-    name = f"resources/{RESOURCES_PACKAGE}/{compiled.ACCOUNT_FILE}"
+    """What a built FMU says of its compiled physics (:mod:`orchestrator.exchange.compiled`)."""
     try:
         with zipfile.ZipFile(fmu) as archive:
-            return archive.read(name).decode().strip()
+            return archive.read(f"resources/{RESOURCES_PACKAGE}/{compiled.ACCOUNT_FILE}").decode().strip()
     except (OSError, KeyError, zipfile.BadZipFile):
         return "not compiled (the FMU says nothing of it)"

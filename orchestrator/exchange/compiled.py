@@ -115,14 +115,17 @@ def _prune(cache: Path, keep: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def compile_physics(package: Path) -> tuple[str, list[Path]]:
+def compile_physics(package: Path, enabled: bool = True) -> tuple[str, list[Path]]:
     """Put the compiled modules beside the source in the staged ``package`` (``fchev_fmu``), and
-    the library they share in its parent folder (the FMU's ``resources``). Returns the account
-    written to the package's :data:`ACCOUNT_FILE` and the files put in the parent folder."""
-    versions = _tool_versions()
+    the library they share in its parent folder (the FMU's ``resources``); with ``enabled`` False
+    leave the source alone. Returns the account written to the package's :data:`ACCOUNT_FILE` and
+    the files put in the parent folder."""
     beside: list[Path] = []
-    cache = private_cache()
-    if versions is None:
+    versions = _tool_versions() if enabled else None
+    cache = private_cache() if enabled else None
+    if not enabled:
+        account = "not compiled (built with --no-compile); the FMU runs the Python source"
+    elif versions is None:
         account = "not compiled: mypy or a C compiler is not installed; the FMU runs the Python source"
     elif cache is None:
         account = "not compiled: no private cache folder for the compiled modules; the FMU runs the Python source"

@@ -2,19 +2,17 @@
 source (orchestrator/exchange/compiled.py): a host with that Python runs the compiled modules and
 gets the source's numbers to the bit; a build that cannot compile says why and ships the source."""
 
-import shutil
 import subprocess
 import sys
 import sysconfig
 import textwrap
 import zipfile
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from orchestrator.exchange import compiled
-from orchestrator.exchange.build import RESOURCES_PACKAGE, build_all, compiled_account
+from orchestrator.exchange.build import RESOURCES_PACKAGE, _stage_resources, build_all, compiled_account
 
 SUFFIX = sysconfig.get_config_var("EXT_SUFFIX")
 
@@ -67,16 +65,11 @@ def test_the_compiled_physics_runs_and_gives_the_sources_numbers_to_the_bit(fmu_
 
 
 def _staged_copy(tmp_path):
-    """A staged ``fchev_fmu`` package as the build makes it (the physics copied under it)."""
-    package = tmp_path / "stage" / RESOURCES_PACKAGE
-    package.mkdir(parents=True)
-    (package / "__init__.py").write_text("")
-    shutil.copytree(
-        Path(__import__("components").__file__).parent,
-        package / "components",
-        ignore=shutil.ignore_patterns("__pycache__", "*.npz"),
-    )
-    return package
+    """A staged ``fchev_fmu`` package as the build stages it, left as source."""
+    stage = tmp_path / "stage"
+    stage.mkdir()
+    _stage_resources(stage, compile_physics=False)
+    return stage / RESOURCES_PACKAGE
 
 
 def test_a_type_error_leaves_the_source_and_the_fmu_says_why(tmp_path, monkeypatch):
