@@ -123,8 +123,11 @@ def main() -> None:
         parser.error("--steps and --repeats must be at least 1")
     from orchestrator.system import vehicle_system
 
-    system = vehicle_system("udds")
     fmu_dir = args.fmu_dir or ensure_built(DEFAULT_OUT)[0].parent
+    system = vehicle_system("udds")
+    missing = [c.fmu for c in system.components if not (fmu_dir / f"{c.fmu}.fmu").is_file()]
+    if missing:
+        parser.error(f"--fmu-dir {fmu_dir}: no {', '.join(f'{m}.fmu' for m in missing)} there")
     with tempfile.TemporaryDirectory() as tmp:
         trace = input_trace(Path(tmp))
     if args.steps is not None:
