@@ -31,7 +31,7 @@ def cycle_distance_km(cycle: str) -> float:
     from orchestrator.cycles import cycle_parameter
 
     _, found = cycle_parameter(cycle)
-    v, t = found.speed_mps, found.time_s
+    v, t = np.asarray(found.speed_mps), np.asarray(found.time_s)
     return float(np.sum((v[1:] + v[:-1]) / 2 * np.diff(t))) / 1e3
 
 

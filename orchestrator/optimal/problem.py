@@ -13,7 +13,7 @@ def cycle_demand_w(cycle: str) -> np.ndarray:
     _, found = cycle_parameter(cycle)
     if np.ptp(np.diff(found.time_s)) > 1e-9:
         raise ValueError(f"cycle '{cycle}': the DP needs evenly spaced samples")
-    return interval_power_w(found, load_vehicle())
+    return np.asarray(interval_power_w(found, load_vehicle()))
 
 
 def dp_soc_corrected_g(optimum, model=None) -> float:

@@ -93,7 +93,7 @@ def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
     from components import battery, fuel_cell, ultracapacitor, vehicle
 
     car = _table(vehicle.Vehicle, vehicle.VEHICLE_PRESETS["thesis"], parameters.get("drive_cycle", {}))
-    load = vehicle.interval_power_w(cycle, car)
+    load = np.asarray(vehicle.interval_power_w(cycle, car))
     fc = _table(fuel_cell.FuelCellDatasheet, fuel_cell.DATA_FILE, parameters.get("fuel_cell", {}))
     pack = _table(battery.BatteryDatasheet, battery.DATA_FILE, parameters.get("battery", {})).pack()
     uc = _table(ultracapacitor.UltracapacitorDatasheet, ultracapacitor.DATA_FILE, parameters.get("ultracapacitor", {}))

@@ -44,8 +44,8 @@ def load_split(system, simulated_s: float, step_s: float) -> dict[str, float] | 
     fields = set(Vehicle.__dataclass_fields__)
     given = {k: float(v) for k, v in drive.parameters.items() if k in fields}
     vehicle = dataclass_from_table(Vehicle, load_table("vehicle_thesis.toml"), **given)
-    parts = interval_power_parts_w(cycle, vehicle)
-    t = cycle.time_s - cycle.time_s[0]
+    parts = {name: np.asarray(power) for name, power in interval_power_parts_w(cycle, vehicle).items()}
+    t = np.asarray(cycle.time_s) - cycle.time_s[0]
     dt = np.diff(t)
     start = float(drive.parameters.get("start_s", 0.0))
     end = simulated_s + step_s

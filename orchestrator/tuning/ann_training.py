@@ -19,12 +19,12 @@ import numpy as np
 import pandas as pd
 
 from components.drive_cycle import CycleError
-from components.ems.ann import train
 from components.ems.fuzzy import default_surface
 from orchestrator.case import Case, run_case
 from orchestrator.exchange.build import DEFAULT_OUT
 from orchestrator.masters.master import DEFAULT_STEP_S
 from orchestrator.results.claims import evaluate_claims
+from orchestrator.tuning.network_fit import train
 
 CYCLES = ("udds", "ftp", "occ")
 

@@ -26,9 +26,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from .numerics import bracketed_root
+from .numerics import bracketed_root, solve_linear
 from .parameters import (
     ParameterError,
     dataclass_from_table,
@@ -147,7 +145,7 @@ def _fit_e0_k_a(ds: BatteryDatasheet, q_max: float, b: float) -> tuple[float, fl
     for it, v in ((ds.q_exp_ah, ds.v_exp_v), (ds.q_nom_ah, ds.v_nom_v)):
         rows.append([1.0, -q_max / (q_max - it) * (it + i), math.exp(-b * it)])
         rhs.append(v + r * i)
-    e0, k, a = np.linalg.solve(np.array(rows), np.array(rhs))
+    e0, k, a = solve_linear(rows, rhs)
     return float(e0), float(k), float(a)
 
 
@@ -171,7 +169,7 @@ def extract_constants(ds: BatteryDatasheet) -> BatteryConstants:
         if not (margin(lam_low) < 0 < margin(lam_high)):
             raise ValueError
         lam_exact = bracketed_root(margin, lam_low, lam_high, xtol=1e-10)
-    except (ValueError, np.linalg.LinAlgError):
+    except ValueError:
         raise ParameterError(
             "q_rated_ah",
             "no maximum capacity between 1x and 3x the rated "

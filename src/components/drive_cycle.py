@@ -20,11 +20,10 @@ returns to zero speed.
 from __future__ import annotations
 
 import csv
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 MPH_MPS = 0.44704
 KMH_MPS = 1 / 3.6
@@ -66,59 +65,72 @@ class CycleStatistics:
         return dict(self.__dict__)
 
 
+def _floats(where: str, name: str, values) -> tuple[float, ...]:
+    """A trace column as a tuple of floats (from any sequence of numbers, a numpy array included)."""
+    try:
+        return tuple(float(x) for x in values)
+    except (TypeError, ValueError):
+        raise CycleError(f"{where}: {name} must be a 1-D sequence of numbers") from None
+
+
 @dataclass(frozen=True)
 class DriveCycle:
+    """A trace as tuples of floats: the FMUs read and step through cycles with the standard library
+    alone (analysis code takes ``numpy.asarray`` of a column where it computes on whole traces)."""
+
     name: str
-    time_s: np.ndarray
-    speed_mps: np.ndarray
-    key_on: np.ndarray | None = None
-    """Engine on per sample (default: always); an array of bools once made."""
+    time_s: tuple[float, ...]
+    speed_mps: tuple[float, ...]
+    key_on: tuple[bool, ...] | None = None
+    """Engine on per sample (default: always)."""
     source: str = ""
-    load_w: np.ndarray | None = None
+    load_w: tuple[float, ...] | None = None
     """A load trace instead of a drive: the power drawn from the bus on each interval (W, one value
     per sample, the last unused; not scaled by the vehicle), for disturbance tests. None: the load
     follows from the speed trace and the vehicle."""
 
     def __post_init__(self):
-        t = np.asarray(self.time_s, dtype=float)
-        v = np.asarray(self.speed_mps, dtype=float)
-        key = np.ones(t.shape, dtype=bool) if self.key_on is None else np.asarray(self.key_on, bool)
-        _validate_trace(f"cycle '{self.name}'" + (f" ({self.source})" if self.source else ""), t, v)
-        if key.shape != t.shape:
-            raise CycleError(f"cycle '{self.name}': key_on has {key.size} samples, time {t.size}")
+        where = f"cycle '{self.name}'" + (f" ({self.source})" if self.source else "")
+        t = _floats(where, "time", self.time_s)
+        v = _floats(where, "speed", self.speed_mps)
+        key = (True,) * len(t) if self.key_on is None else tuple(bool(k) for k in self.key_on)
+        _validate_trace(where, t, v)
+        if len(key) != len(t):
+            raise CycleError(f"cycle '{self.name}': key_on has {len(key)} samples, time {len(t)}")
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "speed_mps", v)
         object.__setattr__(self, "key_on", key)
         if self.load_w is not None:
-            load = np.asarray(self.load_w, dtype=float)
-            if load.shape != t.shape or not np.all(np.isfinite(load)):
+            load = _floats(where, "the load trace", self.load_w)
+            if len(load) != len(t) or not all(math.isfinite(p) for p in load):
                 raise CycleError(f"cycle '{self.name}': the load trace needs one finite power per sample")
             object.__setattr__(self, "load_w", load)
 
     @property
     def duration_s(self) -> float:
-        return float(self.time_s[-1] - self.time_s[0])
+        return self.time_s[-1] - self.time_s[0]
 
-    def sample_intervals_s(self) -> np.ndarray:
+    def sample_intervals_s(self) -> tuple[float, ...]:
         """Time each sample stands for: the interval to the next sample (the last repeats the one
         before), 1 s everywhere for a 1 Hz trace."""
-        dt = np.diff(self.time_s)
-        return np.append(dt, dt[-1])
+        t = self.time_s
+        dt = tuple(t[k + 1] - t[k] for k in range(len(t) - 1))
+        return (*dt, dt[-1])
 
     def statistics(self) -> CycleStatistics:
-        v_mph = self.speed_mps / MPH_MPS
+        t, v = self.time_s, self.speed_mps
         dt = self.sample_intervals_s()
-        accel_ftps2 = np.diff(self.speed_mps) / np.diff(self.time_s) / FT_M
-        stopped = self.speed_mps == 0
+        accel_ftps2 = [(v[k + 1] - v[k]) / (t[k + 1] - t[k]) / FT_M for k in range(len(t) - 1)]
+        stopped = [x == 0 for x in v]
         return CycleStatistics(
             duration_s=self.duration_s,
-            distance_mi=float(np.sum(self.speed_mps * dt) / MILE_M),
-            max_speed_mph=float(v_mph.max()),
-            average_speed_mph=float(v_mph.mean()),
-            max_accel_ftps2=float(accel_ftps2.max()),
-            max_decel_ftps2=float(accel_ftps2.min()),
-            idle_time_s=float(np.sum(dt[stopped & self.key_on])),
-            stops=int(np.sum(stopped[1:] & ~stopped[:-1])),
+            distance_mi=math.fsum(x * d for x, d in zip(v, dt, strict=True)) / MILE_M,
+            max_speed_mph=max(v) / MPH_MPS,
+            average_speed_mph=math.fsum(x / MPH_MPS for x in v) / len(v),
+            max_accel_ftps2=max(accel_ftps2),
+            max_decel_ftps2=min(accel_ftps2),
+            idle_time_s=math.fsum(d for d, s, k in zip(dt, stopped, self.key_on, strict=True) if s and k),
+            stops=sum(1 for k in range(1, len(v)) if stopped[k] and not stopped[k - 1]),
         )
 
 
@@ -130,39 +142,43 @@ MAX_PLAUSIBLE_ACCELERATION_MPS2 = 10.0
 3.8 m/s²); a trace beyond it is corrupt or sampled in other units."""
 
 
-def _validate_trace(where: str, t: np.ndarray, v: np.ndarray) -> None:
-    if t.ndim != 1 or v.ndim != 1 or t.size != v.size:
+def _first(flags) -> int | None:
+    """The index of the first true flag, None if there is none."""
+    return next((k for k, flag in enumerate(flags) if flag), None)
+
+
+def _validate_trace(where: str, t: tuple[float, ...], v: tuple[float, ...]) -> None:
+    if len(t) != len(v):
         raise CycleError(f"{where}: time and speed must be 1-D of equal length")
-    if t.size < 2:
-        raise CycleError(f"{where}: needs at least two samples, got {t.size}")
-    if not np.all(np.isfinite(t)):
-        k = int(np.flatnonzero(~np.isfinite(t))[0])
+    if len(t) < 2:
+        raise CycleError(f"{where}: needs at least two samples, got {len(t)}")
+    k = _first(not math.isfinite(x) for x in t)
+    if k is not None:
         raise CycleError(f"{where}: time is not finite at sample {k}")
     if t[0] != 0.0:
         raise CycleError(
             f"{where}: the trace starts at t = {t[0]:g} s; a drive cycle must start at t = 0 s (shift its time column)"
         )
-    dt = np.diff(t)
-    if np.any(dt == 0):
-        k = int(np.flatnonzero(dt == 0)[0]) + 1
-        raise CycleError(f"{where}: time {t[k]:g} s is duplicated (sample {k})")
-    if np.any(dt < 0):
-        k = int(np.flatnonzero(dt < 0)[0]) + 1
-        raise CycleError(f"{where}: time is not increasing at sample {k} ({t[k - 1]:g} s then {t[k]:g} s)")
-    bad = ~np.isfinite(v) | (v < 0)
-    if np.any(bad):
-        k = int(np.flatnonzero(bad)[0])
+    dt = [t[j + 1] - t[j] for j in range(len(t) - 1)]
+    k = _first(d == 0 for d in dt)
+    if k is not None:
+        raise CycleError(f"{where}: time {t[k + 1]:g} s is duplicated (sample {k + 1})")
+    k = _first(d < 0 for d in dt)
+    if k is not None:
+        raise CycleError(f"{where}: time is not increasing at sample {k + 1} ({t[k]:g} s then {t[k + 1]:g} s)")
+    k = _first(not math.isfinite(x) or x < 0 for x in v)
+    if k is not None:
         raise CycleError(f"{where}: speed {v[k]!r} at t = {t[k]:g} s (sample {k}) is not a finite, non-negative number")
-    if np.any(v > MAX_PLAUSIBLE_SPEED_MPS):
-        k = int(np.argmax(v > MAX_PLAUSIBLE_SPEED_MPS))
+    k = _first(x > MAX_PLAUSIBLE_SPEED_MPS for x in v)
+    if k is not None:
         raise CycleError(
             f"{where}: speed {v[k]:g} m/s ({3.6 * v[k]:g} km/h) at t = {t[k]:g} s (sample {k}) is "
             f"beyond a plausible {MAX_PLAUSIBLE_SPEED_MPS:g} m/s: is the speed column in the unit "
             "its name says?"
         )
-    accel = np.diff(v) / dt
-    if np.any(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2):
-        k = int(np.argmax(np.abs(accel) > MAX_PLAUSIBLE_ACCELERATION_MPS2))
+    accel = [(v[j + 1] - v[j]) / dt[j] for j in range(len(dt))]
+    k = _first(abs(a) > MAX_PLAUSIBLE_ACCELERATION_MPS2 for a in accel)
+    if k is not None:
         raise CycleError(
             f"{where}: acceleration {accel[k]:.4g} m/s² from t = {t[k]:g} s to {t[k + 1]:g} s "
             f"(samples {k}-{k + 1}) is beyond a plausible ±{MAX_PLAUSIBLE_ACCELERATION_MPS2:g} m/s²"
@@ -196,11 +212,11 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
     if "p_load_w" in header and not any(h in SPEED_UNITS for h in header):
         it, ip = header.index("time_s"), header.index("p_load_w")
         try:
-            t = np.array([float(r[it]) for r in rows])
-            p = np.array([float(r[ip]) for r in rows])
+            t = [float(r[it]) for r in rows]
+            p = [float(r[ip]) for r in rows]
         except (ValueError, IndexError) as exc:
             raise CycleError(f"{path}: unreadable number ({exc})") from None
-        return DriveCycle(name, t, np.zeros_like(t), source=str(path), load_w=p)
+        return DriveCycle(name, t, [0.0] * len(t), source=str(path), load_w=p)
     speed_columns = [h for h in header if h in SPEED_UNITS]
     if len(speed_columns) != 1:
         unknown = [h for h in header if h.startswith("speed")]
@@ -212,15 +228,18 @@ def read_csv_cycle(path: str | Path, name: str | None = None) -> DriveCycle:
         raise CycleError(f"{path}: needs exactly one speed column of {', '.join(SPEED_UNITS)} ({what})")
     it, iv = header.index("time_s"), header.index(speed_columns[0])
     try:
-        t = np.array([float(r[it]) for r in rows])
-        v = np.array([float(r[iv]) for r in rows]) * SPEED_UNITS[speed_columns[0]]
+        unit = SPEED_UNITS[speed_columns[0]]
+        t = [float(r[it]) for r in rows]
+        v = [float(r[iv]) * unit for r in rows]
     except (ValueError, IndexError) as exc:
         raise CycleError(f"{path}: unreadable number ({exc})") from None
     return DriveCycle(name, t, v, source=str(path))
 
 
 def read_advisor_mat(path: str | Path, name: str | None = None) -> DriveCycle:
-    """ADVISOR cycle file: variable ``cyc_mph`` with columns time (s) and speed (mph)."""
+    """ADVISOR cycle file: variable ``cyc_mph`` with columns time (s) and speed (mph). Reading it
+    needs scipy (an FMU reads the shipped cycles, which are CSV, with the standard library)."""
+    import numpy as np
     from scipy.io import loadmat
 
     path = Path(path)
@@ -267,7 +286,7 @@ def read_epa_txt(path: str | Path, name: str | None = None) -> DriveCycle:
         speeds.append(v)
     if not times:
         raise CycleError(f"{path}: no 'seconds mph' lines found")
-    return DriveCycle(name or path.stem.lower(), np.array(times), np.array(speeds) * MPH_MPS, source=str(path))
+    return DriveCycle(name or path.stem.lower(), times, [v * MPH_MPS for v in speeds], source=str(path))
 
 
 READERS = {".csv": read_csv_cycle, ".mat": read_advisor_mat, ".txt": read_epa_txt}
@@ -288,11 +307,11 @@ def read_cycle_file(path: str | Path, name: str | None = None) -> DriveCycle:
 
 def ftp_from_udds(udds: DriveCycle) -> DriveCycle:
     """ADVISOR's FTP-75 composite built from a 1 Hz UDDS (0-1369 s)."""
-    if udds.time_s.size != 1370 or not np.allclose(udds.time_s, np.arange(1370.0)):
+    if len(udds.time_s) != 1370 or any(abs(t - k) > 1e-8 + 1e-5 * k for k, t in enumerate(udds.time_s)):
         raise CycleError("FTP is built from the 1 Hz UDDS of 1370 samples (0-1369 s)")
-    time_s = np.arange(2478.0)
-    speed = np.concatenate([udds.speed_mps, np.zeros(603), udds.speed_mps[1 : FTP_REPEATED_UDDS_S + 1]])
-    key_on = ~((time_s >= FTP_SOAK_START_S) & (time_s <= FTP_SOAK_END_S))
+    time_s = [float(k) for k in range(2478)]
+    speed = [*udds.speed_mps, *[0.0] * 603, *udds.speed_mps[1 : FTP_REPEATED_UDDS_S + 1]]
+    key_on = [not FTP_SOAK_START_S <= t <= FTP_SOAK_END_S for t in time_s]
     return DriveCycle("ftp", time_s, speed, key_on, source=f"built from {udds.source}")
 
 

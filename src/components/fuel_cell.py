@@ -331,6 +331,22 @@ class FuelCell:
         activation = np.where(i > i0, slope * np.log(np.maximum(i, i0) / i0), 0.0)
         return np.maximum(self.datasheet.v_0a_v - activation - self.constants.r_ohm * i, 0.0)
 
+    def settled_current_for_bus_power_a(self, p_bus_w: float, converter_efficiency: float) -> float:
+        """The settled stack current whose power through a converter of ``converter_efficiency`` is
+        ``p_bus_w`` (the power rises with the current up to the rating): 60 bisections, in plain
+        Python (the EMS's tables); 0 for no power. :meth:`current_for_bus_power_a` is the same
+        bisection over numpy arrays."""
+        if not p_bus_w > 0:
+            return 0.0
+        lo, hi = 0.0, self.datasheet.i_max_a
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if converter_efficiency * max(self.steady_state_voltage(mid), 0.0) * mid < p_bus_w:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
     def current_for_bus_power_a(self, p_bus_w, converter_efficiency: float):
         """The settled stack current whose power through a converter of ``converter_efficiency`` is
         ``p_bus_w`` (the power rises with the current up to the rating): bisection, vectorised; 0 for

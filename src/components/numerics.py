@@ -58,3 +58,23 @@ def bracketed_root(
                 high, f_high = mid, f_mid
             side = 0
     return 0.5 * (low + high)
+
+
+def solve_linear(matrix: list[list[float]], rhs: list[float]) -> list[float]:
+    """The solution x of matrix @ x = rhs for a small square system (Gaussian elimination with
+    partial pivoting). Raises ValueError if the matrix is singular."""
+    n = len(rhs)
+    a = [[float(v) for v in row] + [float(b)] for row, b in zip(matrix, rhs, strict=True)]
+    for col in range(n):
+        pivot = max(range(col, n), key=lambda r: abs(a[r][col]))
+        if a[pivot][col] == 0.0:
+            raise ValueError("the linear system is singular")
+        a[col], a[pivot] = a[pivot], a[col]
+        for r in range(col + 1, n):
+            factor = a[r][col] / a[col][col]
+            for c in range(col, n + 1):
+                a[r][c] -= factor * a[col][c]
+    x = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        x[r] = (a[r][n] - sum(a[r][c] * x[c] for c in range(r + 1, n))) / a[r][r]
+    return x

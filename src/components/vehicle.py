@@ -22,10 +22,9 @@ Vehicles are data: ``vehicle_thesis.toml`` (the thesis' 11 kW small car, the def
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from .drive_cycle import DriveCycle
 from .parameters import (
@@ -87,38 +86,47 @@ def load_vehicle(vehicle: str | Path = "thesis") -> Vehicle:
     return dataclass_from_table(Vehicle, table)
 
 
-def interval_power_parts_w(cycle: DriveCycle, vehicle: Vehicle) -> dict[str, np.ndarray]:
+PART_NAMES = ("aerodynamic", "rolling", "inertia", "regenerated", "auxiliaries", "load", "motoring")
+
+
+def interval_power_parts_w(cycle: DriveCycle, vehicle: Vehicle) -> dict[str, list[float]]:
     """The electrical load on each interval of a speed trace (W) and what it is made of, as the bus
     sees it (through the drivetrain, times the power scale): ``aerodynamic``, ``rolling`` and
     ``inertia`` while the wheels take power, their sum ``motoring``, ``regenerated`` (negative) while
     they give it back, ``auxiliaries``, and ``load``, the whole."""
-    v0, v1 = cycle.speed_mps[:-1], cycle.speed_mps[1:]
-    dt = np.diff(cycle.time_s)
-    v = 0.5 * (v0 + v1)
-    a = (v1 - v0) / dt
+    parts: dict[str, list[float]] = {name: [] for name in PART_NAMES}
+    t, speed = cycle.time_s, cycle.speed_mps
     m = vehicle.mass_kg
-    aero = 0.5 * vehicle.air_density_kg_per_m3 * vehicle.drag_coefficient * vehicle.frontal_area_m2 * v**3
-    wheel = (vehicle.rotating_mass_factor * m * a + m * vehicle.gravity_mps2 * vehicle.rolling_resistance) * v + aero
     eta, scale = vehicle.drivetrain_efficiency, vehicle.power_scale
-    motoring = wheel > 0
-    bus = np.where(motoring, wheel / eta, wheel * eta * vehicle.regen_fraction)
-    parts = {
-        "aerodynamic": np.where(motoring, aero / eta, 0.0) * scale,
-        "rolling": np.where(motoring, m * vehicle.gravity_mps2 * vehicle.rolling_resistance * v / eta, 0.0) * scale,
-        "inertia": np.where(motoring, vehicle.rotating_mass_factor * m * a * v / eta, 0.0) * scale,
-        "regenerated": np.where(motoring, 0.0, bus) * scale,
-        "auxiliaries": np.full_like(v, scale * vehicle.aux_power_w),
-        "load": scale * (bus + vehicle.aux_power_w),
-    }
-    parts["motoring"] = parts["aerodynamic"] + parts["rolling"] + parts["inertia"]
+    drag = 0.5 * vehicle.air_density_kg_per_m3 * vehicle.drag_coefficient * vehicle.frontal_area_m2
+    inertia_per_a = vehicle.rotating_mass_factor * m
+    rolling_force = m * vehicle.gravity_mps2 * vehicle.rolling_resistance
+    for k in range(len(t) - 1):
+        v0, v1 = speed[k], speed[k + 1]
+        v = 0.5 * (v0 + v1)
+        a = (v1 - v0) / (t[k + 1] - t[k])
+        aero = drag * v**3
+        wheel = (inertia_per_a * a + rolling_force) * v + aero
+        motoring = wheel > 0
+        bus = wheel / eta if motoring else wheel * eta * vehicle.regen_fraction
+        aerodynamic = (aero / eta if motoring else 0.0) * scale
+        rolling = (rolling_force * v / eta if motoring else 0.0) * scale
+        inertia = (inertia_per_a * a * v / eta if motoring else 0.0) * scale
+        parts["aerodynamic"].append(aerodynamic)
+        parts["rolling"].append(rolling)
+        parts["inertia"].append(inertia)
+        parts["regenerated"].append((0.0 if motoring else bus) * scale)
+        parts["auxiliaries"].append(scale * vehicle.aux_power_w)
+        parts["load"].append(scale * (bus + vehicle.aux_power_w))
+        parts["motoring"].append(aerodynamic + rolling + inertia)
     return parts
 
 
-def interval_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
+def interval_power_w(cycle: DriveCycle, vehicle: Vehicle) -> list[float]:
     """Electrical load power on each interval of the trace (W, positive when motoring); a load
     trace's own powers as they are."""
     if cycle.load_w is not None:
-        return cycle.load_w[:-1].copy()
+        return list(cycle.load_w[:-1])
     return interval_power_parts_w(cycle, vehicle)["load"]
 
 
@@ -153,16 +161,17 @@ class LoadProfile:
         self.vehicle = vehicle
         self.after_end = after_end
         self.power_w = interval_power_w(cycle, vehicle)
-        self._t = cycle.time_s
-        self._t0 = float(self._t[0])
-        self._period = float(self._t[-1] - self._t[0])
-        self._energy = np.concatenate([[0.0], np.cumsum(self.power_w * np.diff(self._t))])
+        t = cycle.time_s
+        self._t0 = t[0]
+        self._period = t[-1] - t[0]
+        energy, total = [0.0], 0.0
+        for k, p in enumerate(self.power_w):
+            total += p * (t[k + 1] - t[k])
+            energy.append(total)
         self._standing_w = vehicle.power_scale * vehicle.aux_power_w
-        # plain lists for the per-step scalar look-ups (numpy's per-call cost is ten times theirs)
-        self._t_list = self._t.tolist()
-        self._energy_list = self._energy.tolist()
-        self._speed_list = np.asarray(cycle.speed_mps, dtype=float).tolist()
-        self._power_list = np.asarray(self.power_w, dtype=float).tolist()
+        self._t_list = list(t)
+        self._energy_list = energy
+        self._speed_list = list(cycle.speed_mps)
 
     @property
     def end_time_s(self) -> float:
@@ -180,8 +189,8 @@ class LoadProfile:
             )
         if self.after_end == "repeat":
             n, within = divmod(rel, self._period)
-            return n * self._energy[-1], self._t0 + within
-        return self._standing_w * (rel - self._period), float(self._t[-1])
+            return n * self._energy_list[-1], self._t0 + within
+        return self._standing_w * (rel - self._period), self._t_list[-1]
 
     def energy_j(self, t: float) -> float:
         """Load energy from the start of the cycle to t."""
@@ -197,10 +206,10 @@ class LoadProfile:
     def power_at_w(self, t: float) -> float:
         """Power of the interval that contains t (right-continuous)."""
         _, tc = self._cycle_time(t)
-        if tc >= self._t[-1]:
-            return self._standing_w if self.after_end == "stop" else float(self.power_w[0])
+        if tc >= self._t_list[-1]:
+            return self._standing_w if self.after_end == "stop" else self.power_w[0]
         k = bisect.bisect_right(self._t_list, tc) - 1
-        return self._power_list[max(k, 0)]
+        return self.power_w[max(k, 0)]
 
     def speed_mps(self, t: float) -> float:
         _, tc = self._cycle_time(t)
@@ -212,14 +221,16 @@ class LoadProfile:
         return t - self._t0 >= self._period
 
     def summary(self) -> LoadSummary:
-        p, dt = self.power_w, np.diff(self._t)
-        k = int(np.argmax(p))
-        duration = float(dt.sum())
+        t, p = self._t_list, self.power_w
+        dt = [t[k + 1] - t[k] for k in range(len(p))]
+        k = max(range(len(p)), key=p.__getitem__)
+        duration = math.fsum(dt)
+        traction = math.fsum(max(x, 0.0) * d for x, d in zip(p, dt, strict=True))
         return LoadSummary(
-            peak_power_w=float(p[k]),
-            peak_time_s=float(self._t[k + 1]),
-            mean_power_w=float(np.sum(p * dt) / duration),
-            mean_positive_power_w=float(np.sum(np.clip(p, 0, None) * dt) / duration),
-            traction_energy_j=float(np.sum(np.clip(p, 0, None) * dt)),
-            braking_energy_j=float(-np.sum(np.clip(p, None, 0) * dt)),
+            peak_power_w=p[k],
+            peak_time_s=t[k + 1],
+            mean_power_w=math.fsum(x * d for x, d in zip(p, dt, strict=True)) / duration,
+            mean_positive_power_w=traction / duration,
+            traction_energy_j=traction,
+            braking_energy_j=-math.fsum(min(x, 0.0) * d for x, d in zip(p, dt, strict=True)),
         )

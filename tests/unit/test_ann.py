@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from components.ems.ann import FeedForwardNetwork, load_network, train
+from components.ems.ann import FeedForwardNetwork, load_network
 from components.ems.strategies import EnergyManager
+from orchestrator.tuning.network_fit import train
 
 
 def smooth(soc, load):
@@ -58,7 +59,7 @@ def test_the_shipped_ann_ems_follows_the_fuzzy_ems_on_the_cycles_operating_point
 
 
 def test_levenberg_marquardt_on_the_normal_equations_finds_a_known_minimum():
-    from components.ems.ann import levenberg_marquardt
+    from orchestrator.tuning.network_fit import levenberg_marquardt
 
     # Rosenbrock as least squares: r = (10 (y - x^2), 1 - x), minimum at (1, 1)
     def residual(p):
@@ -72,7 +73,7 @@ def test_levenberg_marquardt_on_the_normal_equations_finds_a_known_minimum():
 
 
 def test_a_large_network_is_fitted_on_the_normal_equations(monkeypatch):
-    import components.ems.ann as ann
+    import orchestrator.tuning.network_fit as ann
 
     monkeypatch.setattr(ann, "NORMAL_EQUATIONS_ABOVE", 10)  # a small network takes the large networks' path
     rng = np.random.default_rng(1)
@@ -84,7 +85,7 @@ def test_a_large_network_is_fitted_on_the_normal_equations(monkeypatch):
 
 
 def test_a_fit_continues_from_a_network_and_does_not_get_worse(monkeypatch, fitted):
-    import components.ems.ann as ann
+    import orchestrator.tuning.network_fit as ann
 
     net, soc, load = fitted
     target = smooth(soc, load)

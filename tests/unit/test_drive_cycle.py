@@ -70,17 +70,17 @@ def test_shipped_udds_equals_epa_and_advisor_files(shared_dir):
     for path in (shared_dir / "cycles" / "uddscol.txt", shared_dir / "cycles" / "CYC_UDDS.mat"):
         theirs = read_cycle_file(path)
         assert np.array_equal(theirs.time_s, ours.time_s)
-        assert np.max(np.abs(theirs.speed_mps - ours.speed_mps)) / MPH_MPS < 1e-3
+        assert np.max(np.abs(np.subtract(theirs.speed_mps, ours.speed_mps))) / MPH_MPS < 1e-3
 
 
 def test_ftp_is_epa_ftpcol_with_the_soak_inserted(shared_dir):
     ftp = load_cycle("ftp")
     epa = read_epa_txt(shared_dir / "cycles" / "ftpcol.txt")
-    assert epa.time_s.size == 1875 and ftp.time_s.size == 2478
+    assert len(epa.time_s) == 1875 and len(ftp.time_s) == 2478
     without_soak = np.concatenate([ftp.speed_mps[:1370], ftp.speed_mps[1973:]])
     assert np.max(np.abs(without_soak - epa.speed_mps)) / MPH_MPS < 1e-3
-    assert np.all(ftp.speed_mps[1370:1973] == 0)
-    assert not ftp.key_on[1373:1974].any() and ftp.key_on[:1373].all() and ftp.key_on[1974:].all()
+    assert not any(ftp.speed_mps[1370:1973])
+    assert not any(ftp.key_on[1373:1974]) and all(ftp.key_on[:1373]) and all(ftp.key_on[1974:])
 
 
 def test_occ_by_name_is_found_on_the_search_path(shared_dir, monkeypatch):
@@ -116,8 +116,8 @@ def test_a_load_trace_draws_its_power_from_the_bus(tmp_path):
     path = tmp_path / "steps.csv"
     path.write_text("time_s,p_load_w\n0,2100\n60,5100\n120,2100\n")
     trace = read_cycle_file(path)
-    assert trace.load_w.tolist() == [2100.0, 5100.0, 2100.0] and not trace.speed_mps.any()
-    assert interval_power_w(trace, load_vehicle()).tolist() == [2100.0, 5100.0]
+    assert trace.load_w == (2100.0, 5100.0, 2100.0) and not any(trace.speed_mps)
+    assert interval_power_w(trace, load_vehicle()) == [2100.0, 5100.0]
 
 
 def test_unknown_cycle_lists_the_known_ones_and_how_to_pass_a_file():

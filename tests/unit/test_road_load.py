@@ -30,7 +30,7 @@ def test_thesis_preset_average_is_about_1_kw_not_7(udds_load):
 def test_advisor_car_is_the_thesis_car_unscaled():
     cycle = load_cycle("udds")
     thesis = interval_power_w(cycle, load_vehicle("thesis"))
-    advisor = interval_power_w(cycle, load_vehicle("advisor_fc_car"))
+    advisor = np.asarray(interval_power_w(cycle, load_vehicle("advisor_fc_car")))
     assert np.allclose(thesis, 0.322 * advisor)
 
 

@@ -46,7 +46,7 @@ def hydrogen_power_table(p_fc_bus_w: list[float], converter_efficiency: float, f
     """Hydrogen power (W, LHV) the stack draws at each bus-side FC power, settled."""
     fc = fuel_cell or FuelCell()
     per_a_w = fc.h2_supplied_g_per_a_s / H2_MOLAR_MASS_G_PER_MOL * H2_LHV_J_PER_MOL
-    return (per_a_w * fc.current_for_bus_power_a(p_fc_bus_w, converter_efficiency)).tolist()
+    return [per_a_w * fc.settled_current_for_bus_power_a(p, converter_efficiency) for p in p_fc_bus_w]
 
 
 class WearPower:

@@ -10,20 +10,27 @@ Two evaluations of the same system:
 * :class:`FuzzySurface`: the same outputs tabulated once on an input grid that contains every
   membership breakpoint, then interpolated bilinearly: a few microseconds per call, which is what
   the EMS uses every step. The tests bound its difference to the direct computation.
+
+Tabulating and the direct computation use numpy; reading a tabulated surface (the ``.surface.npz``
+beside a rules file, which the FMU build writes for the shipped ones) and evaluating it take the
+standard library alone, so the EMS FMU runs without numpy.
 """
 
 from __future__ import annotations
 
+import ast
 import bisect
 import functools
 import hashlib
 import io
+import math
+import struct
+import sys
 import tomllib
 import zipfile
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from ..parameters import ParameterError, data_files
 
@@ -55,7 +62,10 @@ class Trapezoid:
             return 1.0
         return (self.d - x) / (self.d - self.c) if self.d > self.c else 1.0
 
-    def array(self, x: np.ndarray) -> np.ndarray:
+    def array(self, x):
+        """The membership of a numpy array of values."""
+        import numpy as np
+
         rise = np.ones_like(x) if self.b == self.a else (x - self.a) / (self.b - self.a)
         fall = np.ones_like(x) if self.d == self.c else (self.d - x) / (self.d - self.c)
         mu = np.clip(np.minimum(rise, fall), 0.0, 1.0)
@@ -75,7 +85,7 @@ class FuzzyVariable:
     terms: dict[str, Trapezoid]
 
     def __post_init__(self):
-        if not (np.isfinite(self.low) and np.isfinite(self.high) and self.low < self.high):
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
             raise ParameterError(
                 "membership", f"'{self.name}': range [{self.low}, {self.high}] is not a finite interval"
             )
@@ -91,14 +101,11 @@ class FuzzyVariable:
     def check_covered(self) -> None:
         """Every value of an input's range in some set (else no rule fires there and the controller
         has no output)."""
-        x = np.unique(
-            np.concatenate(
-                [np.linspace(self.low, self.high, 2001)] + [np.array(s.breakpoints) for s in self.terms.values()]
-            )
-        )
-        covered = np.max([s.array(x) for s in self.terms.values()], axis=0) > 0
-        if not covered.all():
-            gap = x[~covered]
+        width = self.high - self.low
+        points = {self.low + width * k / 2000 for k in range(2000)} | {self.high}
+        points.update(p for s in self.terms.values() for p in s.breakpoints)
+        gap = [x for x in sorted(points) if not any(s(x) > 0 for s in self.terms.values())]
+        if gap:
             raise ParameterError("membership", f"'{self.name}': no set covers {gap[0]:g} to {gap[-1]:g} of its range")
 
     def clip(self, x: float) -> float:
@@ -125,10 +132,15 @@ class MamdaniSystem:
                     raise ParameterError(
                         "rules", f"rule {k}: '{term}' is not a term of '{var.name}' ({', '.join(var.terms)})"
                     )
-        grid = np.arange(self.output.low, self.output.high + OUTPUT_RESOLUTION_W / 2, OUTPUT_RESOLUTION_W)
-        object.__setattr__(self, "_y", grid)
         object.__setattr__(self, "_out_terms", tuple(self.output.terms))
-        object.__setattr__(self, "_out_mu", np.array([t.array(grid) for t in self.output.terms.values()]))
+
+    @functools.cached_property
+    def _output_grid(self):
+        """(the 1 W output grid, each output term's membership on it), numpy arrays."""
+        import numpy as np
+
+        grid = np.arange(self.output.low, self.output.high + OUTPUT_RESOLUTION_W / 2, OUTPUT_RESOLUTION_W)
+        return grid, np.array([t.array(grid) for t in self.output.terms.values()])
 
     def output_strengths(self, x1: float, x2: float) -> dict[str, float]:
         """Firing strength of each output term: max over its rules of min(mu1, mu2)."""
@@ -140,11 +152,14 @@ class MamdaniSystem:
                 strengths[out] = w
         return strengths
 
-    def centroid(self, strengths: np.ndarray, decimate: int = 1) -> np.ndarray:
+    def centroid(self, strengths, decimate: int = 1):
         """Centroid for rows of output-term strengths (shape (n, terms)), on the 1 W output grid
-        or every ``decimate``-th point of it."""
+        or every ``decimate``-th point of it (numpy arrays)."""
+        import numpy as np
+
         strengths = np.atleast_2d(strengths)
-        mu, y = self._out_mu[:, ::decimate], self._y[::decimate]
+        grid, out_mu = self._output_grid
+        mu, y = out_mu[:, ::decimate], grid[::decimate]
         agg = np.max(np.minimum(strengths[:, :, None], mu[None, :, :]), axis=1)
         area = agg.sum(axis=1)
         moment = agg @ y
@@ -155,7 +170,7 @@ class MamdaniSystem:
     def evaluate(self, x1: float, x2: float) -> float:
         """The direct Mamdani computation (no rule fires: the output range's lower end)."""
         s = self.output_strengths(x1, x2)
-        return float(self.centroid(np.array([[s[t] for t in self._out_terms]]))[0])
+        return float(self.centroid([[s[t] for t in self._out_terms]])[0])
 
 
 GRID_SOC, GRID_LOAD_W, GRID_OUTPUT_W = 0.01, 5.0, 2
@@ -209,15 +224,17 @@ def load_system(path: str | Path | None = None, text: str | None = None) -> Mamd
         raise ParameterError("fuzzy_rules_file", f"{where}: a set or range is malformed ({exc})") from None
 
 
-def _axis(var: FuzzyVariable, step: float) -> np.ndarray:
+def _axis(var: FuzzyVariable, step: float):
     """Grid nodes: a uniform grid plus every breakpoint; a vertical edge (crisp set) gets nodes
     just either side of it, so that interpolation does not smear the step."""
+    import numpy as np
+
     points = set(np.arange(var.low, var.high + step / 2, step).round(9).tolist())
     for term in var.terms.values():
         points.update(p for p in term.breakpoints if var.low <= p <= var.high)
         for left, right in ((term.a, term.b), (term.c, term.d)):
             if left == right and var.low < left < var.high:
-                points.update((float(np.nextafter(left, -np.inf)), float(np.nextafter(left, np.inf))))
+                points.update((math.nextafter(left, -math.inf), math.nextafter(left, math.inf)))
     return np.array(sorted(points))
 
 
@@ -234,7 +251,7 @@ class FuzzySurface:
         step1: float = GRID_SOC,
         step2: float = GRID_LOAD_W,
         output_step: int = GRID_OUTPUT_W,
-        table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        table: tuple[list[float], list[float], list[list[float]]] | None = None,
     ):
         self.system = system
         if table is not None:  # a surface tabulated before (see surface_cache_file)
@@ -242,6 +259,8 @@ class FuzzySurface:
             self.unique_evaluations = 0
             self._lists()
             return
+        import numpy as np
+
         self.x1 = _axis(system.input1, step1)
         self.x2 = _axis(system.input2, step2)
         names1, names2 = list(system.input1.terms), list(system.input2.terms)
@@ -262,9 +281,9 @@ class FuzzySurface:
         self._lists()
 
     def _lists(self) -> None:
-        self._x1 = self.x1.tolist()
-        self._x2 = self.x2.tolist()
-        self._rows = self.table.tolist()
+        self._x1 = [float(x) for x in self.x1]
+        self._x2 = [float(x) for x in self.x2]
+        self._rows = [[float(v) for v in row] for row in self.table]
 
     def __call__(self, x1: float, x2: float) -> float:
         xs, ys = self._x1, self._x2
@@ -293,25 +312,63 @@ def surface_cache_file(rules_path: str | Path) -> Path:
 
 
 def write_surface_cache(rules_path: str | Path) -> Path:
+    import numpy as np
+
     text = Path(rules_path).read_text(encoding="utf-8")
     surface = FuzzySurface(load_system(rules_path, text=text))
     target = surface_cache_file(rules_path)
     # an .npz written with fixed member dates, so that the same rules give the same bytes
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, array in (
+        for name, values in (
             ("key", np.array(surface_key(text))),
             ("x1", surface.x1),
             ("x2", surface.x2),
             ("table", surface.table),
         ):
             buffer = io.BytesIO()
-            np.lib.format.write_array(buffer, np.asarray(array), allow_pickle=False)
+            np.lib.format.write_array(buffer, np.asarray(values), allow_pickle=False)
             z.writestr(
                 zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)),
                 buffer.getvalue(),
                 compress_type=zipfile.ZIP_DEFLATED,
             )
     return target
+
+
+def _read_npy(data: bytes):
+    """The value of one ``.npy`` member (numpy's format: magic, version, a header dict, raw data)
+    for what a surface cache holds: a float64 array of one or two dimensions, as a list or a list
+    of rows, or a text (a 0-d unicode array) as a string."""
+    if data[:6] != b"\x93NUMPY":
+        raise ValueError("not a .npy member")
+    if data[6] == 1:
+        (size,), start = struct.unpack("<H", data[8:10]), 10
+    else:
+        (size,), start = struct.unpack("<I", data[8:12]), 12
+    header = ast.literal_eval(data[start : start + size].decode("latin1"))
+    body, descr, shape = data[start + size :], header["descr"], tuple(header["shape"])
+    if header["fortran_order"]:
+        raise ValueError("a Fortran-ordered array")
+    if descr[1:2] == "U" and shape == ():
+        return body.decode("utf-32-le" if descr[0] in "<|" else "utf-32-be").rstrip("\0")
+    if descr not in ("<f8", ">f8") or len(shape) not in (1, 2):
+        raise ValueError(f"an array of {descr} {shape}")
+    values = array("d")
+    values.frombytes(body[: 8 * math.prod(shape)])
+    if (descr[0] == "<") != (sys.byteorder == "little"):
+        values.byteswap()
+    flat = values.tolist()
+    if len(flat) != math.prod(shape):
+        raise ValueError("a truncated array")
+    if len(shape) == 1:
+        return flat
+    return [flat[k : k + shape[1]] for k in range(0, len(flat), shape[1])]
+
+
+def read_npz(path: str | Path) -> dict:
+    """The members of a surface cache (:func:`write_surface_cache`), read with the standard library."""
+    with zipfile.ZipFile(path) as z:
+        return {name.removesuffix(".npy"): _read_npy(z.read(name)) for name in z.namelist()}
 
 
 @functools.lru_cache(maxsize=8)
@@ -322,10 +379,10 @@ def _cached_surface(path: str | None) -> FuzzySurface:
         cache = surface_cache_file(path)
         if cache.is_file():
             try:
-                with np.load(cache) as data:
-                    if str(data["key"]) == surface_key(text):
-                        return FuzzySurface(system, table=(data["x1"], data["x2"], data["table"]))
-            except (OSError, KeyError, ValueError):
+                data = read_npz(cache)
+                if data["key"] == surface_key(text):
+                    return FuzzySurface(system, table=(data["x1"], data["x2"], data["table"]))
+            except (OSError, KeyError, ValueError, zipfile.BadZipFile, struct.error, SyntaxError):
                 pass  # a damaged cache is rebuilt below
     return FuzzySurface(system)
 
