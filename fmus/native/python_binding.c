@@ -1,19 +1,25 @@
 /* Binding the FMU runtime to a Python interpreter (see runtime.h).
  *
  * The library has no link-time dependency on any libpython and includes no Python header: every
- * C-API function is looked up with dlsym, and only functions (never macros or struct layouts) are
- * used, so one binary serves Python 3.11, 3.12 and 3.13. If an interpreter already runs in the
- * process (any Python host) it is used: never a second libpython. Otherwise one is chosen in this
- * order: $FCHEV_FMU_PYTHON (a Python executable or a venv folder), the interpreter recorded at build
- * (resources/fmu_runtime.txt), python3 on PATH. Each candidate is asked (in a child process) for its
- * version, its shared libpython and whether numpy and scipy are importable; the first that passes is
- * loaded RTLD_GLOBAL and started with its own executable as program name, so that it finds its own
- * prefix, standard library and site-packages (a venv's included) without PYTHONHOME or PYTHONPATH.
+ * C-API function is looked up with dlsym, and only functions and the embedding API's global flags
+ * (never macros or struct layouts) are used, so one binary serves Python 3.11, 3.12 and 3.13. If an
+ * interpreter already runs in the process (any Python host) it is used: never a second libpython.
+ * Otherwise one is chosen in this order:
+ *   1. $FCHEV_FMU_PYTHON (a Python executable or a venv folder): the user's choice;
+ *   2. the interpreter the FMU carries (the building CPython's libpython beside this library in
+ *      binaries/<platform>/, its standard library in resources/python: see
+ *      orchestrator/exchange/interpreter.py), started isolated with resources/python as its home;
+ *   3. python3 on PATH (a machine whose C library is older than the carried interpreter needs).
+ * A Python on the machine (1, 3) is asked in a child process for its version and its shared
+ * libpython; one that passes is loaded RTLD_GLOBAL and started with its own executable as program
+ * name, so that it finds its own prefix, standard library and site-packages (a venv's included)
+ * without PYTHONHOME or PYTHONPATH. The FMUs' Python needs nothing beyond the standard library.
  * An interpreter this library started is never finalised, and nothing runs at process exit.
  *
  * The Python half (runtime_helper.py, embedded at build as a string) loads the slave class, keeps
  * sys.path bounded and turns exceptions into messages. */
 #define _GNU_SOURCE
+#include <dirent.h>
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <link.h>
@@ -98,6 +104,7 @@ static int resolve_start(void *handle, char *why, size_t n)
 {
     SYM(Py_InitializeEx);
     SYM(Py_SetProgramName);
+    SYM(Py_SetPythonHome);
     SYM(Py_DecodeLocale);
     SYM(PyEval_SaveThread);
     return 1;
@@ -136,18 +143,16 @@ typedef struct {
     char version[32];
     char executable[4096];
     char libpython[4096];
-    char missing[256];
 } Probe;
 
 static const char PROBE[] =
-    "import sys, os, sysconfig, importlib.util as u\n"
+    "import sys, os, sysconfig\n"
     "v = sys.version_info\n"
     "print(v[0], v[1], '%d.%d.%d' % v[:3])\n"
     "print(sys.executable)\n"
     "shared = sysconfig.get_config_var('Py_ENABLE_SHARED')\n"
     "lib = sysconfig.get_config_var('INSTSONAME') or sysconfig.get_config_var('LDLIBRARY') or ''\n"
-    "print(os.path.join(sysconfig.get_config_var('LIBDIR') or '', lib) if shared and lib else '')\n"
-    "print(' '.join(m for m in ('numpy', 'scipy') if u.find_spec(m) is None) or '-')\n";
+    "print(os.path.join(sysconfig.get_config_var('LIBDIR') or '', lib) if shared and lib else '')\n";
 
 static int read_line(FILE *f, char *buf, size_t n)
 {
@@ -190,9 +195,9 @@ static int probe_python(const char *exe, Probe *p, char *why, size_t n)
         return 0;
     }
     FILE *f = fdopen(fd[0], "r");
-    char first[256] = "", missing[256] = "";
+    char first[256] = "";
     int ok = f && read_line(f, first, sizeof first) && read_line(f, p->executable, sizeof p->executable) &&
-             read_line(f, p->libpython, sizeof p->libpython) && read_line(f, missing, sizeof missing);
+             read_line(f, p->libpython, sizeof p->libpython);
     if (f)
         fclose(f);
     else
@@ -203,15 +208,8 @@ static int probe_python(const char *exe, Probe *p, char *why, size_t n)
         snprintf(why, n, "%s: did not answer as a Python interpreter", exe);
         return 0;
     }
-    if (strcmp(missing, "-") != 0)
-        snprintf(p->missing, sizeof p->missing, "%s", missing);
     if (p->major != 3 || p->minor < MIN_PY_MINOR) {
         snprintf(why, n, "%s is Python %s; the FMU needs Python 3.%d or newer", exe, p->version, MIN_PY_MINOR);
-        return 0;
-    }
-    if (p->missing[0]) {
-        snprintf(why, n, "%s is not importable by %s (Python %s): pip install numpy scipy for that interpreter, "
-                 "or set FCHEV_FMU_PYTHON to a Python or venv that has them", p->missing, exe, p->version);
         return 0;
     }
     if (!p->libpython[0] || access(p->libpython, R_OK) != 0) {
@@ -221,21 +219,6 @@ static int probe_python(const char *exe, Probe *p, char *why, size_t n)
         return 0;
     }
     return 1;
-}
-
-static void recorded_interpreter(const char *resources, char *out, size_t n)
-{
-    out[0] = 0;
-    char path[4096];
-    snprintf(path, sizeof path, "%s/fmu_runtime.txt", resources);
-    FILE *f = fopen(path, "r");
-    if (!f)
-        return;
-    char line[4096];
-    while (read_line(f, line, sizeof line))
-        if (strncmp(line, "built_with=", 11) == 0)
-            snprintf(out, n, "%s", line + 11);
-    fclose(f);
 }
 
 static void python3_on_path(char *out, size_t n)
@@ -294,6 +277,105 @@ static int start_interpreter(const Probe *p, char *why, size_t n)
 }
 
 static int load_helper(char *why, size_t n);
+
+/* The interpreter the FMU carries: a libpython3.* beside this library (binaries/<platform>/). */
+static void carried_library(char *out, size_t n)
+{
+    out[0] = 0;
+    Dl_info info;
+    if (!dladdr((void *)bind_python, &info) || !info.dli_fname)
+        return;
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s", info.dli_fname);
+    char *slash = strrchr(dir, '/');
+    if (!slash)
+        return;
+    *slash = 0;
+    DIR *d = opendir(dir);
+    if (!d)
+        return;
+    for (struct dirent *e; (e = readdir(d));)
+        if (strncmp(e->d_name, "libpython3.", 11) == 0 && strstr(e->d_name, ".so")) {
+            snprintf(out, n, "%s/%s", dir, e->d_name);
+            break;
+        }
+    closedir(d);
+}
+
+static void set_flag(void *lib, const char *name)
+{
+    int *flag = (int *)dlsym(lib, name);
+    if (flag)
+        *flag = 1;
+}
+
+/* Start the carried interpreter: its home is resources/python (lib/python3X.zip, lib-dynload), and
+ * it runs isolated: no site, no user site, no PYTHON* variables of the host's environment, UTF-8
+ * mode, no bytecode written into the FMU's folder. */
+static int start_carried(const char *library, const char *resources, char *why, size_t n)
+{
+    char home[4096];
+    struct stat st;
+    snprintf(home, sizeof home, "%s/python", resources);
+    if (stat(home, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        snprintf(why, n, "the FMU carries %s but not its standard library (%s is missing)", library, home);
+        return 0;
+    }
+    void *lib = dlopen(library, RTLD_NOW | RTLD_GLOBAL);
+    if (!lib) {
+        snprintf(why, n, "the interpreter this FMU carries cannot be loaded on this machine (%s; it needs x86-64 "
+                 "Linux with the glibc that resources/fmu_runtime.txt names): %s", library, dlerror());
+        return 0;
+    }
+    if (!resolve(lib, why, n) || !resolve_start(lib, why, n))
+        return 0;
+    if (py.Py_IsInitialized()) {
+        snprintf(why, n, "the interpreter this FMU carries is already initialised by another library");
+        return 0;
+    }
+    set_flag(lib, "Py_IsolatedFlag");
+    set_flag(lib, "Py_NoSiteFlag");
+    set_flag(lib, "Py_IgnoreEnvironmentFlag");
+    set_flag(lib, "Py_NoUserSiteDirectory");
+    set_flag(lib, "Py_DontWriteBytecodeFlag");
+    set_flag(lib, "Py_UTF8Mode");
+    /* both strings must live as long as the interpreter */
+    wchar_t *whome = py.Py_DecodeLocale(home, NULL);
+    char program[4200];
+    snprintf(program, sizeof program, "%s/bin/python3", home);
+    wchar_t *wprogram = py.Py_DecodeLocale(program, NULL);
+    if (!whome || !wprogram) {
+        snprintf(why, n, "the FMU's path %s cannot be decoded", home);
+        return 0;
+    }
+    py.Py_SetPythonHome(whome);
+    py.Py_SetProgramName(wprogram);
+    py.Py_InitializeEx(0); /* no signal handlers: the host owns them */
+    if (!py.Py_IsInitialized()) {
+        snprintf(why, n, "the interpreter this FMU carries (%s) did not initialise", library);
+        return 0;
+    }
+    py.PyEval_SaveThread();
+    py.owned = 1;
+    snprintf(py.executable, sizeof py.executable, "%s (carried by the FMU)", library);
+    const char *version = py.Py_GetVersion();
+    snprintf(py.version, sizeof py.version, "%.*s", (int)strcspn(version, " "), version);
+    return 1;
+}
+
+/* A Python on the machine: asked for its version and library, then started. */
+static int start_machine_python(const char *exe, char *why, size_t n)
+{
+    Probe p;
+    return probe_python(exe, &p, why, n) && start_interpreter(&p, why, n);
+}
+
+static void append(char *tried, size_t size, const char *reason)
+{
+    size_t used = strlen(tried);
+    snprintf(tried + used, size - used, "%s%s", used ? "; " : "", reason);
+}
+
 
 /* Bind this library to an interpreter once; `why` explains a failure. */
 /* A lock every copy of this runtime in the process takes while it binds, whichever FMU binary it is
@@ -359,38 +441,31 @@ int bind_python(const char *resources, char *why, size_t n)
         else
             ok = 1;
     } else {
-        char tried[8192] = "";
+        char tried[8192] = "", chosen[4096] = "", carried[4096] = "", on_path[4096] = "", reason[2048];
         const char *env = getenv("FCHEV_FMU_PYTHON");
-        char candidates[3][4096] = {"", "", ""};
         if (env && *env) {
             struct stat st;
             if (stat(env, &st) == 0 && S_ISDIR(st.st_mode))
-                snprintf(candidates[0], 4096, "%s/bin/python3", env);
+                snprintf(chosen, sizeof chosen, "%s/bin/python3", env);
             else
-                snprintf(candidates[0], 4096, "%s", env);
+                snprintf(chosen, sizeof chosen, "%s", env);
         }
-        recorded_interpreter(resources, candidates[1], 4096);
-        python3_on_path(candidates[2], 4096);
-        for (int k = 0; k < 3 && !ok; k++) {
-            if (!candidates[k][0])
-                continue;
-            Probe p;
-            char reason[2048];
-            if (probe_python(candidates[k], &p, reason, sizeof reason) &&
-                start_interpreter(&p, reason, sizeof reason)) {
-                ok = 1;
-                break;
-            }
-            size_t used = strlen(tried);
-            snprintf(tried + used, sizeof tried - used, "%s%s", used ? "; " : "", reason);
-            if (k == 0) /* the user's own choice, passed over: said when the FMU starts */
-                snprintf(py.skipped, sizeof py.skipped, "FCHEV_FMU_PYTHON=%s: %s", env, reason);
+        carried_library(carried, sizeof carried);
+        python3_on_path(on_path, sizeof on_path);
+        if (chosen[0] && !(ok = start_machine_python(chosen, reason, sizeof reason))) {
+            append(tried, sizeof tried, reason);
+            /* the user's own choice, passed over: said when the FMU starts */
+            snprintf(py.skipped, sizeof py.skipped, "FCHEV_FMU_PYTHON=%s: %s", env, reason);
         }
+        if (!ok && carried[0] && !(ok = start_carried(carried, resources, reason, sizeof reason)))
+            append(tried, sizeof tried, reason);
+        if (!ok && on_path[0] && !(ok = start_machine_python(on_path, reason, sizeof reason)))
+            append(tried, sizeof tried, reason);
         if (!ok)
             py.skipped[0] = '\0';
         if (!ok)
-            snprintf(why, n, "no usable Python found (tried in order: $FCHEV_FMU_PYTHON, the interpreter recorded "
-                     "at build, python3 on PATH): %s", tried[0] ? tried : "none of them is set or exists");
+            snprintf(why, n, "no usable Python found (tried in order: $FCHEV_FMU_PYTHON, the interpreter this FMU "
+                     "carries, python3 on PATH): %s", tried[0] ? tried : "none of them is set or exists");
     }
     if (ok)
         ok = load_helper(why, n);

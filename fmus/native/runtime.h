@@ -32,6 +32,7 @@ typedef struct {
     const char *(*Py_GetVersion)(void);
     void (*Py_InitializeEx)(int);
     void (*Py_SetProgramName)(const wchar_t *);
+    void (*Py_SetPythonHome)(const wchar_t *);
     wchar_t *(*Py_DecodeLocale)(const char *, size_t *);
     void *(*PyEval_SaveThread)(void);
     PyGILState_STATE (*PyGILState_Ensure)(void);

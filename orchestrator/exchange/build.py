@@ -4,9 +4,11 @@ Every ``fmus/<Name>.py`` whose name starts with a capital letter is one FMU. Eac
 in its ``resources/`` folder the package ``fchev_fmu`` (the shared wrapper support
 ``fmus/fmu_support.py`` and a copy of the physics package ``components`` with its parameter data
 files, under names that cannot meet a host's own modules), the shipped drive cycles
-(``cycles/``), and a ``requirements.txt`` listing
-the third-party packages the FMU imports from the host's Python (pythonfmu FMUs run in the host's
-interpreter and bring no interpreter of their own).
+(``cycles/``), and the interpreter it runs where no Python is installed: the building CPython's
+library and the part of its standard library the FMU imports
+(:mod:`orchestrator.exchange.interpreter`). The FMUs need no third-party package: their Python
+(wrappers, physics, the bundled pythonfmu) is standard-library Python. In a Python host they run in
+the host's interpreter.
 """
 
 from __future__ import annotations
@@ -20,8 +22,12 @@ import time
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from orchestrator.exchange import compiled
+
+if TYPE_CHECKING:
+    from orchestrator.exchange.interpreter import CarriedInterpreter
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CHECKOUT = (REPO_ROOT / "fmus" / "fmu_support.py").is_file() and (REPO_ROOT / "pyproject.toml").is_file()
@@ -63,7 +69,7 @@ else:  # an installed wheel: its package data, FMUs built into the user's cache
     CYCLES_SOURCE = _package_folder("components.cycles")
     DEFAULT_OUT = _user_cache()
 COMPONENTS_SOURCE = Path(__import__("components").__file__).resolve().parent
-FMU_REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+FMU_REQUIREMENTS = "# none: the FMU's Python needs only the standard library\n"
 RESOURCES_PACKAGE = "fchev_fmu"
 """The FMUs' own package in their resources (see ``fmus/fmu_support.py``)."""
 FMU_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
@@ -76,7 +82,7 @@ def available_fmus() -> list[str]:
 def _stage_resources(staging: Path, compile_physics: bool = True) -> list[Path]:
     """The FMUs' shared resources: the package ``fchev_fmu`` (the wrapper support and a copy of the
     physics, imported by the wrappers under that name, its step's modules compiled where they can
-    be: :mod:`orchestrator.exchange.compiled`), the shipped cycles and the requirements."""
+    be: :mod:`orchestrator.exchange.compiled`), the shipped cycles and the requirements (none)."""
     from components.ems.fuzzy import write_surface_cache
 
     package = staging / RESOURCES_PACKAGE
@@ -97,7 +103,9 @@ def _stage_resources(staging: Path, compile_physics: bool = True) -> list[Path]:
     return [package, *shared, cycles, requirements]
 
 
-def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: RuntimeLibrary) -> Path:
+def build_fmu(
+    name: str, out_dir: Path, project_files: list[Path], runtime: RuntimeLibrary, carried: CarriedInterpreter | str
+) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     script = FMU_SOURCES / f"{name}.py"
@@ -105,7 +113,7 @@ def build_fmu(name: str, out_dir: Path, project_files: list[Path], runtime: Runt
         raise FmuBuildError(f"no FMU source {script}; known FMUs: {', '.join(available_fmus())}")
     try:
         path = Path(FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files, **FMU_OPTIONS))
-        _post_process(path, runtime, _direct_feedthrough(script))
+        _post_process(path, runtime, _direct_feedthrough(script), carried)
     except Exception as exc:  # report which FMU failed, with the builder's reason
         raise FmuBuildError(f"building {name}.fmu failed: {type(exc).__name__}: {exc}") from exc
     return path
@@ -185,16 +193,18 @@ def _c_string(text: str) -> str:
     return "\\\n".join(f'"{line}"' for line in escaped) if lines else '""'
 
 
-def runtime_description() -> str:
-    """``resources/fmu_runtime.txt``: what the FMU needs of a Python, and the interpreter of the
-    build (the runtime's second choice, after $FCHEV_FMU_PYTHON)."""
-    return (
-        f"# How this FMU's native runtime finds Python: see docs/using-the-fmus.md\n"
+def runtime_description(carried: CarriedInterpreter | str, platform: str) -> str:
+    """``resources/fmu_runtime.txt``: what the FMU needs of a Python on the machine, and the
+    interpreter it carries (the runtime's choice after $FCHEV_FMU_PYTHON) or why it carries none.
+    Nothing in it depends on the folder or the venv of the build."""
+    text = (
+        "# How this FMU's native runtime finds Python: see docs/using-the-fmus.md\n"
         f"requires_python=>={REQUIRES_PYTHON[0]}.{REQUIRES_PYTHON[1]}\n"
-        f"requires_packages={' '.join(FMU_REQUIREMENTS.split())}\n"
-        f"built_with={Path(sys.executable).absolute()}\n"
-        f"built_with_version={'.'.join(map(str, sys.version_info[:3]))}\n"
+        "requires_packages=\n"
     )
+    if isinstance(carried, str):
+        return text + f"carried_python=none ({carried})\n"
+    return text + carried.description(platform)
 
 
 def _direct_feedthrough(script: Path) -> dict[str, tuple[str, ...]]:
@@ -230,10 +240,13 @@ def _write_fmu(fmu: Path, files: dict[str, bytes]) -> None:
             dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
 
 
-def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tuple[str, ...]]) -> None:
+def _post_process(
+    fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tuple[str, ...]], carried: CarriedInterpreter | str
+) -> None:
     """One rewrite of the built FMU: the modelDescription completed
     (:mod:`orchestrator.exchange.model_description`), this project's runtime as the Linux binary,
-    the runtime's description in the resources, and a GUID from the contents."""
+    the interpreter it carries, the runtime's description in the resources, and a GUID from the
+    contents."""
     from orchestrator.exchange.model_description import complete, content_guid, with_guid
 
     binary = f"binaries/linux64/{fmu.stem}.so"
@@ -248,7 +261,9 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
     # in ways nobody has seen (docs/using-the-fmus.md: the WSL2 route)
     del files[f"binaries/win64/{fmu.stem}.dll"]
     files[binary] = runtime.data
-    files[f"resources/{RUNTIME_DESCRIPTION}"] = runtime_description().encode("utf-8")
+    if not isinstance(carried, str):
+        files.update(carried.entries("linux64"))
+    files[f"resources/{RUNTIME_DESCRIPTION}"] = runtime_description(carried, "linux64").encode("utf-8")
     files["modelDescription.xml"] = complete(
         files["modelDescription.xml"],
         feedthrough,
@@ -259,7 +274,7 @@ def _post_process(fmu: Path, runtime: RuntimeLibrary, feedthrough: dict[str, tup
     _write_fmu(fmu, files)
 
 
-def fmi3_fmu(fmu2: Path, out_dir: Path, runtime: RuntimeLibrary) -> Path:
+def fmi3_fmu(fmu2: Path, out_dir: Path, runtime: RuntimeLibrary, carried: CarriedInterpreter | str) -> Path:
     """The FMI 3.0 build of a finished FMI 2.0 FMU: the same resources (wrapper, physics, cycles),
     the FMI 3.0 model description (:mod:`orchestrator.exchange.fmi3_description`), the FMI 3.0
     runtime as its one binary, and an instantiation token from the contents."""
@@ -268,6 +283,9 @@ def fmi3_fmu(fmu2: Path, out_dir: Path, runtime: RuntimeLibrary) -> Path:
 
     files = {n: d for n, d in _read_fmu(fmu2).items() if not n.startswith(("binaries/", "sources/"))}
     files[f"binaries/{PLATFORM}/{fmu2.stem}.so"] = runtime.data
+    if not isinstance(carried, str):
+        files.update(carried.entries(PLATFORM))
+    files[f"resources/{RUNTIME_DESCRIPTION}"] = runtime_description(carried, PLATFORM).encode("utf-8")
     files["modelDescription.xml"] = fmi3_description(files["modelDescription.xml"])
     files["modelDescription.xml"] = with_token(files["modelDescription.xml"], content_guid(files))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -337,16 +355,34 @@ def build_all(
         sys.path.insert(0, tmp)
         try:
             runtime = RuntimeLibrary(Path(tmp))
+            carried = _carried(Path(tmp))
             folder2 = out_dir if 2 in fmi_versions else Path(tmp) / "fmi2"
             folder2.mkdir(exist_ok=True)
-            built = [build_fmu(name, folder2, project_files, runtime) for name in names]
+            built = [build_fmu(name, folder2, project_files, runtime, carried) for name in names]
             if 3 in fmi_versions:
                 runtime3 = RuntimeLibrary(Path(tmp), fmi_version=3)
-                fmi3 = [fmi3_fmu(path, fmu_folder(out_dir, 3), runtime3) for path in built]
+                fmi3 = [fmi3_fmu(path, fmu_folder(out_dir, 3), runtime3, carried) for path in built]
                 built = (built if 2 in fmi_versions else []) + fmi3
             return built
         finally:
             sys.path.remove(tmp)
+
+
+def _carried(staging: Path) -> CarriedInterpreter | str:
+    """The interpreter every FMU of this build carries (the closure of all wrappers' imports, so
+    that the FMUs carry one and the same), or why there is none."""
+    import importlib.metadata
+
+    from orchestrator.exchange.interpreter import InterpreterError, carried_interpreter
+
+    pythonfmu = Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu")).resolve()
+    work = staging / "interpreter"
+    work.mkdir()
+    scripts = [FMU_SOURCES / f"{name}.py" for name in available_fmus()]
+    try:
+        return carried_interpreter([staging, pythonfmu.parent], scripts, work)
+    except InterpreterError as exc:
+        return str(exc)
 
 
 def _newest_source_mtime() -> float:
@@ -359,7 +395,8 @@ def _newest_source_mtime() -> float:
         if p.is_file() and "__pycache__" not in p.parts
     ]
     sources += [Path(__file__)] + [
-        Path(__file__).with_name(n) for n in ("units.py", "model_description.py", "fmi3_description.py")
+        Path(__file__).with_name(n)
+        for n in ("units.py", "model_description.py", "fmi3_description.py", "interpreter.py")
     ]
     return max(p.stat().st_mtime for p in sources)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -29,6 +29,7 @@ from fmpy.fmi2 import free as _free
 from fmpy.fmi3 import FMU3Slave
 
 from orchestrator.exchange.fmi_types import kind, type_name
+from orchestrator.exchange.interpreter import is_carried
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -37,7 +38,8 @@ _EXTRACTED: dict[str, tuple[str, dict[str, int]]] = {}
 under two paths, say in the FMU folder and inside an SSP, is one), with the size of every file in
 it. Every instance of the same FMU then loads the same shared library, and an extraction folder
 that lost files since (a temporary-file cleaner, a test's teardown) is extracted anew instead of
-giving an FMU without its slave module."""
+giving an FMU without its slave module. The interpreter an FMU carries is not extracted: in this
+process (a Python host) the FMU runs in this interpreter."""
 
 
 def _intact(folder: str, manifest: dict[str, int]) -> bool:
@@ -56,9 +58,13 @@ def _extracted(path: Path) -> str:
     if known is not None and _intact(*known):
         return known[0]
     folder = tempfile.mkdtemp(prefix=f"{path.stem}_")
-    extract(str(path), folder)
     with zipfile.ZipFile(path) as archive:
-        manifest = {i.filename: i.file_size for i in archive.infolist() if not i.is_dir()}
+        members = [i for i in archive.infolist() if not i.is_dir() and not is_carried(i.filename)]
+        for info in members:
+            if info.filename.startswith("/") or ".." in Path(info.filename).parts:
+                raise ValueError(f"{path}: the entry {info.filename!r} points outside the FMU's folder")
+        archive.extractall(folder, members)
+        manifest = {i.filename: i.file_size for i in members}
     _EXTRACTED[key] = (folder, manifest)
     return folder
 

@@ -77,9 +77,11 @@ def test_fmi3_model_description_has_the_2_0_variables(fmu_dir, fmu3_dir, name):
     assert md3.coSimulation.canGetAndSetFMUstate and md3.coSimulation.canSerializeFMUstate
     import zipfile
 
+    from orchestrator.exchange.interpreter import shared_library
+
     with zipfile.ZipFile(fmu3_dir / f"{name}.fmu") as z:
         binaries = [n for n in z.namelist() if n.startswith("binaries/")]
-    assert binaries == [f"binaries/{PLATFORM}/{name}.so"]
+    assert binaries == sorted([f"binaries/{PLATFORM}/{name}.so", f"binaries/{PLATFORM}/{shared_library().name}"])
 
 
 def _ramp_inputs(md, values: dict) -> np.ndarray | None:

@@ -2,11 +2,12 @@
 (fmpy), one where the building interpreter's libpython is hidden, C hosts with a plain environment,
 a C host that exits without freeing, a Python without numpy and a Python 3.10 host.
 
-The runtime binds to an interpreter when an FMU is instantiated (``fmus/native/fmi2_runtime.c``):
-the one already in the process, else $FCHEV_FMU_PYTHON, the interpreter recorded at build, or
-python3 on PATH. Interpreters that are not on this machine are skipped with a reason; a present
-interpreter whose host environment (fmpy, numpy, scipy) has not been made is skipped outside CI
-(``python tests/fmus/host_venvs.py`` makes them; ``.ci/run`` does) and fails in CI.
+The runtime binds to an interpreter when an FMU is instantiated (``fmus/native/python_binding.c``):
+the one already in the process, else $FCHEV_FMU_PYTHON, the interpreter the FMU carries, or
+python3 on PATH (a machine without any Python: ``test_self_contained.py``). Interpreters that are
+not on this machine are skipped with a reason; a present interpreter whose host environment (fmpy,
+numpy, scipy) has not been made is skipped outside CI (``python tests/fmus/host_venvs.py`` makes
+them; ``.ci/run`` does) and fails in CI.
 """
 
 from __future__ import annotations
@@ -243,7 +244,7 @@ def _assert_ran(proc, name):
 
 @pytest.mark.parametrize("name", list(C_CASES))
 def test_fmu_runs_in_a_c_host_with_a_plain_environment(fmu_dir, tmp_path, c_host, name):
-    """PATH=/usr/bin:/bin and HOME only: the runtime starts the interpreter recorded at build."""
+    """PATH=/usr/bin:/bin and HOME only: the runtime starts the interpreter the FMU carries."""
     proc = run_c_host(c_host, fmu_dir, name, extract(fmu_dir / f"{name}.fmu", tmp_path), plain_env())
     _assert_ran(proc, name)
 
@@ -257,10 +258,10 @@ def test_a_c_host_that_exits_without_freeing_exits_cleanly(fmu_dir, tmp_path, c_
     _assert_ran(proc, name)
 
 
-def _without_recorded_interpreter(folder: Path) -> Path:
-    description = folder / "resources" / "fmu_runtime.txt"
-    lines = [line for line in description.read_text().splitlines() if not line.startswith("built_with=")]
-    description.write_text("\n".join(lines) + "\n")
+def _without_carried_interpreter(folder: Path) -> Path:
+    """The FMU as a build by a CPython without a shared library would be: nothing carried."""
+    for library in (folder / "binaries").glob("*/libpython3.*"):
+        library.unlink()
     return folder
 
 
@@ -269,7 +270,7 @@ def test_fchev_fmu_python_names_a_venv_whose_packages_are_used(fmu_dir, tmp_path
     as the venv (its pyvenv.cfg is read) without PYTHONHOME or PYTHONPATH."""
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
-    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
+    folder = _without_carried_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
     proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(FCHEV_FMU_PYTHON=str(venv), C_HOST_LOGGING="1"))
     _assert_ran(proc, "Battery")
     assert f"started by this FMU's runtime from {venv}/bin/python3" in proc.stderr, proc.stderr
@@ -279,7 +280,7 @@ def test_python3_on_path_is_the_last_choice(fmu_dir, tmp_path, c_host):
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "python3").symlink_to(sys.executable)
-    folder = _without_recorded_interpreter(extract(fmu_dir / "FuelCell.fmu", tmp_path / "fmu"))
+    folder = _without_carried_interpreter(extract(fmu_dir / "FuelCell.fmu", tmp_path / "fmu"))
     proc = run_c_host(
         c_host, fmu_dir, "FuelCell", folder, plain_env(PATH=f"{bin_dir}:{PLAIN_PATH}", C_HOST_LOGGING="1")
     )
@@ -287,19 +288,20 @@ def test_python3_on_path_is_the_last_choice(fmu_dir, tmp_path, c_host):
     assert "started by this FMU's runtime" in proc.stderr
 
 
-def test_a_python_without_numpy_is_named_with_what_to_do_through_the_logger(fmu_dir, tmp_path, c_host):
-    """loggingOn is false: the failure must still reach the logger."""
+@pytest.mark.parametrize("name", ["Battery", "EMS", "DriveCycle"])
+def test_a_python_without_numpy_runs_the_fmus(fmu_dir, tmp_path, c_host, name):
+    """A venv without any package (no numpy, no scipy) as $FCHEV_FMU_PYTHON: the FMUs' Python is
+    standard-library Python, so that interpreter serves."""
     venv = tmp_path / "bare"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
-    proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(FCHEV_FMU_PYTHON=str(venv)))
-    assert proc.returncode == 5, proc.stderr  # fmi2Instantiate returned NULL
-    assert f"numpy scipy is not importable by {venv}/bin/python3" in proc.stderr, proc.stderr
-    assert "pip install numpy scipy" in proc.stderr and "FCHEV_FMU_PYTHON" in proc.stderr
+    folder = _without_carried_interpreter(extract(fmu_dir / f"{name}.fmu", tmp_path / "fmu"))
+    proc = run_c_host(c_host, fmu_dir, name, folder, plain_env(FCHEV_FMU_PYTHON=str(venv), C_HOST_LOGGING="1"))
+    _assert_ran(proc, name)
+    assert f"started by this FMU's runtime from {venv}/bin/python3" in proc.stderr, proc.stderr
 
 
 def test_no_python_at_all_is_named_through_the_logger(fmu_dir, tmp_path, c_host):
-    folder = _without_recorded_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
+    folder = _without_carried_interpreter(extract(fmu_dir / "Battery.fmu", tmp_path / "fmu"))
     proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(PATH=str(tmp_path)))
     assert proc.returncode == 5, proc.stderr
     assert "no usable Python found" in proc.stderr and "FCHEV_FMU_PYTHON" in proc.stderr, proc.stderr
@@ -380,16 +382,17 @@ def test_the_runtime_is_clean_under_valgrind(fmu_dir, tmp_path, c_host):
     )
 
 
-@pytest.mark.parametrize("given", ["missing", "bare venv"])
+@pytest.mark.parametrize("given", ["missing", "not a python"])
 def test_a_bad_fchev_fmu_python_passed_over_is_said_with_logging_off(fmu_dir, tmp_path, c_host, given):
-    """$FCHEV_FMU_PYTHON names an interpreter that cannot serve (it does not exist, or has no
-    numpy): the runtime uses the next one (the interpreter recorded at build) and says so, as a
-    warning that reaches the logger with logging off."""
+    """$FCHEV_FMU_PYTHON names an interpreter that cannot serve (it does not exist, or is a program
+    that does not answer as Python): the runtime uses the next one (the interpreter the FMU
+    carries) and says so, as a warning that reaches the logger with logging off."""
     if given == "missing":
         chosen = tmp_path / "no-such-python"
     else:
-        chosen = tmp_path / "bare"
-        subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(chosen)], check=True)
+        chosen = tmp_path / "python3"
+        chosen.write_text("#!/bin/sh\necho hello\n")
+        chosen.chmod(0o755)
     folder = extract(fmu_dir / "Battery.fmu", tmp_path / "fmu")
     proc = run_c_host(c_host, fmu_dir, "Battery", folder, plain_env(FCHEV_FMU_PYTHON=str(chosen)))
     _assert_ran(proc, "Battery")

@@ -258,10 +258,13 @@ def test_every_parameters_declared_unit_is_its_datasheets(fmu_dir):
 
 def test_no_binary_ships_that_was_never_run_with_these_wrappers(fmu_dir):
     """Linux x86-64 only: pythonfmu's own win64 binary is left out, so a Windows host refuses the
-    FMU by name instead of loading an untested runtime."""
+    FMU by name instead of loading an untested runtime; beside the runtime, the interpreter the FMU
+    carries."""
     import zipfile
+
+    from orchestrator.exchange.interpreter import shared_library
 
     for name in SOURCES:
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as fmu:
             binaries = sorted(n for n in fmu.namelist() if n.startswith("binaries/") and not n.endswith("/"))
-        assert binaries == [f"binaries/linux64/{name}.so"], binaries
+        assert binaries == sorted([f"binaries/linux64/{name}.so", f"binaries/linux64/{shared_library().name}"])
