@@ -1008,10 +1008,23 @@ static int apply_state(Instance *c, PyObject *state, const char *function)
         py.Py_DecRef(f);
     if (!r)
         return python_failed(c, function);
-    c->time = py.PyFloat_AsDouble(r);
+    PyObject *time = py.PySequence_GetItem(r, 0), *initialised = py.PySequence_GetItem(r, 1);
     py.Py_DecRef(r);
+    if (!time || !initialised) {
+        drop(&time);
+        drop(&initialised);
+        return python_failed(c, function);
+    }
+    c->time = py.PyFloat_AsDouble(time);
+    int warm = c->state == ST_INSTANTIATED && py.PyObject_IsTrue(initialised) == 1;
+    drop(&time);
+    drop(&initialised);
     if (c->state == ST_ERROR)
         c->state = ST_STEP;
+    if (warm) { /* a state of an initialised FMU set right after instantiation: step mode at its time */
+        c->state = ST_STEP;
+        held_read(c);
+    }
     return RT_OK;
 }
 

@@ -166,7 +166,7 @@ __attribute__((format(printf, 3, 4))) void rt_error(const Sink *sink, const char
 
 #define S(x) (1u << (x))
 #define ANY_LIVE (S(ST_INSTANTIATED) | S(ST_INIT) | S(ST_STEP) | S(ST_TERMINATED) | S(ST_ERROR))
-#define STATE_CALLS (S(ST_INIT) | S(ST_STEP) | S(ST_TERMINATED) | S(ST_ERROR))
+#define STATE_CALLS (S(ST_INSTANTIATED) | S(ST_INIT) | S(ST_STEP) | S(ST_TERMINATED) | S(ST_ERROR))
 /* A live instance in one of the allowed states, or the call returns the refusal. */
 #define ENTER(function, allowed)                                                                              \
     Instance *c = rt_instance_of(instance_pointer);                                                          \

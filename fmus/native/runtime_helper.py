@@ -108,19 +108,32 @@ def drain_log(queue: list) -> list:
     return items
 
 
+def _initialised(slave) -> bool:
+    return bool(getattr(slave, "_fmi_initialized", True))
+
+
 def get_state(slave, time_s: float):
-    return time_s, json.loads(json.dumps(slave._get_fmu_state()))
+    """(the FMU's time, every variable's value, whether the FMU had left initialisation)."""
+    return time_s, json.loads(json.dumps(slave._get_fmu_state())), _initialised(slave)
 
 
-def set_state(slave, state) -> float:
-    time_s, variables = state
+def set_state(slave, state) -> tuple:
+    """Restore a state; (the FMU's time, whether it is now initialised). A state taken after
+    initialisation and set before it (a warm start: FMI allows state calls from instantiation on)
+    first makes the model from the state's parameters as ``exit_initialization_mode`` makes it;
+    the state's values then replace the initial ones, and the FMU is in step mode at its time."""
+    time_s, variables, initialised = state
+    if initialised and not _initialised(slave):
+        slave._set_fmu_state(json.loads(json.dumps(variables)))
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
     slave._set_fmu_state(json.loads(json.dumps(variables)))
-    return float(time_s)
+    return float(time_s), _initialised(slave)
 
 
 def state_to_bytes(slave, state) -> bytes:
-    time_s, variables = state
-    return json.dumps({"time_s": time_s, "variables": variables}).encode("utf-8")
+    time_s, variables, initialised = state
+    return json.dumps({"time_s": time_s, "variables": variables, "initialised": initialised}).encode("utf-8")
 
 
 def state_from_bytes(slave, data: bytes):
@@ -131,17 +144,19 @@ def state_from_bytes(slave, data: bytes):
 
     try:
         raw = json.loads(data.decode("utf-8"))
-        time_s, variables = float(raw["time_s"]), raw["variables"]
+        time_s, variables, initialised = float(raw["time_s"]), raw["variables"], raw.get("initialised", True)
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"the serialised FMU state is damaged ({exc})") from None
     if not math.isfinite(time_s) or time_s < 0:
         raise ValueError(f"the serialised FMU state's time {time_s!r} is not a finite, non-negative time")
     if not isinstance(variables, dict):
         raise ValueError("the serialised FMU state's variables are not a table of names")
+    if not isinstance(initialised, bool):
+        raise ValueError(f"the serialised FMU state's 'initialised' = {initialised!r} is not true or false")
     for name, value in variables.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"the serialised FMU state's '{name}' = {value!r} is not finite")
-    return time_s, variables
+    return time_s, variables, initialised
 
 
 def real_io(slave, resources: str) -> tuple:

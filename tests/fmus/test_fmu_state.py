@@ -84,3 +84,19 @@ def test_a_serialised_state_is_checked_for_meaning_not_only_syntax(fmu_dir, chan
         with pytest.raises(FMICallException):
             copy.slave.deSerializeFMUstate(forged)
         assert any(text in entry.message for entry in copy.log), copy.log
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_a_serialised_state_set_right_after_instantiation_warm_starts_the_fmu(fmu_dir, name):
+    """FMI allows the state calls from instantiation on (fmusim's --initial-fmu-state-file sets a
+    state and steps without initialising): the fresh instance takes the state, is in step mode at
+    its time, and steps exactly as the FMU it was taken from, its parameters included."""
+    params, inputs, outputs = CASES[name]
+    with FmuInstance(fmu_dir / f"{name}.fmu", "original") as fmu:
+        fmu.initialize(params, inputs)
+        _run(fmu, 0.0, 20, 0.05, outputs)
+        blob = fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())
+        expected = _run(fmu, 1.0, 10, 0.05, outputs)
+    with FmuInstance(fmu_dir / f"{name}.fmu", "warm") as warm:
+        warm.slave.setFMUstate(warm.slave.deSerializeFMUstate(blob))
+        assert _run(warm, 1.0, 10, 0.05, outputs) == expected
