@@ -13,11 +13,11 @@ def register(commands) -> None:
 
 
 def main(args) -> int:
-    from orchestrator.exchange.build import build_all
+    from orchestrator.exchange.build import ensure_built
     from orchestrator.exchange.fmu_pages import write_docs
     from orchestrator.results.output_folder import WorkFolder
 
-    build_all(args.fmu_dir)
+    ensure_built(args.fmu_dir)  # built if missing or stale, never rebuilt over fresh FMUs a user may have handed out
     with WorkFolder(args.out, "fmu-docs", resume=True):
         for page in write_docs(args.fmu_dir, args.out):
             print(f"wrote {page}")

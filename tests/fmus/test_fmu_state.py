@@ -45,14 +45,20 @@ def test_state_restored_gives_identical_steps(fmu_dir, name):
         fmu.slave.freeFMUstate(state)
 
 
-@pytest.mark.parametrize("name", list(CASES))
-def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
+def _serialised_at_1_s(fmu_dir, name):
+    """(an FMU's serialised state after 1 s, the outputs of its next 10 steps)."""
     params, inputs, outputs = CASES[name]
     with FmuInstance(fmu_dir / f"{name}.fmu", "original") as fmu:
         fmu.initialize(params, inputs)
         _run(fmu, 0.0, 20, 0.05, outputs)
         blob = fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())
-        expected = _run(fmu, 1.0, 10, 0.05, outputs)
+        return blob, _run(fmu, 1.0, 10, 0.05, outputs)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
+    params, inputs, outputs = CASES[name]
+    blob, expected = _serialised_at_1_s(fmu_dir, name)
     with FmuInstance(fmu_dir / f"{name}.fmu", "copy") as copy:
         copy.initialize(params, inputs)
         copy.slave.setFMUstate(copy.slave.deSerializeFMUstate(blob))
@@ -91,12 +97,8 @@ def test_a_serialised_state_set_right_after_instantiation_warm_starts_the_fmu(fm
     """FMI allows the state calls from instantiation on (fmusim's --initial-fmu-state-file sets a
     state and steps without initialising): the fresh instance takes the state, is in step mode at
     its time, and steps exactly as the FMU it was taken from, its parameters included."""
-    params, inputs, outputs = CASES[name]
-    with FmuInstance(fmu_dir / f"{name}.fmu", "original") as fmu:
-        fmu.initialize(params, inputs)
-        _run(fmu, 0.0, 20, 0.05, outputs)
-        blob = fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())
-        expected = _run(fmu, 1.0, 10, 0.05, outputs)
+    outputs = CASES[name][2]
+    blob, expected = _serialised_at_1_s(fmu_dir, name)
     with FmuInstance(fmu_dir / f"{name}.fmu", "warm") as warm:
         warm.slave.setFMUstate(warm.slave.deSerializeFMUstate(blob))
         assert _run(warm, 1.0, 10, 0.05, outputs) == expected
