@@ -23,6 +23,11 @@ static const CallNames CALLS = {
     "fmi3ExitInitializationMode",
 };
 
+/* What instantiation logs: everything with loggingOn, nothing without (FMI 3.0: "If loggingOn =
+ * fmi3False, then any logging is disabled and the logMessage callback function must not be called
+ * by the FMU"); fmi3SetDebugLogging changes it per instance. The failure is still returned. */
+static const unsigned LOG_ALL_ON = LOG_EVERY, LOG_ALL_OFF = 0;
+
 static void emit(const Sink *sink, const char *instance, int status, const char *category, const char *text)
 {
     (void)instance; /* FMI 3.0's logger knows the instance by its environment */
@@ -35,10 +40,7 @@ EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance_pointer, fmi3Boolean
                                       const fmi3String categories[])
 {
     ENTER("fmi3SetDebugLogging", ANY_LIVE | S(ST_FATAL));
-    (void)nCategories;
-    (void)categories;
-    c->logging_on = loggingOn;
-    return fmi3OK;
+    return (fmi3Status)rt_set_logging(c, "fmi3SetDebugLogging", loggingOn, nCategories, categories);
 }
 
 EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -54,7 +56,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
     const char *name = instanceName ? instanceName : "";
-    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment};
+    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment, loggingOn ? &LOG_ALL_ON : &LOG_ALL_OFF};
     const char *f = "fmi3InstantiateCoSimulation";
     if (!instanceName || !*instanceName) {
         rt_error(&sink, "", "%s: the instance name is missing", f);
@@ -92,7 +94,7 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3St
                                                  fmi3LogMessageCallback logMessage)
 {
     (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment};
+    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment, loggingOn ? &LOG_ALL_ON : &LOG_ALL_OFF};
     rt_error(&sink, instanceName, "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
     return NULL;
 }
@@ -107,7 +109,7 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, f
 {
     (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
     (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment};
+    Sink sink = {emit, (void (*)(void))logMessage, instanceEnvironment, loggingOn ? &LOG_ALL_ON : &LOG_ALL_OFF};
     rt_error(&sink, instanceName, "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
     return NULL;
 }

@@ -35,8 +35,21 @@ typedef struct {
 } SavedState;
 
 /* ---- logging ------------------------------------------------------------------------------- */
+static unsigned category_bit(int status)
+{
+    switch (status) {
+    case RT_OK: return LOG_OK;
+    case RT_WARNING: return LOG_WARNING;
+    case RT_DISCARD: return LOG_DISCARD;
+    case RT_ERROR: return LOG_ERROR;
+    default: return LOG_FATAL;
+    }
+}
+
 void rt_log(const Sink *sink, const char *instance, int status, const char *category, const char *text)
 {
+    if (sink && sink->mask && !(*sink->mask & category_bit(status)))
+        return; /* a category the host did not ask for */
     if (!sink || !sink->emit || !sink->logger)
         fprintf(stderr, "%s [%s]: %s\n", instance && *instance ? instance : "FMU", category, text);
     else
@@ -547,6 +560,10 @@ Instance *rt_instantiate(const char *function, const char *name, const char *tok
         return NULL;
     }
     c->sink = sink;
+    if (sink.mask) { /* the instance's own categories from now on, starting as instantiation set them */
+        c->log_mask = *sink.mask;
+        c->sink.mask = &c->log_mask;
+    }
     c->calls = calls;
     c->name = strdup(name);
     c->token = strdup(token ? token : "");
@@ -1142,4 +1159,36 @@ int rt_deserialize(Instance *c, const char *function, const uint8_t *data, size_
     int status = r ? keep_state(c, r, NULL, out) : python_failed(c, function);
     py.PyGILState_Release(g);
     return status;
+}
+
+static const struct {
+    const char *name;
+    unsigned bits;
+} CATEGORIES[] = {{"logStatusWarning", LOG_WARNING}, {"logStatusDiscard", LOG_DISCARD},
+                  {"logStatusError", LOG_ERROR},     {"logStatusFatal", LOG_FATAL},
+                  {"logAll", LOG_EVERY}};
+
+int rt_set_logging(Instance *c, const char *function, int on, size_t n, const char *const categories[])
+{
+    c->logging_on = on;
+    if (!c->sink.mask)
+        return RT_OK; /* a binding without categories: loggingOn gates the messages of status OK */
+    if (n == 0) {
+        c->log_mask = on ? LOG_EVERY : 0;
+        return RT_OK;
+    }
+    if (!categories)
+        FAIL(c, RT_ERROR, "%s: %zu categories named but the array is NULL", function, n);
+    unsigned bits = 0;
+    for (size_t k = 0; k < n; k++) {
+        size_t j = 0, known = sizeof CATEGORIES / sizeof CATEGORIES[0];
+        while (j < known && !(categories[k] && strcmp(categories[k], CATEGORIES[j].name) == 0))
+            j++;
+        if (j == known)
+            FAIL(c, RT_ERROR, "%s: unknown log category '%s'; this FMU's are logStatusWarning, logStatusDiscard, "
+                 "logStatusError, logStatusFatal and logAll", function, categories[k] ? categories[k] : "(NULL)");
+        bits |= CATEGORIES[j].bits;
+    }
+    c->log_mask = on ? c->log_mask | bits : c->log_mask & ~bits;
+    return RT_OK;
 }

@@ -85,11 +85,18 @@ enum { RT_OK, RT_WARNING, RT_DISCARD, RT_ERROR, RT_FATAL };
 enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED, ST_ERROR, ST_FATAL };
 enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING };
 
+/* The log categories of the model description, as bits of a mask: messages of status OK are
+ * "logAll" only; "logAll" switches every category. */
+enum { LOG_OK = 1, LOG_WARNING = 2, LOG_DISCARD = 4, LOG_ERROR = 8, LOG_FATAL = 16, LOG_EVERY = 31 };
+
 /* Where an instance's messages go: the host's logger, called the way its standard says. */
 typedef struct Sink {
     void (*emit)(const struct Sink *sink, const char *instance, int status, const char *category, const char *text);
     void (*logger)(void);
     void *environment;
+    /* the categories the host asked for (FMI 3.0: none while loggingOn is false, as the standard
+     * says: "the logMessage callback function must not be called"); NULL: every message (2.0) */
+    const unsigned *mask;
 } Sink;
 
 /* The names of a binding's calls, for messages. */
@@ -152,12 +159,16 @@ typedef struct {
     char **strings; /* string values returned, valid until the next call */
     size_t n_strings;
     int logged;         /* the worst status of the messages forwarded during the present call */
+    unsigned log_mask;  /* the categories logged, when the binding's sink has a mask (FMI 3.0) */
     void **states;      /* the FMU states this instance handed out and has not freed */
     size_t n_states, cap_states;
 } Instance;
 
 void rt_log(const Sink *sink, const char *instance, int status, const char *category, const char *text);
 __attribute__((format(printf, 3, 4))) void rt_error(const Sink *sink, const char *instance, const char *fmt, ...);
+/* fmi3SetDebugLogging: every category on or off (no categories named), or the named ones; an
+ * unknown name is an error naming the known ones. */
+int rt_set_logging(Instance *c, const char *function, int on, size_t n, const char *const categories[]);
 #define FAIL(inst, status, ...)                                                                               \
     do {                                                                                                      \
         rt_error(&(inst)->sink, (inst)->name, __VA_ARGS__);                                                   \

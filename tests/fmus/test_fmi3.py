@@ -302,7 +302,7 @@ class Host:
         def keep(_env, status, _category, message):
             self.log.append((status, message.decode()))
 
-        self.slave.instantiate(logMessage=keep, **instantiate)
+        self.slave.instantiate(logMessage=keep, **{"loggingOn": True, **instantiate})
 
     def start(self):
         self.slave.enterInitializationMode(startTime=0.0)
@@ -338,7 +338,9 @@ def test_event_mode_and_intermediate_updates_are_refused_at_instantiation(fmu3_d
             instanceName="b",
         )
         with pytest.raises(Exception, match="Failed to instantiate"):
-            slave.instantiate(logMessage=lambda _e, s, _c, m, log=log: log.append(m.decode()), **options)
+            slave.instantiate(
+                logMessage=lambda _e, s, _c, m, log=log: log.append(m.decode()), loggingOn=True, **options
+            )
         assert "fmi3InstantiateCoSimulation" in log[-1] and ("event mode" in log[-1] or "intermediate" in log[-1])
 
 
@@ -429,10 +431,11 @@ def test_model_exchange_is_refused_with_a_message(fmu3_dir, tmp_path):
     from fmpy.fmi3 import fmi3LogMessageCallback
 
     callback = fmi3LogMessageCallback(lambda _e, s, _c, m: log.append(m.decode()))
-    instance = lib.fmi3InstantiateModelExchange(
-        b"me", md.guid.encode(), (str(folder / "resources") + "/").encode(), False, False, None, callback
-    )
+    resources = (str(folder / "resources") + "/").encode()
+    instance = lib.fmi3InstantiateModelExchange(b"me", md.guid.encode(), resources, False, True, None, callback)
     assert instance is None and "co-simulation only" in log[-1]
+    quiet = lib.fmi3InstantiateModelExchange(b"me", md.guid.encode(), resources, False, False, None, callback)
+    assert quiet is None and len(log) == 1  # loggingOn false: refused without a call to logMessage
 
 
 def test_an_fmi3_vehicle_run_says_so_in_its_report(fmu_dir, tmp_path):
@@ -643,3 +646,27 @@ def test_a_lock_file_that_is_not_the_users_own_is_passed_over(fmu3_dir, tmp_path
     proc = _run_c_host3(c_host3, fmu3_dir, "Battery", extract(fmu3_dir / "Battery.fmu", tmp_path / "b"), env)
     assert proc.returncode == 0, proc.stderr
     assert not target.exists()
+
+
+def test_logging_follows_fmi3s_rules(fmu3_dir, tmp_path):
+    """FMI 3.0: with loggingOn false at instantiation logMessage is never called (the failure is
+    still returned); fmi3SetDebugLogging switches every category or the named ones; an unknown
+    category is an error naming the known ones."""
+    bad = (fmi3Float64 * 1)(3.0)
+    quiet = Host(fmu3_dir, "Battery", tmp_path / "quiet", loggingOn=False).start()
+    i_bat = _refs(TIME_VALUE_REFERENCE)  # the independent variable: a refused set, the instance intact
+    assert quiet.raw("fmi3SetFloat64", i_bat, ctypes.c_size_t(1), bad, ctypes.c_size_t(1)) != 0
+    assert quiet.log == []
+    errors = (ctypes.c_char_p * 1)(b"logStatusError")
+    assert quiet.raw("fmi3SetDebugLogging", fmi3Boolean(True), ctypes.c_size_t(1), errors) == 0
+    assert quiet.raw("fmi3SetFloat64", i_bat, ctypes.c_size_t(1), bad, ctypes.c_size_t(1)) != 0
+    assert [status for status, _ in quiet.log] == [3] and "'time'" in quiet.last_message()
+    assert quiet.raw("fmi3SetDebugLogging", fmi3Boolean(False), ctypes.c_size_t(0), None) == 0
+    assert quiet.raw("fmi3SetFloat64", i_bat, ctypes.c_size_t(1), bad, ctypes.c_size_t(1)) != 0
+    assert len(quiet.log) == 1
+    unknown = (ctypes.c_char_p * 1)(b"logEverything")
+    assert quiet.raw("fmi3SetDebugLogging", fmi3Boolean(True), ctypes.c_size_t(0), None) == 0
+    assert quiet.raw("fmi3SetDebugLogging", fmi3Boolean(True), ctypes.c_size_t(1), unknown) == 3
+    assert "logEverything" in quiet.last_message() and "logStatusError" in quiet.last_message()
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        Host(fmu3_dir, "Battery", tmp_path / "refused", token="{00000000-0000-0000-0000-000000000000}", loggingOn=False)
