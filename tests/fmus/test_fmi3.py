@@ -420,6 +420,12 @@ def test_fmi3_fmu_state_is_saved_restored_and_serialised(fmu3_dir, tmp_path):
     other.slave.setFMUState(restored)
     assert other.slave.getFloat64(outputs) == saved_values
     assert other.slave.getFloat64([TIME_VALUE_REFERENCE]) == [1.0]
+    warm = Host(fmu3_dir, "Battery", tmp_path / "warm")  # not initialised: FMI 3.0's warm start
+    warm.slave.setFMUState(warm.slave.deserializeFMUState(data))
+    assert warm.slave.getFloat64(outputs) == saved_values
+    warm.slave.doStep(1.0, 5.0)
+    host.slave.doStep(1.0, 5.0)
+    assert warm.slave.getFloat64(outputs) == host.slave.getFloat64(outputs)
 
 
 def test_model_exchange_is_refused_with_a_message(fmu3_dir, tmp_path):
