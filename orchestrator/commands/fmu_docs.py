@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from orchestrator.commands.options import add_fmu_dir, add_out
+from orchestrator.commands.options import add_fmu_dir, add_out, built_fmus
 
 
 def register(commands) -> None:
@@ -13,12 +13,11 @@ def register(commands) -> None:
 
 
 def main(args) -> int:
-    from orchestrator.exchange.build import ensure_built
     from orchestrator.exchange.fmu_pages import write_docs
     from orchestrator.results.output_folder import WorkFolder
 
-    ensure_built(args.fmu_dir)  # built if missing or stale, never rebuilt over fresh FMUs a user may have handed out
+    fmu_dir = built_fmus(args)  # built if missing or stale, never rebuilt over fresh FMUs a user may have handed out
     with WorkFolder(args.out, "fmu-docs", resume=True):
-        for page in write_docs(args.fmu_dir, args.out):
+        for page in write_docs(fmu_dir, args.out):
             print(f"wrote {page}")
     return 0
