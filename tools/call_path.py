@@ -9,6 +9,12 @@ the path's rooms in the order first entered with how many visits each had, outsi
 simulation itself (the master's loop and the physics it steps), and every time a file was entered
 again while it was still on the stack below (a call that climbs back up). One way through: each
 room visited once, no re-entry.
+
+Two kinds of call are not the path: the construction of the command line's parser (every command
+module registers its options, whichever command runs), shown as one count, and the calls a
+generic helper makes back into what it was handed (:data:`GENERIC`: a root finder calls the
+function it solves, the table reader constructs the dataclass it was given), which continue the
+visit of the file that handed them down.
 """
 
 from __future__ import annotations
@@ -20,6 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PROJECT = (ROOT / "orchestrator", ROOT / "src" / "components")
 SIMULATION = {"orchestrator/masters/master.py"}
 """Below this file the calls are the simulation (the master's loop and the FMUs it steps)."""
+GENERIC = {"src/components/numerics.py", "src/components/parameters.py"}
+"""Helpers that call what they are given (a function to solve, a dataclass to build)."""
+PARSER = ("orchestrator/cli.py", "build_parser")
+"""The command line's construction: every command registers its options."""
 
 
 def _project_file(filename: str) -> str | None:
@@ -39,6 +49,8 @@ def trace(argv: list[str]) -> dict:
     callers: dict[str, list[str]] = {}  # per room, the file and function each visit came from
     reentries: dict[tuple[str, ...], int] = {}
     importing = [0]  # module bodies running (imports) are not the command's path
+    parsing = [0]  # frames of the parser's construction open
+    registered: set[str] = set()  # the command modules that registered their options
 
     def profile(frame, event, _arg):
         if event == "call":
@@ -46,9 +58,15 @@ def trace(argv: list[str]) -> dict:
             if frame.f_code.co_name == "<module>":
                 importing[0] += 1
                 here = None
+            if (here, frame.f_code.co_name) == PARSER or parsing[0]:
+                parsing[0] += 1
+                if frame.f_code.co_name == "register" and here:
+                    registered.add(here)
+                here = None
             begins = False
-            if here is not None and not importing[0]:
-                files = [v["file"] for v in visits]
+            files = [v["file"] for v in visits]
+            callback = bool(files) and files[-1] in GENERIC and here != files[-1]
+            if here is not None and not importing[0] and not callback:
                 if not files or files[-1] != here:
                     if here in files:
                         key = (*files[files.index(here) :], here)
@@ -72,6 +90,8 @@ def trace(argv: list[str]) -> dict:
             _, began = frames.pop()
             if frame.f_code.co_name == "<module>":
                 importing[0] -= 1
+            if parsing[0]:
+                parsing[0] -= 1
             if began:
                 visit = visits.pop()
                 if visit["calls"] and not visit["inside"]:
@@ -83,12 +103,13 @@ def trace(argv: list[str]) -> dict:
         code = main(argv)
     finally:
         sys.setprofile(None)
-    return {"exit": code, "rooms": rooms, "reentries": reentries, "callers": callers}
+    return {"exit": code, "rooms": rooms, "reentries": reentries, "callers": callers, "registered": len(registered)}
 
 
 def main() -> int:
     result = trace(sys.argv[1:])
     rooms = result["rooms"]
+    print(f"the command line's parser: {result['registered']} command modules registered their options")
     print(f"{len(rooms)} rooms on the path, {sum(rooms.values())} visits (rooms visited more than once first):")
     for path, count in sorted(rooms.items(), key=lambda kv: -kv[1]):
         print(f"  {count:>4} x  {path}")
