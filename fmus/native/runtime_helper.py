@@ -137,9 +137,9 @@ def state_to_bytes(slave, state) -> bytes:
 
 
 def state_from_bytes(slave, data: bytes):
-    """A serialised state, checked for meaning as well as syntax: a finite, non-negative time and,
-    for every Real of the FMU it names, a finite number (a state the model could not have reached
-    is refused before it is applied)."""
+    """A serialised state, checked for meaning as well as syntax: a finite, non-negative time, a
+    value for every variable of the FMU and for nothing else, and a finite number for every Real
+    (a state the model could not have reached is refused before it is applied)."""
     import math
 
     try:
@@ -153,9 +153,15 @@ def state_from_bytes(slave, data: bytes):
         raise ValueError("the serialised FMU state's variables are not a table of names")
     if not isinstance(initialised, bool):
         raise ValueError(f"the serialised FMU state's 'initialised' = {initialised!r} is not true or false")
+    names = {v.name for v in slave.vars.values()}
     for name, value in variables.items():
+        if name not in names:  # never an attribute of the slave's own (its log queue, its tables)
+            raise ValueError(f"the serialised FMU state names '{name}', which is not a variable of this FMU")
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"the serialised FMU state's '{name}' = {value!r} is not finite")
+    missing = sorted(names - set(variables))
+    if missing:
+        raise ValueError(f"the serialised FMU state lacks {len(missing)} of this FMU's variables ({missing[0]}, ...)")
     return time_s, variables, initialised
 
 

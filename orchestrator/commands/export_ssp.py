@@ -46,15 +46,19 @@ def register(commands) -> None:
 
 
 def main(args) -> int:
+    import math
+
     from orchestrator.cycles import cycle_parameter
     from orchestrator.exchange.ssp import check_output, write_ssp
     from orchestrator.masters.master import step_problem
-    from orchestrator.system import vehicle_system
+    from orchestrator.system import check_parameters, vehicle_system
 
     if args.out.is_dir():
         raise ValueError(f"--out {args.out} is a folder; give the .ssp file to write")
     if problem := step_problem(args.step, "--step"):
         raise ValueError(problem)
+    if args.stop_time is not None and not (math.isfinite(args.stop_time) and args.stop_time >= args.step):
+        raise ValueError(f"--stop-time {args.stop_time}: a finite time of at least one step ({args.step} s)")
     check_output(args.out)  # before the FMUs are built
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -63,6 +67,7 @@ def main(args) -> int:
     cycle, found = cycle_parameter(args.cycle)
     system = vehicle_system(cycle, args.ems, args.battery_control, parse_overrides(args.set), topology=args.topology)
     fmus = built_fmus(args)
+    check_parameters(system, fmus)  # a value the FMU could not take is refused, as a run refuses it
     stop = args.stop_time if args.stop_time is not None else found.duration_s
     path = write_ssp(system, fmus, args.out, args.step, stop)
     print(

@@ -71,6 +71,12 @@ def test_serialised_state_restores_in_a_fresh_instance(fmu_dir, name):
         (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": NaN'), "not a finite, non-negative time"),
         (lambda raw: raw.replace(b'"time_s": 1.0', b'"time_s": -5.0'), "not a finite, non-negative time"),
         (lambda raw: raw.replace(b'"state.it_ah": ', b'"state.it_ah": Infinity, "was": ', 1), "is not finite"),
+        (
+            lambda raw: raw.replace(b'"state.it_ah": ', b'"log_queue": 1, "state.it_ah": ', 1),
+            "'log_queue', which is not",
+        ),
+        (lambda raw: raw.replace(b'"state.it_ah": ', b'"_real_names": 1, "state.it_ah": ', 1), "not a variable"),
+        (lambda raw: raw.replace(b'"state.it_ah": ', b'"state.it_ah_gone": ', 1), "not a variable"),
     ],
 )
 def test_a_serialised_state_is_checked_for_meaning_not_only_syntax(fmu_dir, change, text):

@@ -277,6 +277,9 @@ ROWS = [  # (command line, text the error must contain)
     (["charge-sustaining", "--hours", "100", "--out", "{out}"], "--hours 100: more than 0 and at most 48"),
     (["tune-ecms", "--bracket", "0", "1"], "--bracket 0 1: two positive factors, the smaller first"),
     (["export-ssp", "--step", "0", "--out", "{out}.ssp"], "--step 0.0: the communication step must lie in (0, 1] s"),
+    (["export-ssp", "--stop-time", "nan", "--out", "{out}.ssp"], "--stop-time nan: a finite time"),
+    (["export-ssp", "--stop-time", "0.01", "--out", "{out}.ssp"], "--stop-time 0.01: a finite time of at least"),
+    (["export-ssp", "--set", "battery.q_rated_ah=abc", "--out", "{out}.ssp"], "q_rated_ah"),
     (["step-study", "--steps", "0.2", "0.3", "--out", "{out}"], "each step must be half the one before"),
     (["deviations", "--step", "0", "--out", "{out}"], "--step 0.0: the communication step must lie in (0, 1] s"),
     (["compare-topologies", "--converter-efficiency", "1.5", "--out", "{out}"], "an efficiency in [0.5, 1]"),
@@ -390,7 +393,7 @@ ROWS = [  # (command line, text the error must contain)
     (["run", "--set", "battery=3", "--out", "{out}"], "expected instance.parameter=value"),
     (["run", "--ems", "flc", "--set", "ems.strategy=rule", "--out", "{out}"], "contradict each other"),
     (["run", "--cycle", "udds", "--set", "drive_cycle.cycle=ftp", "--out", "{out}"], "contradict each other"),
-    (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "no parameter capacity"),
+    (["export-ssp", "--set", "battery.capacity=1", "--out", "{out}.ssp"], "'battery.capacity' is not a parameter"),
     # resources checked before any work
     (["batch", "--workers", "200", "--out", "{out}"], "a local cluster at most"),
     (["tune", "--battery-control", "pi", "--particles", "100000000", "--out", "{out}"], "1 to 10000"),
