@@ -11,6 +11,7 @@ prints one JSON line of timings on success.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -127,7 +128,10 @@ def run_isolated(
             str(rows_path),
             *record,
         ]
-        child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # the master's own extraction of the SSP's FMUs (ecos: $TMPDIR/ecos_ssp_*) goes into this
+        # folder, removed with it whatever the child's end
+        env = {**os.environ, "TMPDIR": folder}
+        child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         while child.poll() is None:
             time.sleep(0.25)
             if progress is not None and rows_path.is_file():

@@ -2,6 +2,7 @@
 masters compared over the first 200 s of UDDS."""
 
 import json
+import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -474,3 +475,24 @@ def test_the_export_command_refuses_a_users_file_in_one_line(fmu_dir, tmp_path):
     assert proc.returncode != 0
     assert "is not an SSP this tool wrote" in proc.stderr and "Traceback" not in proc.stderr
     assert notes.read_text() == "my notes\n" and [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("master", ["libcosim", "ecos"])
+def test_a_run_in_another_master_leaves_nothing_in_the_temporary_folder(vehicle_ssp, tmp_path, master):
+    """ecos extracts the SSP's FMUs into $TMPDIR (ecos_ssp_*, 29 MB with the interpreters they
+    carry) and leaves them: the child the master runs in gets a temporary folder of its own, removed
+    when it ends."""
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    out = tmp_path / master
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", master, "--ssp", str(vehicle_ssp), "--stop-time", "1"]
+        + ["--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**os.environ, "TMPDIR": str(scratch)},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert list(scratch.iterdir()) == []
