@@ -150,6 +150,8 @@ class Claim:
     limit_active_s: float = float("nan")
     """For an enforced claim: how long the saturation that keeps it was active (its margin)."""
     source: str = ""
+    unit: str = ""
+    """The unit of ``value`` (``1`` for a share or a ratio)."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -206,6 +208,7 @@ class _Bound:
             self.enforced_by,
             self.held_s if self.enforced_by else float("nan"),
             self.source,
+            self.unit or "1",
         )
 
 
@@ -451,6 +454,7 @@ def evaluate_claims(steps, roles: Roles | None = None) -> list[Claim]:
                 float("nan"),
                 f">= {REGULATION_TIME_SHARE:g}",
                 source=REGULATION_SOURCE,
+                unit="1 (share of the time)",
             )
         )
     tail = []
@@ -464,6 +468,7 @@ def evaluate_claims(steps, roles: Roles | None = None) -> list[Claim]:
                 when,
                 f"<= {FC_SLEW_LIMIT_W_PER_S:g} W/s",
                 source=FC_SLEW_SOURCE,
+                unit="W/s",
             )
         )
     if share is not None:
@@ -476,6 +481,7 @@ def evaluate_claims(steps, roles: Roles | None = None) -> list[Claim]:
                 float("nan"),
                 f">= {FAST_LOAD_SHARE:g}",
                 source=FAST_LOAD_SOURCE,
+                unit="1 (share of the fast load)",
             )
         )
     return [*claims[:on_bus], *added, *claims[on_bus:], *tail]
@@ -631,6 +637,7 @@ def hydrogen_claim(flc: dict, rule: dict, cycle: str) -> Claim:
         EMERGENT,
         source="thesis Sec. 4.7 (the FLC shares the load so the fuel cell uses less hydrogen); the rule "
         "baseline is this project's thermostat strategy",
+        unit="1 (ratio)",
     )
 
 
@@ -649,6 +656,7 @@ def audit_claim(audit: dict) -> Claim:
         "|residual| <= 0.5 %",
         AUDIT,
         source="the bus's energy balance (Kirchhoff's current law at one voltage)",
+        unit="1 (share of the traction energy)",
     )
 
 
@@ -663,6 +671,7 @@ def first_law_claim(balances: list[dict]) -> Claim:
         "each |residual| within its tolerance" + (f" (fails: {', '.join(failing)})" if failing else ""),
         AUDIT,
         source=f"orchestrator/results/energy_audit.py; largest relative residual: {worst['component']}",
+        unit="1 (share of the component's throughput)",
     )
 
 

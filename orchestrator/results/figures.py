@@ -71,6 +71,8 @@ FIGURE_COLUMNS = figure_columns(_vehicle_roles())
 """The vehicle's :func:`figure_columns`."""
 
 
+STACK_ON_A = 0.5
+"""Above this current the stack is drawn as on (its efficiency defined)."""
 PLOT_BUCKETS = 2000
 """A curve longer than twice this is drawn as its minimum and maximum in this many equal runs of
 samples: at the figures' 1,100 pixels' width that is the same picture, every peak kept, for a
@@ -149,7 +151,11 @@ def _series(frame: pd.DataFrame, roles=None) -> dict[str, np.ndarray]:
         "battery": (("battery_soc",), lambda: 100 * col("battery_soc")),
         "ultracapacitor": (("uc_soc",), lambda: 100 * col("uc_soc")),
         "stack voltage": (("fc_voltage",), lambda: col("fc_voltage")),
-        "stack efficiency": (("fc_efficiency",), lambda: 100 * col("fc_efficiency")),
+        # the efficiency of a stack that is off (no current) is not defined: a gap, not 0 %
+        "stack efficiency": (
+            ("fc_efficiency", "fc_current"),
+            lambda: 100 * col("fc_efficiency").where(col("fc_current") > STACK_ON_A),
+        ),
         "FC converter in": (("fc_current",), lambda: col("fc_current")),
         "FC converter out": (("fc_bus_current",), lambda: col("fc_bus_current")),
         "BAT converter in": (("battery_current",), lambda: col("battery_current")),
@@ -167,60 +173,79 @@ def _series(frame: pd.DataFrame, roles=None) -> dict[str, np.ndarray]:
 
 
 FIGURE_SPECS = [
-    # (file, title, left axis label, left curves, limit lines, right axis label, right curves)
-    ("power_split.png", "Power split", "power (kW)", ["load", "FC (bus side)", "BAT (bus side)", "UC"], [], None, []),
+    # (file, title, panels); a panel: (axis label, curves, limit lines (value, label, colour)), one
+    # quantity per panel, the panels of a figure one above the other on one time axis
+    (
+        "power_split.png",
+        "Power split",
+        [
+            ("load (kW)", ["load"], []),
+            ("FC, bus side (kW)", ["FC (bus side)"], []),
+            ("battery, bus side (kW)", ["BAT (bus side)"], []),
+            ("ultracapacitor (kW)", ["UC"], []),
+        ],
+    ),
     (
         "bus_voltage.png",
         "DC bus voltage",
-        "voltage (V)",
-        ["bus"],
         [
-            (290.0, "claim: 290 V", "r"),
-            (325.0, "claim: 325 V", "r"),
-            (V_BUS_REF_V * (1 - REGULATION_BAND), "300 V ± 2 %", "g"),
-            (V_BUS_REF_V * (1 + REGULATION_BAND), None, "g"),
+            (
+                "voltage (V)",
+                ["bus"],
+                [
+                    (290.0, "claim: 290 V", "r"),
+                    (325.0, "claim: 325 V", "r"),
+                    (V_BUS_REF_V * (1 - REGULATION_BAND), "300 V ± 2 %", "g"),
+                    (V_BUS_REF_V * (1 + REGULATION_BAND), None, "g"),
+                ],
+            )
         ],
-        None,
-        [],
     ),
     (
         "duty_cycles.png",
         "Duty cycles",
-        "duty cycle",
-        ["FC boost", "BAT boost d1", "BAT buck d2"],
-        [(0.9, "claim: duty ≤ 0.9", "r")],
-        None,
-        [],
+        [("duty cycle (1)", ["FC boost", "BAT boost d1", "BAT buck d2"], [(0.9, "claim: duty ≤ 0.9", "r")])],
     ),
     (
         "soc.png",
         "State of charge",
-        "battery SOC (%)",
-        ["battery"],
-        [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")],
-        "ultracapacitor SOC (%)",
-        ["ultracapacitor"],
+        [
+            ("battery SOC (%)", ["battery"], [(60.0, "claim: battery 60 %", "r"), (90.0, "claim: battery 90 %", "r")]),
+            ("ultracapacitor SOC (%)", ["ultracapacitor"], []),
+        ],
     ),
     (
         "fc_voltage_efficiency.png",
         "Fuel cell voltage and efficiency",
-        "stack voltage (V)",
-        ["stack voltage"],
-        [(39.2, "claim: ≥ 39.2 V", "r")],
-        "stack efficiency (%)",
-        ["stack efficiency"],
+        [
+            ("stack voltage (V)", ["stack voltage"], [(39.2, "claim: ≥ 39.2 V", "r")]),
+            ("stack efficiency (%, LHV)", ["stack efficiency"], []),
+        ],
     ),
     (
         "converter_currents.png",
         "Converter currents",
-        "current (A)",
-        ["FC converter in", "FC converter out", "BAT converter in", "BAT converter out"],
-        [(250.0, "claim: FC ≤ 250 A", "r"), (80.0, "claim: BAT ≤ 80 A", "m"), (-20.0, "claim: BAT ≥ −20 A", "m")],
-        None,
-        [],
+        [
+            (
+                "current (A)",
+                ["FC converter in", "FC converter out", "BAT converter in", "BAT converter out"],
+                [
+                    (250.0, "claim: FC ≤ 250 A", "r"),
+                    (80.0, "claim: BAT ≤ 80 A", "m"),
+                    (-20.0, "claim: BAT ≥ −20 A", "m"),
+                ],
+            )
+        ],
     ),
-    ("hydrogen.png", "Hydrogen", "H2 flow (l/min)", ["H2 flow"], [], "H2 used (g)", ["H2 used"]),
-    ("speed.png", "Vehicle speed", "speed (km/h)", ["speed"], [], None, []),
+    (
+        "hydrogen.png",
+        "Hydrogen supplied to the stack",
+        [
+            ("H2 flow (l/min at stack T, p)", ["H2 flow"], []),
+            ("H2 supplied (g)", ["H2 used"], []),
+        ],
+    ),
+    ("speed.png", "Vehicle speed", [("speed (km/h)", ["speed"], [])]),
 ]
 
 
@@ -238,8 +263,9 @@ def _unmet_spans(chunk, roles) -> list[list[float]]:
 
 
 def figures(records, out_dir: Path, title: str = "", roles=None) -> list[Path]:
-    """The figures of thesis Figures IV-20...IV-44 for this run, as PNG: one quantity per axis
-    (a second quantity on the right-hand axis), the claims' limits drawn where a figure has one,
+    """The figures of thesis Figures IV-20...IV-44 for this run, as PNG: one quantity per panel
+    (a figure of several quantities stacks their panels on one time axis), the claims' limits drawn
+    where a panel has one,
     ``title`` (cycle, EMS, controller) after each figure's own. ``records`` (a DataFrame or
     :class:`~orchestrator.results.records.Records` of the output-interval records) are read a chunk
     at a time, each curve kept as its per-pixel envelope. ``roles``: the topology's (default the
@@ -263,55 +289,53 @@ def figures(records, out_dir: Path, title: str = "", roles=None) -> list[Path]:
         if unmet_roles:
             extend_stretches(unmet, _unmet_spans(chunk, roles))
     paths = []
-    # one figure reused, fixed margins: laying out the text anew for each file (tight_layout) and
-    # placing legends by "best" (a scan of every point) were most of the drawing time; the legend
-    # sits right of the axes, clear of the data
-    fig, ax = plt.subplots(figsize=(12, 4))
-    fig.subplots_adjust(left=0.065, right=0.77, top=0.91, bottom=0.12)
-    right_ax = None
-    for name, heading, ylabel, series, limits, right_label, right_series in FIGURE_SPECS:
-        series, right_series = [c for c in series if c in curves], [c for c in right_series if c in curves]
-        if not series:
+    # one figure per number of panels, reused, fixed margins: laying out the text anew for each file
+    # (tight_layout) and placing legends by "best" (a scan of every point) were most of the drawing
+    # time; each panel's legend sits right of it, clear of the data
+    made: dict[int, tuple] = {}
+    for name, heading, panels in FIGURE_SPECS:
+        panels = [(label, [c for c in shown if c in curves], limits) for label, shown, limits in panels]
+        panels = [panel for panel in panels if panel[1]]
+        if not panels:
             continue
-        right_label = right_label if right_series else None
-        ax.clear()
-        if right_ax is not None:
-            right_ax.remove()
-            right_ax = None
-        handles = []
-        for label in series:
-            handles += ax.plot(*curves[label].points(), label=label, linewidth=0.8)
-        for value, label, colour in limits:
-            handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
-        if name == "speed.png" and unmet:
-            for k, (start, end) in enumerate(unmet):
-                span = ax.axvspan(
-                    start, end, color="r", alpha=0.25, linewidth=0, label="demand not met" if k == 0 else None
-                )
-                if k == 0:
-                    handles.append(span)
-        if right_label:
-            right_ax = ax.twinx()
-            for label in right_series:
-                handles += right_ax.plot(*curves[label].points(), label=label, linewidth=0.8, color="tab:purple")
-            right_ax.set_ylabel(right_label)
-        ax.set_title(f"{heading}: {title}" if title else heading)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        shown = [h for h in handles if h.get_label() and not h.get_label().startswith("_")]
-        ax.legend(
-            shown,
-            [h.get_label() for h in shown],
-            loc="upper left",
-            bbox_to_anchor=(1.08 if right_label else 1.01, 1.0),
-            fontsize=8,
-            borderaxespad=0.0,
-        )
+        if len(panels) not in made:
+            height = 4.0 if len(panels) == 1 else 1.2 + 1.9 * len(panels)
+            fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(12, height), squeeze=False)
+            fig.subplots_adjust(left=0.065, right=0.8, top=1 - 0.36 / height, bottom=0.48 / height, hspace=0.12)
+            made[len(panels)] = (fig, [a for row in axes for a in row])
+        fig, axes = made[len(panels)]
+        for ax, (ylabel, series, limits) in zip(axes, panels, strict=True):
+            ax.clear()
+            handles = []
+            for label in series:
+                handles += ax.plot(*curves[label].points(), label=label, linewidth=0.8)
+            for value, label, colour in limits:
+                handles.append(ax.axhline(value, color=colour, linestyle="--", linewidth=0.8, label=label))
+            if name == "speed.png" and unmet:
+                for k, (start, end) in enumerate(unmet):
+                    span = ax.axvspan(
+                        start, end, color="r", alpha=0.25, linewidth=0, label="demand not met" if k == 0 else None
+                    )
+                    if k == 0:
+                        handles.append(span)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, alpha=0.3)
+            shown = [h for h in handles if h.get_label() and not h.get_label().startswith("_")]
+            ax.legend(
+                shown,
+                [h.get_label() for h in shown],
+                loc="upper left",
+                bbox_to_anchor=(1.01, 1.0),
+                fontsize=8,
+                borderaxespad=0.0,
+            )
+        axes[0].set_title(f"{heading}: {title}" if title else heading)
+        axes[-1].set_xlabel("time (s)")
         path = out_dir / name
         fig.savefig(path, dpi=110)
         paths.append(path)
-    plt.close(fig)
+    for fig, _ in made.values():
+        plt.close(fig)
     assert [p.name for p in paths] == list(FIGURE_NAMES)
     return paths
 

@@ -268,19 +268,19 @@ def claims_markdown(summary: dict) -> list[str]:
         f"there), {count('thesis_emergent')} emergent, {count('thesis_audit')} audit. Added emergent claims: "
         f"{count('added_emergent')}; first-law audit: {count('added_audit')}.",
         "",
-        "| claim | kind | holds | value | at (s) | saturation active (s) | kept by / source |",
-        "|---|---|---|---|---|---|---|",
+        "| claim | kind | holds | value | unit | at (s) | saturation active (s) | kept by / source |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for c in summary["claims"]:
         kind = c.get("kind", "emergent")
         why = c.get("enforced_by") or c.get("source") or ""
         lines.append(
             f"| {c['name']} | {kind} | {'yes' if c['holds'] else '**no**'} | {_number(c['value'])} | "
-            f"{_number(c['time_s'])} | {_number(c.get('limit_active_s')) if kind == 'enforced' else ''} | "
-            f"{why} |"
+            f"{c.get('unit', '')} | {_number(c['time_s'])} | "
+            f"{_number(c.get('limit_active_s')) if kind == 'enforced' else ''} | {why} |"
         )
     for c in summary.get("claims_not_applicable", []):  # shown, not counted
-        lines.append(f"| {c['name']} | not applicable | n/a | | | | {c['why']} |")
+        lines.append(f"| {c['name']} | not applicable | n/a | | | | | {c['why']} |")
     return lines + [""]
 
 
