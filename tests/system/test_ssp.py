@@ -339,7 +339,7 @@ def test_a_missing_ssp_is_named_by_every_command(tmp_path, command):
 def test_export_names_an_unknown_parameter(fmu_dir, tmp_path):
     proc = _cli("export-ssp", "--set", "ems.bogus=1", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "x.ssp"))
     assert proc.returncode == 1
-    assert "instance 'ems': no parameter bogus in resources/EMS.fmu" in proc.stderr
+    assert "'ems.bogus' is not a parameter of EMS.fmu" in proc.stderr
     assert not (tmp_path / "x.ssp").exists()
 
 
