@@ -12,6 +12,8 @@ from orchestrator.cluster import run_tasks
 CYCLES = ("udds", "ftp", "occ", "wltc3b")
 PREDICTORS = ("constant", "exponential", "trend", "preview")
 HORIZONS_S = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)
+INTEGRAL_GAINS_PER_S = (0.0, 0.01, 0.03, 0.1)
+INTEGRAL = "ems.mpc_soc_integral_gain_per_s"
 WEAR = "ems.mpc_wear_weight_g_per_usd"
 RUNNING_COST = 1000.0 / 36.0
 """The wear weight at which the plan's cost is the running cost (g of H2 a dollar buys at 36 USD/kg)."""
@@ -50,9 +52,11 @@ def main() -> None:
         for wear in ({}, {WEAR: RUNNING_COST})
         for h in HORIZONS_S
     ]
-    results = run_tasks([(one, case) for case in cases + horizons] + [(optimum, (c,)) for c in CYCLES], None)
-    runs = dict(zip([repr(c) for c in cases + horizons], results, strict=False))
-    best = dict(zip(CYCLES, results[len(cases) + len(horizons) :], strict=True))
+    gains = [(c, "mpc", {INTEGRAL: k}) for c in CYCLES for k in INTEGRAL_GAINS_PER_S]
+    measured = cases + horizons + gains
+    results = run_tasks([(one, case) for case in measured] + [(optimum, (c,)) for c in CYCLES], None)
+    runs = dict(zip([repr(c) for c in measured], results, strict=False))
+    best = dict(zip(CYCLES, results[len(measured) :], strict=True))
 
     def label(ems, overrides):
         if ems != "mpc":
@@ -84,6 +88,17 @@ def main() -> None:
             f"| {case[2]['ems.mpc_horizon_s']:g} | {case[2]['ems.mpc_predictor']}{priced}"
             f" | {r['h2_corrected_g']:.3f} | {above:+.2f} | {r['delta_soc_pp']:+.3f} | {r['starts']:.0f} | "
             f"{r['total_usd_per_100km']:.2f} | {r['median_ms']:.2f} / {r['p99_ms']:.2f} |"
+        )
+    print()
+    flc = {case[0]: runs[repr(case)]["h2_corrected_g"] for case in cases if case[1] == "flc"}
+    print("| cycle | k_i 1/s | H2 SOC-corr. g | against flc % | above DP % | delta SOC pp |")
+    print("|---|---|---|---|---|---|")
+    for case in gains:
+        r, cycle = runs[repr(case)], case[0]
+        against, above = 100 * (r["h2_corrected_g"] / flc[cycle] - 1), 100 * (r["h2_corrected_g"] / best[cycle] - 1)
+        print(
+            f"| {cycle} | {case[2][INTEGRAL]:g} | {r['h2_corrected_g']:.3f} | {against:+.2f} | {above:+.2f} | "
+            f"{r['delta_soc_pp']:+.3f} |"
         )
     print(file=sys.stderr)
 

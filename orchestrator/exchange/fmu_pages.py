@@ -31,8 +31,9 @@ def fmu_page(fmu: Path) -> str:
         lines.append(f"Default experiment: start {d.startTime} s, stop {d.stopTime} s, step {d.stepSize} s.")
     lines += [
         "",
-        "The FMU runs Python 3.11 or newer with numpy and scipy: the importing tool's own, or one its "
-        "runtime finds and starts (see `docs/using-the-fmus.md` and `resources/fmu_runtime.txt`).",
+        "The FMU's Python is standard-library Python 3.11 or newer: the importing tool's own in a Python "
+        "host, else the interpreter the FMU carries (see `docs/using-the-fmus.md` and "
+        "`resources/fmu_runtime.txt`).",
         "",
     ]
     for causality in ORDER:

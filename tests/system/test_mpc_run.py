@@ -19,6 +19,23 @@ def test_mpc_sustains_the_charge_and_beats_flc_on_udds(udds):
     assert mpc["h2_soc_corrected_g"] < flc["h2_soc_corrected_g"]
 
 
+@pytest.mark.slow
+def test_mpc_beats_flc_on_wltc_through_its_integral_term(fmu_dir):
+    """WLTC class 3b asks more of the pack than UDDS, on which the value of charge is tuned: with
+    its integral term the MPC uses less SOC-corrected hydrogen than flc and keeps more charge;
+    without it (k_i = 0) it loses to flc."""
+    runs = {
+        name: simulate("wltc3b", ems=ems, fmu_dir=fmu_dir, overrides=overrides).summary["economy"]
+        for name, ems, overrides in (
+            ("flc", "flc", {}),
+            ("mpc", "mpc", {}),
+            ("mpc p", "mpc", {"ems.mpc_soc_integral_gain_per_s": 0.0}),
+        )
+    }
+    assert runs["mpc"]["h2_soc_corrected_g"] < runs["flc"]["h2_soc_corrected_g"] < runs["mpc p"]["h2_soc_corrected_g"]
+    assert runs["mpc"]["delta_soc_pp"] > runs["mpc p"]["delta_soc_pp"] + 1.5
+
+
 def test_every_plan_is_timed_and_fits_the_ems_period(udds):
     timing = udds["mpc"]["decision_time"]
     assert timing["decisions"] == timing["recorded"] == 1370  # one a second, 0 to 1369 s

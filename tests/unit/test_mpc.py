@@ -142,6 +142,23 @@ def test_a_plan_is_made_once_per_stage_and_held_between():
     assert ems.decide.last_wall_time_s > 0
 
 
+def test_the_value_of_charge_integrates_the_soc_error_between_plans():
+    """A battery held 2 points below the target: each plan adds the error over its stage to the
+    integral, which raises the value of charge by k_i times it, within half of s_0 (no windup)."""
+    ems = EnergyManager(EmsParameters.default(mpc_soc_integral_gain_per_s=0.1), strategy="mpc")
+    plan = ems.decide.planner
+    state = ems.initial_state(3000.0, 0.68)
+    for _ in range(101):  # 10.1 s at the EMS period: plans at 0, 1, ..., 10 s
+        ems.outputs(state, 0.68, 45.0)
+        ems.step(state, 3000.0, 0.68, 0.1)
+    assert state.decisions == 11
+    assert state.soc_error_integral_s == pytest.approx(10 * 0.02 * 1.0)  # ten stages after the first plan
+    proportional = plan.s0 + plan.k_p * 0.02
+    assert plan.value_of_charge(0.68, state.soc_error_integral_s) == pytest.approx(proportional + 0.1 * 0.2)
+    assert plan.value_of_charge(0.68, 1e6) == pytest.approx(proportional + 0.5 * plan.s0)
+    assert plan.value_of_charge(0.68, -1e6) == pytest.approx(proportional - 0.5 * plan.s0)
+
+
 @pytest.mark.parametrize(
     "override, name",
     [
@@ -152,6 +169,7 @@ def test_a_plan_is_made_once_per_stage_and_held_between():
         ({"mpc_slew_w_per_s": -1.0}, "mpc_slew_w_per_s"),
         ({"mpc_wear_weight_g_per_usd": -1.0}, "mpc_wear_weight_g_per_usd"),
         ({"mpc_mean_time_constant_s": 0.0}, "mpc_mean_time_constant_s"),
+        ({"mpc_soc_integral_gain_per_s": -0.1}, "mpc_soc_integral_gain_per_s"),
     ],
 )
 def test_bad_parameters_are_refused_by_name(override, name):

@@ -59,6 +59,7 @@ class HorizonPlanner:
         self.h2_w = hydrogen_power_table(self.candidates_w, p.converter_efficiency)
         self.eta = p.converter_efficiency
         self.s0, self.k_p, self.soc_target = p.ecms_equivalence_factor, p.ecms_soc_gain, p.ecms_soc_target
+        self.k_i = p.mpc_soc_integral_gain_per_s
         self.lo = -p.ecms_v_bat_nominal_v * p.i_bat_charge_max_a / p.converter_efficiency
         self.hi = p.converter_efficiency * p.ecms_v_bat_nominal_v * p.i_bat_discharge_max_a
         self.slew_w = p.mpc_slew_w_per_s * p.mpc_step_s if p.mpc_slew_w_per_s > 0 else math.inf
@@ -95,10 +96,19 @@ class HorizonPlanner:
             costs.append(cost * dt)
         return costs
 
-    def first_move(self, loads_w: list[float], soc: float, p_previous_w: float) -> float:
+    def value_of_charge(self, soc: float, soc_error_integral_s: float = 0.0) -> float:
+        """``s = s_0 + k_p (SOC_target - SOC) + k_i * integral of (SOC_target - SOC) dt``, the
+        integral term within half of ``s_0`` either way (it cannot wind up beyond what a cycle's
+        charge balance needs)."""
+        integral = min(max(self.k_i * soc_error_integral_s, -0.5 * self.s0), 0.5 * self.s0)
+        return self.s0 + self.k_p * (self.soc_target - soc) + integral
+
+    def first_move(
+        self, loads_w: list[float], soc: float, p_previous_w: float, soc_error_integral_s: float = 0.0
+    ) -> float:
         """The plan's first stage: dynamic programming backwards over the stages (loads ``loads_w``,
         one per stage), the previous stage's power the state, from the EMS's last reference."""
-        s = self.s0 + self.k_p * (self.soc_target - soc)
+        s = self.value_of_charge(soc, soc_error_integral_s)
         n = len(self.candidates_w)
         moves, move_j = self.moves, self.move_j
         value = [0.0] * n  # cost-to-go after the last stage
@@ -150,7 +160,9 @@ def make(params, surface=None, network=None, predictor: str = DEFAULT_PREDICTOR,
         if state.time_s + 1e-9 >= state.plan_next_s:
             started = time.perf_counter()
             loads = predicted_loads(p, state, predictor, preview)
-            state.plan_p_fc_w = planner.first_move(loads, soc_bat, state.p_fc_previous_w)
+            if state.decisions:  # the SOC error since the last plan, held over its period
+                state.soc_error_integral_s += (p.ecms_soc_target - soc_bat) * p.mpc_step_s
+            state.plan_p_fc_w = planner.first_move(loads, soc_bat, state.p_fc_previous_w, state.soc_error_integral_s)
             state.plan_next_s = state.time_s + p.mpc_step_s
             state.decisions += 1
             decide.last_wall_time_s = time.perf_counter() - started

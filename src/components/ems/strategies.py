@@ -96,6 +96,7 @@ class EmsParameters:
     mpc_predictor_time_constant_s: float
     mpc_mean_time_constant_s: float
     mpc_wear_weight_g_per_usd: float
+    mpc_soc_integral_gain_per_s: float
 
     @classmethod
     def default(cls, **overrides) -> EmsParameters:
@@ -147,7 +148,7 @@ class EmsParameters:
         require_count("mpc_points", self.mpc_points)
         if not 2 <= self.mpc_points <= 201:
             raise ParameterError("mpc_points", f"must be between 2 and 201, got {self.mpc_points}")
-        for name in ("mpc_slew_w_per_s", "mpc_wear_weight_g_per_usd"):
+        for name in ("mpc_slew_w_per_s", "mpc_wear_weight_g_per_usd", "mpc_soc_integral_gain_per_s"):
             require_non_negative(name, getattr(self, name))
 
 
@@ -170,6 +171,8 @@ class EmsState:
     """When the MPC plans next."""
     decisions: int = 0
     """Plans made so far."""
+    soc_error_integral_s: float = 0.0
+    """The MPC's integral of (SOC target - SOC) over time (its value of charge's integral term)."""
     p_fc_request_w: float = 0.0
     """The FC bus power asked for from outside (the ``external`` strategy's input)."""
     p_load_w: float = 0.0
