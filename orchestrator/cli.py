@@ -44,6 +44,7 @@ def _main(argv: list[str] | None = None) -> int:
     from components.drive_cycle import CycleError
     from components.parameters import ParameterError
     from orchestrator.exchange.build import FmuBuildError
+    from orchestrator.masters.master import MasterError
     from orchestrator.results.output_folder import OutputFolderError
 
     try:
@@ -54,3 +55,30 @@ def _main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # a path that cannot be read or written, named by the system's message
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except MasterError as exc:  # a co-simulation of a study failed: named, or a Ctrl-C inside an FMU's step
+        if "KeyboardInterrupt" not in str(exc):
+            print(f"error: {exc}", file=sys.stderr)
+            _end_children()
+            return 1
+        return _interrupted(args)
+    except KeyboardInterrupt:  # a Ctrl-C that reached no command's own handling: one line, no traceback
+        return _interrupted(args)
+
+
+def _interrupted(args) -> int:
+    out = getattr(args, "out", None)
+    kept = f"; what it wrote is in {out}" if out is not None else ""
+    print(f"interrupted: {args.command} stopped{kept}", file=sys.stderr)
+    _end_children()
+    return 130
+
+
+def _end_children() -> None:
+    """Terminate the processes the command started (a local Dask cluster's workers, a master's
+    child) so that none outlives it; then close what Dask still holds open."""
+    import multiprocessing
+
+    for child in multiprocessing.active_children():
+        child.terminate()
+    for child in multiprocessing.active_children():
+        child.join(timeout=5)

@@ -755,3 +755,43 @@ def test_replace_removes_only_what_the_earlier_run_wrote(tmp_path, fmu_dir):
         assert cli.main(["run", "--stop-time", "2", "--fmu-dir", str(fmu_dir), "--out", str(tuned), "--replace"]) == 1
     assert "holds the output of 'tune', not of 'run'" in stderr.getvalue()
     assert (tuned / "checkpoint.json").is_file()
+
+
+@pytest.mark.parametrize(
+    "command, started",
+    [
+        (["step-study", "--cycles", "udds", "--workers", "2"], "udds pi"),  # Dask workers under way
+        (["train-ann"], "samples"),  # a co-simulation in this process, Ctrl-C inside an FMU's step
+    ],
+)
+def test_a_study_stopped_by_ctrl_c_ends_in_one_line_and_leaves_no_process(tmp_path, fmu_dir, command, started):
+    """SIGINT while a study runs: exit 130 with one line naming the command and where its outputs
+    are, no traceback, and no worker process of it left running."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "study"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", *command, "--fmu-dir", str(fmu_dir), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines, deadline = [], time.monotonic() + 300
+    while time.monotonic() < deadline:  # until the study says its work is under way
+        line = proc.stdout.readline()
+        lines.append(line)
+        if started in line or not line:
+            break
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert children or command[0] != "step-study", "the study's workers were not found"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, "".join(lines) + err
+    assert "Traceback" not in err and f"interrupted: {command[0]} stopped; what it wrote is in {out}" in err, err
+    deadline = time.monotonic() + 15  # the resource tracker ends a moment after its parent
+    while (left := [pid for pid in children if Path(f"/proc/{pid}").exists()]) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert left == [], f"{command[0]} left its processes {left} running"
