@@ -307,6 +307,13 @@ def _remove_unpacked() -> None:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+MAX_SSP_ENTRIES = 10_000
+MAX_SSP_UNPACKED_BYTES = 2**30
+"""What an SSP may unpack to: the vehicle's (its SSD and seven FMUs, each with the interpreter it
+carries) is 8 entries of 28 MiB; an archive of a few MB that unpacks to gigabytes is refused before
+anything is written."""
+
+
 def unpack_ssp(path: str | Path) -> Path:
     """The folder holding the SSD: ``path`` itself for a folder, else a fresh extraction of the
     archive (removed when the process exits)."""
@@ -314,6 +321,16 @@ def unpack_ssp(path: str | Path) -> Path:
     if path.is_dir():
         return path
     _check_archive(path)
+    with zipfile.ZipFile(path) as archive:
+        entries = archive.infolist()
+        total = sum(info.file_size for info in entries)
+        if len(entries) > MAX_SSP_ENTRIES or total > MAX_SSP_UNPACKED_BYTES:
+            biggest = max(entries, key=lambda info: info.file_size)
+            raise SspError(
+                f"{path}: {len(entries)} entries of {total / 2**20:.0f} MiB unpacked (the largest, {biggest.filename}, "
+                f"{biggest.file_size / 2**20:.0f} MiB); an SSP of this tool's is read up to {MAX_SSP_ENTRIES} entries "
+                f"and {MAX_SSP_UNPACKED_BYTES // 2**30} GiB"
+            )
     folder = tempfile.mkdtemp(prefix=f"{path.stem}_ssp_")
     _UNPACKED.append(folder)
     with zipfile.ZipFile(path) as archive:

@@ -496,3 +496,24 @@ def test_a_run_in_another_master_leaves_nothing_in_the_temporary_folder(vehicle_
     )
     assert proc.returncode == 0, proc.stderr
     assert list(scratch.iterdir()) == []
+
+
+def test_an_ssp_that_unpacks_beyond_its_limit_is_refused_before_anything_is_written(tmp_path, monkeypatch):
+    """A small archive of highly compressible entries (here 3 MiB of zeros against a lowered limit
+    of 2 MiB; the shipped limit is 1 GiB and 10,000 entries): refused naming the largest entry,
+    and no extraction folder made."""
+    import tempfile
+
+    import orchestrator.exchange.ssp as ssp
+
+    monkeypatch.setattr(ssp, "MAX_SSP_UNPACKED_BYTES", 2 * 2**20)
+    bomb = tmp_path / "bomb.ssp"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("SystemStructure.ssd", "<ssd/>")
+        archive.writestr("resources/padding.bin", bytes(3 * 2**20))
+    assert bomb.stat().st_size < 100_000
+    made = []
+    monkeypatch.setattr(tempfile, "mkdtemp", lambda **kw: made.append(kw) or str(tmp_path / "x"))
+    with pytest.raises(SspError, match="largest, resources/padding.bin, 3 MiB"):
+        ssp.unpack_ssp(bomb)
+    assert made == []
