@@ -279,12 +279,27 @@ def case_from_options(
 
 def built_fmus(args: argparse.Namespace, progress=None) -> Path:
     """The folder of the FMUs the command runs (``--fmu-dir``, ``--fmi-version``), built first when
-    they are missing or older than their sources: once per command."""
+    they are missing or older than their sources: once per command. A build says where the FMUs
+    went and how long it took (an installed package builds them into the user's cache)."""
+    import sys
+    import time
+
     from orchestrator.exchange.build import ensure_built, fmu_folder
 
     fmi_version = getattr(args, "fmi_version", 2)
-    ensure_built(args.fmu_dir, progress, fmi_version)
-    return fmu_folder(args.fmu_dir, fmi_version).resolve()
+    started: list[float] = []
+
+    def on_build() -> None:
+        started.append(time.perf_counter())
+        if progress is not None:
+            progress()
+
+    paths = ensure_built(args.fmu_dir, on_build, fmi_version)
+    folder = fmu_folder(args.fmu_dir, fmi_version).resolve()
+    if started:
+        took = time.perf_counter() - started[0]
+        print(f"\nbuilt {len(paths)} FMUs (FMI {fmi_version}.0) into {folder} in {took:.0f} s", file=sys.stderr)
+    return folder
 
 
 # --- checks made before a command starts ---------------------------------------------------------

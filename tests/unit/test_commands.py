@@ -31,3 +31,17 @@ def test_the_top_help_lists_every_command(capsys):
         cli.main(["--help"])
     out = capsys.readouterr().out
     assert all(name in out for name in _names())
+
+
+def test_a_build_says_where_the_fmus_went(tmp_path, capsys):
+    """A command that builds the FMUs says into which folder (an installed package builds them into
+    the user's cache, not build/fmus) and how long it took; FMUs already built are not announced."""
+    import argparse
+
+    from orchestrator.commands.options import built_fmus
+
+    args = argparse.Namespace(fmu_dir=tmp_path / "fmus", fmi_version=2)
+    assert built_fmus(args) == (tmp_path / "fmus").resolve()
+    assert f"built 7 FMUs (FMI 2.0) into {(tmp_path / 'fmus').resolve()} in " in capsys.readouterr().err
+    built_fmus(args)
+    assert "built" not in capsys.readouterr().err
