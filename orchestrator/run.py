@@ -362,6 +362,8 @@ def run_external(
     except ExternalMasterError as exc:
         steps = exc.steps
         summary.update(completed=False, error=str(exc))
+        if summary["config"]["step_s"] is None and len(steps) > 1:  # the SSP's step, as the records took it
+            summary["config"]["step_s"] = float(steps["time"].diff().median())
     summary["wall_time_s"] = time.perf_counter() - started
     steps.to_parquet(out_dir / "steps.parquet", index=False)
     if len(steps):

@@ -11,12 +11,14 @@
  *    point that is not the FMU's time, a step past the stop time, and an FMU state of another FMU are
  *    refused with Error. */
 #define _GNU_SOURCE
+#include <fcntl.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "runtime.h"
 
@@ -46,8 +48,28 @@ static unsigned category_bit(int status)
     }
 }
 
+/* Every error an FMU logs also goes, when $FCHEV_FMU_FAILURE_LOG names a file, to that file (one
+ * line each, appended; a link is not followed): for hosts that do not act on an FMU's status or show
+ * its log (ecos runs on past a failed step without a word), and whatever the logging settings. */
+static void failure_file(const char *instance, const char *text)
+{
+    const char *path = getenv("FCHEV_FMU_FAILURE_LOG");
+    if (!path || !*path)
+        return;
+    int fd = open(path, O_WRONLY | O_APPEND | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0600);
+    if (fd < 0)
+        return;
+    char line[8600];
+    int n = snprintf(line, sizeof line, "%s: %s\n", instance && *instance ? instance : "FMU", text);
+    if (n > 0)
+        (void)!write(fd, line, (size_t)n < sizeof line ? (size_t)n : sizeof line - 1);
+    close(fd);
+}
+
 void rt_log(const Sink *sink, const char *instance, int status, const char *category, const char *text)
 {
+    if (status >= RT_ERROR)
+        failure_file(instance, text);
     if (sink && sink->mask && !(*sink->mask & category_bit(status)))
         return; /* a category the host did not ask for */
     if (!sink || !sink->emit || !sink->logger)

@@ -130,7 +130,8 @@ def run_isolated(
         ]
         # the master's own extraction of the SSP's FMUs (ecos: $TMPDIR/ecos_ssp_*) goes into this
         # folder, removed with it whatever the child's end
-        env = {**os.environ, "TMPDIR": folder}
+        failures = Path(folder) / "fmu-failures.log"  # every error an FMU logs (the runtime's own file)
+        env = {**os.environ, "TMPDIR": folder, "FCHEV_FMU_FAILURE_LOG": str(failures)}
         child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         while child.poll() is None:
             time.sleep(0.25)
@@ -150,6 +151,13 @@ def run_isolated(
             )
             when = f" after t = {steps['time'].iloc[-1]:g} s" if len(steps) else " during loading or initialisation"
             raise error(f"{master} {how}{when}: {failure_message(err)}", steps)
+        failed = failures.read_text(errors="replace").strip().splitlines() if failures.is_file() else []
+        if failed:  # the master ran on past an FMU's failure (ecos does not act on fmi2Error)
+            raise error(
+                f"{master} ran on, but an FMU failed during the run ({len(failed)} error(s); the records after the "
+                f"first are not the model's): {failed[0]}",
+                steps,
+            )
         timing = json.loads(out.strip().splitlines()[-1])
         return ExternalResult(steps, timing["wall_time_s"], timing["load_time_s"], timing["step_s"])
 

@@ -517,3 +517,17 @@ def test_an_ssp_that_unpacks_beyond_its_limit_is_refused_before_anything_is_writ
     with pytest.raises(SspError, match="largest, resources/padding.bin, 3 MiB"):
         ssp.unpack_ssp(bomb)
     assert made == []
+
+
+def test_an_fmu_failing_under_ecos_fails_the_run(fmu_dir, tmp_path):
+    """ecos runs on past an FMU's fmi2Error without a word (here the battery asked for 1339 A, a
+    load scaled 40 times): the run is reported as failed, naming the FMU and its message, as this
+    project's master reports it, from the errors the FMUs' runtime writes to $FCHEV_FMU_FAILURE_LOG."""
+    system = vehicle_system(overrides={"drive_cycle.power_scale": 40.0})
+    ssp = write_ssp(system, fmu_dir, tmp_path / "overloaded.ssp", 0.05, 60.0)
+    out = tmp_path / "ecos"
+    proc = _cli("ecos", "--ssp", str(ssp), "--stop-time", "60", "--out", str(out))
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "ecos ran on, but an FMU failed during the run" in proc.stderr and "input 'i_bat_a'" in proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and "Battery.fmu: fmi2DoStep failed" in summary["error"]
