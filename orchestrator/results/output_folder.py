@@ -47,7 +47,24 @@ def protected_reason(folder: Path) -> str | None:
         return "it is a home folder or one of its parents"
     if (p / ".git").exists():
         return "it is a repository (it holds .git)"
+    for source, what in _sources():
+        if p == source or source in p.parents:
+            return f"it is inside {what} ({source}), which the FMU build would pack into every FMU"
     return None
+
+
+def _sources() -> list[tuple[Path, str]]:
+    """The folders the FMUs and this tool are made from: an output inside one of them would be
+    packed into the next build's FMUs, or shadow the tool's own modules."""
+    from orchestrator.exchange.build import COMPONENTS_SOURCE, CYCLES_SOURCE, FMU_SOURCES
+
+    package = Path(__file__).resolve().parents[1]
+    return [
+        (COMPONENTS_SOURCE.resolve(), "the physics package"),
+        (FMU_SOURCES.resolve(), "the FMU sources"),
+        (CYCLES_SOURCE.resolve(), "the shipped drive cycles"),
+        (package, "the orchestrator package"),
+    ]
 
 
 def marker_of(folder: Path) -> dict | None:

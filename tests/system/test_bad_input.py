@@ -204,6 +204,7 @@ def files(tmp_path_factory, fmu_dir):
         "thesis_network": str(Path(__file__).parents[2] / "src" / "components" / "data" / "ann_ems_thesis.json"),
         "existing": str(existing),
         "repository": str(repository),
+        "in_the_physics": str(Path(__file__).parents[2] / "src" / "components" / "run_output"),
         "missing": str(root / "missing.ssp"),
         "unwritable": "/proc/fchev/out",
         "dir": str(root),
@@ -221,6 +222,7 @@ ROWS = [  # (command line, text the error must contain)
     # 1. output folders a tool owns: --replace only of its own, never a file, a repository or an unwritable place
     (["run", "--out", "{existing}", "--replace"], "holds files this tool did not write"),
     (["run", "--out", "{repository}", "--replace"], "it is a repository"),
+    (["run", "--out", "{in_the_physics}"], "inside the physics package"),  # the next build would pack it
     (["run", "--out", "{existing}"], "is not empty"),
     (["run", "--out", "{a_file}"], "is a file, not a folder"),
     (["run", "--out", "{unwritable}"], "cannot create"),
