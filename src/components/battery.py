@@ -66,6 +66,10 @@ class BatteryDatasheet:
     """U1-12XP modules in series: the voltages and the resistance above are those of the
     datasheet's pack of :data:`DATASHEET_MODULES` and scale with the count (a series string keeps
     the capacity and the currents)."""
+    printed_equations: int = 0
+    """1: the thesis's printed A.12/A.13 instead of the block's equations: the charge and discharge
+    polarisation branches swapped and no -R*i term (docs/deviations.md gives its effect); 0: the
+    block's."""
 
     @classmethod
     def default(cls, **overrides) -> BatteryDatasheet:
@@ -221,6 +225,13 @@ class Battery:
         self.datasheet = (datasheet or BatteryDatasheet.default()).pack()
         self.constants = extract_constants(self.datasheet)
         self._tau_s = self.datasheet.response_time_s / 3.0
+        if self.datasheet.printed_equations not in (0, 1):
+            raise ParameterError(
+                "printed_equations",
+                f"0 (the block's equations) or 1 (the thesis's printed ones), got {self.datasheet.printed_equations!r}",
+            )
+        self._r_terminal_ohm = 0.0 if self.datasheet.printed_equations == 1 else self.datasheet.r_internal_ohm
+        """The resistance of the terminal equation's -R*i term (the printed form has none)."""
 
     def initial_state(self, soc: float | None = None) -> BatteryState:
         soc = self.datasheet.soc_init if soc is None else soc
@@ -233,7 +244,7 @@ class Battery:
         c = self.constants
         q = c.q_max_ah
         it = min(max(it_ah, 0.0), _MAX_EXTRACTED_FRACTION * q)
-        if i_filtered_a >= 0:
+        if (i_filtered_a >= 0) != (self.datasheet.printed_equations == 1):  # the printed form swaps them
             return c.k_ohm * q / (q - it) * i_filtered_a
         return c.k_ohm * q / (it + 0.1 * q) * i_filtered_a
 
@@ -247,7 +258,7 @@ class Battery:
             - self.polarisation_drop(it_ah, i_filtered_a)
             - c.k_ohm * q / (q - it) * it
             + c.a_v * math.exp(-c.b_per_ah * it)
-            - self.datasheet.r_internal_ohm * i_a
+            - self._r_terminal_ohm * i_a
         )
         return v if v > 0 else 0.0
 
@@ -287,7 +298,7 @@ class Battery:
             v_bat_v=v,
             p_bat_w=v * i_bat_a,
             v_oc_v=self.open_circuit_voltage(state.it_ah),
-            p_ohmic_w=self.datasheet.r_internal_ohm * i_bat_a * i_bat_a,
+            p_ohmic_w=self._r_terminal_ohm * i_bat_a * i_bat_a,
             p_polarisation_w=self.polarisation_drop(state.it_ah, state.i_filtered_a) * i_bat_a,
             soc=1.0 - state.it_ah / self.constants.q_max_ah,
             it_ah=state.it_ah,

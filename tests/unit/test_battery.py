@@ -276,3 +276,26 @@ def test_a_peak_current_equal_to_the_continuous_limit_is_a_valid_datasheet():
 def test_an_initial_state_outside_zero_to_one_is_refused(soc):
     with pytest.raises(ParameterError):
         Battery(BatteryDatasheet.default()).initial_state(soc)
+
+
+def test_the_printed_equations_swap_the_branches_and_drop_the_resistance():
+    """battery.printed_equations = 1: the thesis's A.12/A.13 as printed, computed here from the
+    constants: discharging K*Q/(it+0.1Q)*i*, charging K*Q/(Q-it)*i*, no -R*i, no ohmic loss."""
+    import math
+
+    from components.battery import Battery, BatteryDatasheet
+
+    block = Battery()
+    printed = Battery(BatteryDatasheet.default(printed_equations=1))
+    c, q = printed.constants, printed.constants.q_max_ah
+    for it, i_star, i in ((5.0, 30.0, 40.0), (20.0, -15.0, -18.0)):
+        common = c.e0_v - c.k_ohm * q / (q - it) * it + c.a_v * math.exp(-c.b_per_ah * it)
+        branch = q / (it + 0.1 * q) if i_star >= 0 else q / (q - it)
+        assert printed.voltage(it, i_star, i) == pytest.approx(common - c.k_ohm * branch * i_star, rel=1e-12)
+        block_branch = q / (q - it) if i_star >= 0 else q / (it + 0.1 * q)
+        expected = common - c.k_ohm * block_branch * i_star - block.datasheet.r_internal_ohm * i
+        assert block.voltage(it, i_star, i) == pytest.approx(expected, rel=1e-12)
+    state = printed.initial_state()
+    assert printed.outputs(state, 40.0).p_ohmic_w == 0.0 and block.outputs(block.initial_state(), 40.0).p_ohmic_w > 0
+    with pytest.raises(ParameterError, match="printed_equations"):
+        Battery(BatteryDatasheet.default(printed_equations=2))
