@@ -54,7 +54,8 @@ class Battery(NodeSlave):
             ("p_ohmic_w", "Loss in the internal resistance R*i^2 (W)"),
             (
                 "p_polarisation_w",
-                "Loss in the polarisation term, K*Q/(Q-it)*i* (charging K*Q/(it+0.1Q)*i*) times the current (W)",
+                "Power of the polarisation term, its drop K*Q/(Q-it)*i* (charging K*Q/(it+0.1Q)*i*) times the "
+                "current (W): the branch's net energy rate, negative while it gives energy back, not a loss",
             ),
         ):
             self.register_output(name, text)

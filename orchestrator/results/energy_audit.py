@@ -12,12 +12,14 @@ the code).
   of the H2 that leaves unreacted, ``N*i/(2F) * (1/u_h2 - 1)``. Scaling the stack voltage, dropping
   a loss term or misreporting the hydrogen breaks it.
 - **Battery**: the energy of the model's equilibrium open-circuit voltage over the charge drawn
-  (``v_oc_v * i``) = terminal energy (``v_bat_v * i``) + ohmic loss (``p_ohmic_w``) + polarisation
-  loss (``p_polarisation_w``). The generic Li-ion model (Tremblay and Dessaint) drops the voltage
-  ``K*Q/(Q-it)*i*`` (charging ``K*Q/(it+0.1Q)*i*``) with the filtered current; that drop times the
-  current is dissipated, as large over a cycle as the ohmic loss (3.7 against 3.8 Wh on UDDS), and
-  with it the balance closes at every instant: the residual left is the records' holding of the
-  powers over a step. A battery on the bus (Fig. II-5) has no converter current: its current is
+  (``v_oc_v * i``) = terminal energy (``v_bat_v * i``) + ohmic loss (``p_ohmic_w``) + the
+  polarisation term's energy (``p_polarisation_w``). The generic Li-ion model (Tremblay and
+  Dessaint) drops the voltage ``K*Q/(Q-it)*i*`` (charging ``K*Q/(it+0.1Q)*i*``) with the filtered
+  current; that drop times the current is the polarisation branch's net energy, not a loss: the
+  filtered current lags the current, so on about 15 % of UDDS's steps it is negative (the branch
+  gives energy back), and over the cycle it nets 3.7 Wh against the ohmic 3.8 Wh. With it the
+  balance closes at every instant: the residual left is the records' holding of the powers over a
+  step. A battery on the bus (Fig. II-5) has no converter current: its current is
   its terminal power over its voltage.
 - **Ultracapacitor**: stored energy released (``e_stored_j``, the closed-form integral of its
   open-circuit voltage over the charge) = terminal energy + ESR and self-discharge loss, as the
@@ -49,11 +51,11 @@ when the battery controller swings between its limits): the balance from the rec
 discretisation residual. Measured on the first 120 s of UDDS, BAT converter: -1.08 % (RWNN-PI),
 -0.12 % (WNN-PI), -0.07 % (PI) at 0.2 s; -0.02 % at 50 ms; -0.004 % at 10 ms (docs/claims.md)."""
 BATTERY_TOLERANCE = 1e-6
-"""With the polarisation loss booked the pack's balance holds at every instant (v_oc - v_bat = the
+"""With the polarisation term booked the pack's balance holds at every instant (v_oc - v_bat = the
 polarisation drop + R*i), and the records hold the three powers over the same steps, so what is
 left is rounding: measured below 2e-16 of the throughput per direction on UDDS, FTP and OCC at
 0.05 s (docs/claims.md). 1e-6 is ten orders above that and far below any term's share (the
-polarisation loss alone is ~1 % of the throughput), so a term 1 % wrong fails."""
+polarisation term alone is ~1 % of the throughput), so a term 1 % wrong fails."""
 MIN_BASIS_J = 1e3
 """A balance's residual is related to its throughput, or to 1 kJ when the throughput is smaller, so
 a residual cannot close because nothing flowed (a diverged run with no throughput fails)."""

@@ -213,8 +213,10 @@ class BatteryOutputs:
     p_ohmic_w: float = 0.0
     """Loss in the internal resistance, R*i^2."""
     p_polarisation_w: float = 0.0
-    """Loss in the polarisation term: its drop K*Q/(Q-it)*i* (on charge K*Q/(it+0.1*Q)*i*) times
-    the current. With the ohmic loss it closes the pack's balance, v_oc*i = v_bat*i + R*i^2 + this."""
+    """Power of the polarisation term: its drop K*Q/(Q-it)*i* (on charge K*Q/(it+0.1*Q)*i*) times
+    the current, the branch's net energy rate (negative while the lagging filtered current makes it
+    give energy back). With the ohmic loss it closes the pack's balance, v_oc*i = v_bat*i + R*i^2 +
+    this."""
     """Full and charged further, or empty and discharged further: the extracted charge stays at its
     bound (the pack takes no more charge, gives no more), and the current that still flows is
     not stored."""
