@@ -224,9 +224,9 @@ def _readme(experiment: Experiment, inputs: list[str], outputs: list[str]) -> st
         f"- Options (`{experiment.fmu}_ref.opt`): start 0 s, stop {experiment.stop_time_s:g} s, "
         f"communication step {experiment.step_s:g} s, relative tolerance {REL_TOL:g}. Default parameters.\n"
         "- Reference computed with fmpy's co-simulation master on Linux x86-64.\n\n"
-        "The FMU runs Python: its native runtime binds, at instantiation, to the Python already in "
-        "the host process or to one found through $FCHEV_FMU_PYTHON, the interpreter recorded at "
-        "build, or python3 on PATH (Python 3.11 or newer with numpy and scipy). See "
+        "The FMU's model is standard-library Python: its native runtime binds, at instantiation, to "
+        "the Python already in the host process, or to $FCHEV_FMU_PYTHON, or starts the interpreter "
+        "the FMU carries (x86-64 Linux, glibc 2.35 or newer; nothing needs to be installed). See "
         "`resources/fmu_runtime.txt` inside the FMU.\n"
     )
 
