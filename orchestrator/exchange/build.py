@@ -233,11 +233,19 @@ def _read_fmu(fmu: Path) -> dict[str, bytes]:
         return {info.filename: src.read(info.filename) for info in src.infolist() if not info.is_dir()}
 
 
+DEFLATE_LEVEL = 1
+"""zlib's fastest level: a third of the default's time for the 11 MB of the carried interpreter
+(0.23 s against 0.66 s an FMU, 14 of them a build), 10 % larger FMUs (5.4 MB against 4.9 MB)."""
+
+
 def _write_fmu(fmu: Path, files: dict[str, bytes]) -> None:
     """Entries in name order with a fixed date, so the same sources give the same file."""
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for name in sorted(files):
-            dst.writestr(zipfile.ZipInfo(name, date_time=FIXED_DATE), files[name], compress_type=zipfile.ZIP_DEFLATED)
+            info = zipfile.ZipInfo(name, date_time=FIXED_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info._compresslevel = DEFLATE_LEVEL  # the level of an entry given as a ZipInfo (3.13: compress_level)
+            dst.writestr(info, files[name])
 
 
 def _post_process(

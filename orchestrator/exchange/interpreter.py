@@ -5,7 +5,7 @@ without numpy), so an FMU needs a CPython and the part of its standard library t
 and nothing else. The build packs, from the CPython that builds:
 
 * ``binaries/<platform>/libpython3.X.so.1.0``: its shared library, stripped of symbols it does not
-  export (5.7 MB for 3.11, 1.8 MB deflated);
+  export (5.7 MB for 3.11);
 * ``resources/python/lib/python3X.zip``: the standard-library modules the wrappers, the physics, the
   bundled pythonfmu and the runtime's helper import (found by :mod:`modulefinder`, function-level
   imports included), compiled to unchecked hash-based ``.pyc`` (so the same sources give the same

@@ -159,6 +159,7 @@ def test_each_fmu_carries_its_interpreter_within_15_mb(fmu_dir):
             assert sys.prefix not in description and "built_with" not in description, description
 
 
+@pytest.mark.slow
 def test_a_build_from_another_venv_and_folder_gives_the_same_bytes(fmu_dir, tmp_path):
     """The same sources and the same CPython give byte-identical FMUs from another venv (made
     from this interpreter) and another copy of the sources: nothing of the building machine's

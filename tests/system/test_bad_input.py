@@ -759,6 +759,7 @@ def test_replace_removes_only_what_the_earlier_run_wrote(tmp_path, fmu_dir):
     assert (tuned / "checkpoint.json").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "command, started",
     [

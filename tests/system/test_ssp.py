@@ -477,6 +477,7 @@ def test_the_export_command_refuses_a_users_file_in_one_line(fmu_dir, tmp_path):
     assert notes.read_text() == "my notes\n" and [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("master", ["libcosim", "ecos"])
 def test_a_run_in_another_master_leaves_nothing_in_the_temporary_folder(vehicle_ssp, tmp_path, master):
     """ecos extracts the SSP's FMUs into $TMPDIR (ecos_ssp_*, 29 MB with the interpreters they
@@ -519,6 +520,7 @@ def test_an_ssp_that_unpacks_beyond_its_limit_is_refused_before_anything_is_writ
     assert made == []
 
 
+@pytest.mark.slow
 def test_an_fmu_failing_under_ecos_fails_the_run(fmu_dir, tmp_path):
     """ecos runs on past an FMU's fmi2Error without a word (here the battery asked for 1339 A, a
     load scaled 40 times): the run is reported as failed, naming the FMU and its message, as this
