@@ -82,10 +82,10 @@ def test_every_fmu_runs_in_a_c_host_where_no_python_is_left(fmu_dir, tmp_path, c
         extra = f"C_HOST_INPUT_AT_INIT={C_CASES[name][6]} " if C_CASES[name][6] is not None else ""
         log = shlex.quote(str(tmp_path / f"{name}.log"))
         lines.append(f"echo '== {name}'; {extra}C_HOST_LOGGING=1 {shlex.join(command)} 2>{log}; echo; cat {log}")
-    env = plain_env()
-    proc = subprocess.run(
-        ["unshare", "-m", "sh", "-c", "\n".join(lines)], capture_output=True, text=True, timeout=600, env=env
-    )
+    script = tmp_path / "hidden.sh"  # a file: thousands of mounts exceed one argument's length limit
+    script.write_text("\n".join(lines) + "\n")
+    command = ["unshare", "-m", "sh", str(script)]
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=600, env=plain_env())
     if proc.returncode != 0 and "unshare failed" in proc.stderr:
         pytest.skip(f"no mount namespace here: {proc.stderr.strip()}")
     assert proc.returncode == 0, proc.stderr[-3000:] + proc.stdout[-3000:]
