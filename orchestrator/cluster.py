@@ -98,29 +98,9 @@ def connect(workers: int | None = None, scheduler: str | None = None, timeout_s:
 
 
 def close_client(client) -> None:
-    """Close a client and the local cluster it started (an existing scheduler is left running). A
-    second Ctrl-C while it closes, or a close that fails, does not leave the local cluster's worker
-    processes behind: they are terminated."""
+    """Close a client and the local cluster it started (an existing scheduler is left running; a
+    command interrupted while it closes ends the cluster's processes itself: ``cli._end_children``)."""
     cluster = client.cluster
-    try:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    except (KeyboardInterrupt, Exception):
-        _terminate_workers(cluster)
-        raise
-
-
-def _terminate_workers(cluster) -> None:
-    """End a local cluster's worker processes (each nanny's process, then the nanny's own)."""
-    import os
-    import signal
-
-    for worker in list(getattr(cluster, "workers", {}).values()):
-        process = getattr(getattr(worker, "process", None), "process", None)  # a nanny's WorkerProcess
-        pid = getattr(process, "pid", None)
-        if pid:
-            try:
-                os.kill(pid, signal.SIGTERM)
-            except OSError:
-                pass
+    client.close()
+    if cluster is not None:
+        cluster.close()
