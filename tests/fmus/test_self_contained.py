@@ -172,11 +172,13 @@ def test_a_build_from_another_venv_and_folder_gives_the_same_bytes(fmu_dir, tmp_
     for part in ("build_fmus.py", "pyproject.toml", "fmus", "src", "orchestrator", "cycles"):
         source = repo / part
         if source.is_dir():
-            shutil.copytree(source, copy / part, ignore=shutil.ignore_patterns("__pycache__", "*.surface.npz"))
+            shutil.copytree(
+                source, copy / part, symlinks=True, ignore=shutil.ignore_patterns("__pycache__", "*.surface.npz")
+            )
         else:
             shutil.copy2(source, copy / part)
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True, timeout=300)
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": f"{copy / 'src'}:{copy}"}
     proc = subprocess.run(
