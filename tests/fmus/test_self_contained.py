@@ -178,7 +178,9 @@ def test_a_build_from_another_venv_and_folder_gives_the_same_bytes(fmu_dir, tmp_
         else:
             shutil.copy2(source, copy / part)
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True, timeout=300
+    )
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": f"{copy / 'src'}:{copy}"}
     proc = subprocess.run(
