@@ -54,28 +54,24 @@ def simulate(
     from orchestrator.case import Case, prepare
     from orchestrator.exchange.build import DEFAULT_OUT, ensure_built, fmu_folder
     from orchestrator.masters.master import run_system
-    from orchestrator.results.claims import claims_summary
-    from orchestrator.results.decision_time import decision_times
-    from orchestrator.results.economy import economy_and_cost
-    from orchestrator.results.energy_use import energy_use
-    from orchestrator.results.report import table_values
+    from orchestrator.results.demand import demand_check
+    from orchestrator.results.evaluation import evaluate_vehicle_run
+    from orchestrator.sources import sources_of
 
     root = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     ensure_built(root, fmi_version=fmi_version)
     folder = fmu_folder(root, fmi_version)
     case = Case(cycle, ems, battery_control, overrides or {}, topology=topology, step_s=step_s, stop_time_s=stop_time_s)
     prepared = prepare(case, folder, monitor_roles=True)
-    roles, options = prepared.roles, prepared.options
+    roles, options, sources = prepared.roles, prepared.options, sources_of(prepared.system)
     result = run_system(prepared.system, folder, options)
     steps, frame = result.steps, result.frame
-    summary = claims_summary(steps, roles)
+    summary = {"config": {"step_s": options.step_s}, "simulated_time_s": float(steps["time"].iloc[-1])}
+    demand = demand_check(prepared.cycle, sources) if roles.has("bus_voltage") else None
+    evaluate_vehicle_run(summary, steps, frame, roles, demand, prepared.system, sources)
     claims, audit = summary.pop("claims"), summary.pop("first_law_audit")
-    fuel_cell = next(b for b in audit if b["component"] == "fuel cell")
+    summary.setdefault("decision_time", None)  # a strategy that does not plan
     summary.update(
-        table=table_values(steps, fuel_cell, roles),
-        **economy_and_cost(steps, frame, audit, roles, prepared.system),
-        decision_time=decision_times(frame, roles, getattr(prepared.system.component_of("EMS"), "period_s", None)),
-        energy_use=energy_use(audit, prepared.system, float(steps["time"].iloc[-1]), options.step_s),
         topology=topology,
         completed=result.completed,
         step_s=options.step_s,

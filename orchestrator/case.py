@@ -22,9 +22,6 @@ from typing import Any
 from orchestrator.roles import RoleError
 from orchestrator.system import ConfigurationError, SystemDescriptionError
 
-CONVERTER_FMUS = ("Converters", "StorageConverter")
-"""The FMUs whose ``efficiency`` parameter :attr:`Case.converter_efficiency` sets."""
-
 SSP_SELECTORS = {
     "cycle": ("drive_cycle", "cycle"),
     "ems": ("ems", "strategy"),
@@ -100,18 +97,6 @@ class PreparedCase:
     """Where each quantity of the system is recorded (:class:`orchestrator.roles.Roles`), read once."""
 
 
-def _give_the_preview(system, cycle_source: str) -> None:
-    """An MPC with the preview predictor and no ``preview_cycle`` of its own is given the cycle the
-    case drives (the perfect-preview bound)."""
-    from components.ems.mpc import DEFAULT_PREDICTOR
-
-    ems = system.component_of("EMS")
-    if ems is None or ems.parameters.get("strategy") != "mpc":
-        return
-    if ems.parameters.get("mpc_predictor", DEFAULT_PREDICTOR) == "preview" and not ems.parameters.get("preview_cycle"):
-        ems.parameters["preview_cycle"] = cycle_source
-
-
 def check_horizon(system, cycle) -> None:
     """An MPC's horizon is positive and no longer than the cycle it drives."""
     from components.ems.strategies import EmsParameters
@@ -138,33 +123,36 @@ def check_choices(case: Case) -> None:
             )
 
 
-def prepare_system(case: Case):
-    """``(case, system, experiment)``: the system description of ``case`` with its choices and
-    overrides set, the case with the choices an SSP states, and the experiment the SSP states (an
-    empty one without an SSP)."""
+def prepare_system(case: Case, fmu_dir: str | Path | None = None):
+    """``(case, system, experiment, cycle)``: the system description of ``case`` with its choices
+    and overrides set (checked against the FMUs in ``fmu_dir`` when given), the case with the
+    choices an SSP states, the experiment the SSP states (an empty one without an SSP), and the
+    drive cycle (:class:`components.drive_cycle.DriveCycle`, a clear error for an unknown one before
+    any FMU starts)."""
     from orchestrator.cycles import cycle_parameter
     from orchestrator.exchange.ssp import SspExperiment, read_ssp
-    from orchestrator.system import TOPOLOGIES, load_system, shipped_topology, vehicle_system
+    from orchestrator.system import TOPOLOGIES, check_parameters, load_system, shipped_topology, vehicle_system
 
     if case.ssp is None:
         check_choices(case)
-        source, _ = cycle_parameter(case.cycle)  # a clear error for an unknown cycle before any FMU starts
+        source, cycle = cycle_parameter(case.cycle)
         if case.topology not in TOPOLOGIES:
             raise ConfigurationError(f"--topology {case.topology}: one of {', '.join(TOPOLOGIES)}")
         system = vehicle_system(
-            source, case.ems, case.battery_control, dict(case.overrides), tuned=case.tuned, topology=case.topology
+            source,
+            case.ems,
+            case.battery_control,
+            dict(case.overrides),
+            tuned=case.tuned,
+            topology=case.topology,
+            converter_efficiency=case.converter_efficiency,
+            fmu_dir=fmu_dir,
         )
-        _give_the_preview(system, source)
-        if case.converter_efficiency is not None:
-            for component in system.components:
-                if Path(component.fmu).stem in CONVERTER_FMUS:
-                    component.parameters["efficiency"] = case.converter_efficiency
-        return case, system, SspExperiment()
+        return case, system, SspExperiment(), cycle
     system, experiment = read_ssp(case.ssp)
     topology = shipped_topology(system)
     if topology is not None:  # an SSP carries no roles or physical ranges: its topology's
-        shipped = load_system(topology=topology)
-        system.signals, system.ranges, system.topology = shipped.signals, shipped.ranges, shipped.topology
+        system.take_roles_of(load_system(topology=topology))
     for key, value in case.overrides.items():
         instance, _, name = key.partition(".")
         system.set_parameter(instance, name, value)
@@ -175,9 +163,12 @@ def prepare_system(case: Case):
         if value is not None:
             chosen[field_name] = str(value)
     case = dataclasses.replace(case, **chosen)
+    source, cycle = cycle_parameter(case.cycle)
     if "cycle" in parameters.get("drive_cycle", {}):
-        parameters["drive_cycle"]["cycle"], _ = cycle_parameter(case.cycle)
-    return case, system, experiment
+        parameters["drive_cycle"]["cycle"] = source
+    if fmu_dir is not None:
+        check_parameters(system, Path(fmu_dir))
+    return case, system, experiment, cycle
 
 
 def prepare(case: Case, fmu_dir: str | Path, monitor_roles: bool = False) -> PreparedCase:
@@ -185,15 +176,12 @@ def prepare(case: Case, fmu_dir: str | Path, monitor_roles: bool = False) -> Pre
     before any FMU starts raises ConfigurationError naming the input. The stop time defaults to the
     SSP's, else the cycle's length, and the run-size checks apply to it as to a given one.
     ``monitor_roles``: record at every step the signals the claims and audits read."""
-    from orchestrator.cycles import cycle_parameter
     from orchestrator.masters.master import DEFAULT_STEP_S, MasterOptions, step_problem
     from orchestrator.results.claims import monitored
-    from orchestrator.system import check_parameters
 
-    case, system, experiment = prepare_system(case)
+    case, system, experiment, cycle = prepare_system(case, fmu_dir)
     stop_time_s = case.stop_time_s if case.stop_time_s is not None else experiment.stop_time_s
     step_s = next((s for s in (case.step_s, experiment.step_s) if s is not None), DEFAULT_STEP_S)
-    _, cycle = cycle_parameter(case.cycle)
     stop_from = "--stop-time" if case.stop_time_s is not None else "the SSP's stopTime"
     if stop_time_s is None:
         stop_time_s = cycle.duration_s
@@ -224,7 +212,6 @@ def prepare(case: Case, fmu_dir: str | Path, monitor_roles: bool = False) -> Pre
             component.multiple_at(options.step_s)
     except SystemDescriptionError as exc:
         raise ConfigurationError(str(exc)) from None
-    check_parameters(system, Path(fmu_dir))
     check_horizon(system, cycle)
     return PreparedCase(case, system, options, cycle, roles)
 

@@ -58,8 +58,9 @@ def cases() -> list[dict]:
 def measure_case(fmu_dir: str, case: dict, step_s: float | None = None) -> dict:
     """One co-simulation and the figures the study compares (a plain function: workers run it)."""
     from orchestrator.case import Case, run_case
-    from orchestrator.results.claims import monitored, soc_corrected_hydrogen
-    from orchestrator.results.report import table_values
+    from orchestrator.results.claims import monitored
+    from orchestrator.results.economy import soc_corrected_hydrogen
+    from orchestrator.results.thesis_table import table_values
 
     run = Case(case["cycle"], overrides=case["overrides"], step_s=step_s)
     roles = run.system().roles
@@ -97,7 +98,7 @@ def measure_case(fmu_dir: str, case: dict, step_s: float | None = None) -> dict:
 
 
 def thesis_rows() -> list[dict]:
-    from orchestrator.results.report import thesis_values
+    from orchestrator.results.thesis_table import thesis_values
 
     rows = []
     for cycle in THESIS_CYCLES:

@@ -146,6 +146,10 @@ class Roles:
         """A list role's columns (empty when the topology has none)."""
         return self.lists.get(role, ())
 
+    def uc_on_the_bus(self) -> bool:
+        """Whether the ultracapacitor closes the bus node (its terminals are the bus), as in the vehicle."""
+        return self.has("uc_voltage", "bus_voltage") and self["uc_voltage"] == self["bus_voltage"]
+
     def present(self, roles: Iterable[str]) -> list[str]:
         """The columns of those of ``roles`` this topology has, in order, once each."""
         return list(dict.fromkeys(self.columns[r] for r in roles if r in self.columns))

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.case import Case, prepare, prepare_system
-from orchestrator.cycles import cycle_parameter
 from orchestrator.exchange.build import DEFAULT_OUT
 from orchestrator.masters.master import (
     ESTIMATED_BYTES_PER_STEP,
@@ -18,16 +17,15 @@ from orchestrator.masters.master import (
     ParameterRefused,
     run_system,
 )
-from orchestrator.results.claims import claims_summary, monitored
-from orchestrator.results.decision_time import DECISION_ROLES, decision_times
-from orchestrator.results.demand import DemandCheck, demand_check, unmet_demand
-from orchestrator.results.economy import WEAR_ROLES, economy_and_cost
-from orchestrator.results.energy_use import energy_use
+from orchestrator.results.claims import monitored
+from orchestrator.results.demand import DemandCheck, demand_check
+from orchestrator.results.evaluation import INTERVAL_ROLES, evaluate_vehicle_run
 from orchestrator.results.figures import FigureDrawer, figure_columns
-from orchestrator.results.records import as_records, first_and_last, forward_steps
 from orchestrator.results.reference_error import reference_errors
-from orchestrator.results.report import report_markdown, table_values, thesis_values, write_summary
+from orchestrator.results.report import report_markdown, write_summary
+from orchestrator.results.thesis_table import thesis_values
 from orchestrator.roles import Roles
+from orchestrator.sources import Sources, sources_of
 from orchestrator.system import (
     TOPOLOGIES,
     ConfigurationError,
@@ -43,25 +41,6 @@ class RunFailed(RuntimeError):
     def __init__(self, message: str, interrupted: bool = False):
         super().__init__(message)
         self.interrupted = interrupted
-
-
-def limits_hit(records) -> list[dict]:
-    """Each source's physical limit (its ``limit_active`` output) that was active during the run:
-    when it first was, and for how long in all (from the output-interval records, a DataFrame or
-    :class:`~orchestrator.results.records.Records`, each record counted over the step after it)."""
-    records = as_records(records)
-    columns = [c for c in records.columns if c.endswith(".limit_active")]
-    first: dict[str, float] = {}
-    duration = dict.fromkeys(columns, 0.0)
-    for chunk in records.chunks(columns):
-        frame, dt = forward_steps(chunk)
-        time_s = frame["time"].to_numpy()
-        for column in columns:
-            active = frame[column].to_numpy() > 0.5
-            if active.any():
-                first.setdefault(column, float(time_s[active.argmax()]))
-                duration[column] += float(dt[active].sum())
-    return [{"limit": c, "first_time_s": first[c], "duration_s": duration[c]} for c in columns if c in first]
 
 
 def fmi_versions(system: SystemDescription, fmu_dir: Path) -> str:
@@ -133,7 +112,8 @@ def run_vehicle(
         raise ConfigurationError(
             f"--reference: the in-process reference models the vehicle (uc_on_bus, Fig. II-6), not {case.topology}"
         )
-    demand = demand_check(prepared.cycle, {c.name: c.parameters for c in system.components})
+    sources = sources_of(system)
+    demand = demand_check(prepared.cycle, sources)
     if demand.leans_on_uc and notice is not None:
         notice(demand.message(case.cycle))
     folder = OutputFolder(out_dir, replace)  # a folder that cannot be written is named first
@@ -147,7 +127,7 @@ def run_vehicle(
         try:
             options = dataclasses.replace(options, record_dir=folder.path)
             drawer = FigureDrawer(folder.path, roles)  # imports matplotlib while the run steps
-            run = _Run(case, system, roles, options, Path(fmus), reference_step_s)
+            run = _Run(case, system, roles, sources, options, Path(fmus), reference_step_s)
             return _run_into(run, folder.path, progress, stop_requested, drawer, demand)
         except ParameterRefused as exc:  # nothing was simulated: nothing is written
             folder.discard()
@@ -164,67 +144,10 @@ class _Run:
     case: Case
     system: SystemDescription
     roles: Roles
+    sources: Sources
     options: MasterOptions
     fmus: Path
     reference_step_s: float | None
-
-
-INTERVAL_ROLES = (
-    "cycle_duration",
-    "speed",
-    "load_power",
-    "load_current",
-    "bus_voltage",
-    "battery_power",
-    "uc_power",
-    *WEAR_ROLES,
-    *DECISION_ROLES,
-)
-
-
-def interval_columns(columns, roles: Roles) -> set[str]:
-    """The output-interval records the evaluation reads (the limits, the cycle, the distance, the
-    demand), of the recorded ``columns``."""
-    wanted = set(roles.present(INTERVAL_ROLES))
-    return {c for c in columns if c.endswith(".limit_active") or c in wanted}
-
-
-def evaluate_vehicle_run(
-    summary: dict, steps, interval, roles: Roles, demand: DemandCheck | None, system: SystemDescription
-) -> None:
-    """Add to ``summary`` what a vehicle run is judged by: the cycle's length, the limits hit, the
-    demand before and the demand not met, and (for a run of more than one step) the claims, the
-    audits, the table values and the economy, those that apply to the topology of ``roles``.
-    ``steps`` holds the monitored signals at every step, ``interval`` the :func:`interval_columns`
-    at the output interval (or every step): DataFrames, or
-    :class:`~orchestrator.results.records.Records` of the files a long run streamed, read a chunk
-    at a time so that memory does not grow with the run."""
-    storages = [roles["battery_power"], roles["uc_power"]]
-    steps, interval = as_records(steps), as_records(interval)
-    duration = roles.get("cycle_duration")
-    summary["cycle_duration_s"] = (
-        first_and_last(interval, [duration])[1][0] if duration in interval and len(interval) else None
-    )
-    summary["limits"] = limits_hit(interval)
-    summary["demand_check"] = demand.as_dict() if demand is not None else None
-    load = (roles["load_power"], roles["load_current"])
-    summary["unmet_demand"] = unmet_demand(interval, roles["bus_voltage"], storages, load)
-    if len(steps) > 1:
-        summary.update(claims_summary(steps, roles))
-        fuel_cell = next(b for b in summary["first_law_audit"] if b["component"] == "fuel cell")
-        summary["table"] = table_values(steps, fuel_cell, roles)
-        summary.update(economy_and_cost(steps, interval, summary["first_law_audit"], roles, system, demand))
-        wear = summary.get("wear") or {}
-        summary["energy_use"] = energy_use(
-            summary["first_law_audit"],
-            system,
-            summary.get("simulated_time_s", 0.0),
-            summary["config"]["step_s"],
-            wear.get("pack_throughput_ah"),
-        )
-        decisions = decision_times(interval, roles, getattr(system.component_of("EMS"), "period_s", None))
-        if decisions is not None:  # a strategy that plans (mpc): how long its plans took
-            summary["decision_time"] = decisions
 
 
 def write_report(out_dir: Path, summary: dict, case: Case, figure_names: list[str]) -> None:
@@ -272,14 +195,14 @@ def _run_into(run: _Run, out_dir: Path, progress, stop_requested, drawer: Figure
     if result is None:
         write_summary(out_dir, summary)
         raise RunFailed(error, interrupted)
-    rec = result.recorder
-    steps = rec.step_records()
+    rec, roles = result.recorder, run.roles
+    rec.finish()  # the streamed files complete: the figures read them
     title = f"{Path(str(case.cycle)).stem}, EMS {case.ems}, {case.battery_control}"
     if progress is not None:
         progress(1.0, "writing the results")
-    draw = drawer.draw(title) if len(steps) > 1 else None  # in parallel with the writing
+    draw = drawer.draw(title) if rec.recorded_steps > 1 else None  # in parallel with the writing
     try:
-        result.recorder.write(out_dir)
+        steps, interval = rec.write(out_dir)
     except BaseException:
         if draw is not None:
             draw()
@@ -290,8 +213,6 @@ def _run_into(run: _Run, out_dir: Path, progress, stop_requested, drawer: Figure
         run_wall_time_s=result.wall_time_s,
         real_time_factor=simulated / result.wall_time_s if result.wall_time_s > 0 else 0.0,
     )
-    roles = run.roles
-    interval = rec.interval_records(sorted(interval_columns(rec.interval_columns, roles)))
     reference = None
     if run.reference_step_s is not None and len(steps) > 1:
         from orchestrator.masters.reference import run_reference
@@ -301,7 +222,7 @@ def _run_into(run: _Run, out_dir: Path, progress, stop_requested, drawer: Figure
         reference = run_reference(
             system, run.reference_step_s, simulated, record_every=max(1, round(0.01 / run.reference_step_s))
         )
-    evaluate_vehicle_run(summary, steps, interval, roles, demand, system)
+    evaluate_vehicle_run(summary, steps, interval, roles, demand, system, run.sources)
     if reference is not None:
         summary["reference_error"] = reference_errors(steps.frame(), reference.steps, run.reference_step_s, roles)
         summary["reference_wall_time_s"] = reference.wall_time_s
@@ -329,7 +250,7 @@ def run_external(
     from orchestrator.masters.external import ExternalMasterError, run_isolated
     from orchestrator.results.figures import figures
 
-    config, system, _ = prepare_system(Case(ssp=ssp, step_s=step_s, stop_time_s=stop_time_s))
+    config, system, _, cycle = prepare_system(Case(ssp=ssp, step_s=step_s, stop_time_s=stop_time_s))
     roles = system.roles
     vehicle = roles.has("bus_voltage")  # a system of a shipped topology: evaluated as run evaluates it
     summary = {
@@ -348,10 +269,9 @@ def run_external(
         "completed": True,
         "error": None,
     }
-    demand = None
+    demand, sources = None, sources_of(system)
     if vehicle:
-        _, cycle = cycle_parameter(config.cycle)
-        demand = demand_check(cycle, {c.name: c.parameters for c in system.components})
+        demand = demand_check(cycle, sources)
     started = time.perf_counter()
     try:
         record = external_record(roles) if vehicle else monitored(roles)
@@ -371,7 +291,7 @@ def run_external(
         run_wall = summary.get("run_wall_time_s", 0.0)
         summary.update(simulated_time_s=simulated, real_time_factor=simulated / run_wall if run_wall > 0 else 0.0)
     if vehicle and len(steps) > 1:
-        evaluate_vehicle_run(summary, steps, steps, roles, demand, system)
+        evaluate_vehicle_run(summary, steps, steps, roles, demand, system, sources)
         title = f"{Path(str(config.cycle)).stem}, EMS {config.ems}, {config.battery_control} ({master})"
         write_report(out_dir, summary, config, [p.name for p in figures(steps, out_dir, title, roles)])
     write_summary(out_dir, summary)

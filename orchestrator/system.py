@@ -69,13 +69,24 @@ class SystemDescription:
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     """``instance.variable`` -> (lowest, highest) physical value: outside it (or not finite) the run
     has diverged and the master stops it with an error naming the signal."""
+    _roles: Any = field(default=None, init=False, repr=False, compare=False)
+    """The roles :meth:`validate` found (a change of ``signals`` or instances is validated anew)."""
 
     @property
     def roles(self):
-        """Role -> recorded column in this system (:class:`orchestrator.roles.Roles`)."""
-        from orchestrator.roles import Roles
+        """Role -> recorded column in this system (:class:`orchestrator.roles.Roles`), as
+        :meth:`validate` found them (it runs when a description is loaded)."""
+        if self._roles is None:
+            from orchestrator.roles import Roles
 
-        return Roles.of(self.signals, {c.name: Path(c.fmu).stem for c in self.components})
+            self._roles = Roles.of(self.signals, self.models())
+        return self._roles
+
+    def take_roles_of(self, shipped: SystemDescription) -> None:
+        """Where ``shipped`` (a topology's description) records its quantities, its physical ranges
+        and its topology, for this system of the same instances (an SSP carries none of them)."""
+        self.signals, self.ranges, self.topology = dict(shipped.signals), dict(shipped.ranges), dict(shipped.topology)
+        self.validate()
 
     def component_of(self, model: str):
         """The first instance of the FMU ``model`` (its file's stem, e.g. ``EMS``), or None."""
@@ -119,10 +130,10 @@ class SystemDescription:
                     raise SystemDescriptionError(
                         f"connection {src} -> {dst}: '{end}' is not <instance>.<variable> of this system"
                     )
-        from orchestrator.roles import RoleError
+        from orchestrator.roles import RoleError, Roles
 
         try:
-            roles = self.roles
+            roles = Roles.of(self.signals, self.models())
         except RoleError as exc:
             raise SystemDescriptionError(f"system '{self.name}': {exc}") from None
         for column in [*roles.columns.values(), *(c for cs in roles.lists.values() for c in cs)]:
@@ -145,6 +156,7 @@ class SystemDescription:
                     f"ranges: '{signal}' needs [lowest, highest], two finite numbers in "
                     f"increasing order, got {bounds!r}"
                 )
+        self._roles = roles
 
 
 def _from_dict(raw: dict) -> SystemDescription:
@@ -232,9 +244,14 @@ def vehicle_system(
     overrides: dict[str, Any] | None = None,
     tuned: bool = True,
     topology: str = "uc_on_bus",
+    converter_efficiency: float | None = None,
+    fmu_dir: Path | None = None,
 ) -> SystemDescription:
     """The vehicle (in ``topology``, default the selected one) with the run's selectors set;
-    ``overrides`` maps ``instance.parameter`` to a value.
+    ``overrides`` maps ``instance.parameter`` to a value; ``converter_efficiency`` replaces every
+    converter's datasheet efficiency; an MPC with the preview predictor and no ``preview_cycle``
+    of its own is given ``cycle`` (the perfect-preview bound). With ``fmu_dir``, every parameter
+    is then checked against the FMUs there (:func:`check_parameters`).
 
     The battery controller runs with its tuned preset (the controller study's, shipped as
     ``components/data/battery_control_tuned.toml``), its values set as the converters' parameters
@@ -254,7 +271,28 @@ def vehicle_system(
         if not name:
             raise SystemDescriptionError(f"override '{key}' must be <instance>.<parameter>")
         system.set_parameter(instance, name, value)
+    if converter_efficiency is not None:
+        for component in system.components:
+            if Path(component.fmu).stem in CONVERTER_FMUS:
+                component.parameters["efficiency"] = converter_efficiency
+    _give_the_preview(system, str(cycle))
+    if fmu_dir is not None:
+        check_parameters(system, Path(fmu_dir))
     return system
+
+
+CONVERTER_FMUS = ("Converters", "StorageConverter")
+"""The FMUs whose ``efficiency`` parameter ``converter_efficiency`` sets."""
+
+
+def _give_the_preview(system: SystemDescription, cycle_source: str) -> None:
+    from components.ems.mpc import DEFAULT_PREDICTOR
+
+    ems = system.component_of("EMS")
+    if ems is None or ems.parameters.get("strategy") != "mpc":
+        return
+    if ems.parameters.get("mpc_predictor", DEFAULT_PREDICTOR) == "preview" and not ems.parameters.get("preview_cycle"):
+        ems.parameters["preview_cycle"] = cycle_source
 
 
 def check_parameters(system: SystemDescription, fmu_dir: Path) -> None:

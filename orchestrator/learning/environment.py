@@ -183,9 +183,10 @@ class FuelCellHybridEnv(gym.Env):
 
     def _wear_prices(self, system, wear_roles) -> np.ndarray:
         """USD per unit of life used, in the order of the wear signals."""
-        from orchestrator.results.economy import Prices, source_ratings
+        from orchestrator.results.economy import Prices
+        from orchestrator.sources import sources_of
 
-        prices, ratings = Prices.default(), source_ratings(system)
+        prices, ratings = Prices.default(), sources_of(system).ratings
         usd = {
             "fc_life_used": prices.stack_usd_per_kw * ratings.get("stack_kw", 0.0),
             "battery_life_used": prices.pack_usd_per_kwh * ratings.get("pack_kwh", 0.0),

@@ -18,11 +18,11 @@ def cycle_demand_w(cycle: str) -> np.ndarray:
 
 def dp_soc_corrected_g(optimum, model=None) -> float:
     """The optimum's hydrogen corrected to its SOC target the way the strategies' runs are
-    (:func:`orchestrator.results.claims.soc_corrected_hydrogen`): the energy of the SOC left over,
+    (:func:`orchestrator.results.economy.soc_corrected_hydrogen`): the energy of the SOC left over,
     through the optimum's own mean stack efficiency and the converters'."""
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
     from components.quasi_static import QuasiStaticVehicle
-    from orchestrator.results.claims import charge_deficit_j, hydrogen_for_energy_g
+    from orchestrator.results.economy import charge_deficit_j, hydrogen_for_energy_g
 
     model = model or QuasiStaticVehicle()
     dt = np.diff(optimum.time_s)

@@ -6,7 +6,7 @@ show where it has converged, and the DP run again to a final SOC one point highe
 optimum's own price of charge to set beside the SOC correction the strategies are judged by. Then
 every strategy co-simulated at the default step (rule, flc with the design and the calibrated sets,
 ann, ecms): its hydrogen, its final SOC, the hydrogen corrected to the starting SOC
-(:func:`orchestrator.results.claims.soc_corrected_hydrogen`), how far that is above the optimum, its
+(:func:`orchestrator.results.economy.soc_corrected_hydrogen`), how far that is above the optimum, its
 claims, the FC's operating points; and the quasi-static model replayed on the strategy's own FC
 power trace, against the co-simulation's hydrogen and final SOC (the model's validation).
 
@@ -80,7 +80,7 @@ def strategy_case(fmu_dir: str, cycle: str, name: str) -> dict:
     from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
     from orchestrator.api import simulate
     from orchestrator.optimal.dynamic_programming import replay
-    from orchestrator.results.claims import soc_corrected_hydrogen
+    from orchestrator.results.economy import soc_corrected_hydrogen
 
     ems, overrides = strategy_settings(name)
     started = time.perf_counter()

@@ -10,7 +10,7 @@ finding). The *emergent* ones the control has to earn: the bus band and the SOC 
 ones added here: the bus held within +/- 2 % of 300 V for 99 % of the time, the stack's power slew
 within what the EMS's 25 s filter allows, and the ultracapacitor carrying the fast part of the
 load. The comparison of flc's hydrogen with rule's at equal final SOC needs two runs:
-:func:`soc_corrected_hydrogen`.
+:func:`orchestrator.results.economy.soc_corrected_hydrogen`.
 
 Energy audit: energy delivered at the terminals of the FC stack, the battery and the
 ultracapacitor equals the load's energy plus the converters' losses,
@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from orchestrator.results.energy_audit import AUDIT_ROLES, per_step_energy
-from orchestrator.results.records import Chunk, as_records, column_mean, first_and_last
+from orchestrator.results.records import Chunk, as_records
 from orchestrator.roles import Roles
 from orchestrator.system import vehicle_roles
 
@@ -514,13 +514,11 @@ converter's loss (``converter_losses``)."""
 
 def energy_audit(steps, roles: Roles | None = None) -> dict:
     """The bus's energy balance (the module text) from every step, a chunk at a time. In a topology
-    without the vehicle's bus node (:func:`~orchestrator.results.energy_audit.uc_on_the_bus`) the
+    without the vehicle's bus node (:meth:`~orchestrator.roles.Roles.uc_on_the_bus`) the
     sources' terminal energies are balanced against the load's and the converters' losses as the
     topology reports them (``converter_losses``)."""
-    from orchestrator.results.energy_audit import uc_on_the_bus
-
     roles = roles or vehicle_roles()
-    vehicle_form = uc_on_the_bus(roles) and roles.has(*BUS_AUDIT_ROLES)
+    vehicle_form = roles.uc_on_the_bus() and roles.has(*BUS_AUDIT_ROLES)
     keys = ("fc_stack_j", "battery_j", "ultracapacitor_j", "fc_bus_j", "battery_bus_j", "load_j")
     e = dict.fromkeys(keys, 0.0)
     losses_j = 0.0
@@ -573,60 +571,9 @@ def energy_audit(steps, roles: Roles | None = None) -> dict:
     }
 
 
-def charge_deficit_j(soc_start: float, soc_end: float, v_oc_mean_v: float) -> float:
-    """The energy the battery gave net between two SOCs, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``
-    (the shipped pack's capacity)."""
-    from components.battery import BatteryDatasheet, extract_constants
-
-    q_max_ah = extract_constants(BatteryDatasheet.default()).q_max_ah
-    return (soc_start - soc_end) * q_max_ah * 3600.0 * v_oc_mean_v
-
-
-def hydrogen_for_energy_g(energy_j: float, chain_efficiency: float) -> float:
-    """The hydrogen (g) whose LHV, through ``chain_efficiency``, is ``energy_j``."""
-    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
-
-    if not chain_efficiency > 0:
-        return float("nan")
-    return energy_j / chain_efficiency / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
-
-
-def soc_corrected_hydrogen(steps, balances: list[dict] | None = None, roles: Roles | None = None) -> dict:
-    """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
-    (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
-    cell would have spent to put it back, through the run's own mean stack efficiency (LHV), FC
-    converter efficiency and BAT converter charging efficiency (from the first-law audit). A run
-    that ends with more charge is credited with the hydrogen that charge cost. ``balances``: the
-    run's first-law audit when it is already computed. Where the battery sits on the bus (no BAT
-    converter) its charge costs no converter loss."""
-    from orchestrator.results.energy_audit import first_law_audit
-
-    roles = roles or vehicle_roles()
-    ends = first_and_last(steps, [roles["battery_soc"], roles["h2_used"]])
-    (soc_start, h2_start), (soc_end, h2_end) = ends
-    deficit_j = charge_deficit_j(soc_start, soc_end, column_mean(steps, roles["battery_open_circuit_voltage"]))
-    given = balances if balances is not None else first_law_audit(steps, roles=roles)
-    audit = {b["component"]: b for b in given}
-    fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit.get("BAT converter", {})
-    stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
-    conv = fc_conv["output_j"] / fc_conv["source_j"] if fc_conv["source_j"] > 0 else 0.0
-    charging = bat_conv.get("phases", {}).get("charging", {})
-    charge = charging["source_j"] / charging["output_j"] if charging.get("output_j") else 1.0
-    chain = stack * conv * charge
-    h2_g = float(h2_end - h2_start)
-    correction_g = hydrogen_for_energy_g(deficit_j, chain)
-    return {
-        "h2_used_g": h2_g,
-        "battery_deficit_j": float(deficit_j),
-        "chain_efficiency": float(chain),
-        "correction_g": float(correction_g),
-        "h2_soc_corrected_g": float(h2_g + correction_g),
-    }
-
-
 def hydrogen_claim(flc: dict, rule: dict, cycle: str) -> Claim:
     """flc uses less SOC-corrected hydrogen than rule on ``cycle`` (both from
-    :func:`soc_corrected_hydrogen`)."""
+    :func:`orchestrator.results.economy.soc_corrected_hydrogen`)."""
     a, b = flc["h2_soc_corrected_g"], rule["h2_soc_corrected_g"]
     return Claim(
         f"flc uses less SOC-corrected hydrogen than rule on {cycle}",
@@ -675,16 +622,17 @@ def first_law_claim(balances: list[dict]) -> Claim:
     )
 
 
-def claims_summary(steps, roles: Roles | None = None) -> dict:
+def claims_summary(steps, roles: Roles | None = None, n_cells: int | None = None) -> dict:
     """``claims`` (as dicts: the thesis' first, then the added emergent ones, then the first-law
     audit), ``energy_audit`` (the bus's), ``first_law_audit`` (per component), the counts by kind,
     and ``all_claims_hold``, as summary.json holds them; in the topology of ``roles`` (default the
-    vehicle's), whose claims and balances that do not apply to it are left out."""
+    vehicle's), whose claims and balances that do not apply to it are left out; ``n_cells``: the
+    run's stack (None: the shipped one's)."""
     from orchestrator.results.energy_audit import first_law_audit
 
     claims = evaluate_claims(steps, roles)
     audit = energy_audit(steps, roles)
-    balances = first_law_audit(steps, roles=roles)
+    balances = first_law_audit(steps, n_cells, roles=roles)
     thesis = [c for c in claims if not c.source or c.source == THESIS] + [audit_claim(audit)]
     added = [c for c in claims if c.source and c.source != THESIS] + [first_law_claim(balances)]
     ordered = thesis + added

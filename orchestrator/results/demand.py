@@ -80,23 +80,13 @@ class DemandCheck:
         return {**asdict(self), "leans_on_uc": self.leans_on_uc, "beyond_uc": self.beyond_uc}
 
 
-def _table(dataclass_type, data_file: str, overrides: dict):
-    from components.parameters import dataclass_from_table, load_table
+def demand_check(cycle, sources) -> DemandCheck:
+    """The cycle's demand against the sources (:class:`orchestrator.sources.Sources`: the run's
+    car, stack, pack and ultracapacitor)."""
+    from components import vehicle
 
-    known = {k: v for k, v in overrides.items() if k in dataclass_type.__dataclass_fields__}
-    return dataclass_from_table(dataclass_type, load_table(data_file), **known)
-
-
-def demand_check(cycle, parameters: dict[str, dict]) -> DemandCheck:
-    """The cycle's demand against the sources; ``parameters`` maps an instance name (``drive_cycle``,
-    ``fuel_cell``, ``battery``, ``ultracapacitor``) to its parameter values in the run."""
-    from components import battery, fuel_cell, ultracapacitor, vehicle
-
-    car = _table(vehicle.Vehicle, vehicle.VEHICLE_PRESETS["thesis"], parameters.get("drive_cycle", {}))
+    car, fc, pack, uc = sources.car, sources.stack, sources.pack, sources.uc
     load = np.asarray(vehicle.interval_power_w(cycle, car))
-    fc = _table(fuel_cell.FuelCellDatasheet, fuel_cell.DATA_FILE, parameters.get("fuel_cell", {}))
-    pack = _table(battery.BatteryDatasheet, battery.DATA_FILE, parameters.get("battery", {})).pack()
-    uc = _table(ultracapacitor.UltracapacitorDatasheet, ultracapacitor.DATA_FILE, parameters.get("ultracapacitor", {}))
     rating_w = fc.i_nom_a * fc.v_nom_v + pack.i_discharge_max_a * pack.v_nom_v
     buffer_j = max(0.0, 0.5 * uc.c_rated_f * (uc.v_init_v**2 - BUS_VOLTAGE_MIN_V**2))  # the bank's rated C
     dt = np.diff(cycle.time_s)

@@ -8,9 +8,8 @@ import math
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 
-from orchestrator.results.records import as_records, first_and_last
+from orchestrator.results.records import as_records, column_mean, first_and_last
 from orchestrator.roles import Roles
 
 KM_PER_MILE = 1.609344
@@ -18,10 +17,12 @@ KG_H2_PER_GGE = 1.0
 """One kilogram of hydrogen is one gallon of gasoline equivalent (the US EPA's convention, 33.7 kWh)."""
 
 
-def fuel_economy(steps, interval, balances: list[dict] | None = None, roles: Roles | None = None) -> dict:
+def fuel_economy(
+    steps, interval, balances: list[dict] | None = None, roles: Roles | None = None, q_max_ah: float | None = None
+) -> dict:
     """What ADVISOR and FASTSim users read first: distance, hydrogen (as used and corrected to the
-    starting SOC), the SOC's change, km per kg of H2 and miles per gallon of gasoline equivalent."""
-    from orchestrator.results.claims import soc_corrected_hydrogen
+    starting SOC, ``q_max_ah`` the run's pack capacity), the SOC's change, km per kg of H2 and miles
+    per gallon of gasoline equivalent."""
     from orchestrator.system import vehicle_roles
 
     roles = roles or vehicle_roles()
@@ -33,7 +34,7 @@ def fuel_economy(steps, interval, balances: list[dict] | None = None, roles: Rol
             t, v = chunk["time"], chunk[speed]
             distance_m += float(((v[1:] + v[:-1]) / 2 * (t[1:] - t[:-1])).sum())
     distance_km = distance_m / 1e3
-    h2 = soc_corrected_hydrogen(steps, balances, roles)
+    h2 = soc_corrected_hydrogen(steps, balances, roles, q_max_ah)
     (soc_start,), (soc_end,) = first_and_last(steps, [roles["battery_soc"]])
 
     def per_kg(grams):
@@ -50,15 +51,74 @@ def fuel_economy(steps, interval, balances: list[dict] | None = None, roles: Rol
     }
 
 
-def economy_and_cost(steps, interval, balances: list[dict], roles: Roles, system, demand=None) -> dict:
+def economy_and_cost(steps, interval, balances: list[dict], roles: Roles, sources, demand=None) -> dict:
     """What a run cost, in one pass: ``economy`` (:func:`fuel_economy`, with the car and load it is
     of, :func:`load_basis`, when the run's ``demand`` check is given), ``wear`` and
-    ``running_cost`` (:func:`wear_and_cost`, priced with ``system``'s ratings)."""
-    economy = fuel_economy(steps, interval, balances, roles)
+    ``running_cost`` (:func:`wear_and_cost`, priced with the ratings of the run's ``sources``,
+    :class:`orchestrator.sources.Sources`)."""
+    economy = fuel_economy(steps, interval, balances, roles, sources.pack_q_max_ah)
     if demand is not None:
         economy["load"] = load_basis(demand)
-    wear, running_cost = wear_and_cost(interval, economy, roles, source_ratings(system))
+    wear, running_cost = wear_and_cost(interval, economy, roles, sources.ratings)
     return {"economy": economy, "wear": wear, "running_cost": running_cost}
+
+
+def charge_deficit_j(soc_start: float, soc_end: float, v_oc_mean_v: float, q_max_ah: float | None = None) -> float:
+    """The energy the battery gave net between two SOCs, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``
+    (``q_max_ah``: the run's pack, :attr:`orchestrator.sources.Sources.pack_q_max_ah`; None: the
+    shipped pack's)."""
+    if q_max_ah is None:
+        from components.battery import BatteryDatasheet, extract_constants
+
+        q_max_ah = extract_constants(BatteryDatasheet.default()).q_max_ah
+    return (soc_start - soc_end) * q_max_ah * 3600.0 * v_oc_mean_v
+
+
+def hydrogen_for_energy_g(energy_j: float, chain_efficiency: float) -> float:
+    """The hydrogen (g) whose LHV, through ``chain_efficiency``, is ``energy_j``."""
+    from components.constants import H2_LHV_J_PER_MOL, H2_MOLAR_MASS_G_PER_MOL
+
+    if not chain_efficiency > 0:
+        return float("nan")
+    return energy_j / chain_efficiency / H2_LHV_J_PER_MOL * H2_MOLAR_MASS_G_PER_MOL
+
+
+def soc_corrected_hydrogen(
+    steps, balances: list[dict] | None = None, roles: Roles | None = None, q_max_ah: float | None = None
+) -> dict:
+    """The run's hydrogen corrected to the battery's starting charge: the energy the battery gave
+    (or took) net, ``(SOC_0 - SOC_end) * Q_max * mean V_oc``, converted to the hydrogen the fuel
+    cell would have spent to put it back, through the run's own mean stack efficiency (LHV), FC
+    converter efficiency and BAT converter charging efficiency (from the first-law audit). A run
+    that ends with more charge is credited with the hydrogen that charge cost. ``balances``: the
+    run's first-law audit when it is already computed. Where the battery sits on the bus (no BAT
+    converter) its charge costs no converter loss. ``q_max_ah``: the run's pack capacity
+    (:func:`charge_deficit_j`)."""
+    from orchestrator.results.energy_audit import first_law_audit
+    from orchestrator.system import vehicle_roles
+
+    roles = roles or vehicle_roles()
+    ends = first_and_last(steps, [roles["battery_soc"], roles["h2_used"]])
+    (soc_start, h2_start), (soc_end, h2_end) = ends
+    v_oc_mean_v = column_mean(steps, roles["battery_open_circuit_voltage"])
+    deficit_j = charge_deficit_j(soc_start, soc_end, v_oc_mean_v, q_max_ah)
+    given = balances if balances is not None else first_law_audit(steps, roles=roles)
+    audit = {b["component"]: b for b in given}
+    fc, fc_conv, bat_conv = audit["fuel cell"], audit["FC converter"], audit.get("BAT converter", {})
+    stack = fc["electric_j"] / fc["source_j"] if fc["source_j"] > 0 else 0.0
+    conv = fc_conv["output_j"] / fc_conv["source_j"] if fc_conv["source_j"] > 0 else 0.0
+    charging = bat_conv.get("phases", {}).get("charging", {})
+    charge = charging["source_j"] / charging["output_j"] if charging.get("output_j") else 1.0
+    chain = stack * conv * charge
+    h2_g = float(h2_end - h2_start)
+    correction_g = hydrogen_for_energy_g(deficit_j, chain)
+    return {
+        "h2_used_g": h2_g,
+        "battery_deficit_j": float(deficit_j),
+        "chain_efficiency": float(chain),
+        "correction_g": float(correction_g),
+        "h2_soc_corrected_g": float(h2_g + correction_g),
+    }
 
 
 def load_basis(demand) -> dict:
@@ -135,29 +195,6 @@ class Prices:
 
 
 PRICES_FILE = "prices.toml"
-
-
-def source_ratings(system) -> dict[str, float]:
-    """The rated power of the system's stack (kW, at its maximum operating point) and the rated
-    energy of its pack (kWh, nominal voltage times rated capacity), from their datasheets with the
-    system's parameter values: what a replacement costs is priced per kW and per kWh."""
-    from components.battery import BatteryDatasheet
-    from components.fuel_cell import FuelCellDatasheet
-
-    ratings = {}
-    for component in system.components:
-        kind = Path(component.fmu).stem
-        if kind not in ("FuelCell", "Battery"):
-            continue
-        cls = FuelCellDatasheet if kind == "FuelCell" else BatteryDatasheet
-        names = {f.name for f in dataclasses.fields(cls)}
-        datasheet = cls.default(**{k: v for k, v in component.parameters.items() if k in names})
-        if kind == "FuelCell":
-            ratings["stack_kw"] = datasheet.v_at_i_max_v * datasheet.i_max_a / 1e3
-        else:
-            pack = datasheet.pack()
-            ratings["pack_kwh"] = pack.v_nom_v * pack.q_rated_ah / 1e3
-    return ratings
 
 
 def wear_and_cost(interval, economy: dict, roles: Roles, ratings: dict[str, float], prices: Prices | None = None):

@@ -202,11 +202,6 @@ def _roles(roles):
     return roles
 
 
-def uc_on_the_bus(roles) -> bool:
-    """Whether the ultracapacitor closes the bus node (its terminals are the bus), as in the vehicle."""
-    return roles.has("uc_voltage", "bus_voltage") and roles["uc_voltage"] == roles["bus_voltage"]
-
-
 def _stack_cells(n_cells: int | None) -> int:
     if n_cells is None:
         from components.fuel_cell import FuelCellDatasheet
@@ -264,7 +259,7 @@ def first_law_audit(steps, n_cells: int | None = None, roles=None) -> list[dict]
         "storage converter": (_Balance("storage converter", CONVERTER_TOLERANCE, True), STORAGE_CONVERTER_ROLES),
         "bus": (_Balance("bus"), BUS_ROLES),
     }
-    kept = {k: b for k, (b, needs) in balances.items() if roles.has(*needs) and (k != "bus" or uc_on_the_bus(roles))}
+    kept = {k: b for k, (b, needs) in balances.items() if roles.has(*needs) and (k != "bus" or roles.uc_on_the_bus())}
     if "battery" in kept and not any(roles.has(r) for r in BATTERY_CURRENT_ROLES):
         del kept["battery"]
     for chunk in as_records(steps).chunks(roles.present(AUDIT_COLUMN_ROLES)):

@@ -140,21 +140,6 @@ class Recorder:
         frame.insert(0, "time", self.interval_time[:n])
         return frame if columns is None else frame[["time", *columns]]
 
-    def step_records(self, columns: list[str] | None = None) -> Records:
-        """:meth:`steps` as :class:`~orchestrator.results.records.Records`: a streamed run's file is
-        read a chunk at a time, not at once."""
-        if self.spill_dir is None:
-            return Records(self.steps(columns))
-        self.finish()
-        return Records(self.spill_dir / STEPS_FILE, columns)
-
-    def interval_records(self, columns: list[str] | None = None) -> Records:
-        """:meth:`frame` as :class:`~orchestrator.results.records.Records`."""
-        if self.spill_dir is None:
-            return Records(self.frame(columns))
-        self.finish()
-        return Records(self.spill_dir / TIMESERIES_FILE, columns)
-
     def _read(self, name: str, columns: list[str] | None) -> pd.DataFrame:
         import pyarrow.parquet as pq
 
@@ -172,8 +157,17 @@ class Recorder:
             row += len(table)
         return pd.DataFrame(values, columns=names, copy=False)
 
+    @property
+    def recorded_steps(self) -> int:
+        """Step rows recorded so far (written and buffered)."""
+        return self.row0 + self.rows
+
     # -- files --------------------------------------------------------------------------------
-    def write(self, out_dir: Path) -> list[Path]:
+    def write(self, out_dir: Path) -> tuple[Records, Records]:
+        """Write the records into ``out_dir`` (``timeseries.csv``, ``.parquet``, ``.mat`` and
+        ``steps.parquet``) and return them as :class:`~orchestrator.results.records.Records`, the
+        steps and the output interval's: a run streamed into ``out_dir`` is read back a chunk at a
+        time, not at once."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         csv, parquet = out_dir / "timeseries.csv", out_dir / TIMESERIES_FILE
@@ -182,13 +176,14 @@ class Recorder:
             self.finish()
             write_csv_from_parquet(parquet, csv)
             write_mat(Records(parquet), mat)
-            return [csv, parquet, mat, steps]
+            return Records(steps), Records(parquet)
         frame = self.frame()
         write_csv(frame, csv)
         frame.to_parquet(parquet, index=False)
         write_mat(frame, mat)
-        self.steps().to_parquet(steps, index=False)
-        return [csv, parquet, mat, steps]
+        step_frame = self.steps()
+        step_frame.to_parquet(steps, index=False)
+        return Records(step_frame), Records(frame)
 
 
 def _csv_header(columns) -> bytes:

@@ -12,7 +12,7 @@ time, against the 300 V reference:
 - ``ripple_v``: RMS of the bus voltage about its :data:`RIPPLE_WINDOW_S` moving mean. The
   converters are averaged models, so this is the fluctuation the control leaves at the step
   rate and above, not switching ripple;
-- ``h2_used_g``, ``h2_soc_corrected_g`` (:func:`orchestrator.results.claims.soc_corrected_hydrogen`),
+- ``h2_used_g``, ``h2_soc_corrected_g`` (:func:`orchestrator.results.economy.soc_corrected_hydrogen`),
   ``final_soc_pct``, ``soc_swing_pp``;
 - ``bat_at_limit_s``: time the battery controller's output sits on its saturation (the current
   reference at the controller's limits, or at the EMS's charge and discharge limits), and
@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from orchestrator.results.claims import soc_corrected_hydrogen
+from orchestrator.results.economy import soc_corrected_hydrogen
 from orchestrator.roles import Roles
 from orchestrator.system import vehicle_roles
 

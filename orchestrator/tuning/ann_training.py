@@ -163,7 +163,7 @@ def compare_strategies(
 ) -> pd.DataFrame:
     """flc (with ``flc_overrides``: its rules) and each network (None: the shipped one) on every
     cycle, the held-out one marked."""
-    from orchestrator.results.claims import soc_corrected_hydrogen
+    from orchestrator.results.economy import soc_corrected_hydrogen
 
     rows = []
     for name, source in cycles:

@@ -423,7 +423,8 @@ def thesis_points(cycle: str) -> dict[str, float]:
 def _judge(setup: CalibrationSetup, cycle: str, rules: str, network: str | None) -> dict:
     """flc with ``rules`` and, if ``network`` is given, ann with that network on one cycle: the
     operating points, the claims, and the per-step signals the figures draw."""
-    from orchestrator.results.claims import evaluate_claims, soc_corrected_hydrogen
+    from orchestrator.results.claims import evaluate_claims
+    from orchestrator.results.economy import soc_corrected_hydrogen
 
     flc = run_preset(setup, cycle, rules)
     steps, roles = flc.steps, flc.roles

@@ -17,8 +17,8 @@ from orchestrator.results.claims import (
     evaluate_claims,
     fc_power_slew,
     hydrogen_claim,
-    soc_corrected_hydrogen,
 )
+from orchestrator.results.economy import soc_corrected_hydrogen
 from orchestrator.system import vehicle_system
 
 WINDOW_S = 400.0

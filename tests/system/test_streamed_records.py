@@ -95,10 +95,10 @@ def test_the_evaluation_read_a_chunk_at_a_time_is_the_evaluation_of_the_whole_ta
     from orchestrator.results.claims import claims_summary
     from orchestrator.results.demand import unmet_demand
     from orchestrator.results.economy import fuel_economy
+    from orchestrator.results.evaluation import limits_hit
     from orchestrator.results.figures import FIGURE_COLUMNS, Envelope, _series, envelope
     from orchestrator.results.records import Records
-    from orchestrator.results.report import table_values
-    from orchestrator.run import limits_hit
+    from orchestrator.results.thesis_table import table_values
 
     options = MasterOptions(step_s=0.2, stop_time_s=300.0, monitor=MONITORED, record_dir=tmp_path)
     rec = run_system(vehicle_system("udds"), fmu_dir, options).recorder

@@ -6,14 +6,24 @@ import pytest
 
 from components.drive_cycle import DriveCycle, load_cycle
 from orchestrator.results.demand import BUS_VOLTAGE_MIN_V, demand_check, unmet_demand, unmet_demand_mask
+from orchestrator.sources import sources_of
+from orchestrator.system import vehicle_system
 
 SUSTAINED_W = 250.0 * 41.15 + 80.0 * 48.0
 """The stack at its rated point (250 A, 41.15 V) and the pack at its continuous 80 A at 48 V."""
 
 
+def _sources(parameters: dict[str, dict]):
+    """The vehicle's sources with ``instance -> {parameter: value}`` set."""
+    overrides = {
+        f"{instance}.{name}": value for instance, values in parameters.items() for name, value in values.items()
+    }
+    return sources_of(vehicle_system(overrides=overrides))
+
+
 def test_the_thesis_cycles_stay_within_the_sources_sustained_ratings():
     for name in ("udds", "ftp", "occ"):
-        check = demand_check(load_cycle(name), {})
+        check = demand_check(load_cycle(name), _sources({}))
         assert check.sustained_rating_w == pytest.approx(SUSTAINED_W)
         assert check.peak_demand_w < SUSTAINED_W and check.time_above_rating_s == 0.0
         assert check.largest_excess_energy_j == 0.0 and not check.leans_on_uc and not check.beyond_uc
@@ -21,7 +31,7 @@ def test_the_thesis_cycles_stay_within_the_sources_sustained_ratings():
 
 
 def test_us06_leans_on_the_ultracapacitor_and_is_named():
-    check = demand_check(load_cycle("us06"), {})
+    check = demand_check(load_cycle("us06"), _sources({}))
     assert check.peak_demand_w == pytest.approx(28.0e3, rel=0.01)
     assert check.time_above_rating_s == pytest.approx(28.0)
     assert 0 < check.largest_excess_energy_j < check.uc_buffer_j  # the UC can cover its hardest stretch
@@ -32,12 +42,12 @@ def test_us06_leans_on_the_ultracapacitor_and_is_named():
 def test_the_check_reads_the_runs_parameters():
     """A heavier car demands more; a smaller stack gives less; a stretch beyond the UC is named so."""
     cycle = load_cycle("udds")
-    heavy = demand_check(cycle, {"drive_cycle": {"mass_kg": 3000.0}})
-    assert heavy.peak_demand_w > demand_check(cycle, {}).peak_demand_w * 1.5
-    small = demand_check(cycle, {"fuel_cell": {"i_nom_a": 100.0}})
+    heavy = demand_check(cycle, _sources({"drive_cycle": {"mass_kg": 3000.0}}))
+    assert heavy.peak_demand_w > demand_check(cycle, _sources({})).peak_demand_w * 1.5
+    small = demand_check(cycle, _sources({"fuel_cell": {"i_nom_a": 100.0}}))
     assert small.sustained_rating_w == pytest.approx(100.0 * 41.15 + 80.0 * 48.0)
     assert small.time_above_rating_s > 0 and not small.beyond_uc
-    tiny = demand_check(cycle, {"fuel_cell": {"i_nom_a": 20.0}, "battery": {"modules_in_series": 2}})
+    tiny = demand_check(cycle, _sources({"fuel_cell": {"i_nom_a": 20.0}, "battery": {"modules_in_series": 2}}))
     assert tiny.sustained_rating_w == pytest.approx(20.0 * 41.15 + 80.0 * 24.0)
     assert tiny.beyond_uc
     assert tiny.message("udds") == (
@@ -54,7 +64,7 @@ def test_the_hardest_stretch_is_the_energy_of_consecutive_intervals_above():
     t = np.arange(0.0, 6.0, 0.5)
     excess = np.array([0, 3e3, 0, 2e3, 2e3, 2e3, 0, 0.5, 0.5, 0, 0, 0])
     cycle = DriveCycle("steps", t, np.zeros_like(t), load_w=excess + SUSTAINED_W)
-    check = demand_check(cycle, {})
+    check = demand_check(cycle, _sources({}))
     assert check.time_above_rating_s == 3.0
     assert check.largest_excess_energy_j == pytest.approx(3e3, abs=1e-9)
     assert check.peak_demand_w == SUSTAINED_W + 3e3 and check.peak_time_s == 1.0  # the interval's end
@@ -67,17 +77,17 @@ def test_the_hardest_stretch_is_the_energy_of_consecutive_intervals_above():
 
 def test_a_single_half_second_above_the_rating_leans_on_the_uc():
     t = np.array([0.0, 0.5, 1.0])
-    check = demand_check(DriveCycle("blip", t, np.zeros(3), load_w=np.array([SUSTAINED_W + 1.0, 0, 0])), {})
+    check = demand_check(DriveCycle("blip", t, np.zeros(3), load_w=np.array([SUSTAINED_W + 1.0, 0, 0])), _sources({}))
     assert check.time_above_rating_s == 0.5 and check.leans_on_uc
 
 
 def test_a_uc_starting_below_the_bus_limit_holds_nothing_for_it():
-    check = demand_check(load_cycle("udds"), {"ultracapacitor": {"v_init_v": 280.0}})
+    check = demand_check(load_cycle("udds"), _sources({"ultracapacitor": {"v_init_v": 280.0}}))
     assert check.uc_buffer_j == 0.0
 
 
 def test_the_check_is_a_frozen_record():
-    check = demand_check(load_cycle("udds"), {})
+    check = demand_check(load_cycle("udds"), _sources({}))
     with pytest.raises(AttributeError):
         check.peak_demand_w = 0.0
     assert check.as_dict()["leans_on_uc"] is False and check.as_dict()["beyond_uc"] is False
