@@ -27,6 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run a command; the process then exits normally (the FMUs' runtime does nothing at exit)."""
     args = sys.argv[1:] if argv is None else argv
+    if hasattr(sys.stdout, "reconfigure"):  # progress lines as they happen, into a pipe or file as well
+        sys.stdout.reconfigure(line_buffering=True)
     if args[:1] == ["build-fmus"]:  # the build's own command line (build_fmus.py in a checkout)
         from orchestrator.exchange.build import main as build_main
 
