@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import shutil
 import sys
 import tempfile
@@ -354,8 +355,18 @@ def build_all(
     unknown = sorted(set(fmi_versions) - set(FMI_VERSIONS))
     if unknown or not fmi_versions:
         raise FmuBuildError(f"FMI version {unknown or fmi_versions} is not built here; choose from {FMI_VERSIONS}")
+    try:
+        return _build_all(out_dir, names or available_fmus(), fmi_versions, compile_physics)
+    except OSError as exc:  # a full disk, a file-size limit, a folder that cannot be written
+        where = f" ({exc.filename})" if exc.filename else ""
+        raise FmuBuildError(
+            f"building the FMUs into {out_dir} failed: {exc.strerror or exc}{where}; the FMUs there are "
+            "left as they were"
+        ) from None
+
+
+def _build_all(out_dir: Path, names: list[str], fmi_versions: tuple[int, ...], compile_physics: bool) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = names or available_fmus()
     with _isolated_imports(), tempfile.TemporaryDirectory(prefix="fmu_resources_") as tmp:
         project_files = _stage_resources(Path(tmp), compile_physics)
         # pythonfmu imports each script in this process to read its variables: make the staged
@@ -364,16 +375,29 @@ def build_all(
         try:
             runtime = RuntimeLibrary(Path(tmp))
             carried = _carried(Path(tmp))
-            folder2 = out_dir if 2 in fmi_versions else Path(tmp) / "fmi2"
-            folder2.mkdir(exist_ok=True)
-            built = [build_fmu(name, folder2, project_files, runtime, carried) for name in names]
+            staged = fmu_folder(Path(tmp) / "built", 2)
+            staged.mkdir(parents=True)
+            built = [build_fmu(name, staged, project_files, runtime, carried) for name in names]
             if 3 in fmi_versions:
                 runtime3 = RuntimeLibrary(Path(tmp), fmi_version=3)
-                fmi3 = [fmi3_fmu(path, fmu_folder(out_dir, 3), runtime3, carried) for path in built]
+                fmi3 = [fmi3_fmu(path, fmu_folder(staged, 3), runtime3, carried) for path in built]
                 built = (built if 2 in fmi_versions else []) + fmi3
-            return built
+            return [_put_in_place(path, out_dir / path.relative_to(staged)) for path in built]
         finally:
             sys.path.remove(tmp)
+
+
+def _put_in_place(built: Path, path: Path) -> Path:
+    """Move a finished FMU to ``path`` through a temporary file beside it renamed over it: a build
+    that fails (a full disk) leaves the FMU that was there whole and no partial file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        shutil.copy2(built, partial)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
+    return path
 
 
 def _carried(staging: Path) -> CarriedInterpreter | str:

@@ -798,3 +798,34 @@ def test_a_study_stopped_by_ctrl_c_ends_in_one_line_and_leaves_no_process(tmp_pa
     while (left := [pid for pid in children if Path(f"/proc/{pid}").exists()]) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert left == [], f"{command[0]} left its processes {left} running"
+
+
+def test_a_build_that_runs_out_of_room_leaves_the_earlier_fmus_whole(tmp_path, fmu_dir):
+    """A file-size limit (as a full disk) stops the build: one line naming the folder, the FMU that
+    was there unchanged and no partial file beside it."""
+    import resource
+    import subprocess
+    import sys
+
+    out = tmp_path / "fmus"
+    out.mkdir()
+    earlier = (fmu_dir / "Battery.fmu").read_bytes()
+    (out / "Battery.fmu").write_bytes(earlier)
+    limit = 3 * 1024 * 1024  # below one FMU's size
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "build-fmus", "--out", str(out), "--fmi-version", "2", "Battery"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        preexec_fn=limited,
+    )
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines() == [
+        f"error: building the FMUs into {out} failed: File too large; the FMUs there are left as they were"
+    ]
+    assert (out / "Battery.fmu").read_bytes() == earlier
+    assert sorted(p.name for p in out.iterdir()) == ["Battery.fmu"]
