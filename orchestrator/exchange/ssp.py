@@ -21,9 +21,7 @@ inline or ``.ssv`` parameter bindings, connections without transformations) back
 
 from __future__ import annotations
 
-import atexit
 import math
-import shutil
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -270,7 +268,6 @@ def _system_parameter_set(root: ET.Element, name: str) -> bytes:
 
 
 # -- reading --------------------------------------------------------------------------------------
-_UNPACKED: list[str] = []
 
 
 def _parse_xml(source, where: str) -> ET.Element:
@@ -301,12 +298,6 @@ def _inside(folder: Path, source: str, where: str, what: str) -> Path:
     return path
 
 
-@atexit.register
-def _remove_unpacked() -> None:
-    for folder in _UNPACKED:
-        shutil.rmtree(folder, ignore_errors=True)
-
-
 MAX_SSP_ENTRIES = 10_000
 MAX_SSP_UNPACKED_BYTES = 2**30
 """What an SSP may unpack to: the vehicle's (its SSD and seven FMUs, each with the interpreter it
@@ -316,7 +307,8 @@ anything is written."""
 
 def unpack_ssp(path: str | Path) -> Path:
     """The folder holding the SSD: ``path`` itself for a folder, else a fresh extraction of the
-    archive (removed when the process exits)."""
+    archive in a scratch folder (:mod:`orchestrator.scratch`: removed when the process exits, or by
+    the next process when it was killed)."""
     path = Path(path)
     if path.is_dir():
         return path
@@ -331,8 +323,9 @@ def unpack_ssp(path: str | Path) -> Path:
                 f"{biggest.file_size / 2**20:.0f} MiB); an SSP of this tool's is read up to {MAX_SSP_ENTRIES} entries "
                 f"and {MAX_SSP_UNPACKED_BYTES // 2**30} GiB"
             )
-    folder = tempfile.mkdtemp(prefix=f"{path.stem}_ssp_")
-    _UNPACKED.append(folder)
+    from orchestrator.scratch import scratch_folder
+
+    folder = scratch_folder(f"{path.stem}_ssp")
     with zipfile.ZipFile(path) as archive:
         archive.extractall(folder)
         for name in archive.namelist():

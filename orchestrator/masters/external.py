@@ -14,7 +14,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -116,7 +115,9 @@ def run_isolated(
 ) -> ExternalResult:
     """Run ``master`` (``libcosim`` or ``ecos``) on ``ssp_path`` in a child process; a failure is
     raised as ``error``."""
-    with tempfile.TemporaryDirectory(prefix=f"{master}_") as folder:
+    from orchestrator.scratch import scratch
+
+    with scratch(master) as folder:
         rows_path = Path(folder) / "rows.npy"
         command = [
             sys.executable,
@@ -131,7 +132,7 @@ def run_isolated(
         # the master's own extraction of the SSP's FMUs (ecos: $TMPDIR/ecos_ssp_*) goes into this
         # folder, removed with it whatever the child's end
         failures = Path(folder) / "fmu-failures.log"  # every error an FMU logs (the runtime's own file)
-        env = {**os.environ, "TMPDIR": folder, "FCHEV_FMU_FAILURE_LOG": str(failures)}
+        env = {**os.environ, "TMPDIR": str(folder), "FCHEV_FMU_FAILURE_LOG": str(failures)}
         child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         while child.poll() is None:
             time.sleep(0.25)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import atexit
 import hashlib
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,7 +56,9 @@ def _extracted(path: Path) -> str:
     known = _EXTRACTED.get(key)
     if known is not None and _intact(*known):
         return known[0]
-    folder = tempfile.mkdtemp(prefix=f"{path.stem}_")
+    from orchestrator.scratch import scratch_folder
+
+    folder = str(scratch_folder(path.stem))
     with zipfile.ZipFile(path) as archive:
         members = [i for i in archive.infolist() if not i.is_dir() and not is_carried(i.filename)]
         for info in members:
