@@ -15,6 +15,7 @@ from orchestrator.tuning.controller_study import StudyConfig, ordering_verdict, 
 from orchestrator.tuning.spaces import SPACES
 
 
+@pytest.mark.slow
 def test_a_small_study_tunes_judges_and_writes_its_outputs(fmu_dir, tmp_path):
     config = StudyConfig(
         seeds=(0, 1),

@@ -28,6 +28,7 @@ def study(fmu_dir, tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow
 def test_the_optimum_is_below_every_strategy_at_equal_soc(study):
     _, result = study
     table = result["strategies"]
@@ -41,6 +42,7 @@ def test_the_optimum_is_below_every_strategy_at_equal_soc(study):
         assert row.claims == 17 and row.claims_held >= 13
 
 
+@pytest.mark.slow
 def test_the_backward_model_reproduces_each_runs_hydrogen_and_final_soc(study):
     _, result = study
     for row in result["strategies"].itertuples():
@@ -48,6 +50,7 @@ def test_the_backward_model_reproduces_each_runs_hydrogen_and_final_soc(study):
         assert abs(row.model_soc_error_pct) < 2.0, row.strategy
 
 
+@pytest.mark.slow
 def test_the_shipped_ecms_factor_sustains_the_charge_on_udds(study):
     _, result = study
     ecms = result["strategies"].set_index("strategy").loc["ecms"]
@@ -55,6 +58,7 @@ def test_the_shipped_ecms_factor_sustains_the_charge_on_udds(study):
     assert abs(ecms["correction_g"]) < 0.05
 
 
+@pytest.mark.slow
 def test_the_dp_prices_charge_below_the_correction_and_writes_its_files(study):
     out, result = study
     prices = result["prices"].set_index("cycle").loc["udds"]
@@ -160,6 +164,7 @@ def test_the_day_judges_the_band_as_the_soc_claims_do():
     assert time_outside_band(t, np.array([0.7, 0.901, 0.901, 0.599, 0.7, 0.7])) == (0.5, 1.0)
 
 
+@pytest.mark.slow
 def test_the_total_cost_optimum_costs_less_than_every_strategy_and_the_front_is_written(study):
     out, result = study
     front, points = result["front"]["front"], result["front"]["strategies"]

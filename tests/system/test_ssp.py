@@ -174,6 +174,7 @@ def comparisons(vehicle_ssp, tmp_path_factory):
     }
 
 
+@pytest.mark.slow
 def test_libcosim_and_our_master_with_its_scheme_agree_to_rounding(comparisons):
     """Same FMUs, same SSP, same scheme (Jacobi, loop closed with a one-step delay, multi-rate
     outputs handed on at the end of the longer step): the two masters must give the same numbers."""
@@ -188,6 +189,7 @@ def test_libcosim_and_our_master_with_its_scheme_agree_to_rounding(comparisons):
     assert result["ours"]["claims_hold"] and libcosim["claims_hold"]
 
 
+@pytest.mark.slow
 def test_ecos_joins_the_comparison_and_differs_by_its_scheme_only(comparisons):
     """At 20 ms the EMS steps every 0.1 s in the SSP; ecos ignores the step-size hint and steps it
     at 20 ms, and it records feedthrough outputs after transferring the next inputs. So its
@@ -247,6 +249,7 @@ def test_fmpy_applies_the_parameters_from_the_system_parameter_file(fmu_dir, tmp
     assert result["battery.soc"][-1] == pytest.approx(0.55, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_libcosim_and_our_default_master_agree_within_the_scheme_error(comparisons):
     """Our default Gauss-Seidel step with one bus exchange against libcosim's Jacobi step: the
     difference is the coupling scheme's, the size of our master's own error against the exact bus
