@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from orchestrator.results.energy_audit import AUDIT_ROLES, per_step_energy
+from orchestrator.results.energy_audit import AUDIT_ROLES, load_step_energy, per_step_energy
 from orchestrator.results.records import Chunk, as_records
 from orchestrator.roles import Roles
 from orchestrator.system import vehicle_roles
@@ -492,6 +492,12 @@ def _integral(time_s: np.ndarray, power_w: np.ndarray) -> float:
     return float(np.sum(per_step_energy(time_s, power_w)))
 
 
+def _integral_ahead(time_s: np.ndarray, power_w: np.ndarray) -> float:
+    """Energy of a power recorded for the step it starts (the load's ``p_load_w``, the mean over
+    the coming step, and its current), each value held over the step after its time."""
+    return float(np.sum(load_step_energy(time_s, power_w)))
+
+
 BUS_AUDIT_ROLES = (
     "bus_voltage",
     "uc_current",
@@ -538,14 +544,14 @@ def energy_audit(steps, roles: Roles | None = None) -> dict:
             e["ultracapacitor_j"] += _integral(t, v_bus * col("uc_current"))
             e["fc_bus_j"] += _integral(t, v_bus * col("fc_bus_current"))
             e["battery_bus_j"] += _integral(t, v_bus * col("battery_bus_current"))
-            e["load_j"] += _integral(t, v_bus * col("load_current"))
+            e["load_j"] += _integral_ahead(t, v_bus * col("load_current"))
         else:
             e["fc_stack_j"] += _integral(t, col("fc_power"))
             e["battery_j"] += _integral(t, col("battery_power"))
             e["ultracapacitor_j"] += _integral(t, col("uc_voltage") * col("uc_current"))
-            e["load_j"] += _integral(t, col("load_power"))
+            e["load_j"] += _integral_ahead(t, col("load_power"))
             losses_j += sum(_integral(t, chunk[c]) for c in roles.many("converter_losses"))
-        traction += _integral(t, np.clip(col("load_power"), 0.0, None))
+        traction += _integral_ahead(t, np.clip(col("load_power"), 0.0, None))
         if len(t):
             h2_g = float(col("h2_used")[-1])
     sources = e["fc_stack_j"] + e["battery_j"] + e["ultracapacitor_j"]

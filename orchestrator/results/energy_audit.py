@@ -3,8 +3,9 @@
 Each balance is ``residual = source - (what it became)``, related to the component's throughput
 (the integral of |power| at its terminals) and checked against :data:`TOLERANCE` (the battery
 against :data:`BATTERY_TOLERANCE`, see below). Every power is held over the step that ends at its
-time, as the master records it, except the ultracapacitor's (held over the step it starts: see
-the code).
+time, as the master records it, except the ultracapacitor's and the load's (held over the step it
+starts: the load's ``p_load_w`` is by definition its mean over the coming step, and its current
+that power over the bus voltage; see the code).
 
 - **Fuel cell**: the LHV energy of the H2 supplied (``h2_used_g``, the regulator's flow integrated
   by the FMU) = electric energy (``v_fc_v * i``) + heat from the model's own voltage terms
@@ -87,6 +88,12 @@ AUDIT_ROLES = (
 def per_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
     """Energy of each step (the power at a step's end held over it)."""
     return np.asarray(power_w, dtype=float)[1:] * np.diff(t)
+
+
+def load_step_energy(t: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+    """Energy of each step of the load, whose ``p_load_w`` (and current) at a step's start is its
+    mean over that step (the DriveCycle FMU's definition)."""
+    return np.asarray(power_w, dtype=float)[:-1] * np.diff(t)
 
 
 class _Balance:
@@ -315,7 +322,7 @@ def first_law_audit(steps, n_cells: int | None = None, roles=None) -> list[dict]
             converter("storage converter", stored, bus_current, loss, i_store[1:])
         if "bus" in kept:
             v_bus = col("bus_voltage")
-            load = e(v_bus * col("load_current"))
+            load = load_step_energy(t, v_bus * col("load_current"))
             kept["bus"].add(
                 e(v_bus * (col("fc_bus_current") + col("battery_bus_current"))),
                 {"load_j": load, "ultracapacitor_in_j": -e(v_bus * col("uc_current"))},

@@ -28,9 +28,10 @@ def _out_and_in(balance: dict) -> tuple[float, float]:
 def load_split(system, simulated_s: float, step_s: float) -> dict[str, float] | None:
     """The load's parts (Wh) of ``system``'s DriveCycle instance, with its vehicle as that instance
     is given it, over the window the run's records count: each recorded ``p_load_w`` is the mean
-    over the step after its time, so the ``simulated_s`` of records at a ``step_s`` step hold the
-    load from ``step_s`` to ``simulated_s + step_s``. None for a load trace (a cycle file of powers)
-    and for a run that starts mid-cycle or outlasts it."""
+    over the step after its time, and the audit holds it there, so records to ``simulated_s`` hold
+    the load from 0 to ``simulated_s`` (a step after the trace's end, where the car stands, its
+    auxiliaries). None for a load trace (a cycle file of powers) and for a run that starts mid-cycle
+    or outlasts the trace by more than a ``step_s`` step."""
     from components.parameters import dataclass_from_table, load_table
     from components.vehicle import Vehicle, interval_power_parts_w
     from orchestrator.cycles import cycle_parameter
@@ -48,12 +49,11 @@ def load_split(system, simulated_s: float, step_s: float) -> dict[str, float] | 
     t = np.asarray(cycle.time_s) - cycle.time_s[0]
     dt = np.diff(t)
     start = float(drive.parameters.get("start_s", 0.0))
-    end = simulated_s + step_s
-    beyond = max(0.0, end - t[-1])  # the last record's step after the trace's end: standing, auxiliaries only
+    end = simulated_s
+    beyond = max(0.0, end - t[-1])  # a step after the trace's end: standing, auxiliaries only
     if start != 0.0 or beyond > step_s + 1e-9:
         return None  # a run that starts mid-cycle or outlasts it: its split is not the cycle's
-    # the share of each interval inside [step_s, end]
-    covered = (np.clip(end - t[:-1], 0.0, dt) - np.clip(step_s - t[:-1], 0.0, dt)) / dt
+    covered = np.clip(end - t[:-1], 0.0, dt) / dt  # the share of each interval inside [0, end]
     split = {name: float(np.sum(power * dt * covered)) / WH for name, power in parts.items()}
     standing_wh = vehicle.power_scale * vehicle.aux_power_w * beyond / WH
     split["auxiliaries"] += standing_wh

@@ -47,8 +47,9 @@ def test_a_run_shorter_than_the_cycle_splits_only_what_it_drove(fmu_dir, stop_s,
 
 
 def test_the_split_counts_the_standing_auxiliaries_after_the_trace_ends(fmu_dir):
-    """The records' last step lies after UDDS ends, where the car stands drawing its auxiliaries."""
-    run = simulate("udds", overrides={"drive_cycle.aux_power_w": 300.0}, fmu_dir=fmu_dir)
+    """The run's last step lies after UDDS ends (stop time one step past it), where the car stands
+    drawing its auxiliaries: the split counts them, and its parts add up to the audit's load."""
+    run = simulate("udds", stop_time_s=1369.05, overrides={"drive_cycle.aux_power_w": 300.0}, fmu_dir=fmu_dir)
     use = run.summary["energy_use"]
     split = use["load_split_wh"]
     assert split["auxiliaries"] > 0 and abs(use["load_split_residual_wh"]) < 1e-6
