@@ -25,7 +25,6 @@ interpreter and say so (``resources/fmu_runtime.txt``); they then need a Python 
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import re
 import shutil
@@ -166,12 +165,38 @@ def _dynamic_needs(data: bytes, work: Path) -> tuple[list[str], str]:
     return re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", dynamic), newest
 
 
-def _pyc(source: bytes, name: str) -> bytes:
-    """An unchecked hash-based ``.pyc``: the same source gives the same bytes, wherever it is built."""
-    from importlib._bootstrap_external import _code_to_hash_pyc
+_COMPILE = """
+import importlib.util, sys
+from importlib._bootstrap_external import _code_to_hash_pyc
+from pathlib import Path
+out = Path(sys.argv[1])
+for k, line in enumerate(sys.stdin.read().splitlines()):
+    path, relative = line.split("\\t")
+    source = Path(path).read_bytes()
+    code = compile(source, "<fmu-python>/" + relative, "exec", dont_inherit=True)
+    pyc = _code_to_hash_pyc(code, importlib.util.source_hash(source), checked=False)
+    (out / f"{k}.pyc").write_bytes(bytes(pyc))
+"""
 
-    code = compile(source, f"<fmu-python>/{name}", "exec", dont_inherit=True)
-    return bytes(_code_to_hash_pyc(code, importlib.util.source_hash(source), checked=False))
+
+def _pycs(sources: list[tuple[Path, str]], work: Path) -> list[bytes]:
+    """Unchecked hash-based ``.pyc`` of each (source file, name in the archive), compiled in a fresh
+    interpreter (isolated, no site): marshal writes a string as interned or not, and by reference or
+    not, by what the process holds when it compiles, so compiling in the build's own process made
+    the bytes depend on what that process had run before (a test session's history). The same
+    sources then give the same bytes, wherever and after whatever they are built."""
+    out = work / "pyc"
+    out.mkdir()
+    listing = "".join(f"{path}\t{name}\n" for path, name in sources)
+    proc = subprocess.run(
+        [sys.executable, "-I", "-S", "-X", "utf8", "-c", _COMPILE, str(out)],
+        input=listing.encode("utf-8"),
+        capture_output=True,
+        timeout=600,
+    )
+    if proc.returncode != 0:
+        raise InterpreterError(f"compiling the carried standard library failed: {proc.stderr.decode()[-500:]}")
+    return [(out / f"{k}.pyc").read_bytes() for k in range(len(sources))]
 
 
 def _version_key(version: str) -> tuple[int, ...]:
@@ -210,15 +235,17 @@ def carried_interpreter(packages: list[Path], scripts: list[Path], work: Path) -
     carried.files[platform_library] = data
     archive = io.BytesIO()
     files = sorted({Path(m.__file__).resolve() for m in finder.modules.values() if m.__file__})
+    files = [  # a module without a file is built into the interpreter
+        p
+        for p in files
+        if not any(p.is_relative_to(s) for s in own) and not {"site-packages", "dist-packages"} & set(p.parts)
+    ]  # the FMUs' own packages, and third-party ones, are not the interpreter's
+    sources = [(p, p.relative_to(stdlib).as_posix()) for p in files if p.suffix == ".py" and p.is_relative_to(stdlib)]
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_STORED) as z:
-        for path in files:  # a module without a file is built into the interpreter
-            if any(path.is_relative_to(s) for s in own) or {"site-packages", "dist-packages"} & set(path.parts):
-                continue  # the FMUs' own packages, or a third-party one
-            if path.suffix == ".py" and path.is_relative_to(stdlib):
-                relative = path.relative_to(stdlib).as_posix()
-                info = zipfile.ZipInfo(relative[:-3] + ".pyc", date_time=(1980, 1, 1, 0, 0, 0))
-                z.writestr(info, _pyc(path.read_bytes(), relative))
-            elif path.is_relative_to(dynload):
+        for (_, relative), pyc in zip(sources, _pycs(sources, work), strict=True):
+            z.writestr(zipfile.ZipInfo(relative[:-3] + ".pyc", date_time=(1980, 1, 1, 0, 0, 0)), pyc)
+        for path in files:
+            if path.is_relative_to(dynload):
                 binary = _stripped(path, work)
                 needs, glibc = _dynamic_needs(binary, work)
                 if not all(ALLOWED_LIBRARIES.match(n) for n in needs):
