@@ -38,6 +38,15 @@ from pythonfmu import DefaultExperiment, Integer, String
 class EMS(ComponentSlave):
     description = "Energy management: fuzzy (Table IV-13), neural, rule-based or ECMS FC power, SOC supervision"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.1)
+    INPUT_RANGES = {
+        "soc_bat": (0.0, 1.0),
+        "soc_uc": (0.0, 1.2),  # charged to its surge voltage, a bank's SOC (charge over rated) passes 1
+        "p_load_w": (-1e6, 1e6),
+        "p_fc_request_w": (-1e6, 1e6),
+        "v_bus_v": (0.0, 2000.0),
+    }
+    """A state of charge is a fraction (an SOC in percent, 52.36, is refused naming the input); the
+    powers and the bus voltage far beyond every rating."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -91,11 +91,15 @@ def test_a_full_battery_fmu_signals_its_limit_with_one_warning(fmu_dir):
         ("Battery", {"i_bat_a": 2500.0}, "i_bat_a"),
         ("Ultracapacitor", {"i_load_a": 1e6}, "i_load_a"),
         ("Ultracapacitor", {"i_fc_bus_a": -2e4}, "i_fc_bus_a"),
+        # a state of charge in percent, or below empty: the EMS decides on a fraction
+        ("EMS", {"soc_bat": 52.36}, "soc_bat"),
+        ("EMS", {"soc_bat": -3.0}, "soc_bat"),
+        ("EMS", {"soc_uc": 85.0}, "soc_uc"),
         # finite, but their sum overflows: the finiteness test by the sum must not call them infinite
         ("Ultracapacitor", {"i_load_a": 1e308, "i_fc_bus_a": 1e308}, "i_load_a"),
     ],
 )
-def test_a_current_the_model_cannot_take_fails_the_step_instead_of_leaving_physics(fmu_dir, name, inputs, culprit):
+def test_an_input_the_model_cannot_take_fails_the_step_instead_of_leaving_physics(fmu_dir, name, inputs, culprit):
     """Finite but absurd: a battery at -1e6 A would show 39 kV, a UC at 1e6 A -70 kV in one step;
     the step fails naming the input, and no output has left its physical range."""
     with FmuInstance(fmu_dir / f"{name}.fmu", "extreme") as fmu:
