@@ -20,6 +20,7 @@ visit of the file that handed them down.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -114,6 +115,7 @@ def trace(argv: list[str]) -> dict:
                     counts[phase] += 1
                     callers.setdefault(visit["file"], []).append(f"{visit['function']} from {visit['from']}")
 
+    os.register_at_fork(after_in_child=lambda: sys.setprofile(None))  # a forked child (the figures) is not the path
     sys.setprofile(profile)
     try:
         code = main(argv)

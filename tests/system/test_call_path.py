@@ -16,7 +16,7 @@ def test_the_main_run_goes_one_way_through(fmu_dir, tmp_path):
         import call_path
     finally:
         sys.path.remove(str(TOOLS))
-    argv = ["run", "--cycle", "udds", "--stop-time", "5", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "run")]
+    argv = ["run", "--cycle", "udds", "--stop-time", "1", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "run")]
     result = call_path.trace(argv)
     assert result["exit"] == 0
     rooms = result["rooms"]
