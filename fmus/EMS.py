@@ -43,10 +43,10 @@ class EMS(ComponentSlave):
         "soc_uc": (0.0, 1.2),  # charged to its surge voltage, a bank's SOC (charge over rated) passes 1
         "p_load_w": (-1e6, 1e6),
         "p_fc_request_w": (-1e6, 1e6),
-        "v_bus_v": (0.0, 2000.0),
     }
     """A state of charge is a fraction (an SOC in percent, 52.36, is refused naming the input); the
-    powers and the bus voltage far beyond every rating."""
+    powers far beyond every rating. The bus voltage, which a strategy only reads, is the bus's to
+    judge (the Ultracapacitor and the master's physical ranges)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -3,6 +3,7 @@ masters compared over the first 200 s of UDDS."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -525,14 +526,20 @@ def test_an_ssp_that_unpacks_beyond_its_limit_is_refused_before_anything_is_writ
 
 @pytest.mark.slow
 def test_an_fmu_failing_under_ecos_fails_the_run(fmu_dir, tmp_path):
-    """ecos runs on past an FMU's fmi2Error without a word (here the battery asked for 1339 A, a
-    load scaled 40 times): the run is reported as failed, naming the FMU and its message, as this
-    project's master reports it, from the errors the FMUs' runtime writes to $FCHEV_FMU_FAILURE_LOG."""
+    """ecos runs on past an FMU's fmi2Error without a word (here a load scaled 40 times: at 22.3 s
+    the battery's and the ultracapacitor's currents leave what their models take in the same step,
+    and which of the two ecos steps first is its own affair): the run is reported as failed, naming
+    the FMU and its message, as this project's master reports it, from the errors the FMUs' runtime
+    writes to $FCHEV_FMU_FAILURE_LOG."""
     system = vehicle_system(overrides={"drive_cycle.power_scale": 40.0})
     ssp = write_ssp(system, fmu_dir, tmp_path / "overloaded.ssp", 0.05, 60.0)
     out = tmp_path / "ecos"
     proc = _cli("ecos", "--ssp", str(ssp), "--stop-time", "60", "--out", str(out))
     assert proc.returncode == 1, proc.stdout + proc.stderr
-    assert "ecos ran on, but an FMU failed during the run" in proc.stderr and "input 'i_bat_a'" in proc.stderr
+    assert "ecos ran on, but an FMU failed during the run" in proc.stderr
+    assert re.search(
+        r"(Battery|Ultracapacitor)\.fmu: fmi2DoStep failed: .*input '(i_bat_a|i_load_a)' = .* at t = 22\.3 s",
+        proc.stderr,
+    )
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["completed"] is False and "Battery.fmu: fmi2DoStep failed" in summary["error"]
+    assert summary["completed"] is False and "fmi2DoStep failed" in summary["error"]
