@@ -391,7 +391,9 @@ def _put_in_place(built: Path, path: Path) -> Path:
     """Move a finished FMU to ``path`` through a temporary file beside it renamed over it: a build
     that fails (a full disk) leaves the FMU that was there whole and no partial file."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    os.close(handle)  # a fresh name: no file of the user's beside it is ever written or removed
+    partial = Path(name)
     try:
         shutil.copy2(built, partial)
         os.replace(partial, path)

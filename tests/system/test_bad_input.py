@@ -829,3 +829,10 @@ def test_a_build_that_runs_out_of_room_leaves_the_earlier_fmus_whole(tmp_path, f
     ]
     assert (out / "Battery.fmu").read_bytes() == earlier
     assert sorted(p.name for p in out.iterdir()) == ["Battery.fmu"]
+    # a file of the user's named as a partial FMU would be is neither written nor removed
+    (out / ".Battery.fmu.partial").write_text("mine")
+    command = [sys.executable, "-m", "orchestrator", "build-fmus", "--out", str(out), "--fmi-version", "2", "Battery"]
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (out / ".Battery.fmu.partial").read_text() == "mine"
+    assert sorted(p.name for p in out.iterdir()) == [".Battery.fmu.partial", "Battery.fmu"]

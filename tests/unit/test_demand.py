@@ -241,3 +241,17 @@ def test_a_tiny_demand_on_a_bus_that_is_down_is_unmet_and_a_tiny_braking_never_i
     )
     braking = _frame(drive_cycle__p_load_w=np.full(10, -0.5), drive_cycle__i_load_a=np.full(10, -1.0 / 300.0))
     assert unmet_demand(braking, "ultracapacitor.v_bus_v", STORAGES)["duration_s"] == 0.0
+
+
+def test_the_runs_own_pack_and_stack_reach_the_soc_correction_and_the_cost():
+    """A run's battery capacity and stack size (not the shipped datasheets') are what the SOC
+    correction's charge and the replacement cost's ratings read."""
+    from orchestrator.results.economy import charge_deficit_j
+
+    shipped, bigger = _sources({}), _sources({"battery": {"q_rated_ah": 80.0}, "fuel_cell": {"i_max_a": 400.0}})
+    assert bigger.pack_q_max_ah > 1.5 * shipped.pack_q_max_ah
+    assert bigger.ratings["pack_kwh"] > 1.5 * shipped.ratings["pack_kwh"]
+    assert bigger.ratings["stack_kw"] > shipped.ratings["stack_kw"]
+    deficit = charge_deficit_j(0.70, 0.69, 50.0, bigger.pack_q_max_ah)
+    assert deficit == pytest.approx(0.01 * bigger.pack_q_max_ah * 3600.0 * 50.0)
+    assert deficit > charge_deficit_j(0.70, 0.69, 50.0)  # the shipped pack's
