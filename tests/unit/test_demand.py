@@ -255,3 +255,20 @@ def test_the_runs_own_pack_and_stack_reach_the_soc_correction_and_the_cost():
     deficit = charge_deficit_j(0.70, 0.69, 50.0, bigger.pack_q_max_ah)
     assert deficit == pytest.approx(0.01 * bigger.pack_q_max_ah * 3600.0 * 50.0)
     assert deficit > charge_deficit_j(0.70, 0.69, 50.0)  # the shipped pack's
+
+
+def test_the_cost_hands_the_runs_pack_capacity_to_the_soc_correction(monkeypatch):
+    """``economy_and_cost`` corrects the hydrogen with the capacity of the run's pack."""
+    from orchestrator.results import economy
+
+    seen = {}
+
+    def fuel_economy(steps, interval, balances, roles, q_max_ah=None):
+        seen["q_max_ah"] = q_max_ah
+        raise StopIteration
+
+    monkeypatch.setattr(economy, "fuel_economy", fuel_economy)
+    bigger = _sources({"battery": {"q_rated_ah": 80.0}})
+    with pytest.raises(StopIteration):
+        economy.economy_and_cost(None, None, [], None, bigger)
+    assert seen["q_max_ah"] == bigger.pack_q_max_ah
